@@ -1,0 +1,29 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "intuphys_sim"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/scenes", glob("scenes/*.yaml")),
+        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="intuphys maintainers",
+    maintainer_email="maintainers@intuphys.org",
+    description="pybullet simulator node of intuphys",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "simulator = intuphys_sim.simulator_node:main",
+        ],
+    },
+)
