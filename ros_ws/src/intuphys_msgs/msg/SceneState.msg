@@ -24,5 +24,11 @@ string mode
 # Largest accepted magnitude of each force component [N].
 float64 max_force
 
+# Commands rejected so far (wrong interaction_id, unknown focus, non-finite or
+# too large force) [count]. When a command is rejected the simulator publishes
+# this state again, unchanged but for this counter, so the sender learns at
+# once that it was refused and what the simulator still waits for.
+uint64 rejected_commands
+
 # Every object of the scene, in index order (objects[i].id == i).
 ObjectState[] objects

@@ -1,0 +1,31 @@
+# intuphys: every target first brings the environment up (scripts/setup.sh:
+# .venv from requirements.txt, the CMake-path fix, colcon build), skipping what
+# is already done. Commands run with scripts/env.sh sourced: the venv, the
+# workspace overlay, and DDS discovery kept on this host.
+SHELL := /bin/bash
+ENV := . scripts/env.sh &&
+# Extra options for `make run`, e.g. make run ARGS="--scene six_objects --actions 75"
+ARGS ?=
+
+.PHONY: help setup run test bench clean
+help:
+	@echo "make run    - the main job (see README)"
+	@echo "make test   - every test (unit, node, end to end)"
+	@echo "make bench  - benchmark scripts (print figures)"
+	@echo "make setup  - only bring the environment up"
+	@echo "make clean  - remove .venv and the colcon build"
+
+setup:
+	@bash scripts/setup.sh
+
+run: setup
+	@$(ENV) python scripts/run.py $(ARGS)
+
+test: setup
+	@$(ENV) python -m pytest tests
+
+bench: setup
+	@$(ENV) python benchmarks/bench_world.py
+
+clean:
+	rm -rf .venv ros_ws/build ros_ws/install ros_ws/log ros_ws/.intuphys-build

@@ -1,0 +1,174 @@
+"""Physics of the ROS-free pybullet world (no rclpy)."""
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from intuphys_sim.scenes import SceneError, available_scenes, load_scene, parse_scene
+from intuphys_sim.world import NON_STATIONARY, STATIONARY, CommandError, World, WorldConfig
+
+DT = 1.0 / 240.0
+G = 9.81
+
+
+@pytest.fixture
+def world():
+    w = World(load_scene("six_objects"))
+    yield w
+    w.close()
+
+
+def test_paper_setup_constants(world):
+    assert world.config.time_step == pytest.approx(1 / 240)
+    assert world.config.steps_per_frame == 8  # 30 fps
+    assert world.config.gravity == pytest.approx(-9.81)
+    assert world.config.max_force == 400.0
+
+
+def test_spheres_rest_on_the_floor(world):
+    pos, vel = world.state()
+    assert np.allclose(pos[:, 2], world.radii, atol=1e-3)
+    assert np.all(vel == 0.0)
+
+
+def isolated_push(world, k, direction):
+    """Push sphere k away from every neighbour (direction chosen by the caller)."""
+    force = 400.0 * np.asarray(direction, dtype=float)
+    return world.push(k, force), force
+
+
+@pytest.mark.parametrize("k", [0, 3])  # red 1 kg, white 0.25 kg, both on the grid's -x edge
+def test_horizontal_push_obeys_impulse_momentum(world, k):
+    r, force = isolated_push(world, k, [-1, 0, 0])
+    m = world.masses[k]
+    dv = r.after_velocity[k] - r.before_velocity[k]
+    impulse = force * DT  # force acts for one 1/240 s step
+    # Impulse-momentum: m dv = J less what floor friction took, and friction can take
+    # at most mu m g T in one frame of length T (Coulomb bound).
+    lost = abs(impulse[0]) - abs(m * dv[0])
+    assert np.sign(dv[0]) == np.sign(impulse[0])
+    assert 0.0 <= lost <= world.scene.lateral_friction * m * G * 8 * DT
+    assert abs(dv[1]) < 1e-9 and abs(dv[2]) < 1e-6
+    # Nobody else moved: the push went away from the neighbours.
+    others = [j for j in range(world.num_objects) if j != k]
+    assert np.allclose(r.after_velocity[others], 0.0, atol=1e-9)
+
+
+def test_lightest_sphere_per_frame_ranges(world):
+    """400 N on 0.25 kg: about 6.5 m/s and 0.22 m in one frame (paper: up to 6.87 m/s, 0.185 m)."""
+    r, _ = isolated_push(world, 3, [-1, 0, 0])
+    speed = np.linalg.norm(r.after_velocity[3])
+    moved = np.linalg.norm(r.after_position[3] - r.before_position[3])
+    assert 6.2 < speed < 400 * DT / 0.25 + 1e-9
+    assert 0.19 < moved < 0.23
+
+
+def test_vertical_push_and_gravity(world):
+    """An upward push lifts the sphere; then it falls with g (free flight, no floor)."""
+    w = World(load_scene("six_objects"), WorldConfig(mode=NON_STATIONARY))
+    k = 0
+    r = w.push(k, [0.0, 0.0, 400.0])
+    m = w.masses[k]
+    vz = r.after_velocity[k, 2]
+    # Impulse of the push, less gravity over the whole frame: the push (400 N) exceeds
+    # the weight, so the floor carries nothing even during the push step.
+    assert vz == pytest.approx(400 * DT / m - 8 * DT * G, rel=0.01)
+    assert r.after_position[k, 2] > w.radii[k] + 0.005
+    pos1, vel1 = w.state()
+    pos2, vel2 = w.step_free(1)
+    # g over one frame; pybullet's default linear damping (0.04) adds about 1%.
+    assert vel2[k, 2] - vel1[k, 2] == pytest.approx(-G * 8 * DT, rel=0.02)
+    assert pos2[k, 2] - pos1[k, 2] == pytest.approx(vel1[k, 2] * 8 * DT - 0.5 * G * (8 * DT) ** 2, rel=0.02)
+    w.close()
+
+
+def test_collision_moves_the_neighbour(world):
+    # white (index 3) at (0, 0.2) pushed +x towards red_small (index 4) at (0.2, 0.2)
+    r = world.push(3, [400.0, 0.0, 0.0])
+    assert r.after_velocity[4, 0] > 0.1
+    assert np.linalg.norm(r.after_velocity[[0, 1, 2, 5]]) < 1e-9
+
+
+def test_stationary_resets_to_the_identical_initial_state(world):
+    p0, v0 = world.state()
+    r = world.push(2, [400.0, 400.0, 300.0])
+    assert r.reset and r.episode == 0 and world.episode == 1
+    assert not np.array_equal(r.after_position, p0)
+    p1, v1 = world.state()
+    assert np.array_equal(p1, p0) and np.array_equal(v1, v0)
+    assert np.array_equal(r.before_position, p0)
+
+
+def test_non_stationary_resets_only_out_of_bounds():
+    w = World(load_scene("three_objects"), WorldConfig(mode=NON_STATIONARY))
+    p0, _ = w.state()
+    resets = []
+    for _ in range(200):
+        r = w.push(1, [400.0, 0.0, 0.0])  # away from everyone: rolls off +x
+        resets.append(r.reset)
+        if r.reset:
+            break
+    assert resets[-1] and not any(resets[:-1]), "reset exactly when the sphere left the bounds"
+    # The frame that triggered the reset has the sphere outside the 3 m square ...
+    assert abs(r.after_position[1, 0] - w.centre[0]) > 1.5
+    # ... and before it, the sphere was still inside.
+    assert abs(r.before_position[1, 0] - w.centre[0]) <= 1.5
+    p1, _ = w.state()
+    assert np.array_equal(p1, p0) and w.episode == 1
+    w.close()
+
+
+COMMANDS = [(k % 6, [400.0 * ((k % 3) - 1), 400.0 * ((k // 3 % 3) - 1), 300.0 * (k % 2)]) for k in range(40)]
+
+
+def rollout(mode):
+    w = World(load_scene("six_objects"), WorldConfig(mode=mode))
+    out = [w.push(f, force) for f, force in COMMANDS]
+    w.close()
+    return np.concatenate([np.concatenate([r.after_position, r.after_velocity]).ravel() for r in out])
+
+
+@pytest.mark.parametrize("mode", [STATIONARY, NON_STATIONARY])
+def test_determinism_in_process_and_across_processes(mode):
+    a = rollout(mode)
+    b = rollout(mode)
+    assert a.tobytes() == b.tobytes()
+    here = pathlib.Path(__file__).resolve().parent
+    code = (
+        "import sys; sys.path[:0] = [%r, %r]; import test_world as t; "
+        "sys.stdout.buffer.write(t.rollout(%r).tobytes())"
+        % (str(here), str(here.parent.parent / "ros_ws" / "src" / "intuphys_sim"), mode)
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, check=True,
+                         cwd=pathlib.Path(__file__).parent).stdout
+    assert out[-a.nbytes:] == a.tobytes()  # pybullet prints its build time first
+
+
+@pytest.mark.parametrize(
+    "focus, force, why",
+    [
+        (6, [1.0, 0.0, 0.0], "not an object"),
+        (-1, [1.0, 0.0, 0.0], "not an object"),
+        (0, [float("nan"), 0.0, 0.0], "finite"),
+        (0, [0.0, float("inf"), 0.0], "finite"),
+        (0, [400.001, 0.0, 0.0], "max_force"),
+        (0, [0.0, 0.0, -500.0], "max_force"),
+        (0, [1.0, 2.0], "3 components"),
+    ],
+)
+def test_bad_commands_change_nothing(world, focus, force, why):
+    p0, v0 = world.state()
+    with pytest.raises(CommandError, match=why):
+        world.push(focus, force)
+    p1, v1 = world.state()
+    assert np.array_equal(p0, p1) and np.array_equal(v0, v1)
+    assert world.interactions == 0 and world.episode == 0
+
+
+def test_config_validation():
+    with pytest.raises(ValueError, match="mode must be one of"):
+        WorldConfig(mode="bandit").validate()
+    with pytest.raises(ValueError, match="max_force"):
+        WorldConfig(max_force=-1).validate()
