@@ -19,7 +19,9 @@
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-torch</exec_depend>
+  <!-- torch (2.13.0, CPU), mcap, mcap-ros2-support and rosbags are pip
+       dependencies without reliable rosdep keys: docker/Dockerfile and
+       requirements.txt install them. -->
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
 

@@ -20,9 +20,8 @@
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- pybullet has no rosdep key in the ROS distribution index; the pip key is
-       python3-pybullet-pip (rosdep resolves it with pip). -->
-  <exec_depend>python3-pybullet-pip</exec_depend>
+  <!-- pybullet (3.2.7) has no rosdep key we can rely on: it is a pip
+       dependency, installed by docker/Dockerfile and by requirements.txt. -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -1,0 +1,64 @@
+"""Helpers for node tests: start installed executables as real processes, wait on topics.
+
+Every process started here inherits this test process's ROS_DOMAIN_ID and
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (set in conftest.py).
+"""
+from __future__ import annotations
+
+import os
+import pathlib
+import signal
+import subprocess
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+INSTALL = ROOT / "ros_ws" / "install"
+
+
+def executable(pkg: str, name: str) -> pathlib.Path:
+    """The `ros2 run <pkg> <name>` executable of the colcon install (lib/<pkg>/<name>)."""
+    path = INSTALL / pkg / "lib" / pkg / name
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} missing: run `make setup` (colcon build) first")
+    return path
+
+
+class Proc:
+    """A node process with its output captured to a file; stopped with SIGINT, then SIGKILL."""
+
+    def __init__(self, pkg: str, name: str, *ros_args: str, log_dir: pathlib.Path, args=()):
+        self.log_path = log_dir / f"{name}-{time.monotonic_ns()}.log"
+        self._log = open(self.log_path, "wb")
+        cmd = [str(executable(pkg, name)), *args]
+        if ros_args:
+            cmd += ["--ros-args", *ros_args]
+        self.popen = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True)
+
+    def output(self) -> str:
+        self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+    def stop(self, sig=signal.SIGINT, timeout=10.0) -> int:
+        if self.alive():
+            os.killpg(self.popen.pid, sig)
+            try:
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.popen.pid, signal.SIGKILL)
+                self.popen.wait(5)
+        self._log.close()
+        return self.popen.returncode
+
+
+def spin_until(node, predicate, timeout=10.0, what="condition"):
+    """Spin `node` until predicate() is true; fail with `what` after `timeout` seconds."""
+    import rclpy
+
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"timed out after {timeout} s waiting for {what}")
+        rclpy.spin_once(node, timeout_sec=0.05)

@@ -1,0 +1,181 @@
+"""The simulator node across two processes: lockstep, QoS, bad commands, services."""
+import math
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from intuphys_msgs.msg import ForceCommand, SceneState, Transition  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
+
+from intuphys_sim.conversions import arrays  # noqa: E402
+from intuphys_sim.scenes import load_scene  # noqa: E402
+from intuphys_sim.world import World  # noqa: E402
+from rosutil import Proc, spin_until  # noqa: E402
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class Client:
+    """A test client node in this (pytest) process driving the simulator in another."""
+
+    def __init__(self, ns=""):
+        self.node = Node("test_client", namespace=ns)
+        self.states, self.transitions, self.markers, self.clock = [], [], [], []
+        self.node.create_subscription(SceneState, "scene_state", self.states.append, LATCHED)
+        self.node.create_subscription(Transition, "transition", self.transitions.append, 100)
+        self.node.create_subscription(MarkerArray, "markers", self.markers.append, LATCHED)
+        self.node.create_subscription(Clock, "/clock", self.clock.append, 10)
+        self.pub = self.node.create_publisher(ForceCommand, "force_command", 10)
+        self.reset = self.node.create_client(Trigger, "reset")
+
+    def wait_ready(self):
+        spin_until(self.node, lambda: self.states and self.pub.get_subscription_count() > 0, 20, "the simulator")
+
+    def send(self, interaction_id, focus, force, relation=0, action=0):
+        cmd = ForceCommand(interaction_id=interaction_id, focus=focus, relation=relation, action=action)
+        cmd.force.x, cmd.force.y, cmd.force.z = (float(f) for f in force)
+        self.pub.publish(cmd)
+
+    def close(self):
+        self.node.destroy_node()
+
+
+@pytest.fixture(scope="module")
+def ros():
+    rclpy.init()
+    yield
+    rclpy.shutdown()
+
+
+@pytest.fixture
+def sim(ros, tmp_path):
+    procs = []
+
+    def start(*ros_args):
+        p = Proc("intuphys_sim", "simulator", *ros_args, log_dir=tmp_path)
+        procs.append(p)
+        return p
+
+    yield start
+    for p in procs:
+        p.stop()
+
+
+def test_lockstep_transitions_match_the_world(sim):
+    proc = sim("-p", "scene:=three_objects")
+    c = Client()
+    c.wait_ready()
+    assert c.states[-1].interaction_id == 0 and c.states[-1].scene == "three_objects"
+    local = World(load_scene("three_objects"))
+    pushes = [(k % 3, [400.0 * math.cos(k), 400.0 * math.sin(k), 300.0 * (k % 2)]) for k in range(12)]
+    for k, (focus, force) in enumerate(pushes):
+        c.send(k, focus, force, relation=(focus + 1) % 3, action=k)
+        spin_until(c.node, lambda: len(c.transitions) > k and c.states[-1].interaction_id == k + 1, 10, f"interaction {k}")
+        t = c.transitions[k]
+        assert t.interaction_id == k and t.command.focus == focus and t.command.action == k
+        assert t.command.relation == (focus + 1) % 3 and t.reset  # stationary: reset every time
+        expected = local.push(focus, force)
+        after = arrays(t.after)
+        # Bit-identical to the same world in this process: same scene, same commands.
+        assert np.array_equal(after["position"], expected.after_position)
+        assert np.array_equal(after["velocity"], expected.after_velocity)
+        assert np.array_equal(arrays(t.before)["position"], local.initial_position)
+    assert c.states[-1].episode == 12
+    assert c.clock and c.clock[-1].clock.nanosec > 0 or c.clock[-1].clock.sec > 0
+    assert len(c.markers[-1].markers) == 3
+    m = c.markers[-1].markers[0]
+    assert m.scale.x == pytest.approx(2 * 0.075) and m.color.r == 1.0
+    assert proc.alive()
+    local.close()
+    c.close()
+
+
+BAD = [
+    ("wrong id", dict(interaction_id=5, focus=0, force=[10, 0, 0]), "not the expected"),
+    ("unknown focus", dict(interaction_id=0, focus=7, force=[10, 0, 0]), "not an object"),
+    ("non-finite", dict(interaction_id=0, focus=0, force=[float("nan"), 0, 0]), "finite"),
+    ("too large", dict(interaction_id=0, focus=0, force=[0, 0, 400.5]), "max_force"),
+]
+
+
+def test_bad_commands_are_rejected_counted_and_change_nothing(sim):
+    proc = sim("-p", "scene:=three_objects", "-p", "max_force:=400.0")
+    c = Client()
+    c.wait_ready()
+    first = c.states[-1]
+    for count, (_, kwargs, why) in enumerate(BAD, start=1):
+        c.send(**kwargs)
+        spin_until(c.node, lambda: c.states[-1].rejected_commands == count, 10, f"rejection {count}")
+        s = c.states[-1]
+        assert s.interaction_id == 0 and s.episode == 0
+        assert np.array_equal(arrays(s.objects)["position"], arrays(first.objects)["position"])
+        spin_until(c.node, lambda: why in proc.output(), 5, f"log line saying {why!r}")
+    assert not c.transitions
+    assert proc.alive()
+    # ... and it still takes a valid command.
+    c.send(0, 1, [400.0, 0.0, 0.0])
+    spin_until(c.node, lambda: c.transitions, 10, "a transition after the rejections")
+    assert c.transitions[0].interaction_id == 0
+    assert proc.output().count("rejected command #") == len(BAD)
+    c.close()
+
+
+def test_late_subscriber_gets_the_state_the_simulator_waits_on(sim):
+    sim()
+    early = Client()
+    early.wait_ready()
+    early.send(0, 0, [400.0, 0.0, 0.0])
+    spin_until(early.node, lambda: early.states[-1].interaction_id == 1, 10, "interaction 0")
+    late = Client()  # joins after the state was published: transient local delivers it
+    spin_until(late.node, lambda: late.states and late.markers, 10, "the latched state")
+    assert late.states[-1].interaction_id == 1
+    early.close()
+    late.close()
+
+
+def test_reset_service_and_non_stationary_mode(sim):
+    sim("-p", "mode:=non_stationary", "-p", "scene:=three_objects")
+    c = Client()
+    c.wait_ready()
+    c.send(0, 1, [400.0, 0.0, 0.0])
+    spin_until(c.node, lambda: c.transitions and c.states[-1].interaction_id == 1, 10, "interaction 0")
+    assert not c.transitions[0].reset and c.states[-1].episode == 0
+    moved = arrays(c.states[-1].objects)["position"]
+    assert not np.allclose(moved, arrays(c.transitions[0].before)["position"])
+    spin_until(c.node, lambda: c.reset.service_is_ready(), 10, "the reset service")
+    future = c.reset.call_async(Trigger.Request())
+    spin_until(c.node, future.done, 10, "the reset response")
+    assert future.result().success
+    spin_until(c.node, lambda: c.states[-1].episode == 1, 10, "the state after reset")
+    assert np.array_equal(arrays(c.states[-1].objects)["position"], arrays(c.transitions[0].before)["position"])
+    assert c.states[-1].interaction_id == 1
+    c.close()
+
+
+def test_namespace_runs_side_by_side(sim):
+    sim("-r", "__ns:=/env0", "-p", "scene:=three_objects")
+    sim("-r", "__ns:=/env1", "-p", "scene:=six_objects")
+    a, b = Client("/env0"), Client("/env1")
+    a.wait_ready()
+    b.wait_ready()
+    assert len(a.states[-1].objects) == 3 and len(b.states[-1].objects) == 6
+    a.close()
+    b.close()
+
+
+@pytest.mark.parametrize("args, why", [
+    (("-p", "scene:=seven_objects"), "known scenes: eight_objects, six_objects, three_objects"),
+    (("-p", "mode:=bandit"), "not one of"),
+    (("-p", "max_force:=-3.0"), "max_force must be"),
+    (("-p", "max_force:=loud"), "expecting type 'DOUBLE'"),
+])
+def test_bad_parameters_fail_at_start_with_the_reason(sim, args, why):
+    proc = sim(*args)
+    proc.popen.wait(20)
+    assert proc.popen.returncode == 2
+    assert why in proc.output()
