@@ -15,4 +15,4 @@ for pkg in ("intuphys_sim", "intuphys_agent"):
 # DDS discovery stays on this host, and this test process gets its own domain id
 # so that parallel runs never cross-talk (ids 1..100 are free of the default 0).
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
+os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
