@@ -21,7 +21,10 @@ req_hash="$( (cat requirements.txt scripts/fix_cmake_paths.py; python3 --version
 if [ "$(cat "$VENV/.intuphys-requirements" 2>/dev/null)" != "$req_hash" ]; then
   say "creating .venv from requirements.txt (about a minute on a new machine)"
   python3 -m venv "$VENV"
-  "$VENV/bin/pip" install -q --disable-pip-version-check -r requirements.txt
+  # pip's output goes to a log (this machine's pip config warns about every package);
+  # it is shown if the install fails.
+  "$VENV/bin/pip" install -q --disable-pip-version-check -r requirements.txt > "$VENV/pip-install.log" 2>&1 \
+    || { cat "$VENV/pip-install.log"; say "pip install failed (log above)"; exit 1; }
   "$VENV/bin/python" scripts/fix_cmake_paths.py "$VENV"
   echo "$req_hash" > "$VENV/.intuphys-requirements"
   rm -f ros_ws/.intuphys-build
@@ -33,7 +36,7 @@ if [ "$(cat ros_ws/.intuphys-build 2>/dev/null)" != "$src_hash" ]; then
   (
     export PATH="$VENV/bin:$PATH"
     export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV"
-    cd ros_ws
+    cd ros_ws && mkdir -p log
     colcon --log-base log build --base-paths src --build-base build --install-base install \
       --event-handlers console_cohesion- console_stderr+ \
       --cmake-args -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$VENV/bin/python" \
