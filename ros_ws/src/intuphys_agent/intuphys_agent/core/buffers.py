@@ -1,0 +1,186 @@
+"""Preallocated numpy ring buffers (paper Sec. "Replay Buffers"), like SB3's common/buffers.py.
+
+O(1) insert, vectorised sampling, typed NamedTuple samples of numpy arrays; torch
+only appears at the learners' boundary. Arrays are allocated with np.zeros, which
+the OS maps lazily, so a 2.5e6-transition buffer costs memory only as it fills.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .dqn import ActorBatch
+from .predictor import PredictionBatch
+
+
+class PredictionBuffer:
+    """Transitions for the predictor; float32 states.
+
+    Bytes per transition: 4 * (12 N + 3) + 2 * 2 (four [N, 3] float32 states, a float32
+    force, two int16 indices), i.e. 160 B for 3 objects and 400 B for 8, so the paper's
+    2.5e6 transitions take 0.40 GB (3 objects) to 1.0 GB (8 objects).
+    """
+
+    def __init__(self, capacity: int, num_objects: int):
+        if capacity < 1:
+            raise ValueError(f"capacity must be >= 1, got {capacity}")
+        self.capacity = int(capacity)
+        self.num_objects = n = int(num_objects)
+        shape = (self.capacity, n, 3)
+        self.before_pos = np.zeros(shape, np.float32)
+        self.before_vel = np.zeros(shape, np.float32)
+        self.after_pos = np.zeros(shape, np.float32)
+        self.after_vel = np.zeros(shape, np.float32)
+        self.focus = np.zeros(self.capacity, np.int16)
+        self.relation = np.zeros(self.capacity, np.int16)
+        self.force = np.zeros((self.capacity, 3), np.float32)
+        self.pos = 0  # next write index
+        self.size = 0
+        self.total = 0  # transitions ever added
+
+    @staticmethod
+    def bytes_per_transition(num_objects: int) -> int:
+        return 4 * (12 * num_objects + 3) + 2 * 2
+
+    def __len__(self) -> int:
+        return self.size
+
+    def add(self, before_pos, before_vel, after_pos, after_vel, focus, relation, force) -> int:
+        """Store one transition; returns its slot index."""
+        i = self.pos
+        self.before_pos[i] = before_pos
+        self.before_vel[i] = before_vel
+        self.after_pos[i] = after_pos
+        self.after_vel[i] = after_vel
+        self.focus[i] = focus
+        self.relation[i] = relation
+        self.force[i] = force
+        self.pos = (i + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+        self.total += 1
+        return i
+
+    @property
+    def latest(self) -> int:
+        return (self.pos - 1) % self.capacity
+
+    def get(self, idx: np.ndarray) -> PredictionBatch:
+        idx = np.asarray(idx)
+        return PredictionBatch(self.before_pos[idx].astype(np.float64), self.before_vel[idx].astype(np.float64),
+                               self.after_pos[idx].astype(np.float64), self.after_vel[idx].astype(np.float64),
+                               self.focus[idx].astype(np.int64), self.relation[idx].astype(np.int64),
+                               self.force[idx].astype(np.float64))
+
+    def sample_indices(self, batch_size: int, rng: np.random.Generator, include_latest: bool = False) -> np.ndarray:
+        if self.size == 0:
+            raise ValueError("cannot sample an empty buffer")
+        idx = rng.integers(0, self.size, size=batch_size)
+        if include_latest:
+            idx[0] = self.latest
+        return idx
+
+    def sample(self, batch_size: int, rng: np.random.Generator, include_latest: bool = False) -> PredictionBatch:
+        """Uniform sample with replacement (paper: uniform sampling)."""
+        return self.get(self.sample_indices(batch_size, rng, include_latest))
+
+    def state_dict(self) -> dict:
+        return {k: getattr(self, k) for k in ("before_pos", "before_vel", "after_pos", "after_vel", "focus",
+                                              "relation", "force")} | {"pos": self.pos, "size": self.size,
+                                                                       "total": self.total}
+
+    def load_state_dict(self, state: dict) -> None:
+        for k, v in state.items():
+            setattr(self, k, np.array(v) if isinstance(v, np.ndarray) else int(v))
+        self.capacity = len(self.focus)
+
+
+class ActorBuffer:
+    """Experiences (state, focus, relation, action, reward, next state, reset) for the DQN.
+
+    One ring per focus object (capacity // N each), so stratified sampling (paper:
+    "samples experiences of every object") is a vectorised draw: an equal share of the
+    batch per object that has experiences, the remainder spread at random. `transition`
+    keeps the prediction-buffer index of each experience (for fresh rewards).
+    """
+
+    def __init__(self, capacity: int, num_objects: int, stratified: bool = True):
+        n = int(num_objects)
+        self.num_objects = n
+        self.per_object = max(1, int(capacity) // n)
+        self.stratified = stratified
+        shape = (n, self.per_object)
+        self.pos_ = np.zeros(shape + (n, 3), np.float32)
+        self.vel_ = np.zeros(shape + (n, 3), np.float32)
+        self.next_pos = np.zeros(shape + (n, 3), np.float32)
+        self.next_vel = np.zeros(shape + (n, 3), np.float32)
+        self.relation = np.zeros(shape, np.int16)
+        self.action = np.zeros(shape, np.int16)
+        self.reward = np.zeros(shape, np.float32)
+        self.reset = np.zeros(shape, bool)
+        self.transition = np.full(shape, -1, np.int64)
+        self.head = np.zeros(n, np.int64)  # next write slot per object
+        self.sizes = np.zeros(n, np.int64)
+        self.total = 0
+        self.last = (-1, -1)  # (object, slot) of the newest experience
+
+    def __len__(self) -> int:
+        return int(self.sizes.sum())
+
+    def add(self, pos, vel, focus, relation, action, reward, next_pos, next_vel, reset, transition=-1) -> None:
+        o = int(focus)
+        s = int(self.head[o])
+        self.pos_[o, s] = pos
+        self.vel_[o, s] = vel
+        self.next_pos[o, s] = next_pos
+        self.next_vel[o, s] = next_vel
+        self.relation[o, s] = relation
+        self.action[o, s] = action
+        self.reward[o, s] = reward
+        self.reset[o, s] = reset
+        self.transition[o, s] = transition
+        self.head[o] = (s + 1) % self.per_object
+        self.sizes[o] = min(self.sizes[o] + 1, self.per_object)
+        self.total += 1
+        self.last = (o, s)
+
+    def sample_slots(self, batch_size: int, rng: np.random.Generator, include_latest: bool = False):
+        """(object [B], slot [B]) of a sample."""
+        present = np.flatnonzero(self.sizes)
+        if len(present) == 0:
+            raise ValueError("cannot sample an empty buffer")
+        if self.stratified:
+            base, extra = divmod(batch_size, len(present))
+            counts = np.full(len(present), base)
+            counts[rng.choice(len(present), size=extra, replace=False)] += 1
+            obj = np.repeat(present, counts)
+        else:  # uniform over all experiences
+            flat = rng.integers(0, self.sizes.sum(), size=batch_size)
+            obj = np.searchsorted(np.cumsum(self.sizes), flat, side="right")
+        slot = (rng.random(batch_size) * self.sizes[obj]).astype(np.int64)
+        if include_latest and self.last[0] >= 0:
+            obj[0], slot[0] = self.last
+        return obj, slot
+
+    def get(self, obj, slot) -> ActorBatch:
+        f = np.float64
+        return ActorBatch(self.pos_[obj, slot].astype(f), self.vel_[obj, slot].astype(f), np.asarray(obj, np.int64),
+                          self.relation[obj, slot].astype(np.int64), self.action[obj, slot].astype(np.int64),
+                          self.reward[obj, slot].astype(f), self.next_pos[obj, slot].astype(f),
+                          self.next_vel[obj, slot].astype(f), self.reset[obj, slot].copy())
+
+    def sample(self, batch_size: int, rng: np.random.Generator, include_latest: bool = False) -> ActorBatch:
+        return self.get(*self.sample_slots(batch_size, rng, include_latest))
+
+    _ARRAYS = ("pos_", "vel_", "next_pos", "next_vel", "relation", "action", "reward", "reset", "transition",
+               "head", "sizes")
+
+    def state_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self._ARRAYS} | {"total": self.total, "last": self.last,
+                                                              "stratified": self.stratified}
+
+    def load_state_dict(self, state: dict) -> None:
+        for k in self._ARRAYS:
+            setattr(self, k, np.array(state[k]))
+        self.total = int(state["total"])
+        self.last = tuple(int(x) for x in state["last"])
+        self.stratified = bool(state["stratified"])
+        self.per_object = self.relation.shape[1]

@@ -1,0 +1,274 @@
+"""Configuration: one dataclass per component, a docstring per field (CleanRL Args style).
+
+`from_dict` / `to_dict` map flat or nested dicts (YAML files, ROS parameters
+named `predictor.lr`, ...) onto these classes; `validate()` raises ValueError
+with a message that names the field, the value and what is accepted.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+from .actions import NAMES as ACTION_SET_NAMES
+
+
+class _Config:
+    """Shared from_dict/to_dict/validate helpers of the config dataclasses."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """Nested plain dict (YAML-safe)."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any] | None = None, **overrides):
+        """Build from a nested dict, or a flat one with dotted keys ("dqn.lr": 1e-3).
+
+        Unknown keys raise ValueError (a typo in a YAML file must not be ignored).
+        """
+        merged: dict[str, Any] = {}
+        for key, value in {**(data or {}), **overrides}.items():
+            head, _, rest = str(key).partition(".")
+            if rest:
+                merged.setdefault(head, {})
+                if not isinstance(merged[head], dict):
+                    raise ValueError(f"{cls.__name__}: {head!r} given both as a value and as a section")
+                merged[head][rest] = value
+            elif isinstance(value, dict) and isinstance(merged.get(head), dict):
+                merged[head].update(value)
+            else:
+                merged[head] = value
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        kwargs = {}
+        for key, value in merged.items():
+            if key not in fields:
+                raise ValueError(f"{cls.__name__}: unknown field {key!r}; known: {', '.join(fields)}")
+            default = fields[key].default_factory() if fields[key].default_factory is not dataclasses.MISSING else None
+            if isinstance(default, _Config):
+                kwargs[key] = value if isinstance(value, _Config) else type(default).from_dict(value)
+            else:
+                kwargs[key] = value
+        obj = cls(**kwargs)
+        obj.validate()
+        return obj
+
+    def validate(self) -> None:  # pragma: no cover - overridden
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, _Config):
+                value.validate()
+
+
+def _positive(obj, *names, integer=False, allow_zero=False):
+    for name in names:
+        v = getattr(obj, name)
+        ok_type = isinstance(v, int) if integer else isinstance(v, (int, float))
+        if isinstance(v, bool) or not ok_type or not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+            kind = "an integer" if integer else "a finite number"
+            bound = ">= 0" if allow_zero else "> 0"
+            raise ValueError(f"{type(obj).__name__}.{name} must be {kind} {bound}, got {v!r}")
+
+
+def _choice(obj, name, choices):
+    v = getattr(obj, name)
+    if v not in choices:
+        raise ValueError(f"{type(obj).__name__}.{name} must be one of {choices}, got {v!r}")
+
+
+@dataclasses.dataclass
+class FeatureConfig(_Config):
+    """Scaling of the object features d_i = [x, y, z, vx, vy, vz, r, m] (paper Eq. 1)."""
+
+    position_scale: float = 0.05
+    """Object-centric positions and position changes are divided by this [m]."""
+    velocity_scale: float = 3.0
+    """Velocities and velocity changes are divided by this [m/s] (a 400 N push gives ~6.7 m/s)."""
+    displacement_scale: float = 0.2
+    """World-frame displacement between two objects (relation encoder input) is divided by this [m]."""
+    radius_scale: float = 0.1
+    """Radii are divided by this [m]."""
+    mass_scale: float = 1.0
+    """Masses are divided by this [kg]."""
+    force_scale: float = 400.0
+    """Forces (decoder input) are divided by this [N]; the paper's max_force."""
+
+    def validate(self) -> None:
+        _positive(self, "position_scale", "velocity_scale", "displacement_scale", "radius_scale", "mass_scale", "force_scale")
+
+
+@dataclasses.dataclass
+class PredictorConfig(_Config):
+    """The graph physics network (relation encoder + position/velocity decoders) and its training."""
+
+    relation_dim: int = 64
+    """Size D_r of a relation r_ij (and of e_i = sum_j r_ij)."""
+    hidden: int = 128
+    """Hidden units of every MLP of the predictor."""
+    layers: int = 2
+    """Hidden layers of every MLP of the predictor."""
+    lr: float = 1e-3
+    """Adam learning rate."""
+    batch_size: int = 1024
+    """Transitions per training step (paper: 1024)."""
+    updates_per_step: int = 1
+    """Training steps per interaction."""
+    include_latest: bool = True
+    """Put the newest transition into every batch (combined experience replay, Zhang & Sutton 2017),
+    so the model learns what it has just seen before the next reward is computed."""
+    grad_clip: float = 10.0
+    """Max global gradient norm (0: no clipping)."""
+
+    def validate(self) -> None:
+        _positive(self, "relation_dim", "hidden", "layers", "batch_size", "updates_per_step", integer=True)
+        _positive(self, "lr")
+        _positive(self, "grad_clip", allow_zero=True)
+
+
+@dataclasses.dataclass
+class DQNConfig(_Config):
+    """The object-oriented deep Q network (paper Sec. "Deep Q Network") and its training."""
+
+    relation_dim: int = 32
+    """Size of the DQN's own relations r_ij (its encoder is separate from the predictor's)."""
+    hidden: int = 128
+    """Hidden units of every MLP of the DQN."""
+    layers: int = 2
+    """Hidden layers of every MLP of the DQN."""
+    lr: float = 1e-3
+    """Adam learning rate."""
+    batch_size: int = 1024
+    """Experiences per training step (paper: 1024)."""
+    updates_per_step: int = 1
+    """Training steps per interaction."""
+    normalize: str = "all"
+    """Softmax set of the normalized Q (paper Eq. normQ): 'all' = over every (i, r, a) the agent can
+    choose, 'action' = over the action set of each (i, r), 'none' = raw Q (the epsilon-greedy baseline)."""
+    scale_by_count: bool = True
+    """Multiply the softmax by its size n, so an untried choice starts at 1 and R in [0, 1] is on the
+    same scale; False is the paper's literal softmax in [0, 1] (every entry ~1/n, far below R)."""
+    gamma: float = 0.9
+    """Discount of the non-stationary target min(1, R + gamma max Q(s'))."""
+    include_latest: bool = True
+    """Put the newest experience into every batch (combined experience replay)."""
+    refresh_reward: bool = False
+    """Recompute R of sampled experiences with the current predictor (needs the predictor in-process)."""
+    epsilon: float = 0.0
+    """Random-choice probability (0 for the agent; the epsilon-greedy baseline sets it)."""
+    init_logit_std: float = 0.0
+    """Scale of the Q head's final layer at init (0: zero init, every choice starts equal)."""
+
+    def validate(self) -> None:
+        _positive(self, "relation_dim", "hidden", "layers", "batch_size", "updates_per_step", integer=True)
+        _positive(self, "lr")
+        _choice(self, "normalize", ("all", "action", "none"))
+        if not 0.0 <= self.gamma <= 1.0:
+            raise ValueError(f"DQNConfig.gamma must lie in [0, 1], got {self.gamma!r}")
+        if not 0.0 <= self.epsilon <= 1.0:
+            raise ValueError(f"DQNConfig.epsilon must lie in [0, 1], got {self.epsilon!r}")
+        _positive(self, "init_logit_std", allow_zero=True)
+
+
+@dataclasses.dataclass
+class MotivatorConfig(_Config):
+    """The internal motivator R = phi(loss) / U (paper Eq. phi and normR)."""
+
+    phi: str = "identity"
+    """phi: 'identity' (paper), 'sqrt' or 'log1p'; continuous and increasing, phi(0) = 0."""
+    upper_bound: str = "running_max"
+    """U: 'running_max' (max phi(loss) seen so far, so R in [0, 1]), 'fixed' (= fixed_value) or
+    'none' (U = 1, R = phi(loss); with clip it is clipped to [0, 1])."""
+    fixed_value: float = 1.0
+    """U when upper_bound == 'fixed' [loss units]."""
+    clip: bool = True
+    """Clip R to [0, 1] (the DQN's targets assume it)."""
+    eps: float = 1e-8
+    """Floor of U, so R is defined when every loss so far is 0."""
+
+    def validate(self) -> None:
+        _choice(self, "phi", ("identity", "sqrt", "log1p"))
+        _choice(self, "upper_bound", ("running_max", "fixed", "none"))
+        _positive(self, "fixed_value", "eps")
+
+
+@dataclasses.dataclass
+class BufferConfig(_Config):
+    """The prediction and actor replay buffers (paper Sec. "Replay Buffers")."""
+
+    prediction_capacity: int = 2_500_000
+    """Transitions kept by the prediction buffer (paper: 2.5e6; memory is allocated lazily)."""
+    actor_capacity: int = 100_000
+    """Experiences kept by the actor buffer (split evenly over focus objects)."""
+    stratified: bool = True
+    """Sample the actor buffer evenly over focus objects (paper Sec. "Deep Q Network")."""
+
+    def validate(self) -> None:
+        _positive(self, "prediction_capacity", "actor_capacity", integer=True)
+
+
+SELECTORS = ("agent", "random", "epsilon_greedy", "ucb1", "sweep")
+MODES = ("stationary", "non_stationary")
+
+
+@dataclasses.dataclass
+class AgentConfig(_Config):
+    """A whole agent: scene, action set, selector and the configs of its parts."""
+
+    scene: str = "three_objects"
+    """Scene name (intuphys_sim scenes)."""
+    action_set: str = "27"
+    """Action set: '27', '75' or '9' (paper Sec. "Experiment Setup")."""
+    max_force: float = 400.0
+    """Actions are unit vectors times this [N] (paper: 400 N)."""
+    mode: str = "stationary"
+    """'stationary' (target y = R) or 'non_stationary' (y = min(1, R + gamma max Q'))."""
+    selector: str = "agent"
+    """'agent' (normalized-Q DQN), or a baseline: 'random', 'epsilon_greedy', 'ucb1', 'sweep'."""
+    seed: int = 0
+    """Seed of random, numpy and torch."""
+    train_threads: int = 1
+    """torch threads for training steps."""
+    act_threads: int = 1
+    """torch threads for acting (batch 1: 1 is fastest)."""
+    ucb_c: float = 1.0
+    """Exploration constant c of the UCB1 baseline."""
+    features: FeatureConfig = dataclasses.field(default_factory=FeatureConfig)
+    """Feature scaling."""
+    predictor: PredictorConfig = dataclasses.field(default_factory=PredictorConfig)
+    """Predictor network and training."""
+    dqn: DQNConfig = dataclasses.field(default_factory=DQNConfig)
+    """Object-oriented DQN and training."""
+    motivator: MotivatorConfig = dataclasses.field(default_factory=MotivatorConfig)
+    """Intrinsic reward."""
+    buffers: BufferConfig = dataclasses.field(default_factory=BufferConfig)
+    """Replay buffers."""
+
+    def validate(self) -> None:
+        if str(self.action_set) not in ACTION_SET_NAMES:
+            raise ValueError(f"AgentConfig.action_set must be one of {ACTION_SET_NAMES}, got {self.action_set!r}")
+        self.action_set = str(self.action_set)
+        _positive(self, "max_force", "ucb_c")
+        _choice(self, "mode", MODES)
+        _choice(self, "selector", SELECTORS)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ValueError(f"AgentConfig.seed must be an integer >= 0, got {self.seed!r}")
+        _positive(self, "train_threads", "act_threads", integer=True)
+        for sub in (self.features, self.predictor, self.dqn, self.motivator, self.buffers):
+            sub.validate()
+
+
+@dataclasses.dataclass
+class ExperimentConfig(_Config):
+    """A run: an agent and when to stop."""
+
+    max_interactions: int = 75_000
+    """Stop after this many interactions (paper: 75000)."""
+    stop_at_full_coverage: bool = True
+    """Stop as soon as action coverage reaches 1."""
+    eval_samples: int = 200
+    """Held-out random pushes for the 1-frame error."""
+    agent: AgentConfig = dataclasses.field(default_factory=AgentConfig)
+    """The agent."""
+
+    def validate(self) -> None:
+        _positive(self, "max_interactions", "eval_samples", integer=True)
+        self.agent.validate()

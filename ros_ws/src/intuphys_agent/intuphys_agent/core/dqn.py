@@ -1,0 +1,165 @@
+"""The actor learner: object-oriented DQN with intrinsic reward normalization (paper Sec. "Intrinsic
+Reward Normalization" and "Deep Q Network"). No target network, as in the paper."""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import torch
+
+from .actions import Choice
+from .config import DQNConfig
+from .features import Featurizer, PairIndex, unique_states
+from .networks import ObjectQNetwork
+
+
+class ActorBatch(NamedTuple):
+    """Experiences as numpy arrays."""
+
+    pos: np.ndarray  # [B, N, 3] state the choice was made in
+    vel: np.ndarray  # [B, N, 3]
+    focus: np.ndarray  # [B] int, object index
+    relation: np.ndarray  # [B] int, object index (!= focus)
+    action: np.ndarray  # [B] int, action index
+    reward: np.ndarray  # [B] float in [0, 1]
+    next_pos: np.ndarray  # [B, N, 3] state after (before any reset)
+    next_vel: np.ndarray  # [B, N, 3]
+    reset: np.ndarray  # [B] bool, a reset followed
+
+
+def normalize_q(q: torch.Tensor, mode: str = "all", scale_by_count: bool = True) -> torch.Tensor:
+    """Normalized Q (paper Eq. normQ, a Boltzmann distribution) of q [..., N, N-1, A].
+
+    mode 'action': softmax over the action set of each (i, r) (n = |A|); 'all': over every
+    (i, r, a) the greedy argmax chooses from (n = N (N-1) |A|); 'none': q unchanged.
+    With scale_by_count the softmax is multiplied by n: its mean is 1, so an untried
+    choice (never trained) sits at about 1 and every reward R < 1 that a tried choice is
+    trained toward pulls that choice below the untried ones. The literal softmax puts
+    every entry near 1/n, below almost any R, so training raises what was tried.
+    """
+    if mode == "none":
+        return q
+    if mode == "action":
+        out = torch.softmax(q, dim=-1)
+        n = q.shape[-1]
+    elif mode == "all":
+        flat = q.flatten(start_dim=-3)  # [..., N (N-1) A]
+        out = torch.softmax(flat, dim=-1).view(q.shape)
+        n = flat.shape[-1]
+    else:
+        raise ValueError(f"normalize mode must be 'all', 'action' or 'none', got {mode!r}")
+    return out * n if scale_by_count else out
+
+
+def stationary_target(reward) -> np.ndarray:
+    """y = R (paper: the stationary problem has a single state)."""
+    return np.asarray(reward, np.float64)
+
+
+def td_target(reward, reset, next_max, gamma: float) -> np.ndarray:
+    """Paper Eq. dqn: y = R if a reset follows, else min(1, R + gamma * max_a' Q(s_{t+1}))."""
+    reward = np.asarray(reward, np.float64)
+    return np.where(np.asarray(reset, bool), reward, np.minimum(1.0, reward + gamma * np.asarray(next_max, np.float64)))
+
+
+class DQNLearner:
+    """Holds the object-oriented Q network and its optimiser; selects greedily; trains toward R.
+
+    Usable on its own from numpy states: `q_values(pos, vel)`, `normalized_q(pos, vel)`,
+    `select(pos, vel)`, `targets(batch)`, `train_step(batch)`.
+    """
+
+    def __init__(self, featurizer: Featurizer, num_actions: int, config: DQNConfig | None = None,
+                 stationary: bool = True, rng: np.random.Generator | None = None):
+        self.config = config or DQNConfig()
+        self.config.validate()
+        c = self.config
+        self.featurizer = featurizer
+        self.num_objects = featurizer.num_objects
+        self.num_actions = int(num_actions)
+        self.stationary = stationary
+        self.pairs = PairIndex(self.num_objects)
+        self.net = ObjectQNetwork(self.num_objects, self.num_actions, c.relation_dim, c.hidden, c.layers,
+                                  c.init_logit_std)
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=c.lr)
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.updates = 0
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return (self.num_objects, self.num_objects - 1, self.num_actions)
+
+    def _q(self, pos, vel):
+        """Q [U, N, N-1, A] of the distinct states and the inverse map [B]."""
+        pos = np.asarray(pos, np.float64)
+        vel = np.asarray(vel, np.float64)
+        first, inverse = unique_states(pos, vel)
+        d, p = self.featurizer(pos[first], vel[first])
+        return self.net(d, p), inverse
+
+    def q_values(self, pos, vel) -> np.ndarray:
+        """Raw Q: [N, N-1, A] for one state [N, 3], [B, N, N-1, A] for a batch."""
+        pos = np.asarray(pos)
+        one = pos.ndim == 2
+        with torch.inference_mode():
+            q, inv = self._q(pos[None] if one else pos, np.asarray(vel)[None] if one else vel)
+        q = q.numpy()[inv]
+        return q[0] if one else q
+
+    def normalized_q(self, pos, vel) -> np.ndarray:
+        """Normalized Q (see normalize_q), same shapes as q_values."""
+        pos = np.asarray(pos)
+        one = pos.ndim == 2
+        with torch.inference_mode():
+            q, inv = self._q(pos[None] if one else pos, np.asarray(vel)[None] if one else vel)
+            nq = normalize_q(q, self.config.normalize, self.config.scale_by_count).numpy()[inv]
+        return nq[0] if one else nq
+
+    def greedy(self, normalized: np.ndarray) -> Choice:
+        """argmax_{i, r, a} of a [N, N-1, A] array (first index on ties) as (focus, relation object, action)."""
+        i, k, a = np.unravel_index(int(np.argmax(normalized)), normalized.shape)
+        return Choice(i, int(self.pairs.relation(i, k)), a)
+
+    def select(self, pos, vel) -> Choice:
+        """Greedy choice in state (pos, vel) [N, 3]; uniform random with probability epsilon."""
+        if self.config.epsilon > 0 and self.rng.random() < self.config.epsilon:
+            n, n1, a = self.shape
+            i = int(self.rng.integers(n))
+            return Choice(i, int(self.pairs.relation(i, self.rng.integers(n1))), int(self.rng.integers(a)))
+        return self.greedy(self.normalized_q(pos, vel))
+
+    def targets(self, batch: ActorBatch, reward=None) -> np.ndarray:
+        """Training targets y [B]: R (stationary) or the clipped TD target (non-stationary)."""
+        reward = batch.reward if reward is None else reward
+        if self.stationary:
+            return stationary_target(reward)
+        nq = self.normalized_q(batch.next_pos, batch.next_vel)  # [B, N, N-1, A]
+        next_max = nq[np.arange(len(batch.focus)), batch.focus].reshape(len(batch.focus), -1).max(1)
+        return td_target(reward, batch.reset, next_max, self.config.gamma)
+
+    def train_step(self, batch: ActorBatch, reward=None) -> float:
+        """One Adam step: normalized Q of the sampled (i, r, a) toward y (paper: Q trained toward R).
+
+        Only the sampled entries enter the loss, and each distinct state is encoded once.
+        `reward` overrides batch.reward (fresh rewards from the current predictor).
+        """
+        y = torch.as_tensor(self.targets(batch, reward), dtype=torch.float32)  # [B]
+        q, inverse = self._q(batch.pos, batch.vel)  # q: [U, N, N-1, A]
+        nq = normalize_q(q, self.config.normalize, self.config.scale_by_count)  # [U, N, N-1, A]
+        slot = self.pairs.slot(batch.focus, batch.relation)
+        pred = nq[torch.as_tensor(inverse), torch.as_tensor(batch.focus), torch.as_tensor(slot),
+                  torch.as_tensor(batch.action)]  # pred: [B]
+        loss = torch.mean((pred - y) ** 2)
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+        self.updates += 1
+        return float(loss.detach())
+
+    def state_dict(self) -> dict:
+        return {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(), "updates": self.updates}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.net.load_state_dict(state["net"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.updates = int(state["updates"])

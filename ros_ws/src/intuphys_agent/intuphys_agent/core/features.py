@@ -1,0 +1,106 @@
+"""Object features in the paper's object-centric frame (Eq. 1) and the pair indexing of the graph.
+
+d_i = [x, y, z, vx, vy, vz, r, m]: xy measured from object i's own initial centre,
+z from its initial height (paper Sec. "Representation"), all scaled (FeatureConfig).
+Two object-centric vectors cannot tell the relation encoder how far apart two
+spheres are, so `Featurizer` also gives the world-frame positions, from which the
+encoder takes the displacement p_j - p_i of every pair.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from .config import FeatureConfig
+
+FEATURE_DIM = 8
+
+
+class PairIndex:
+    """Index arrays of the N (N-1) ordered pairs (i, j), i major, j != i in increasing order.
+
+    A relation slot k of object i names partner `partner[i, k]` (k-th object other than i),
+    so the Q block of object i is [N-1, |A|] with rows in slot order.
+    """
+
+    def __init__(self, num_objects: int):
+        if num_objects < 2:
+            raise ValueError(f"a scene needs at least 2 objects, got {num_objects}")
+        n = num_objects
+        self.n = n
+        self.partner = np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.int64)  # [N, N-1]
+        self.recv = np.repeat(np.arange(n), n - 1)  # [P] i of each pair
+        self.send = self.partner.reshape(-1)  # [P] j of each pair
+        self.partner_t = torch.as_tensor(self.partner)
+        self.recv_t = torch.as_tensor(self.recv)
+        self.send_t = torch.as_tensor(self.send)
+
+    def slot(self, i, j):
+        """Slot k of partner j in object i's block (vectorised over arrays)."""
+        i = np.asarray(i)
+        j = np.asarray(j)
+        if np.any(i == j):
+            raise ValueError("relation object must differ from the focus object")
+        return np.where(j < i, j, j - 1)
+
+    def relation(self, i, k):
+        """Object index of slot k of object i (vectorised)."""
+        i = np.asarray(i)
+        k = np.asarray(k)
+        return np.where(k < i, k, k + 1)
+
+
+class Featurizer:
+    """Turns world-frame states into scaled network inputs for one scene."""
+
+    def __init__(self, initial_position, radii, masses, config: FeatureConfig | None = None):
+        self.config = config or FeatureConfig()
+        self.config.validate()
+        c = self.config
+        self.initial_position = np.asarray(initial_position, dtype=np.float64)  # [N, 3]
+        self.radii = np.asarray(radii, dtype=np.float64)  # [N]
+        self.masses = np.asarray(masses, dtype=np.float64)  # [N]
+        n = len(self.radii)
+        if self.initial_position.shape != (n, 3) or self.masses.shape != (n,):
+            raise ValueError("initial_position must be [N, 3] and radii, masses [N]")
+        self.num_objects = n
+        static = np.stack([self.radii / c.radius_scale, self.masses / c.mass_scale], axis=-1)  # [N, 2]
+        self._static = torch.as_tensor(static, dtype=torch.float32)
+        self._origin = torch.as_tensor(self.initial_position, dtype=torch.float32)
+
+    def __call__(self, pos, vel) -> tuple[torch.Tensor, torch.Tensor]:
+        """(d [B, N, 8] scaled object-centric features, p [B, N, 3] world positions / displacement_scale)."""
+        c = self.config
+        pos = torch.as_tensor(np.asarray(pos), dtype=torch.float32)  # [B, N, 3]
+        vel = torch.as_tensor(np.asarray(vel), dtype=torch.float32)  # [B, N, 3]
+        rel = (pos - self._origin) / c.position_scale  # [B, N, 3] object-centric (paper Sec. Representation)
+        static = self._static.expand(pos.shape[0], -1, -1)  # [B, N, 2]
+        d = torch.cat([rel, vel / c.velocity_scale, static], dim=-1)  # [B, N, 8]
+        return d, pos / c.displacement_scale
+
+    def scale_delta(self, dpos, dvel) -> tuple[torch.Tensor, torch.Tensor]:
+        """Physical changes [.., 3] -> the network's output scale."""
+        c = self.config
+        return (torch.as_tensor(np.asarray(dpos), dtype=torch.float32) / c.position_scale,
+                torch.as_tensor(np.asarray(dvel), dtype=torch.float32) / c.velocity_scale)
+
+    def scale_force(self, force) -> torch.Tensor:
+        return torch.as_tensor(np.asarray(force), dtype=torch.float32) / self.config.force_scale
+
+
+def unique_states(pos: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of the distinct states of a batch and, per sample, which one it is.
+
+    Every sample of the stationary problem has the same `before` state, so the
+    encoders run once per batch instead of once per sample; the result is exactly
+    the same as encoding each sample on its own.
+    Returns (first [U] sample index of each distinct state, inverse [B] in 0..U-1).
+    """
+    flat = np.ascontiguousarray(np.concatenate([pos.reshape(len(pos), -1), vel.reshape(len(vel), -1)], axis=1))
+    if len(flat) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    if (flat == flat[0]).all():
+        return np.zeros(1, np.int64), np.zeros(len(flat), np.int64)
+    rows = flat.view(np.dtype((np.void, flat.dtype.itemsize * flat.shape[1]))).ravel()
+    _, first, inverse = np.unique(rows, return_index=True, return_inverse=True)
+    return first.astype(np.int64), inverse.reshape(-1).astype(np.int64)

@@ -1,0 +1,144 @@
+"""The predictor: the graph physics network, its optimiser, the paper's loss, rollouts."""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import torch
+
+from .config import PredictorConfig
+from .features import Featurizer, unique_states
+from .networks import GraphPhysicsNetwork
+
+
+class PredictionBatch(NamedTuple):
+    """Transitions as numpy arrays (one push each: force on `focus`, zero on the others)."""
+
+    before_pos: np.ndarray  # [B, N, 3] m
+    before_vel: np.ndarray  # [B, N, 3] m/s
+    after_pos: np.ndarray  # [B, N, 3] m
+    after_vel: np.ndarray  # [B, N, 3] m/s
+    focus: np.ndarray  # [B] int
+    relation: np.ndarray  # [B] int
+    force: np.ndarray  # [B, 3] N
+
+
+class LossInfo(NamedTuple):
+    """Per-sample errors over the focus and relation object (numpy, [B] each)."""
+
+    loss: np.ndarray  # paper's loss: sum over {i, r} of ||dpos-dpos'|| [m] + ||dvel-dvel'|| [m/s]
+    pos_err: np.ndarray  # mean over {i, r} of ||dpos - dpos'||_2 [m]
+    vel_err: np.ndarray  # mean over {i, r} of ||dvel - dvel'||_2 [m/s]
+    scaled: np.ndarray  # the training objective: the same sum in scaled units
+
+
+def _norm(x: torch.Tensor) -> torch.Tensor:
+    # sqrt(. + tiny): the L2 norm with a finite gradient at 0 (a memorised transition).
+    return torch.sqrt((x * x).sum(-1) + 1e-12)
+
+
+def as_batch(before_pos, before_vel, after_pos, after_vel, focus, relation, force) -> PredictionBatch:
+    """One transition or many as a PredictionBatch (adds the batch axis if missing)."""
+    bp = np.asarray(before_pos, np.float64)
+    one = bp.ndim == 2
+    f = (lambda a, dt=np.float64: np.asarray(a, dt)[None] if one else np.asarray(a, dt))
+    return PredictionBatch(f(bp), f(before_vel), f(after_pos), f(after_vel),
+                           f(focus, np.int64).reshape(-1), f(relation, np.int64).reshape(-1), f(force).reshape(-1, 3))
+
+
+class Predictor:
+    """Holds the graph physics network and its Adam optimiser.
+
+    `loss(batch)` evaluates without training (the predictor node calls it on a new
+    transition before `train_step`, so the reward measures novelty); `train_step(batch)`
+    does one gradient step on the mean of the paper's loss in scaled units;
+    `predict(pos, vel, forces, frames)` rolls the model out for all objects.
+    """
+
+    def __init__(self, featurizer: Featurizer, config: PredictorConfig | None = None):
+        self.config = config or PredictorConfig()
+        self.config.validate()
+        self.featurizer = featurizer
+        self.num_objects = featurizer.num_objects
+        c = self.config
+        self.net = GraphPhysicsNetwork(self.num_objects, c.relation_dim, c.hidden, c.layers)
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=c.lr)
+        self.updates = 0
+
+    # -- core computation -------------------------------------------------------------
+    def _errors(self, batch: PredictionBatch):
+        """Scaled errors of focus and relation: (pos [B, 2], vel [B, 2])."""
+        fz = self.featurizer
+        first, inverse = unique_states(batch.before_pos, batch.before_vel)
+        d, p = fz(batch.before_pos[first], batch.before_vel[first])  # d: [U, N, 8], p: [U, N, 3]
+        b = len(batch.focus)
+        objects = torch.as_tensor(np.stack([batch.focus, batch.relation], axis=1))  # [B, 2]
+        forces = torch.zeros(b, self.num_objects, 3)  # [B, N, 3]
+        forces[torch.arange(b), objects[:, 0]] = fz.scale_force(batch.force)
+        dpos, dvel = self.net.forward_objects(d, p, torch.as_tensor(inverse), objects, forces)  # [B, 2, 3] each
+        idx = np.arange(b)[:, None]
+        k = objects.numpy()
+        tpos, tvel = fz.scale_delta(batch.after_pos[idx, k] - batch.before_pos[idx, k],
+                                    batch.after_vel[idx, k] - batch.before_vel[idx, k])  # [B, 2, 3] each
+        return _norm(dpos - tpos), _norm(dvel - tvel)  # [B, 2] each
+
+    def loss(self, batch: PredictionBatch) -> LossInfo:
+        """Paper's loss (Sec. "Position & Velocity Decoders") per sample, without training."""
+        with torch.inference_mode():
+            ep, ev = self._errors(batch)
+        ep = ep.double().numpy()
+        ev = ev.double().numpy()
+        c = self.featurizer.config
+        pos_m = ep * c.position_scale
+        vel_ms = ev * c.velocity_scale
+        return LossInfo(loss=(pos_m + vel_ms).sum(1), pos_err=pos_m.mean(1), vel_err=vel_ms.mean(1),
+                        scaled=(ep + ev).sum(1))
+
+    def train_step(self, batch: PredictionBatch) -> float:
+        """One Adam step on the batch mean of the scaled loss; returns that mean."""
+        self.net.train()
+        ep, ev = self._errors(batch)
+        loss = (ep + ev).sum(1).mean()
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if self.config.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(self.net.parameters(), self.config.grad_clip)
+        self.optimizer.step()
+        self.updates += 1
+        return float(loss.detach())
+
+    def predict(self, pos, vel, forces, frames: int = 1) -> tuple[np.ndarray, np.ndarray]:
+        """Roll out `frames` frames for every object.
+
+        pos, vel [N, 3] or [B, N, 3] (m, m/s, world frame); forces [N, 3] or [B, N, 3] in N on
+        any number of objects, applied in the first frame only (a push lasts one frame).
+        Returns the predicted (pos, vel) after `frames`, same shape as the input.
+        """
+        pos = np.asarray(pos, np.float64)
+        one = pos.ndim == 2
+        pos = pos[None] if one else pos.copy()
+        vel = np.asarray(vel, np.float64)
+        vel = vel[None] if one else vel.copy()
+        forces = np.asarray(forces, np.float64)
+        forces = np.broadcast_to(forces[None] if forces.ndim == 2 else forces, pos.shape)
+        fz = self.featurizer
+        b, n = pos.shape[:2]
+        objects = torch.arange(n).expand(b, n)  # [B, N]: every object
+        with torch.inference_mode():
+            for t in range(frames):
+                first, inverse = unique_states(pos, vel)
+                d, p = fz(pos[first], vel[first])
+                f = fz.scale_force(forces) if t == 0 else torch.zeros(b, n, 3)
+                dpos, dvel = self.net.forward_objects(d, p, torch.as_tensor(inverse), objects, f)  # [B, N, 3]
+                pos = pos + dpos.double().numpy() * fz.config.position_scale
+                vel = vel + dvel.double().numpy() * fz.config.velocity_scale
+        return (pos[0], vel[0]) if one else (pos, vel)
+
+    # -- persistence ------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(), "updates": self.updates}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.net.load_state_dict(state["net"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.updates = int(state["updates"])

@@ -1,0 +1,180 @@
+"""The agent split the way the ROS graph splits it (paper Fig. 1): a predictor and an actor.
+
+`PredictorRole` owns the graph physics network and the prediction replay buffer;
+`ActorRole` owns the object-oriented DQN (or a baseline selector), the actor
+replay buffer and the coverage matrix. The motivator between them is
+`core.motivator.Motivator`. Each role is what one node holds, so the predictor
+and actor nodes stay thin adapters and their checkpoints are independent: a
+restarted actor resumes from its own checkpoint while the predictor goes on.
+The in-process `Agent` (core.agent) composes the same parts.
+"""
+from __future__ import annotations
+
+import os
+import pathlib
+import random
+
+import numpy as np
+import torch
+
+from .actions import Choice, action_set
+from .agent import make_selector
+from .buffers import ActorBuffer, PredictionBuffer
+from .config import AgentConfig
+from .coverage import Coverage
+from .dqn import DQNLearner
+from .features import Featurizer
+from .predictor import LossInfo, Predictor, as_batch
+from .seeding import seed_everything, set_torch_threads
+
+
+def _rng_state(rng: np.random.Generator) -> dict:
+    return {"rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(), "py_rng": random.getstate()}
+
+
+def _set_rng_state(rng: np.random.Generator, state: dict) -> None:
+    rng.bit_generator.state = state["rng"]
+    torch.set_rng_state(state["torch_rng"])
+    random.setstate(state["py_rng"])
+
+
+class _Role:
+    """Shared persistence: the scene arrays, config and a state dict saved atomically."""
+
+    def __init__(self, config: AgentConfig, initial_position, radii, masses):
+        config.validate()
+        self.config = config
+        self.scene = {"initial_position": np.asarray(initial_position, np.float64),
+                      "radii": np.asarray(radii, np.float64), "masses": np.asarray(masses, np.float64)}
+        self.num_objects = len(radii)
+        self.rng = seed_everything(config.seed)
+        self.featurizer = Featurizer(initial_position, radii, masses, config.features)
+        self.interactions = 0
+
+    def matches(self, initial_position, radii, masses) -> bool:
+        """True if this role was built for the scene described by these arrays."""
+        return (len(radii) == self.num_objects
+                and np.allclose(initial_position, self.scene["initial_position"], atol=1e-6)
+                and np.allclose(radii, self.scene["radii"]) and np.allclose(masses, self.scene["masses"]))
+
+    def save(self, path) -> pathlib.Path:
+        path = pathlib.Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        state = {"kind": type(self).__name__, "config": self.config.to_dict(), "scene": self.scene,
+                 "interactions": self.interactions, **_rng_state(self.rng), **self.state_dict()}
+        tmp = path.with_suffix(path.suffix + ".tmp")
+        torch.save(state, tmp)
+        os.replace(tmp, path)  # atomic: a kill mid-save leaves the previous checkpoint intact
+        return path
+
+    @classmethod
+    def load(cls, path):
+        state = torch.load(pathlib.Path(path), weights_only=False)
+        if state.get("kind") != cls.__name__:
+            raise ValueError(f"{path}: a {state.get('kind')} checkpoint, not a {cls.__name__} one")
+        s = state["scene"]
+        role = cls(AgentConfig.from_dict(state["config"]), s["initial_position"], s["radii"], s["masses"])
+        role.load_state_dict(state)
+        role.interactions = int(state["interactions"])
+        _set_rng_state(role.rng, state)
+        return role
+
+
+class PredictorRole(_Role):
+    """The predictor node's core: loss of each new transition before training on it, store, train."""
+
+    def __init__(self, config: AgentConfig, initial_position, radii, masses):
+        super().__init__(config, initial_position, radii, masses)
+        self.predictor = Predictor(self.featurizer, config.predictor)
+        self.buffer = PredictionBuffer(config.buffers.prediction_capacity, self.num_objects)
+        self.last_train_loss = float("nan")
+
+    def evaluate(self, before_pos, before_vel, after_pos, after_vel, focus, relation, force) -> LossInfo:
+        """The paper's loss of one or many transitions under the current network (no training)."""
+        set_torch_threads(self.config.act_threads)
+        return self.predictor.loss(as_batch(before_pos, before_vel, after_pos, after_vel, focus, relation, force))
+
+    def observe(self, before_pos, before_vel, after_pos, after_vel, focus, relation, force) -> LossInfo:
+        """Loss first (so it measures how surprising the push was), then store and train."""
+        info = self.evaluate(before_pos, before_vel, after_pos, after_vel, focus, relation, force)
+        self.buffer.add(before_pos, before_vel, after_pos, after_vel, focus, relation, force)
+        self.interactions += 1
+        self.train()
+        return info
+
+    def train(self) -> float:
+        pc = self.config.predictor
+        set_torch_threads(self.config.train_threads)
+        for _ in range(pc.updates_per_step):
+            self.last_train_loss = self.predictor.train_step(self.buffer.sample(pc.batch_size, self.rng,
+                                                                                pc.include_latest))
+        return self.last_train_loss
+
+    def state_dict(self) -> dict:
+        return {"predictor": self.predictor.state_dict(), "buffer": self.buffer.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.predictor.load_state_dict(state["predictor"])
+        self.buffer.load_state_dict(state["buffer"])
+
+
+class ActorRole(_Role):
+    """The actor node's core: greedy choice, experience store, DQN training, coverage."""
+
+    def __init__(self, config: AgentConfig, initial_position, radii, masses):
+        super().__init__(config, initial_position, radii, masses)
+        self.actions = action_set(config.action_set, config.max_force)  # [A, 3] N
+        self.num_actions = len(self.actions)
+        self.coverage = Coverage(self.num_objects, self.num_actions)
+        self.learner = None
+        if config.selector in ("agent", "epsilon_greedy"):
+            dqn_cfg = config.dqn
+            if config.selector == "epsilon_greedy":
+                dqn_cfg = type(dqn_cfg).from_dict({**dqn_cfg.to_dict(), "normalize": "none",
+                                                   "epsilon": dqn_cfg.epsilon or 0.1})
+            self.learner = DQNLearner(self.featurizer, self.num_actions, dqn_cfg, config.mode == "stationary",
+                                      self.rng)
+        self.selector = make_selector(config, self.learner, self.num_objects, self.num_actions, self.rng)
+        self.buffer = (ActorBuffer(config.buffers.actor_capacity, self.num_objects, config.buffers.stratified)
+                       if self.learner else None)
+        self.last_train_loss = float("nan")
+
+    def act(self, pos, vel) -> Choice:
+        set_torch_threads(self.config.act_threads)
+        return self.selector.select(pos, vel)
+
+    def force(self, choice: Choice) -> np.ndarray:
+        return self.actions[choice[2]].copy()
+
+    def observe(self, choice, before_pos, before_vel, reward: float, after_pos, after_vel, reset: bool) -> bool:
+        """Store one experience, record coverage, train; True if the (i, r, a) triple was new."""
+        focus, relation, action = (int(c) for c in choice)
+        if self.buffer is not None:
+            self.buffer.add(before_pos, before_vel, focus, relation, action, reward, after_pos, after_vel, reset)
+        self.selector.update(Choice(focus, relation, action), reward)
+        new = self.coverage.record(focus, relation, action)
+        self.interactions += 1
+        self.train()
+        return new
+
+    def train(self) -> float:
+        if self.learner is None:
+            return self.last_train_loss
+        dc = self.learner.config
+        set_torch_threads(self.config.train_threads)
+        for _ in range(dc.updates_per_step):
+            obj, slot = self.buffer.sample_slots(dc.batch_size, self.rng, dc.include_latest)
+            self.last_train_loss = self.learner.train_step(self.buffer.get(obj, slot))
+        return self.last_train_loss
+
+    def state_dict(self) -> dict:
+        return {"learner": self.learner.state_dict() if self.learner else None,
+                "buffer": self.buffer.state_dict() if self.buffer else None,
+                "coverage": self.coverage.state_dict(), "selector": self.selector.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        if self.learner:
+            self.learner.load_state_dict(state["learner"])
+            self.buffer.load_state_dict(state["buffer"])
+        self.coverage.load_state_dict(state["coverage"])
+        self.selector.load_state_dict(state["selector"])

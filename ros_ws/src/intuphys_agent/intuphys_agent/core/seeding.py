@@ -1,0 +1,30 @@
+"""Seeding and thread settings shared by every learner (no ROS)."""
+from __future__ import annotations
+
+import random
+
+import numpy as np
+import torch
+
+
+def seed_everything(seed: int) -> np.random.Generator:
+    """Seed Python's `random`, numpy's global RNG and torch; return a fresh numpy Generator.
+
+    Library code takes its randomness from the returned Generator (passed in
+    explicitly), so two runs with the same seed on the CPU make the same choices.
+    """
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    random.seed(int(seed))
+    np.random.seed(int(seed) % (2**32))
+    torch.manual_seed(int(seed))
+    return np.random.default_rng(int(seed))
+
+
+def set_torch_threads(num_threads: int) -> None:
+    """Set torch's intra-op threads. Acting at batch 1 is all overhead: use 1 there
+    (two threads made batch-1 inference 1.2-3.5x slower, shared/perf-facts.md)."""
+    if not isinstance(num_threads, int) or num_threads < 1:
+        raise ValueError(f"num_threads must be an integer >= 1, got {num_threads!r}")
+    if torch.get_num_threads() != num_threads:
+        torch.set_num_threads(num_threads)
