@@ -177,6 +177,13 @@ class _Topic(NamedTuple):
     type_hash: str
 
 
+def _check_options(chunk_size: int, compression: str) -> None:
+    if chunk_size <= 0:
+        raise ValueError(f"chunk_size must be > 0 bytes, got {chunk_size}")
+    if compression not in COMPRESSION:
+        raise ValueError(f"compression {compression!r} is not one of {sorted(COMPRESSION)}")
+
+
 class McapWriter:
     """Writes serialized (CDR) ROS 2 messages to one MCAP file in the rosbag2 layout.
 
@@ -188,10 +195,7 @@ class McapWriter:
     def __init__(self, path: os.PathLike | str, *, chunk_size: int = 256 * 1024,
                  compression: str = "zstd", prefixes: Sequence[os.PathLike | str] = (),
                  ros_distro: str = "jazzy", bag_metadata: bool = False):
-        if chunk_size <= 0:
-            raise ValueError(f"chunk_size must be > 0 bytes, got {chunk_size}")
-        if compression not in COMPRESSION:
-            raise ValueError(f"compression {compression!r} is not one of {sorted(COMPRESSION)}")
+        _check_options(chunk_size, compression)
         self.path = pathlib.Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.chunk_size = int(chunk_size)
@@ -219,6 +223,7 @@ class McapWriter:
     def create_bag(cls, directory: os.PathLike | str, **kwargs) -> "McapWriter":
         """A rosbag2 directory `<dir>/` holding `<dir>_0.mcap` (and metadata.yaml on close).
         Refuses a directory that exists and is not empty, as `ros2 bag record` does."""
+        _check_options(kwargs.get("chunk_size", 1), kwargs.get("compression", "zstd"))
         directory = pathlib.Path(directory)
         if directory.suffix == ".mcap":
             directory = directory.with_suffix("")
@@ -444,13 +449,15 @@ def topic_counts(path: os.PathLike | str) -> Dict[str, int]:
 def ros_messages(path: os.PathLike | str, topics: Optional[Iterable[str]] = None):
     """Yield (topic, message, log_time_ns) with the messages deserialized by rclpy (imported
     here, not at module load): e.g. ros_messages(bag, ["transition"]) for offline training."""
+    import importlib
+
     from rclpy.serialization import deserialize_message
-    from rosidl_runtime_py.utilities import get_message
 
     classes = {}
     for m in read_messages(path, topics):
         if m.type_name not in classes:
-            classes[m.type_name] = get_message(m.type_name)
+            pkg, _, name = m.type_name.split("/")
+            classes[m.type_name] = getattr(importlib.import_module(f"{pkg}.msg"), name)
         yield m.topic, deserialize_message(m.data, classes[m.type_name]), m.log_time_ns
 
 

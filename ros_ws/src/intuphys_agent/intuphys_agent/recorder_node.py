@@ -1,0 +1,131 @@
+"""ROS 2 node `recorder`: every topic of the graph into one rosbag2 directory (MCAP storage).
+
+A thin adapter over intuphys_agent.mcap_log.McapWriter. Subscriptions are raw (the CDR
+bytes are written as they arrive, never deserialized) and are made once a listed topic
+has a publisher: the QoS requested follows the publishers' offers (reliable if all
+offer it, else best effort; transient local if all offer it, so the latched
+scene_state and markers are recorded), and the offers go into the channel metadata,
+as `ros2 bag record` does. Chunks are flushed when full and every `flush_period`, so
+a SIGKILL loses at most that much. SIGINT or SIGTERM: the file is finalised (summary,
+metadata.yaml), the counts per topic are logged, exit code 0.
+"""
+from __future__ import annotations
+
+import importlib
+import pathlib
+import signal
+import sys
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from .mcap_log import McapWriter, default_bag_name, qos_profile
+
+GRAPH_TOPICS = ["scene_state", "force_command", "transition", "prediction_loss", "intrinsic_reward",
+                "agent_status", "markers", "/clock"]
+PARAMETERS = {  # name: (default, description); the type is the default's type
+    "output": ("", "rosbag2 directory to create (holds <name>_0.mcap and metadata.yaml); "
+                   "empty: runs/recording-<date>-<time>"),
+    "topics": (GRAPH_TOPICS, "topics to record, relative ones resolved in the node's namespace"),
+    "chunk_size": (256 * 1024, "bytes of messages per MCAP chunk; a full chunk is written and flushed"),
+    "flush_period": (1.0, "also write the chunk in progress every this many seconds (0: only when full) [s]"),
+    "discovery_period": (0.5, "look for listed topics not yet recorded every this many seconds [s]"),
+    "compression": ("zstd", "chunk compression: zstd, lz4 or none"),
+}
+
+
+def _ns(duration) -> int:
+    return int(duration.nanoseconds)
+
+
+class RecorderNode(Node):
+    def __init__(self):
+        super().__init__("recorder")
+        p = {name: self.declare_parameter(name, default, ParameterDescriptor(description=desc)).value
+             for name, (default, desc) in PARAMETERS.items()}
+        if p["chunk_size"] <= 0 or p["discovery_period"] <= 0 or p["flush_period"] < 0:
+            raise ValueError("chunk_size and discovery_period must be > 0 and flush_period >= 0")
+        if not p["topics"]:
+            raise ValueError("topics must name at least one topic")
+        self.wanted = [self.resolve_topic_name(t) for t in p["topics"]]
+        out = pathlib.Path(p["output"] or pathlib.Path("runs") / default_bag_name())
+        self.writer = McapWriter.create_bag(out, chunk_size=p["chunk_size"], compression=p["compression"])
+        self.subs = {}
+        steady = Clock(clock_type=ClockType.STEADY_TIME)  # timers run even when /clock stands still
+        self.create_timer(p["discovery_period"], self.discover, clock=steady)
+        if p["flush_period"] > 0:
+            self.create_timer(p["flush_period"], self.writer.flush, clock=steady)
+        self.get_logger().info(f"recording {', '.join(self.wanted)} to {self.writer.path}")
+        self.discover()
+
+    def discover(self) -> None:
+        types = dict(self.get_topic_names_and_types())
+        for topic in self.wanted:
+            if topic in self.subs or topic not in types:
+                continue
+            pubs = self.get_publishers_info_by_topic(topic)
+            if not pubs:
+                continue  # wait for a publisher: its offer decides the QoS
+            type_name = types[topic][0]
+            pkg, _, name = type_name.split("/")
+            msg_class = getattr(importlib.import_module(f"{pkg}.msg"), name)
+            offers = [i.qos_profile for i in pubs]
+            qos = QoSProfile(
+                history=HistoryPolicy.KEEP_LAST, depth=max([100] + [q.depth for q in offers]),
+                reliability=(ReliabilityPolicy.RELIABLE if all(q.reliability == ReliabilityPolicy.RELIABLE
+                             for q in offers) else ReliabilityPolicy.BEST_EFFORT),
+                durability=(DurabilityPolicy.TRANSIENT_LOCAL if all(
+                    q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offers) else DurabilityPolicy.VOLATILE))
+            self.writer.add_topic(topic, type_name, [qos_profile(
+                q.history.name.lower(), q.depth, q.reliability.name.lower(), q.durability.name.lower(),
+                _ns(q.deadline), _ns(q.lifespan), q.liveliness.name.lower(), _ns(q.liveliness_lease_duration),
+                q.avoid_ros_namespace_conventions) for q in offers], type_hash=str(pubs[0].topic_type_hash))
+            self.subs[topic] = self.create_subscription(
+                msg_class, topic, lambda data, info, t=topic, n=type_name: self.on_message(t, n, data, info),
+                qos, raw=True)
+            self.get_logger().info(f"recording {topic} ({type_name}, {qos.reliability.name.lower()}, "
+                                   f"{qos.durability.name.lower()})")
+
+    def on_message(self, topic, type_name, data, info) -> None:
+        now = self.get_clock().now().nanoseconds
+        self.writer.write(topic, type_name, data, now, info.get("source_timestamp") or now)
+
+    def finish(self) -> None:
+        self.writer.close()
+        counts = ", ".join(f"{t} {n}" for t, n in self.writer.counts.items()) or "no messages"
+        self.get_logger().info(f"closed {self.writer.path}: {counts}")
+
+
+def _terminate(signum, frame):
+    raise KeyboardInterrupt  # SIGTERM ends spin like SIGINT: the finally block closes the file
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    signal.signal(signal.SIGTERM, _terminate)
+    node = None
+    try:
+        node = RecorderNode()
+        rclpy.spin(node)
+    except (ValueError, ParameterException, FileExistsError) as err:
+        print(f"[recorder] error: {err}", file=sys.stderr)
+        sys.exit(2)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)  # one clean close, even if signalled twice
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            node.finish()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,157 @@
+"""The recorder across processes: simulator + recorder started as installed executables, a
+client in this process drives interactions; SIGINT/SIGTERM finalise the bag, SIGKILL leaves
+a readable prefix."""
+import signal
+import time
+import warnings
+
+import pytest
+import yaml
+
+rclpy = pytest.importorskip("rclpy")
+from intuphys_msgs.msg import ForceCommand, SceneState, Transition  # noqa: E402
+from mcap.records import Message  # noqa: E402
+from mcap.stream_reader import StreamReader  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rosbags.highlevel import AnyReader  # noqa: E402
+
+from intuphys_agent.mcap_log import TruncatedMcapWarning, read_messages, ros_messages, topic_counts  # noqa: E402
+from rosutil import Proc, spin_until  # noqa: E402
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+@pytest.fixture(scope="module")
+def ros():
+    rclpy.init()
+    yield
+    rclpy.shutdown()
+
+
+@pytest.fixture
+def graph(ros, tmp_path):
+    """Starts a simulator and a recorder writing to tmp_path/bag; yields (client, recorder, bag)."""
+    procs = []
+    client = None
+
+    def start(*recorder_args, wait=True):
+        nonlocal client
+        procs.append(Proc("intuphys_sim", "simulator", "-p", "scene:=three_objects", log_dir=tmp_path))
+        rec = Proc("intuphys_agent", "recorder", "-p", f"output:={tmp_path / 'bag'}",
+                   "-p", "discovery_period:=0.1", *recorder_args, log_dir=tmp_path)
+        procs.append(rec)
+        client = Client()
+        if wait:
+            client.wait_ready(rec)
+        return client, rec, tmp_path / "bag"
+
+    yield start
+    if client is not None:
+        client.node.destroy_node()
+    for p in procs:
+        p.stop()
+
+
+class Client:
+    def __init__(self):
+        self.node = Node("test_client")
+        self.states, self.transitions = [], []
+        self.node.create_subscription(SceneState, "scene_state", self.states.append, LATCHED)
+        self.node.create_subscription(Transition, "transition", self.transitions.append, 100)
+        self.pub = self.node.create_publisher(ForceCommand, "force_command", 10)
+
+    def wait_ready(self, rec):
+        n = self.node
+        spin_until(n, lambda: self.states and n.count_subscribers("transition") >= 2
+                   and n.count_subscribers("force_command") >= 2 and n.count_subscribers("scene_state") >= 2
+                   and n.count_subscribers("markers") >= 1 and n.count_subscribers("/clock") >= 1,
+                   20, "the simulator and the recorder's subscriptions")
+        spin_until(n, lambda: "recording /clock" in rec.output() and "recording /force_command" in rec.output(),
+                   10, "the recorder's log of its subscriptions")
+        time.sleep(0.3)  # let the simulator's publishers match the recorder's subscriptions too
+
+    def drive(self, count):
+        for k in range(count):
+            cmd = ForceCommand(interaction_id=k, focus=k % 3, relation=(k + 1) % 3, action=k)
+            cmd.force.x, cmd.force.y = 300.0, 10.0 * k
+            self.pub.publish(cmd)
+            spin_until(self.node, lambda: len(self.transitions) > k and self.states[-1].interaction_id == k + 1,
+                       10, f"interaction {k}")
+
+
+def stop_and_read(rec, bag, sig):
+    time.sleep(0.5)  # the recorder receives the last messages
+    assert rec.stop(sig) == 0, rec.log_path.read_text()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a finalised file: no truncation warning
+        return topic_counts(bag)
+
+
+def test_sigint_finalises_a_complete_bag_with_every_message(graph):
+    c, rec, bag = graph("-p", "flush_period:=0.2")
+    c.drive(30)
+    counts = stop_and_read(rec, bag, signal.SIGINT)
+    assert counts["/transition"] == 30 and counts["/force_command"] == 30
+    assert counts["/scene_state"] == 31 and counts["/markers"] == 31  # + the latched first state
+    assert counts["/clock"] >= 30
+    # The recorded messages are exactly what the simulator sent (compared decoded: CDR padding
+    # bytes may differ between the publisher's serializer and this process's).
+    assert [m for _, m, _ in ros_messages(bag, ["transition"])] == c.transitions
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    by_topic = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
+    assert by_topic["/transition"]["message_count"] == 30
+    assert by_topic["/scene_state"]["topic_metadata"]["offered_qos_profiles"][0]["durability"] == "transient_local"
+    assert by_topic["/transition"]["topic_metadata"]["type_description_hash"].startswith("RIHS01_")
+    with AnyReader([bag]) as reader:  # rosbags checks the type hashes against the definitions
+        conn = next(x for x in reader.connections if x.topic == "/transition")
+        ids = [reader.deserialize(raw, conn.msgtype).interaction_id for _, _, raw in reader.messages([conn])]
+    assert ids == list(range(30))
+    out = rec.log_path.read_text()  # the process has ended (its log is closed)
+    assert f"closed {bag / 'bag_0.mcap'}" in out and "/transition 30" in out
+
+
+def test_sigterm_also_finalises(graph):
+    c, rec, bag = graph()
+    c.drive(5)
+    counts = stop_and_read(rec, bag, signal.SIGTERM)
+    assert counts["/transition"] == 5 and (bag / "metadata.yaml").is_file()
+    assert "closed" in rec.log_path.read_text() and "/scene_state 6" in rec.log_path.read_text()
+
+
+def test_sigkill_leaves_a_prefix_readable_up_to_the_last_flushed_chunk(graph):
+    c, rec, bag = graph("-p", "chunk_size:=4096", "-p", "flush_period:=0.0")
+    c.drive(30)
+    time.sleep(0.3)
+    rec.stop(signal.SIGKILL)
+    assert not (bag / "metadata.yaml").exists()
+    path = bag / "bag_0.mcap"
+    with pytest.warns(TruncatedMcapWarning, match="recovered"):
+        got = list(read_messages(path))
+    ids = [t.interaction_id for t in (m for _, m, _ in _deserialize(got, "/transition"))]
+    assert ids == list(range(len(ids)))  # a prefix, in order
+    # At most one chunk (4096 bytes, about 2-3 interactions of all topics) was lost.
+    assert len(ids) >= 30 - 4, ids
+    assert [m for _, m, _ in _deserialize(got, "/transition")] == c.transitions[:len(ids)]
+    # mcap's own stream reader reads the same messages, then stops at the unfinished end.
+    seen = []
+    with open(path, "rb") as f, pytest.raises(Exception):
+        for r in StreamReader(f).records:
+            if isinstance(r, Message):
+                seen.append(r.data)
+    assert seen == [m.data for m in got]
+
+
+def _deserialize(msgs, topic):
+    from rclpy.serialization import deserialize_message
+    return [(m.topic, deserialize_message(m.data, Transition), m.log_time_ns) for m in msgs if m.topic == topic]
+
+
+@pytest.mark.parametrize("args, why", [
+    (("-p", "chunk_size:=0"), "chunk_size"),
+    (("-p", "compression:=gzip"), "compression"),
+])
+def test_bad_parameters_fail_at_start_with_the_reason(ros, tmp_path, args, why):
+    rec = Proc("intuphys_agent", "recorder", "-p", f"output:={tmp_path / 'bag'}", *args, log_dir=tmp_path)
+    rec.popen.wait(20)
+    assert rec.popen.returncode == 2 and why in rec.output()
