@@ -4,16 +4,8 @@ Lockstep protocol: publish `scene_state` (the state and the interaction_id the
 node expects), wait for a `force_command` carrying that id, push, publish
 `transition`, reset if due, publish the next `scene_state`.
 
-QoS, chosen on purpose:
-- scene_state and markers: reliable, transient local, depth 1. The simulator
-  waits on the last state it published, so a subscriber that joins late (a
-  restarted actor, `ros2 topic echo` started later, RViz) must still get it.
-- transition: reliable, volatile, depth 100: every interaction is a training
-  sample and a line in the log; no subscriber should miss one in a burst.
-- force_command: reliable, volatile, depth 10.
-- /clock: reliable, depth 1 (compatible with rclpy's best-effort clock
-  subscription): nodes started with use_sim_time follow the simulation.
-Topic names are relative, so `--ros-args -r __ns:=/env0` runs several
+QoS: see intuphys_sim.qos (scene_state and markers are latched, so a late
+subscriber still gets the state the simulator waits on). Topic names are relative, so `--ros-args -r __ns:=/env0` runs several
 simulators side by side.
 """
 from __future__ import annotations
@@ -27,19 +19,14 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from .conversions import object_states, vector_array
+from .qos import CLOCK, COMMANDS, LATCHED, STREAM
 from .scenes import SceneError, load_scene
 from .world import MODES, CommandError, World, WorldConfig
-
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-STREAM = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-COMMANDS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-CLOCK = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
 
 PARAMETERS = {  # name: (default, description); the type is the default's type
     "scene": ("three_objects", "scene name (file share/intuphys_sim/scenes/<name>.yaml) or path to a scene .yaml"),

@@ -94,11 +94,14 @@ class PredictorRole(_Role):
         set_torch_threads(self.config.act_threads)
         return self.predictor.loss(as_batch(before_pos, before_vel, after_pos, after_vel, focus, relation, force))
 
+    def store(self, before_pos, before_vel, after_pos, after_vel, focus, relation, force) -> None:
+        self.buffer.add(before_pos, before_vel, after_pos, after_vel, focus, relation, force)
+        self.interactions += 1
+
     def observe(self, before_pos, before_vel, after_pos, after_vel, focus, relation, force) -> LossInfo:
         """Loss first (so it measures how surprising the push was), then store and train."""
         info = self.evaluate(before_pos, before_vel, after_pos, after_vel, focus, relation, force)
-        self.buffer.add(before_pos, before_vel, after_pos, after_vel, focus, relation, force)
-        self.interactions += 1
+        self.store(before_pos, before_vel, after_pos, after_vel, focus, relation, force)
         self.train()
         return info
 

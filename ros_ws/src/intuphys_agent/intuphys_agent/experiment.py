@@ -1,0 +1,322 @@
+"""The one-command experiment: the node graph as separate processes, live progress, a run folder.
+
+    make run ARGS="--scene six_objects --actions 75 --seed 3"
+    ros2 run intuphys_agent experiment --scene three_objects --max-interactions 2000
+    ros2 run intuphys_agent experiment --resume runs/three_objects__27__0__20261214-210000
+
+It starts what `launch/intuphys.launch.py` starts (simulator, predictor,
+motivator, actor, recorder), each its own process, or all of them in one process
+on one executor with `--composed`; shows interactions, coverage, loss and
+interactions per second; stops every process at full coverage, at the cap, on
+Ctrl-C or when a node dies; and writes `runs/<scene>__<actions>__<seed>__<time>/`:
+params.yaml (the ROS parameters used), checkpoints/, the rosbag2/MCAP recording,
+metrics.csv, coverage.png, loss.png and report.md.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import ctypes
+import datetime
+import json
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+import yaml
+
+NODES = [("intuphys_agent", "recorder"), ("intuphys_sim", "simulator"), ("intuphys_agent", "predictor"),
+         ("intuphys_agent", "motivator"), ("intuphys_agent", "actor")]
+
+
+def parse_args(argv=None):
+    ap = argparse.ArgumentParser(prog="experiment", description=__doc__.splitlines()[0])
+    ap.add_argument("--scene", default="three_objects", help="scene name (intuphys_sim scenes) [three_objects]")
+    ap.add_argument("--actions", default="27", choices=["27", "75", "9"], help="action set [27]")
+    ap.add_argument("--mode", default="stationary", choices=["stationary", "non_stationary"])
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--max-interactions", type=int, default=20000, help="interaction cap [20000]")
+    ap.add_argument("--no-stop-at-full-coverage", action="store_true", help="run to the cap")
+    ap.add_argument("--params", type=pathlib.Path, help="extra ROS parameter file (node: ros__parameters: ...)")
+    ap.add_argument("--runs-dir", type=pathlib.Path, default=pathlib.Path("runs"))
+    ap.add_argument("--resume", type=pathlib.Path, metavar="RUN_DIR", help="continue a run from its checkpoints")
+    ap.add_argument("--composed", action="store_true", help="all nodes in one process on one executor")
+    ap.add_argument("--no-record", action="store_true", help="do not start the recorder")
+    ap.add_argument("--timeout", type=float, default=0.0, help="wall-clock limit [s] (0: none)")
+    ap.add_argument("--quiet", action="store_true", help="no live progress line")
+    return ap.parse_args(argv)
+
+
+def node_params(args, run_dir: pathlib.Path, recording: pathlib.Path) -> dict:
+    """The ROS parameter file of a run, one section per node (what the launch file passes)."""
+    ckpt = str(run_dir / "checkpoints")
+    agent = {"seed": args.seed, "checkpoint_dir": ckpt}
+    params = {
+        "simulator": {"scene": args.scene, "mode": args.mode},
+        "predictor": dict(agent),
+        "motivator": dict(agent),
+        "actor": {**agent, "action_set": args.actions, "mode": args.mode, "max_interactions": args.max_interactions,
+                  "stop_at_full_coverage": not args.no_stop_at_full_coverage},
+        "recorder": {"output": str(recording)},
+    }
+    if args.params:
+        extra = yaml.safe_load(args.params.read_text()) or {}
+        for node, section in extra.items():
+            params.setdefault(node, {}).update((section or {}).get("ros__parameters", {}))
+    return {node: {"ros__parameters": p} for node, p in params.items()}
+
+
+def _die_with_parent():
+    """Child processes get SIGTERM if this runner dies, even by SIGKILL: none is left behind."""
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+    os.setpgrp()
+
+
+class Graph:
+    """The node processes of a run."""
+
+    def __init__(self, run_dir: pathlib.Path, params_file: pathlib.Path, composed: bool, record: bool):
+        self.logs = run_dir / "logs"
+        self.logs.mkdir(parents=True, exist_ok=True)
+        self.procs: dict[str, subprocess.Popen] = {}
+        nodes = [n for n in NODES if record or n[1] != "recorder"]
+        if composed:
+            names = ",".join(name for _, name in nodes)
+            self.start("graph", self.exe("intuphys_agent", "graph"), "--nodes", names, params_file)
+        else:
+            for pkg, name in nodes:
+                self.start(name, self.exe(pkg, name), None, None, params_file)
+
+    @staticmethod
+    def exe(pkg: str, name: str) -> str:
+        from ament_index_python.packages import get_package_prefix
+
+        return str(pathlib.Path(get_package_prefix(pkg)) / "lib" / pkg / name)
+
+    def start(self, name, exe, flag, value, params_file):
+        cmd = [exe] + ([flag, value] if flag else []) + ["--ros-args", "--params-file", str(params_file)]
+        log = open(self.logs / f"{name}.log", "ab")
+        self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, preexec_fn=_die_with_parent)
+
+    def dead(self) -> list[str]:
+        return [f"{n} (exit {p.returncode})" for n, p in self.procs.items() if p.poll() is not None]
+
+    def stop(self, timeout: float = 15.0) -> None:
+        # The actor first (it checkpoints), the recorder last (it records the end).
+        order = sorted(self.procs, key=lambda n: {"actor": 0, "recorder": 2}.get(n, 1))
+        for group in ([n for n in order if n == "actor"], [n for n in order if n not in ("actor", "recorder")],
+                      [n for n in order if n == "recorder"]):
+            for n in group:
+                if self.procs[n].poll() is None:
+                    self.procs[n].send_signal(signal.SIGINT)
+            deadline = time.monotonic() + timeout
+            for n in group:
+                try:
+                    self.procs[n].wait(max(0.1, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    self.procs[n].kill()
+                    self.procs[n].wait()
+
+
+class Monitor:
+    """An rclpy node in the runner that follows agent_status and prediction_loss."""
+
+    def __init__(self):
+        import rclpy
+        from intuphys_msgs.msg import AgentStatus, PredictionLoss
+        from rclpy.node import Node
+
+        self.rclpy = rclpy
+        self.node = Node("experiment_monitor")
+        self.status = []  # (wall time, AgentStatus)
+        self.losses = []  # (interaction_id, loss, position_error, velocity_error)
+        self.node.create_subscription(AgentStatus, "agent_status", lambda m: self.status.append((time.time(), m)), 100)
+        self.node.create_subscription(
+            PredictionLoss, "prediction_loss",
+            lambda m: self.losses.append((m.interaction_id, m.loss, m.position_error, m.velocity_error)), 100)
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.rclpy.spin_once(self.node, timeout_sec=max(0.0, end - time.monotonic()))
+
+
+def progress_line(status, t0: float, n0: int) -> str:
+    t, s = status
+    rate = (s.interactions - n0) / max(1e-9, t - t0)
+    return (f"interactions {s.interactions:6d} | coverage {s.action_coverage:6.1%} | triples {s.triples_tried:6.1%} "
+            f"| loss {s.mean_loss:8.4f} | reward {s.mean_reward:5.3f} | {rate:6.1f} it/s")
+
+
+def write_outputs(run_dir: pathlib.Path, args, monitor: Monitor, wall: float, outcome: str) -> dict:
+    rows = [{"wall_time": t, "interactions": s.interactions, "action_coverage": s.action_coverage,
+             "triples_tried": s.triples_tried, "mean_loss": s.mean_loss, "mean_reward": s.mean_reward,
+             "full_coverage_at": s.full_coverage_at} for t, s in monitor.status]
+    mode = "a" if args.resume and (run_dir / "metrics.csv").exists() else "w"
+    if rows:
+        with open(run_dir / "metrics.csv", mode, newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            if mode == "w":
+                w.writeheader()
+            w.writerows(rows)
+    with open(run_dir / "losses.csv", mode, newline="") as f:
+        w = csv.writer(f)
+        if mode == "w":
+            w.writerow(["interaction_id", "loss", "position_error", "velocity_error"])
+        w.writerows(monitor.losses)
+    all_rows = list(csv.DictReader(open(run_dir / "metrics.csv"))) if (run_dir / "metrics.csv").exists() else []
+    last = all_rows[-1] if all_rows else {}
+    n_obj = monitor.status[-1][1].num_objects if monitor.status else 0
+    n_act = monitor.status[-1][1].num_actions if monitor.status else int(args.actions)
+    K = n_obj * (n_obj - 1) * n_act
+    full_at = int(last.get("full_coverage_at", 0) or 0)
+    summary = {
+        "scene": args.scene, "actions": args.actions, "mode": args.mode, "seed": args.seed,
+        "outcome": outcome, "interactions": int(last.get("interactions", 0) or 0),
+        "action_coverage": float(last.get("action_coverage", 0) or 0),
+        "triples_tried": float(last.get("triples_tried", 0) or 0),
+        "full_coverage_at": full_at, "lower_bound_K": K,
+        "ratio_to_K": (full_at / K) if (full_at and K) else None,
+        "final_mean_loss": float(last.get("mean_loss", 0) or 0), "wall_seconds_this_session": round(wall, 1),
+        "composed": args.composed,
+    }
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    plots(run_dir, all_rows)
+    report(run_dir, summary)
+    return summary
+
+
+def plots(run_dir: pathlib.Path, rows) -> None:
+    if not rows:
+        return
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    x = [int(r["interactions"]) for r in rows]
+    for name, keys, ylabel in (("coverage", ("action_coverage", "triples_tried"), "fraction"),
+                               ("loss", ("mean_loss",), "mean prediction loss [m + m/s]")):
+        fig, ax = plt.subplots(figsize=(6, 3.5), dpi=110)
+        for k in keys:
+            ax.plot(x, [float(r[k]) for r in rows], label=k.replace("_", " "))
+        ax.set_xlabel("interactions")
+        ax.set_ylabel(ylabel)
+        if name == "loss":
+            ax.set_yscale("log")
+        ax.grid(alpha=0.3)
+        ax.legend()
+        ax.set_title(run_dir.name, fontsize=8)
+        fig.tight_layout()
+        fig.savefig(run_dir / f"{name}.png")
+        plt.close(fig)
+
+
+def report(run_dir: pathlib.Path, s: dict) -> None:
+    ratio = f"{s['ratio_to_K']:.2f} x K" if s["ratio_to_K"] else "-"
+    reached = (f"full action coverage after **{s['full_coverage_at']}** interactions ({ratio}, "
+               f"lower bound K = N(N-1)|A| = {s['lower_bound_K']})" if s["full_coverage_at"]
+               else f"action coverage {s['action_coverage']:.1%} (not full) after {s['interactions']} interactions")
+    text = f"""# Run {run_dir.name}
+
+- scene `{s['scene']}`, {s['actions']} actions, {s['mode']}, seed {s['seed']}{', composed' if s['composed'] else ''}
+- outcome: {s['outcome']}
+- reached: {reached}
+- triples (focus, relation, action) tried: {s['triples_tried']:.1%}
+- final mean prediction loss (last window): {s['final_mean_loss']:.5f}
+- wall time of this session: {s['wall_seconds_this_session']} s
+
+Paper (Choi & Yoon, Table 1) for comparison: 3 objects / 27 actions 770 +- 188 interactions,
+3/75 2506 +- 402, 6/27 7311 +- 2182, 6/75 25959 +- 3609, 8/27 22836 +- 2225, 8/75 coverage 0.8 at 75000.
+
+![coverage](coverage.png)
+![loss](loss.png)
+
+Files: `params.yaml` (ROS parameters of every node), `checkpoints/`, `recording*/` (rosbag2 MCAP),
+`metrics.csv` (agent_status), `losses.csv` (prediction_loss), `logs/`, `summary.json`.
+"""
+    (run_dir / "report.md").write_text(text)
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if args.resume:
+        run_dir = args.resume
+        if not (run_dir / "params.yaml").is_file():
+            sys.exit(f"experiment: --resume {run_dir}: no params.yaml there; is it a run folder?")
+        saved = json.loads((run_dir / "args.json").read_text())
+        for k in ("scene", "actions", "mode", "seed"):
+            setattr(args, k, saved[k])
+    else:
+        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+        run_dir = args.runs_dir / f"{args.scene}__{args.actions}__{args.seed}__{stamp}"
+        run_dir.mkdir(parents=True, exist_ok=False)
+        (run_dir / "args.json").write_text(json.dumps({k: str(v) if isinstance(v, pathlib.Path) else v
+                                                       for k, v in vars(args).items()}, indent=2))
+    session = len(list(run_dir.glob("recording*")))
+    recording = run_dir / (f"recording_{session}" if session else "recording")
+    params = node_params(args, run_dir, recording)
+    params_file = run_dir / ("params.yaml" if not session else f"params_{session}.yaml")
+    params_file.write_text(yaml.safe_dump(params, sort_keys=False))
+
+    import rclpy
+
+    rclpy.init()
+    monitor = Monitor()
+    print(f"experiment: {args.scene}, {args.actions} actions, {args.mode}, seed {args.seed}; "
+          f"{'composed' if args.composed else 'separate processes'}; run folder {run_dir}", flush=True)
+    graph = Graph(run_dir, params_file, args.composed, not args.no_record)
+    t_start = time.time()
+    outcome = "stopped"
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, on_term)
+    try:
+        n0, t0 = None, None
+        while True:
+            monitor.spin(0.5)
+            dead = graph.dead()
+            if dead:
+                outcome = f"node died: {', '.join(dead)} (see {run_dir / 'logs'})"
+                break
+            if monitor.status:
+                t, s = monitor.status[-1]
+                if n0 is None:
+                    n0, t0 = s.interactions, t
+                if not args.quiet:
+                    print("\r" + progress_line(monitor.status[-1], t0, n0), end="", flush=True)
+                if s.full_coverage_at and not args.no_stop_at_full_coverage:
+                    outcome = "full coverage"
+                    break
+                if s.interactions >= args.max_interactions:
+                    outcome = "interaction cap"
+                    break
+            if args.timeout and time.time() - t_start > args.timeout:
+                outcome = f"wall-clock limit {args.timeout} s"
+                break
+    except KeyboardInterrupt:
+        outcome = "interrupted"
+    finally:
+        print(flush=True)
+        graph.stop()
+        monitor.spin(0.2)
+        summary = write_outputs(run_dir, args, monitor, time.time() - t_start, outcome)
+        monitor.node.destroy_node()
+        rclpy.shutdown()
+    print(f"experiment: {outcome}; {summary['interactions']} interactions, coverage {summary['action_coverage']:.1%}"
+          + (f", full at {summary['full_coverage_at']} ({summary['ratio_to_K']:.2f} x K)" if summary["ratio_to_K"] else "")
+          + f"\nreport: {run_dir / 'report.md'}")
+    return 0 if not outcome.startswith("node died") else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

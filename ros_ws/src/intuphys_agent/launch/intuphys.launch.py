@@ -1,0 +1,50 @@
+"""The intuphys graph (paper Fig. 1): simulator, predictor, motivator, actor and recorder.
+
+    ros2 launch intuphys_agent intuphys.launch.py scene:=six_objects actions:=75
+    ros2 launch intuphys_agent intuphys.launch.py mode:=non_stationary actions:=9 seed:=3
+    ros2 launch intuphys_agent intuphys.launch.py params_file:=/path/to/my_params.yaml
+
+Every node reads the same ROS parameter file (sections keyed by node name; the
+default is share/intuphys_agent/config/intuphys.yaml); the launch arguments
+override scene, mode, action set and seed on top of it.
+"""
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.conditions import IfCondition
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch_ros.actions import Node
+from launch_ros.substitutions import FindPackageShare
+
+
+def generate_launch_description():
+    params_file = LaunchConfiguration("params_file")
+    seed = LaunchConfiguration("seed")
+    checkpoint_dir = LaunchConfiguration("checkpoint_dir")
+    agent = {"seed": seed, "checkpoint_dir": checkpoint_dir}
+    return LaunchDescription([
+        DeclareLaunchArgument("scene", default_value="three_objects",
+                              description="three_objects | six_objects | eight_objects | a scene .yaml"),
+        DeclareLaunchArgument("actions", default_value="27", description="action set: 27 | 75 | 9"),
+        DeclareLaunchArgument("mode", default_value="stationary", description="stationary | non_stationary"),
+        DeclareLaunchArgument("seed", default_value="0", description="seed of random, numpy and torch"),
+        DeclareLaunchArgument("checkpoint_dir", default_value="", description="folder for checkpoints ('' = none)"),
+        DeclareLaunchArgument("output", default_value="intuphys_recording",
+                              description="rosbag2 (MCAP) folder the recorder writes"),
+        DeclareLaunchArgument("record", default_value="true", description="start the recorder"),
+        DeclareLaunchArgument(
+            "params_file",
+            default_value=PathJoinSubstitution([FindPackageShare("intuphys_agent"), "config", "intuphys.yaml"]),
+            description="ROS parameter file for all nodes"),
+        Node(package="intuphys_sim", executable="simulator", name="simulator", output="screen",
+             parameters=[params_file, {"scene": LaunchConfiguration("scene"), "mode": LaunchConfiguration("mode")}]),
+        Node(package="intuphys_agent", executable="predictor", name="predictor", output="screen",
+             parameters=[params_file, agent]),
+        Node(package="intuphys_agent", executable="motivator", name="motivator", output="screen",
+             parameters=[params_file, agent]),
+        Node(package="intuphys_agent", executable="actor", name="actor", output="screen",
+             parameters=[params_file, {**agent, "action_set": LaunchConfiguration("actions"),
+                                       "mode": LaunchConfiguration("mode")}]),
+        Node(package="intuphys_agent", executable="recorder", name="recorder", output="screen",
+             parameters=[params_file, {"output": LaunchConfiguration("output")}],
+             condition=IfCondition(LaunchConfiguration("record"))),
+    ])
