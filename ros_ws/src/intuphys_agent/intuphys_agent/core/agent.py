@@ -81,7 +81,7 @@ class Agent:
         self.selector = make_selector(config, self.learner, n, a, self.rng)
         b = config.buffers
         self.prediction_buffer = PredictionBuffer(b.prediction_capacity, n)
-        self.actor_buffer = ActorBuffer(b.actor_capacity, n, b.stratified) if self.learner else None
+        self.actor_buffer = ActorBuffer(b.actor_capacity, n, b.stratified) if self.learner is not None else None
         self.interactions = 0
 
     # -- acting -------------------------------------------------------------------------
@@ -138,10 +138,10 @@ class Agent:
         return {
             "config": self.config.to_dict(),
             "predictor": self.predictor.state_dict(),
-            "learner": self.learner.state_dict() if self.learner else None,
+            "learner": self.learner.state_dict() if self.learner is not None else None,
             "motivator": self.motivator.state_dict(),
             "prediction_buffer": self.prediction_buffer.state_dict(),
-            "actor_buffer": self.actor_buffer.state_dict() if self.actor_buffer else None,
+            "actor_buffer": self.actor_buffer.state_dict() if self.actor_buffer is not None else None,
             "coverage": self.coverage.state_dict(),
             "selector": self.selector.state_dict(),
             "interactions": self.interactions,
@@ -152,11 +152,11 @@ class Agent:
 
     def load_state_dict(self, state: dict) -> None:
         self.predictor.load_state_dict(state["predictor"])
-        if self.learner:
+        if self.learner is not None:
             self.learner.load_state_dict(state["learner"])
         self.motivator.load_state_dict(state["motivator"])
         self.prediction_buffer.load_state_dict(state["prediction_buffer"])
-        if self.actor_buffer:
+        if self.actor_buffer is not None:
             self.actor_buffer.load_state_dict(state["actor_buffer"])
         self.coverage.load_state_dict(state["coverage"])
         self.selector.load_state_dict(state["selector"])

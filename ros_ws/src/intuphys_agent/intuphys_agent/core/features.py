@@ -85,7 +85,7 @@ class Featurizer:
                 torch.as_tensor(np.asarray(dvel), dtype=torch.float32) / c.velocity_scale)
 
     def scale_force(self, force) -> torch.Tensor:
-        return torch.as_tensor(np.asarray(force), dtype=torch.float32) / self.config.force_scale
+        return torch.as_tensor(np.array(force, dtype=np.float32)) / self.config.force_scale
 
 
 def unique_states(pos: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

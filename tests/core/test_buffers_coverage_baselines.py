@@ -1,0 +1,83 @@
+"""Replay buffers, coverage and the baselines."""
+import numpy as np
+import pytest
+
+from intuphys_agent.core import ActorBuffer, Coverage, PredictionBuffer, RandomSelector, SweepSelector, UCB1Selector
+from intuphys_agent.core.coverage import coverage_of
+
+
+def test_prediction_buffer_wraps_around():
+    buf = PredictionBuffer(5, 2)
+    for t in range(7):
+        x = np.full((2, 3), t)
+        buf.add(x, x, x + 1, x + 1, t % 2, 1 - t % 2, [t, 0, 0])
+    assert len(buf) == 5 and buf.total == 7 and buf.latest == 1
+    assert sorted(buf.force[:, 0].tolist()) == [2, 3, 4, 5, 6]  # 0 and 1 overwritten
+    s = buf.sample(64, np.random.default_rng(0), include_latest=True)
+    assert s.force[0, 0] == 6 and set(s.force[:, 0]) <= {2, 3, 4, 5, 6}
+    assert np.array_equal(s.after_pos[:, 0, 0], s.before_pos[:, 0, 0] + 1)
+    assert PredictionBuffer.bytes_per_transition(8) == 400 and PredictionBuffer.bytes_per_transition(3) == 160
+    with pytest.raises(ValueError):
+        PredictionBuffer(3, 2).sample(1, np.random.default_rng(0))
+
+
+def test_actor_buffer_stratified_frequencies_and_wrap():
+    n = 3
+    buf = ActorBuffer(30, n)  # 10 per object
+    z = np.zeros((n, 3))
+    for t in range(40):  # object 0 gets 34 experiences (wraps), objects 1 and 2 three each
+        o = 0 if t < 34 else 1 + t % 2
+        buf.add(z, z, o, (o + 1) % n, t % 5, t / 40, z, z, False, t)
+    assert buf.sizes.tolist() == [10, 3, 3] and len(buf) == 16
+    assert set(buf.transition[0].tolist()) == set(range(24, 34))  # the newest 10 of object 0
+    b = buf.sample(3000, np.random.default_rng(1))
+    np.testing.assert_array_equal(np.bincount(b.focus, minlength=n), [1000, 1000, 1000])  # stratified: even
+    flat = ActorBuffer(30, n, stratified=False)
+    for t in range(40):
+        o = 0 if t < 34 else 1 + t % 2
+        flat.add(z, z, o, (o + 1) % n, 0, 0.0, z, z, False)
+    freq = np.bincount(flat.sample(16000, np.random.default_rng(2)).focus, minlength=n) / 16000
+    np.testing.assert_allclose(freq, [10 / 16, 3 / 16, 3 / 16], atol=0.015)  # uniform over experiences
+
+
+def test_coverage_on_hand_made_m_needs_all_pairs():
+    m = np.zeros((3, 2, 4), bool)
+    m[:, :, 1] = True  # action 1 on every (focus, relation) pair
+    m[:, 0, 2] = True  # action 2 misses slot 1 of every object
+    m[0, :, 3] = True
+    assert coverage_of(m) == 0.25
+    cov = Coverage(3, 2)
+    order = [(i, j, a) for a in range(2) for i in range(3) for j in range(3) if j != i]
+    for t, c in enumerate(order):
+        assert cov.record(*c)
+        assert cov.action_coverage() == (0.5 if t >= 5 else 0.0) or t == 11
+    assert cov.full_at == 12 and cov.action_coverage() == 1.0 and cov.triple_fraction() == 1.0
+    assert not cov.record(0, 1, 0) and cov.full_at == 12
+
+
+@pytest.mark.parametrize("n, a", [(3, 27), (4, 9)])
+def test_sweep_reaches_full_coverage_in_exactly_k(n, a):
+    for sel in (SweepSelector(n, a), UCB1Selector(n, a)):
+        cov = Coverage(n, a)
+        while not cov.full:
+            c = sel.select()
+            cov.record(*c)
+            sel.update(c, 0.5)
+        assert cov.full_at == n * (n - 1) * a
+
+
+def test_uniform_random_matches_coupon_collector():
+    n, a = 3, 9
+    k = n * (n - 1) * a
+    h = sum(1 / i for i in range(1, k + 1))
+    var = k * k * sum(1 / i**2 for i in range(1, k + 1)) - k * h  # exact variance of the coupon collector
+    sel = RandomSelector(n, a, np.random.default_rng(0))
+    trials = 300
+    counts = []
+    for _ in range(trials):
+        cov = Coverage(n, a)
+        while not cov.full:
+            cov.record(*sel.select())
+        counts.append(cov.full_at)
+    assert abs(np.mean(counts) - k * h) < 4 * np.sqrt(var / trials), (np.mean(counts), k * h)
+    assert 0.6 < np.std(counts) / np.sqrt(var) < 1.4

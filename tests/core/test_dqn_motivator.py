@@ -1,0 +1,82 @@
+"""Normalized Q, greedy argmax, targets, a DQN step, and the motivator's range."""
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from intuphys_agent.core import (ActorBatch, DQNConfig, DQNLearner, Featurizer, Motivator, MotivatorConfig,
+                                 normalize_q, stationary_target, td_target)
+
+
+def test_softmax_normalization_on_hand_made_q():
+    q = torch.zeros(3, 2, 4)
+    q[1, 0, 2] = math.log(3.0)  # that entry has weight 3, the other 23 weight 1
+    nq = normalize_q(q, "all", scale_by_count=False)
+    assert torch.isclose(nq.sum(), torch.tensor(1.0))
+    assert torch.isclose(nq[1, 0, 2], torch.tensor(3.0 / 26.0)) and torch.isclose(nq[0, 0, 0], torch.tensor(1 / 26))
+    scaled = normalize_q(q, "all", scale_by_count=True)
+    torch.testing.assert_close(scaled, nq * 24)
+    per_action = normalize_q(q, "action", scale_by_count=False)
+    torch.testing.assert_close(per_action.sum(-1), torch.ones(3, 2))
+    assert torch.isclose(per_action[1, 0, 2], torch.tensor(0.5))
+    assert torch.equal(normalize_q(q, "none"), q)
+
+
+def test_greedy_argmax_gives_focus_relation_action():
+    fz = Featurizer(np.zeros((3, 3)), np.full(3, 0.05), np.ones(3))
+    learner = DQNLearner(fz, 4)
+    m = np.zeros((3, 2, 4))
+    m[2, 1, 3] = 1.0  # object 2, slot 1 = object 1, action 3
+    assert tuple(learner.greedy(m)) == (2, 1, 3)
+    m[0, 1, 0] = 2.0  # object 0, slot 1 = object 2
+    assert tuple(learner.greedy(m)) == (0, 2, 0)
+
+
+def test_targets_stationary_and_non_stationary_with_clip():
+    r = np.array([0.2, 0.5, 0.9])
+    assert np.array_equal(stationary_target(r), r)
+    y = td_target(r, reset=np.array([True, False, False]), next_max=np.array([5.0, 0.2, 0.5]), gamma=0.5)
+    np.testing.assert_allclose(y, [0.2, 0.6, 1.0])  # reset -> R; else min(1, R + gamma max Q')
+
+
+def _batch(n, b, focus, relation, action, reward, reset=None):
+    z = np.zeros((b, n, 3))
+    return ActorBatch(z, z, np.full(b, focus), np.full(b, relation), np.full(b, action), np.full(b, reward), z, z,
+                      np.zeros(b, bool) if reset is None else reset)
+
+
+def test_train_step_moves_the_trained_entry_toward_r_and_lifts_untried():
+    torch.manual_seed(0)
+    fz = Featurizer(np.c_[np.eye(3)[:, :2], np.full(3, 0.05)], np.full(3, 0.05), np.ones(3))
+    learner = DQNLearner(fz, 5, DQNConfig(hidden=16, relation_dim=8, lr=1e-2))
+    z = np.zeros((3, 3))
+    start = learner.normalized_q(z, z)
+    np.testing.assert_allclose(start, 1.0, atol=1e-6)  # zero-initialised head: every choice equal
+    for _ in range(30):
+        learner.train_step(_batch(3, 8, 1, 2, 4, 0.1))
+    after = learner.normalized_q(z, z)
+    assert after[1, 1, 4] < 0.5  # trained toward R = 0.1
+    assert after.max() > 1.0 and np.argmax(after) != np.ravel_multi_index((1, 1, 4), after.shape)
+
+
+def test_non_stationary_target_uses_next_state_q():
+    fz = Featurizer(np.zeros((3, 3)), np.full(3, 0.05), np.ones(3))
+    learner = DQNLearner(fz, 4, DQNConfig(gamma=0.5), stationary=False)
+    b = _batch(3, 2, 0, 1, 0, 0.3, reset=np.array([True, False]))
+    np.testing.assert_allclose(learner.targets(b), [0.3, min(1.0, 0.3 + 0.5 * 1.0)], atol=1e-6)
+
+
+def test_motivator_range_and_upper_bounds():
+    rng = np.random.default_rng(0)
+    losses = rng.exponential(2.0, 500)
+    m = Motivator()
+    r = np.array([m.reward(x) for x in losses])
+    assert r.min() >= 0 and r.max() <= 1 and r[0] == 1.0  # running max: R in [0, 1]
+    assert m.running_max == losses.max()
+    fixed = Motivator(MotivatorConfig(upper_bound="fixed", fixed_value=4.0))
+    assert fixed.reward(2.0) == 0.5 and fixed.reward(40.0) == 1.0  # clipped
+    none = Motivator(MotivatorConfig(upper_bound="none", clip=False, phi="sqrt"))
+    assert none.reward(9.0) == 3.0
+    with pytest.raises(ValueError):
+        m.reward(-1.0)
