@@ -23,6 +23,11 @@ setup(
     entry_points={
         "console_scripts": [
             "recorder = intuphys_agent.recorder_node:main",
+            "predictor = intuphys_agent.predictor_node:main",
+            "motivator = intuphys_agent.motivator_node:main",
+            "actor = intuphys_agent.actor_node:main",
+            "graph = intuphys_agent.composed:main",
+            "experiment = intuphys_agent.experiment:main",
         ],
     },
 )

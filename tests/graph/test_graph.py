@@ -1,0 +1,167 @@
+"""End to end: the real graph in separate processes (localhost only, this test's domain id).
+
+The experiment runner is started as the installed `experiment` executable, so
+this is exactly what `make run` does, on a small cap.
+"""
+import json
+import pathlib
+import signal
+import subprocess
+import time
+
+import numpy as np
+import pytest
+import yaml
+
+rclpy = pytest.importorskip("rclpy")
+from mcap.reader import make_reader  # noqa: E402
+from mcap_ros2.decoder import DecoderFactory  # noqa: E402
+from rosbags.highlevel import AnyReader  # noqa: E402
+
+from intuphys_agent.mcap_log import read_messages, topic_counts  # noqa: E402
+from rosutil import Proc, executable, spin_until  # noqa: E402
+
+TOPICS = ["/scene_state", "/force_command", "/transition", "/prediction_loss", "/intrinsic_reward",
+          "/agent_status", "/markers", "/clock"]
+
+
+def experiment(tmp_path, *args, timeout=240):
+    cmd = [str(executable("intuphys_agent", "experiment")), "--runs-dir", str(tmp_path), "--quiet", *args]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    assert out.returncode == 0, out.stdout + out.stderr
+    (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir()]
+    return run_dir, out.stdout
+
+
+def csv_rows(path):
+    import csv
+
+    return list(csv.DictReader(open(path)))
+
+
+@pytest.fixture(scope="module")
+def run300(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("e2e")
+    return experiment(tmp, "--max-interactions", "300", "--seed", "1")
+
+
+def test_run_folder_is_complete(run300):
+    run_dir, stdout = run300
+    for name in ("params.yaml", "metrics.csv", "losses.csv", "coverage.png", "loss.png", "report.md",
+                 "summary.json", "checkpoints/actor.pt", "checkpoints/predictor.pt", "checkpoints/motivator.pt",
+                 "recording/metadata.yaml"):
+        assert (run_dir / name).exists(), name
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["interactions"] == 300 and summary["outcome"] == "interaction cap"
+    params = yaml.safe_load((run_dir / "params.yaml").read_text())
+    assert params["actor"]["ros__parameters"]["seed"] == 1
+    assert "report:" in stdout
+
+
+def test_coverage_rises_and_loss_falls(run300):
+    run_dir, _ = run300
+    rows = csv_rows(run_dir / "metrics.csv")
+    triples = [float(r["triples_tried"]) for r in rows]
+    assert triples[-1] > triples[0] and triples[-1] > 0.5
+    assert np.all(np.diff(triples) >= 0), "coverage never goes down"
+    losses = [float(r["loss"]) for r in csv_rows(run_dir / "losses.csv")]
+    assert len(losses) == 300
+    assert np.mean(losses[-50:]) < 0.5 * np.mean(losses[:50])
+
+
+def test_mcap_holds_every_topic_with_matching_counts(run300):
+    run_dir, _ = run300
+    counts = topic_counts(run_dir / "recording")
+    assert set(TOPICS) <= set(counts)
+    for topic in ("/force_command", "/transition", "/prediction_loss", "/intrinsic_reward"):
+        assert counts[topic] == 300, (topic, counts)
+    assert counts["/scene_state"] == 301  # the initial state, then one per interaction
+    ids = [m.interaction_id for m in _decode(run_dir, "/transition")]
+    assert ids == list(range(300)), "no transition lost or repeated"
+
+
+def _decode(run_dir, topic):
+    (mcap_file,) = (run_dir / "recording").glob("*.mcap")
+    with open(mcap_file, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        return [m for _, _, _, m in reader.iter_decoded_messages(topics=[topic])]
+
+
+def test_mcap_decodes_with_mcap_ros2_and_rosbags(run300):
+    run_dir, _ = run300
+    rewards = _decode(run_dir, "/intrinsic_reward")
+    assert all(0.0 <= r.reward <= 1.0 for r in rewards)
+    with AnyReader([run_dir / "recording"]) as reader:
+        conns = [c for c in reader.connections if c.topic == "/transition"]
+        msgs = [reader.deserialize(raw, c.msgtype) for c, _, raw in reader.messages(connections=conns)]
+    assert len(msgs) == 300 and len(msgs[0].before) == 3
+    assert msgs[5].command.interaction_id == 5
+
+
+def test_resume_continues_without_repeating_coverage(tmp_path):
+    run_dir, _ = experiment(tmp_path, "--max-interactions", "120")
+    first = csv_rows(run_dir / "metrics.csv")
+    run_dir2, _ = experiment(tmp_path, "--resume", str(run_dir), "--max-interactions", "200")
+    assert run_dir2 == run_dir
+    rows = csv_rows(run_dir / "metrics.csv")
+    after = rows[len(first):]
+    assert int(after[0]["interactions"]) > 120, "the actor resumed its interaction count"
+    assert float(after[0]["triples_tried"]) >= float(first[-1]["triples_tried"])
+    assert int(rows[-1]["interactions"]) == 200
+    assert "resumed from" in (run_dir / "logs" / "actor.log").read_text()
+
+
+@pytest.fixture(scope="module")
+def ros():
+    rclpy.init()
+    yield
+    rclpy.shutdown()
+
+
+def test_actor_killed_and_restarted_the_loop_goes_on(ros, tmp_path):
+    """SIGKILL the actor mid-run, restart it: no deadlock, nothing recorded is lost."""
+    from intuphys_msgs.msg import AgentStatus
+    from rclpy.node import Node
+
+    params = tmp_path / "params.yaml"
+    ckpt = tmp_path / "ckpt"
+    params.write_text(yaml.safe_dump({
+        "actor": {"ros__parameters": {"checkpoint_dir": str(ckpt), "checkpoint_every": 20, "reward_timeout": 1.0}},
+        "predictor": {"ros__parameters": {"checkpoint_dir": str(ckpt)}},
+        "recorder": {"ros__parameters": {"output": str(tmp_path / "bag")}},
+    }))
+    procs = {}
+
+    def start(pkg, name):
+        procs[name] = Proc(pkg, name, "--params-file", str(params), log_dir=tmp_path)
+
+    node = Node("fault_monitor")
+    status = []
+    node.create_subscription(AgentStatus, "agent_status", status.append, 100)
+    try:
+        for pkg, name in [("intuphys_agent", "recorder"), ("intuphys_sim", "simulator"),
+                          ("intuphys_agent", "predictor"), ("intuphys_agent", "motivator"), ("intuphys_agent", "actor")]:
+            start(pkg, name)
+        spin_until(node, lambda: status and status[-1].interactions >= 60, 60, "60 interactions")
+        procs["actor"].stop(signal.SIGKILL)
+        killed_at = status[-1].interactions
+        time.sleep(1.0)
+        start("intuphys_agent", "actor")
+        spin_until(node, lambda: status[-1].interactions >= killed_at + 60, 60, "60 more interactions after restart")
+        log = procs["actor"].output()
+        assert "resumed from" in log
+        # It resumed from the last checkpoint (every 20), not from zero.
+        resumed = [s.interactions for s in status if s.interactions < killed_at]
+        assert not resumed or min(s.interactions for s in status[len(status) - 60:]) >= 40
+    finally:
+        for name in ("actor", "motivator", "predictor", "simulator"):
+            if name in procs:
+                procs[name].stop()
+        procs["recorder"].stop()
+        node.destroy_node()
+    msgs = list(read_messages(tmp_path / "bag", topics=["/transition"]))
+    from rclpy.serialization import deserialize_message
+    from intuphys_msgs.msg import Transition
+
+    ids = [deserialize_message(m.data, Transition).interaction_id for m in msgs]
+    assert ids == list(range(len(ids))) and len(ids) >= killed_at + 60, "every transition recorded, in order"
