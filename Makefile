@@ -4,7 +4,7 @@
 # workspace overlay, and DDS discovery kept on this host.
 SHELL := /bin/bash
 ENV := . scripts/env.sh &&
-# Extra options for `make run`, e.g. make run ARGS="--scene six_objects --actions 75"
+# Extra options, e.g. make run ARGS="--scene six_objects --actions 75 --seed 3"
 ARGS ?=
 
 .PHONY: help setup run test bench clean
@@ -19,13 +19,14 @@ setup:
 	@bash scripts/setup.sh
 
 run: setup
-	@$(ENV) python scripts/run.py $(ARGS)
+	@$(ENV) python -m intuphys_agent.experiment $(ARGS)
 
 test: setup
 	@$(ENV) python -m pytest tests
 
 bench: setup
-	@$(ENV) python benchmarks/bench_world.py
+	@$(ENV) python benchmarks/bench_world.py $(ARGS)
+	@$(ENV) python benchmarks/bench_graph.py $(ARGS)
 
 clean:
 	rm -rf .venv ros_ws/build ros_ws/install ros_ws/log ros_ws/.intuphys-build

@@ -118,50 +118,83 @@ def ros():
     rclpy.shutdown()
 
 
+class LiveGraph:
+    """The five nodes as separate processes from one params file, and a monitor of agent_status."""
+
+    ORDER = [("intuphys_agent", "recorder"), ("intuphys_sim", "simulator"), ("intuphys_agent", "predictor"),
+             ("intuphys_agent", "motivator"), ("intuphys_agent", "actor")]
+
+    def __init__(self, tmp_path):
+        from intuphys_msgs.msg import AgentStatus
+        from rclpy.node import Node
+
+        self.tmp = tmp_path
+        self.params = tmp_path / "params.yaml"
+        ckpt = str(tmp_path / "ckpt")
+        self.params.write_text(yaml.safe_dump({
+            "actor": {"ros__parameters": {"checkpoint_dir": ckpt, "checkpoint_every": 20, "reward_timeout": 1.0}},
+            "predictor": {"ros__parameters": {"checkpoint_dir": ckpt, "checkpoint_every": 20}},
+            "recorder": {"ros__parameters": {"output": str(tmp_path / "bag")}},
+        }))
+        self.procs = {}
+        self.node = Node("fault_monitor")
+        self.status = []
+        self.node.create_subscription(AgentStatus, "agent_status", self.status.append, 100)
+        for pkg, name in self.ORDER:
+            self.start(pkg, name)
+
+    def start(self, pkg, name):
+        self.procs[name] = Proc(pkg, name, "--params-file", str(self.params), log_dir=self.tmp)
+
+    def wait_for(self, n, what):
+        spin_until(self.node, lambda: self.status and self.status[-1].interactions >= n, 60, what)
+        return self.status[-1].interactions
+
+    def stop(self):
+        for name in ("actor", "motivator", "predictor", "simulator", "recorder"):
+            if name in self.procs:
+                self.procs[name].stop()
+        self.node.destroy_node()
+
+    def transition_ids(self):
+        from intuphys_msgs.msg import Transition
+        from rclpy.serialization import deserialize_message
+
+        return [deserialize_message(m.data, Transition).interaction_id
+                for m in read_messages(self.tmp / "bag", topics=["/transition"])]
+
+
 def test_actor_killed_and_restarted_the_loop_goes_on(ros, tmp_path):
     """SIGKILL the actor mid-run, restart it: no deadlock, nothing recorded is lost."""
-    from intuphys_msgs.msg import AgentStatus
-    from rclpy.node import Node
-
-    params = tmp_path / "params.yaml"
-    ckpt = tmp_path / "ckpt"
-    params.write_text(yaml.safe_dump({
-        "actor": {"ros__parameters": {"checkpoint_dir": str(ckpt), "checkpoint_every": 20, "reward_timeout": 1.0}},
-        "predictor": {"ros__parameters": {"checkpoint_dir": str(ckpt)}},
-        "recorder": {"ros__parameters": {"output": str(tmp_path / "bag")}},
-    }))
-    procs = {}
-
-    def start(pkg, name):
-        procs[name] = Proc(pkg, name, "--params-file", str(params), log_dir=tmp_path)
-
-    node = Node("fault_monitor")
-    status = []
-    node.create_subscription(AgentStatus, "agent_status", status.append, 100)
+    g = LiveGraph(tmp_path)
     try:
-        for pkg, name in [("intuphys_agent", "recorder"), ("intuphys_sim", "simulator"),
-                          ("intuphys_agent", "predictor"), ("intuphys_agent", "motivator"), ("intuphys_agent", "actor")]:
-            start(pkg, name)
-        spin_until(node, lambda: status and status[-1].interactions >= 60, 60, "60 interactions")
-        procs["actor"].stop(signal.SIGKILL)
-        killed_at = status[-1].interactions
+        killed_at = g.wait_for(60, "60 interactions")
+        g.procs["actor"].stop(signal.SIGKILL)
         time.sleep(1.0)
-        start("intuphys_agent", "actor")
-        spin_until(node, lambda: status[-1].interactions >= killed_at + 60, 60, "60 more interactions after restart")
-        log = procs["actor"].output()
+        g.start("intuphys_agent", "actor")
+        g.wait_for(killed_at + 60, "60 more interactions after the restart")
+        log = g.procs["actor"].output()
         assert "resumed from" in log
-        # It resumed from the last checkpoint (every 20), not from zero.
-        resumed = [s.interactions for s in status if s.interactions < killed_at]
-        assert not resumed or min(s.interactions for s in status[len(status) - 60:]) >= 40
+        # It resumed from its last checkpoint (every 20 interactions), not from zero.
+        after = [s.interactions for s in g.status[g.status.index(next(s for s in g.status if s.interactions
+                                                                        >= killed_at)) + 1:]]
+        assert min(after) >= killed_at - 20
     finally:
-        for name in ("actor", "motivator", "predictor", "simulator"):
-            if name in procs:
-                procs[name].stop()
-        procs["recorder"].stop()
-        node.destroy_node()
-    msgs = list(read_messages(tmp_path / "bag", topics=["/transition"]))
-    from rclpy.serialization import deserialize_message
-    from intuphys_msgs.msg import Transition
-
-    ids = [deserialize_message(m.data, Transition).interaction_id for m in msgs]
+        g.stop()
+    ids = g.transition_ids()
     assert ids == list(range(len(ids))) and len(ids) >= killed_at + 60, "every transition recorded, in order"
+
+
+def test_predictor_killed_the_actor_detects_it_and_goes_on(ros, tmp_path):
+    """A lost reward (the predictor dies with the transition in hand): logged, recovered, no deadlock."""
+    g = LiveGraph(tmp_path)
+    try:
+        n = g.wait_for(40, "40 interactions")
+        g.procs["predictor"].stop(signal.SIGKILL)
+        spin_until(g.node, lambda: "going on without it" in g.procs["actor"].output(), 20,
+                   "the actor's log line about the missing reward")
+        g.start("intuphys_agent", "predictor")
+        g.wait_for(n + 40, "40 more interactions with the restarted predictor")
+        assert "resumed from" in g.procs["predictor"].output()
+    finally:
+        g.stop()

@@ -184,12 +184,22 @@ def write_outputs(run_dir: pathlib.Path, args, monitor: Monitor, wall: float, ou
         "full_coverage_at": full_at, "lower_bound_K": K,
         "ratio_to_K": (full_at / K) if (full_at and K) else None,
         "final_mean_loss": float(last.get("mean_loss", 0) or 0), "wall_seconds_this_session": round(wall, 1),
+        "interactions_per_second": rate(monitor.status),
         "composed": args.composed,
     }
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     plots(run_dir, all_rows)
     report(run_dir, summary)
     return summary
+
+
+def rate(status) -> float | None:
+    """Interactions per second of this session, first to last status (startup excluded)."""
+    if len(status) < 2:
+        return None
+    top = max(s.interactions for _, s in status)
+    (t0, s0), (t1, s1) = status[0], next(x for x in status if x[1].interactions == top)
+    return round((s1.interactions - s0.interactions) / max(1e-9, t1 - t0), 2)
 
 
 def plots(run_dir: pathlib.Path, rows) -> None:
