@@ -138,8 +138,10 @@ class DQNConfig(_Config):
     """Adam learning rate."""
     batch_size: int = 1024
     """Experiences per training step (paper: 1024)."""
-    updates_per_step: int = 1
-    """Training steps per interaction."""
+    updates_per_step: int = 5
+    """Training steps per interaction. Cheap in the stationary problem (one state, encoded once), and
+    the exploration depends on it: each tried choice must fall below the untried ones before the next
+    greedy pick (3 -> 1.63 K, 5 -> 1.34 K mean to full coverage, 3 objects / 27 actions, 4 seeds)."""
     normalize: str = "all"
     """Softmax set of the normalized Q (paper Eq. normQ): 'all' = over every (i, r, a) the agent can
     choose, 'action' = over the action set of each (i, r), 'none' = raw Q (the epsilon-greedy baseline)."""
