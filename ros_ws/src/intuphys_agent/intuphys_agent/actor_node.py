@@ -76,6 +76,9 @@ class ActorNode(Node):
         if self.state is not None and msg.interaction_id < self.state.interaction_id:
             self.get_logger().warning(f"the simulator restarted (expects interaction {msg.interaction_id}); following it")
             self.pending, self.next_states, self.last_sent = None, {}, -1
+        if self.state is None and msg.mode != self.config.mode:
+            self.get_logger().warning(f"the simulator runs mode {msg.mode!r} but this actor's targets are for "
+                                      f"{self.config.mode!r}; set the actor's `mode` parameter to match")
         self.state = msg
         self.next_states[msg.interaction_id] = arrays(msg.objects)
         self.step()
