@@ -28,6 +28,7 @@ setup(
             "actor = intuphys_agent.actor_node:main",
             "graph = intuphys_agent.composed:main",
             "experiment = intuphys_agent.experiment:main",
+            "train_offline = intuphys_agent.train_offline:main",
         ],
     },
 )

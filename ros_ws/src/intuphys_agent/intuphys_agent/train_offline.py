@@ -1,0 +1,250 @@
+"""Offline training of the predictor from recorded `transition` messages (MCAP / rosbag2 runs).
+
+    ros2 run intuphys_agent train_offline --bag runs/three_objects__27__0__20261214-210000 --epochs 20
+    make train-offline ARGS="--bag runs/<run> --bag other.mcap --out predictor.pt"
+
+Reads every /transition of the given bags (a run folder, its recording/ folder or a
+.mcap file), splits them at random into train and validation sets (`--val-fraction`,
+seeded), trains the predictor (the core's graph physics network, the paper's loss)
+for `--epochs` passes over the training set in minibatches, and saves a
+PredictorRole checkpoint: the format the predictor node loads with its
+`initial_checkpoint` parameter. It prints the 1-frame validation position [m] and
+velocity [m/s] errors of the initial (untrained, or `--init`) predictor and of the
+trained one.
+
+Bad inputs: a missing, empty, corrupt or foreign (not ros2/cdr MCAP) file, or a bag
+without transitions, stops with an error that names the file; a truncated file
+(recorder killed) is used up to its readable prefix, with a warning.
+
+Decoding uses rclpy's deserializer on the CDR bytes read by the ROS-free
+`mcap_log` reader (no ROS graph, no node); the arrays and the training are
+ROS-free (`load_transitions` returns numpy, `train` takes a PredictionBatch).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+import time
+import warnings
+
+import numpy as np
+
+from .core.config import AgentConfig
+from .core.predictor import PredictionBatch
+from .core.seeding import set_torch_threads
+from .mcap_log import McapError, TruncatedMcapWarning, read_messages
+
+
+class OfflineDataError(ValueError):
+    """Inputs that cannot be trained on; the message names the file."""
+
+
+def _bag_path(path: pathlib.Path) -> pathlib.Path:
+    """A run folder (with recording/), a bag folder or a .mcap file."""
+    if path.is_dir() and (path / "recording").is_dir():
+        return path / "recording"
+    return path
+
+
+def _scene_name(path: pathlib.Path) -> str | None:
+    for params in (path / "params.yaml", path.parent / "params.yaml"):
+        if params.is_file():
+            try:
+                import yaml
+
+                return yaml.safe_load(params.read_text())["simulator"]["ros__parameters"]["scene"]
+            except Exception:  # noqa: BLE001 - the name is only a label
+                return None
+    return None
+
+
+def _decode(data: bytes):
+    from intuphys_msgs.msg import Transition
+    from rclpy.serialization import deserialize_message
+
+    return deserialize_message(data, Transition)
+
+
+def read_transitions(path, warn=None) -> dict:
+    """Arrays of every /transition in one bag: before/after pos, vel [T, N, 3], focus, relation,
+    action [T], force [T, 3], scene arrays, and how many messages were truncated away (warnings)."""
+    from intuphys_sim.conversions import arrays
+
+    given = pathlib.Path(path)
+    bag = _bag_path(given)
+    if not bag.exists():
+        raise OfflineDataError(f"{given}: no such file or directory")
+    rows = []
+    scene = None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", TruncatedMcapWarning)
+        for m in read_messages(bag, ["transition"]):
+            if m.type_name and m.type_name != "intuphys_msgs/msg/Transition":
+                raise OfflineDataError(f"{bag}: topic {m.topic} has type {m.type_name}, "
+                                       "expected intuphys_msgs/msg/Transition")
+            try:
+                msg = _decode(m.data)
+            except Exception as err:  # noqa: BLE001
+                raise OfflineDataError(f"{bag}: a /transition message at log time {m.log_time_ns} ns "
+                                       f"does not decode as intuphys_msgs/msg/Transition ({err})") from None
+            b, a = arrays(msg.before), arrays(msg.after)
+            if scene is None:
+                scene = {"initial_position": b["initial_position"], "radii": b["radius"], "masses": b["mass"]}
+            elif len(b["radius"]) != len(scene["radii"]):
+                raise OfflineDataError(f"{bag}: transitions of scenes with different object counts")
+            c = msg.command
+            rows.append((b["position"], b["velocity"], a["position"], a["velocity"], c.focus, c.relation, c.action,
+                         (c.force.x, c.force.y, c.force.z)))
+    notes = [str(w.message) for w in caught if issubclass(w.category, TruncatedMcapWarning)]
+    for note in notes:
+        (warn or (lambda s: print(f"warning: {s}", file=sys.stderr)))(note)
+    if not rows:
+        raise OfflineDataError(f"{bag}: no /transition messages (not a recording of the intuphys graph?)")
+    bp, bv, ap, av, fo, re, ac, fc = zip(*rows)
+    return {"path": str(bag), "scene_name": _scene_name(given if given.is_dir() else given.parent),
+            "before_pos": np.stack(bp), "before_vel": np.stack(bv), "after_pos": np.stack(ap),
+            "after_vel": np.stack(av), "focus": np.array(fo, np.int64), "relation": np.array(re, np.int64),
+            "action": np.array(ac, np.int64), "force": np.array(fc, np.float64), "scene": scene,
+            "truncated": bool(notes)}
+
+
+def load_transitions(paths, warn=None) -> tuple[PredictionBatch, dict, list[dict]]:
+    """All transitions of several bags of one scene: (batch, scene arrays, per-bag info)."""
+    parts, infos, scene = [], [], None
+    for p in paths:
+        d = read_transitions(p, warn)
+        if scene is None:
+            scene = d["scene"]
+        elif not (len(d["scene"]["radii"]) == len(scene["radii"])
+                  and np.allclose(d["scene"]["initial_position"], scene["initial_position"], atol=1e-6)
+                  and np.allclose(d["scene"]["radii"], scene["radii"])
+                  and np.allclose(d["scene"]["masses"], scene["masses"])):
+            raise OfflineDataError(f"{d['path']}: recorded in a different scene than {infos[0]['path']}")
+        parts.append(d)
+        infos.append({"path": d["path"], "transitions": len(d["focus"]), "truncated": d["truncated"],
+                      "scene_name": d["scene_name"]})
+    cat = {k: np.concatenate([d[k] for d in parts]) for k in
+           ("before_pos", "before_vel", "after_pos", "after_vel", "focus", "relation", "force")}
+    batch = PredictionBatch(cat["before_pos"], cat["before_vel"], cat["after_pos"], cat["after_vel"], cat["focus"],
+                            cat["relation"], cat["force"])
+    return batch, scene, infos
+
+
+def subset(batch: PredictionBatch, idx: np.ndarray) -> PredictionBatch:
+    return PredictionBatch(*(np.asarray(a)[idx] for a in batch))
+
+
+def split(batch: PredictionBatch, val_fraction: float, seed: int) -> tuple[PredictionBatch, PredictionBatch]:
+    """Random train/validation split (seeded); at least one transition on each side."""
+    t = len(batch.focus)
+    if t < 2:
+        raise OfflineDataError(f"need at least 2 transitions to split, got {t}")
+    perm = np.random.default_rng(seed).permutation(t)
+    n_val = min(t - 1, max(1, int(round(val_fraction * t))))
+    return subset(batch, np.sort(perm[n_val:])), subset(batch, np.sort(perm[:n_val]))
+
+
+def train(predictor, train_set: PredictionBatch, epochs: int, batch_size: int, seed: int,
+          progress: bool = True, desc: str = "train") -> list[float]:
+    """`epochs` shuffled passes of minibatch Adam steps (Predictor.train_step); returns the mean
+    scaled training loss of each epoch."""
+    from tqdm import tqdm
+
+    rng = np.random.default_rng(seed)
+    t = len(train_set.focus)
+    steps = max(1, -(-t // batch_size))
+    history = []
+    bar = tqdm(total=epochs * steps, desc=desc, unit="step", disable=not progress, file=sys.stderr)
+    for _ in range(epochs):
+        perm = rng.permutation(t)
+        losses = []
+        for s in range(steps):
+            idx = perm[s * batch_size:(s + 1) * batch_size]
+            losses.append(predictor.train_step(subset(train_set, idx)))
+            bar.update(1)
+        history.append(float(np.mean(losses)))
+        bar.set_postfix(loss=f"{history[-1]:.4f}")
+    bar.close()
+    return history
+
+
+def parse_args(argv=None):
+    ap = argparse.ArgumentParser(prog="train_offline", description=__doc__.splitlines()[0])
+    ap.add_argument("--bag", action="append", required=True, type=pathlib.Path, metavar="RUN_DIR_OR_MCAP",
+                    help="a run folder, rosbag2 folder or .mcap file (repeatable)")
+    ap.add_argument("--epochs", type=int, default=20, help="passes over the training set [20]")
+    ap.add_argument("--val-fraction", type=float, default=0.2, help="share kept for validation [0.2]")
+    ap.add_argument("--batch-size", type=int, default=256, help="transitions per Adam step [256]")
+    ap.add_argument("--lr", type=float, default=None, help="Adam learning rate [the config's, 1e-3]")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the split, shuffling and network init [0]")
+    ap.add_argument("--out", type=pathlib.Path, default=pathlib.Path("predictor_offline.pt"),
+                    help="checkpoint to write (PredictorRole format) [predictor_offline.pt]")
+    ap.add_argument("--init", type=pathlib.Path, help="start from this PredictorRole checkpoint")
+    ap.add_argument("--json", type=pathlib.Path, help="also write the numbers here")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = ap.parse_args(argv)
+    if args.epochs < 0 or args.batch_size < 1 or not 0.0 < args.val_fraction < 1.0:
+        ap.error("need --epochs >= 0, --batch-size >= 1 and 0 < --val-fraction < 1")
+    return args
+
+
+def run(args) -> dict:
+    from .core.roles import PredictorRole
+    from .evaluation import batch_errors
+
+    t0 = time.perf_counter()
+    batch, scene, infos = load_transitions(args.bag)
+    train_set, val_set = split(batch, args.val_fraction, args.seed)
+    if args.init:
+        if not args.init.is_file():
+            raise OfflineDataError(f"{args.init}: no such checkpoint")
+        try:
+            role = PredictorRole.load(args.init)
+        except Exception as err:  # noqa: BLE001
+            raise OfflineDataError(f"{args.init}: not a PredictorRole checkpoint ({err})") from None
+        if not role.matches(scene["initial_position"], scene["radii"], scene["masses"]):
+            raise OfflineDataError(f"{args.init}: checkpoint of another scene than {infos[0]['path']}")
+    else:
+        data = {"seed": args.seed, "scene": infos[0]["scene_name"] or "recorded"}
+        if args.lr:
+            data["predictor.lr"] = args.lr
+        role = PredictorRole(AgentConfig.from_dict(data), scene["initial_position"], scene["radii"], scene["masses"])
+    set_torch_threads(role.config.train_threads)
+    before = batch_errors(role.predictor, val_set)
+    history = train(role.predictor, train_set, args.epochs, args.batch_size, args.seed, not args.no_progress)
+    after = batch_errors(role.predictor, val_set)
+    # The checkpoint holds what was learned from: the training transitions go into the role's buffer.
+    for k in range(len(train_set.focus)):
+        role.store(*(a[k] for a in train_set))
+    role.save(args.out)
+    out = {"bags": infos, "transitions": len(batch.focus), "train": len(train_set.focus), "val": len(val_set.focus),
+           "epochs": args.epochs, "batch_size": args.batch_size, "seed": args.seed, "init": str(args.init or ""),
+           "before": before, "after": after, "train_loss": history, "out": str(args.out),
+           "seconds": time.perf_counter() - t0}
+    print(f"{out['transitions']} transitions from {len(infos)} bag(s): {out['train']} train, {out['val']} validation")
+    label = "initial (--init)" if args.init else "untrained"
+    print(f"validation 1-frame error, {label}: position {before['pos_err_m']:.5f} m, "
+          f"velocity {before['vel_err_ms']:.4f} m/s")
+    print(f"validation 1-frame error, after {args.epochs} epochs: position {after['pos_err_m']:.5f} m, "
+          f"velocity {after['vel_err_ms']:.4f} m/s")
+    print(f"checkpoint: {args.out} (predictor node: -p initial_checkpoint:={args.out})")
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(out, indent=1))
+    return out
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    try:
+        run(args)
+    except (McapError, OfflineDataError) as err:
+        print(f"train_offline: error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
