@@ -93,7 +93,7 @@ def test_sigint_finalises_a_complete_bag_with_every_message(graph):
     c.drive(30)
     counts = stop_and_read(rec, bag, signal.SIGINT)
     assert counts["/transition"] == 30 and counts["/force_command"] == 30
-    assert counts["/scene_state"] == 31 and counts["/markers"] == 31  # + the latched first state
+    assert (counts["/scene_state"], counts["/markers"]) == (31, 31), counts  # + the latched first state
     assert counts["/clock"] >= 30
     # The recorded messages are exactly what the simulator sent (compared decoded: CDR padding
     # bytes may differ between the publisher's serializer and this process's).

@@ -29,7 +29,7 @@ actor:
     selector: agent
     max_interactions: 75000
     stop_at_full_coverage: false
-    reward_timeout: 5.0
+    reward_timeout: 10.0
     dqn.batch_size: 1024
     buffers.actor_capacity: 100000
 

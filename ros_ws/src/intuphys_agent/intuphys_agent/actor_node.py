@@ -28,7 +28,7 @@ from .node_common import checkpoint_path, declare_agent_config, declare_common, 
 PARAMETERS = {
     "max_interactions": (75000, "stop acting after this many interactions (paper's cap: 75000)"),
     "stop_at_full_coverage": (False, "stop acting once action coverage reaches 1"),
-    "reward_timeout": (5.0, "seconds to wait for a reward before the watchdog acts [s]"),
+    "reward_timeout": (10.0, "seconds to wait for a reward before the watchdog acts [s]"),
     "status_window": (100, "interactions averaged in agent_status mean_loss / mean_reward"),
 }
 

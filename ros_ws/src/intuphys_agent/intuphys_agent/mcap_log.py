@@ -25,6 +25,7 @@ This module does not import rclpy (`ros_messages` imports it when called).
 from __future__ import annotations
 
 import datetime
+import json
 import os
 import pathlib
 import re
@@ -101,6 +102,19 @@ def _dependencies(text: str, package: str) -> List[str]:
         pkg, _, name = _split_type(base, package)
         deps.add(f"{pkg}/{name}")
     return sorted(deps)
+
+
+def type_hash(type_name: str, prefixes: Sequence[os.PathLike | str] = ()) -> str:
+    """The RIHS01 type hash of `type_name` from its share/<pkg>/msg/<Name>.json (rosidl's type
+    description), or "" if no such file is found (the hash is optional metadata)."""
+    pkg, kind, name = _split_type(type_name)
+    for root in _prefixes(prefixes):
+        path = root / "share" / pkg / kind / f"{name}.json"
+        if path.is_file():
+            for entry in json.loads(path.read_text()).get("type_hashes", []):
+                if entry.get("type_name") == f"{pkg}/{kind}/{name}":
+                    return str(entry.get("hash_string", ""))
+    return ""
 
 
 def message_definition(type_name: str, prefixes: Sequence[os.PathLike | str] = ()) -> str:

@@ -24,10 +24,30 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .mcap_log import McapWriter, default_bag_name, qos_profile
+from .mcap_log import McapWriter, default_bag_name, qos_profile, type_hash
 
 GRAPH_TOPICS = ["scene_state", "force_command", "transition", "prediction_loss", "intrinsic_reward",
                 "agent_status", "markers", "/clock"]
+
+
+def _graph_types():
+    """The graph's own topics: their types and the QoS their publishers offer (intuphys_sim.qos).
+
+    These are subscribed at start, before any publisher exists, so not even the first
+    message of a node that starts right after the recorder is missed (waiting for
+    discovery would race the actor's first command)."""
+    from intuphys_sim import qos
+
+    return {
+        "scene_state": ("intuphys_msgs/msg/SceneState", qos.LATCHED),
+        "force_command": ("intuphys_msgs/msg/ForceCommand", qos.COMMANDS),
+        "transition": ("intuphys_msgs/msg/Transition", qos.STREAM),
+        "prediction_loss": ("intuphys_msgs/msg/PredictionLoss", qos.STREAM),
+        "intrinsic_reward": ("intuphys_msgs/msg/IntrinsicReward", qos.STREAM),
+        "agent_status": ("intuphys_msgs/msg/AgentStatus", qos.STREAM),
+        "markers": ("visualization_msgs/msg/MarkerArray", qos.LATCHED),
+        "/clock": ("rosgraph_msgs/msg/Clock", qos.CLOCK),
+    }
 PARAMETERS = {  # name: (default, description); the type is the default's type
     "output": ("", "rosbag2 directory to create (holds <name>_0.mcap and metadata.yaml); "
                    "empty: runs/recording-<date>-<time>"),
@@ -61,6 +81,15 @@ class RecorderNode(Node):
         if p["flush_period"] > 0:
             self.create_timer(p["flush_period"], self.writer.flush, clock=steady)
         self.get_logger().info(f"recording {', '.join(self.wanted)} to {self.writer.path}")
+        known = {self.resolve_topic_name(t): v for t, v in _graph_types().items()}
+        for topic in self.wanted:
+            if topic in known:
+                name, offer = known[topic]
+                # Same reliability and durability as the offer, but a deep history: a latched
+                # depth-1 reader would drop samples whenever a write burst outruns this callback.
+                qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(100, offer.depth),
+                                 reliability=offer.reliability, durability=offer.durability)
+                self.subscribe(topic, name, qos, [offer], type_hash=type_hash(name))
         self.discover()
 
     def discover(self) -> None:
@@ -71,9 +100,6 @@ class RecorderNode(Node):
             pubs = self.get_publishers_info_by_topic(topic)
             if not pubs:
                 continue  # wait for a publisher: its offer decides the QoS
-            type_name = types[topic][0]
-            pkg, _, name = type_name.split("/")
-            msg_class = getattr(importlib.import_module(f"{pkg}.msg"), name)
             offers = [i.qos_profile for i in pubs]
             qos = QoSProfile(
                 history=HistoryPolicy.KEEP_LAST, depth=max([100] + [q.depth for q in offers]),
@@ -81,15 +107,20 @@ class RecorderNode(Node):
                              for q in offers) else ReliabilityPolicy.BEST_EFFORT),
                 durability=(DurabilityPolicy.TRANSIENT_LOCAL if all(
                     q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offers) else DurabilityPolicy.VOLATILE))
-            self.writer.add_topic(topic, type_name, [qos_profile(
-                q.history.name.lower(), q.depth, q.reliability.name.lower(), q.durability.name.lower(),
-                _ns(q.deadline), _ns(q.lifespan), q.liveliness.name.lower(), _ns(q.liveliness_lease_duration),
-                q.avoid_ros_namespace_conventions) for q in offers], type_hash=str(pubs[0].topic_type_hash))
-            self.subs[topic] = self.create_subscription(
-                msg_class, topic, lambda data, info, t=topic, n=type_name: self.on_message(t, n, data, info),
-                qos, raw=True)
-            self.get_logger().info(f"recording {topic} ({type_name}, {qos.reliability.name.lower()}, "
-                                   f"{qos.durability.name.lower()})")
+            self.subscribe(topic, types[topic][0], qos, offers, type_hash=str(pubs[0].topic_type_hash))
+
+    def subscribe(self, topic, type_name, qos, offers, type_hash) -> None:
+        pkg, _, name = type_name.split("/")
+        msg_class = getattr(importlib.import_module(f"{pkg}.msg"), name)
+        self.writer.add_topic(topic, type_name, [qos_profile(
+            q.history.name.lower(), q.depth, q.reliability.name.lower(), q.durability.name.lower(),
+            _ns(q.deadline), _ns(q.lifespan), q.liveliness.name.lower(), _ns(q.liveliness_lease_duration),
+            q.avoid_ros_namespace_conventions) for q in offers], type_hash=type_hash)
+        self.subs[topic] = self.create_subscription(
+            msg_class, topic, lambda data, info, t=topic, n=type_name: self.on_message(t, n, data, info),
+            qos, raw=True)
+        self.get_logger().info(f"recording {topic} ({type_name}, {qos.reliability.name.lower()}, "
+                               f"{qos.durability.name.lower()})")
 
     def on_message(self, topic, type_name, data, info) -> None:
         now = self.get_clock().now().nanoseconds
