@@ -18,6 +18,8 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.utilities import remove_ros_args
 
+from intuphys_sim.node_utils import warn_unknown_parameters
+
 
 def factories():
     from intuphys_sim.simulator_node import SimulatorNode
@@ -54,6 +56,7 @@ def main(args=None):
     try:
         for n in names:
             nodes.append(known[n]())
+            warn_unknown_parameters(nodes[-1])
             executor.add_node(nodes[-1])
         executor.spin()
     except (ValueError, ParameterException) as err:

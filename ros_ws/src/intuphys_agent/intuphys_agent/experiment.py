@@ -57,7 +57,7 @@ def node_params(args, run_dir: pathlib.Path, recording: pathlib.Path) -> dict:
     params = {
         "simulator": {"scene": args.scene, "mode": args.mode},
         "predictor": dict(agent),
-        "motivator": dict(agent),
+        "motivator": {"checkpoint_dir": ckpt},
         "actor": {**agent, "action_set": args.actions, "mode": args.mode, "max_interactions": args.max_interactions,
                   "stop_at_full_coverage": not args.no_stop_at_full_coverage},
         "recorder": {"output": str(recording)},

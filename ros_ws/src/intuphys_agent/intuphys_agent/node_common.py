@@ -10,6 +10,8 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 
+from intuphys_sim.node_utils import warn_unknown_parameters
+
 from .core.config import AgentConfig
 from .ros_params import declare_config
 
@@ -46,6 +48,7 @@ def run(node_factory, args=None) -> None:
     node = None
     try:
         node = node_factory()
+        warn_unknown_parameters(node)
         rclpy.spin(node)
     except (ValueError, ParameterException) as err:
         print(f"[{getattr(node_factory, 'NODE_NAME', 'node')}] error: {err}", file=sys.stderr)

@@ -24,6 +24,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from .conversions import object_states, vector_array
+from .node_utils import warn_unknown_parameters
 from .qos import CLOCK, COMMANDS, LATCHED, STREAM
 from .scenes import SceneError, load_scene
 from .world import MODES, CommandError, World, WorldConfig
@@ -135,6 +136,7 @@ def main(args=None):
     node = None
     try:
         node = SimulatorNode()
+        warn_unknown_parameters(node)
         rclpy.spin(node)
     except (SceneError, ValueError, ParameterException) as err:
         # Bad parameters: one clear line, non-zero exit, nothing half-started.

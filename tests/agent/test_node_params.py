@@ -1,0 +1,131 @@
+"""Parameters of every node: the shipped params file and the experiment's are all declared;
+bad values fail at start; the launch file names real executables and arguments."""
+import ast
+import pathlib
+import sys
+
+import pytest
+import yaml
+
+rclpy = pytest.importorskip("rclpy")
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+SHARE_CONFIG = ROOT / "ros_ws" / "src" / "intuphys_agent" / "config" / "intuphys.yaml"
+LAUNCH = ROOT / "ros_ws" / "src" / "intuphys_agent" / "launch" / "intuphys.launch.py"
+
+
+def node_classes():
+    from intuphys_agent.actor_node import ActorNode
+    from intuphys_agent.motivator_node import MotivatorNode
+    from intuphys_agent.predictor_node import PredictorNode
+    from intuphys_agent.recorder_node import RecorderNode
+    from intuphys_sim.simulator_node import SimulatorNode
+
+    return {"simulator": SimulatorNode, "predictor": PredictorNode, "motivator": MotivatorNode,
+            "actor": ActorNode, "recorder": RecorderNode}
+
+
+def start(cls, params_file=None, overrides=()):
+    args = ["--ros-args"] + (["--params-file", str(params_file)] if params_file else [])
+    for o in overrides:
+        args += ["-p", o]
+    rclpy.init(args=args)
+    return cls()
+
+
+def stop(node):
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+def every_key_declared(params_file, tmp_path):
+    from intuphys_sim.node_utils import warn_unknown_parameters
+
+    data = yaml.safe_load(pathlib.Path(params_file).read_text())
+    for name, cls in node_classes().items():
+        if name not in data:
+            continue
+        section = data[name]["ros__parameters"]
+        if name == "recorder":
+            section = {**section, "output": str(tmp_path / f"bag-{len(list(tmp_path.iterdir()))}")}
+        f = tmp_path / f"{name}.yaml"
+        f.write_text(yaml.safe_dump({name: {"ros__parameters": section}}))
+        node = start(cls, f)
+        try:
+            assert warn_unknown_parameters(node) == [], f"{params_file}: {name} does not declare them"
+            for key, value in section.items():
+                assert node.get_parameter(key).value == value, (name, key)
+        finally:
+            stop(node)
+
+
+def test_the_shipped_params_file_holds_only_declared_parameters(tmp_path):
+    every_key_declared(SHARE_CONFIG, tmp_path)
+
+
+def test_the_experiments_params_file_holds_only_declared_parameters(tmp_path):
+    from intuphys_agent.experiment import node_params, parse_args
+
+    params = node_params(parse_args(["--seed", "4", "--actions", "75"]), tmp_path, tmp_path / "rec")
+    f = tmp_path / "params.yaml"
+    f.write_text(yaml.safe_dump(params))
+    every_key_declared(f, tmp_path)
+
+
+def test_a_typo_in_a_params_file_is_reported(tmp_path):
+    from intuphys_agent.motivator_node import MotivatorNode
+    from intuphys_sim.node_utils import warn_unknown_parameters
+
+    node = start(MotivatorNode, overrides=["motivator.uper_bound:=fixed"])
+    try:
+        assert warn_unknown_parameters(node) == ["motivator.uper_bound"]
+    finally:
+        stop(node)
+
+
+@pytest.mark.parametrize("override, why", [
+    ("dqn.lr:=-1.0", "DQNConfig.lr must be"),
+    ("action_set:='12'", "action_set must be one of"),
+    ("motivator.phi:=cube", "phi must be one of"),
+])
+def test_bad_values_fail_at_start_with_the_field_and_what_is_accepted(override, why):
+    from intuphys_agent.actor_node import ActorNode
+    from intuphys_agent.motivator_node import MotivatorNode
+
+    cls = MotivatorNode if override.startswith("motivator") else ActorNode
+    rclpy.init(args=["--ros-args", "-p", override])
+    try:
+        with pytest.raises(ValueError, match=why):
+            cls()
+    finally:
+        rclpy.shutdown()
+
+
+def test_parameters_have_descriptions():
+    from intuphys_agent.actor_node import ActorNode
+
+    node = start(ActorNode)
+    try:
+        for name in ("dqn.lr", "dqn.batch_size", "seed", "action_set", "checkpoint_dir", "reward_timeout"):
+            desc = node.describe_parameter(name)
+            assert len(desc.description) > 10, name
+    finally:
+        stop(node)
+
+
+def test_launch_file_is_in_launch_ros_form_and_names_installed_executables():
+    tree = ast.parse(LAUNCH.read_text())
+    funcs = [n.name for n in tree.body if isinstance(n, ast.FunctionDef)]
+    assert "generate_launch_description" in funcs
+    nodes = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "Node"]
+    execs = {(kw.value.value if isinstance(kw.value, ast.Constant) else None)
+             for n in nodes for kw in n.keywords if kw.arg == "executable"}
+    assert execs == {"simulator", "predictor", "motivator", "actor", "recorder"}
+    for n in nodes:
+        kws = {kw.arg: kw.value for kw in n.keywords}
+        pkg, exe, name = kws["package"].value, kws["executable"].value, kws["name"].value
+        assert name == exe, "node name equals the executable name"
+        assert (ROOT / "ros_ws" / "install" / pkg / "lib" / pkg / exe).is_file()
+    args = {n.args[0].value for n in ast.walk(tree) if isinstance(n, ast.Call)
+            and getattr(n.func, "id", "") == "DeclareLaunchArgument"}
+    assert {"scene", "actions", "mode", "seed", "params_file"} <= args
