@@ -7,7 +7,7 @@ ENV := . scripts/env.sh &&
 # Extra options, e.g. make run ARGS="--scene six_objects --actions 75 --seed 3"
 ARGS ?=
 
-.PHONY: help setup run test bench clean
+.PHONY: help setup run test bench clean reproduce train-offline
 help:
 	@echo "make run    - the main job (see README)"
 	@echo "make test   - every test (unit, node, end to end)"
@@ -27,6 +27,12 @@ test: setup
 bench: setup
 	@$(ENV) python benchmarks/bench_world.py $(ARGS)
 	@$(ENV) python benchmarks/bench_graph.py $(ARGS)
+
+reproduce: setup
+	@$(ENV) python scripts/reproduce.py $(ARGS)
+
+train-offline: setup
+	@$(ENV) python -m intuphys_agent.train_offline $(ARGS)
 
 clean:
 	rm -rf .venv ros_ws/build ros_ws/install ros_ws/log ros_ws/.intuphys-build

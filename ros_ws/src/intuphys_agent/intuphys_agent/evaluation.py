@@ -117,6 +117,7 @@ class EvalSet:
     forces: np.ndarray  # [B, N, 3] N (zero rows for objects not pushed)
     after_pos: np.ndarray  # [B, N, 3] m
     after_vel: np.ndarray  # [B, N, 3] m/s
+    focus: np.ndarray | None = None  # [B, N] bool: the k focus objects (an action may be the zero force)
 
     def __len__(self) -> int:
         return len(self.forces)
@@ -140,13 +141,15 @@ def generalization_set(scene: str, k: int, count: int = 100, seed: int = 0, acti
             focus = rng.choice(n, size=k, replace=False)
             forces[focus] = acts[rng.integers(len(acts), size=k)]
             w.reset()
-            rows.append((*w.push_many(forces), forces))
+            mask = np.zeros(n, bool)
+            mask[focus] = True
+            rows.append((*w.push_many(forces), forces, mask))
         w.reset()
     finally:
         if own:
             w.close()
-    p0, v0, p1, v1, f = (np.stack(c) for c in zip(*rows))
-    return EvalSet(scene, k, seed, p0, v0, f, p1, v1)
+    p0, v0, p1, v1, f, m = (np.stack(c) for c in zip(*rows))
+    return EvalSet(scene, k, seed, p0, v0, f, p1, v1, m)
 
 
 def generalization_sets(scene: str, count: int = 100, seed: int = 0, actions: str = "27",
@@ -161,7 +164,8 @@ def one_frame_errors(predictor, evalset: EvalSet) -> dict:
     """Mean 1-frame errors of a core.predictor.Predictor on an EvalSet.
 
     pos_err_m / vel_err_ms: mean over experiments and over every object of the scene of
-    ||predicted - true|| (position [m], velocity [m/s]); *_pushed: over the pushed objects only."""
+    ||predicted - true|| (position [m], velocity [m/s]); *_pushed: over the objects given a non-zero
+    force only (the 27 and 9 action sets contain the zero force, so a focus object may be left still)."""
     ppos, pvel = predictor.predict(evalset.before_pos, evalset.before_vel, evalset.forces, frames=1)
     ep = np.linalg.norm(ppos - evalset.after_pos, axis=-1)  # [B, N]
     ev = np.linalg.norm(pvel - evalset.after_vel, axis=-1)

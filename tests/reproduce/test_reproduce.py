@@ -1,0 +1,217 @@
+"""Issue 5: offline training from a recording of the real graph, bad-input errors, and the
+reproduction pipeline end to end on its tiny profile (every table cell from the run)."""
+import json
+import pathlib
+import re
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+from rosutil import executable  # noqa: E402
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def recorded_run(tmp_path_factory):
+    """~150 interactions of the real graph (installed `experiment`), recorded to MCAP."""
+    tmp = tmp_path_factory.mktemp("graph")
+    params = tmp / "params.yaml"
+    # small chunks, so a truncated copy still holds whole chunks
+    params.write_text("recorder:\n  ros__parameters:\n    chunk_size: 16384\n    flush_period: 0.5\n")
+    runs = tmp / "runs"
+    cmd = [str(executable("intuphys_agent", "experiment")), "--runs-dir", str(runs), "--quiet",
+           "--max-interactions", "150", "--seed", "3", "--params", str(params)]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
+    assert out.returncode == 0, out.stdout + out.stderr
+    (run_dir,) = [p for p in runs.iterdir() if p.is_dir()]
+    return run_dir
+
+
+def train_offline(*args, timeout=180):
+    cmd = [str(executable("intuphys_agent", "train_offline")), "--no-progress", *map(str, args)]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+
+
+def test_offline_training_beats_untrained(recorded_run, tmp_path):
+    from intuphys_agent.core.roles import PredictorRole
+
+    out, js = tmp_path / "pred.pt", tmp_path / "off.json"
+    p = train_offline("--bag", recorded_run, "--epochs", "25", "--batch-size", "64", "--out", out, "--json", js)
+    assert p.returncode == 0, p.stdout + p.stderr
+    r = json.loads(js.read_text())
+    assert r["transitions"] == 150 and r["train"] + r["val"] == 150 and r["val"] == 30
+    assert r["after"]["pos_err_m"] < r["before"]["pos_err_m"]
+    assert r["after"]["vel_err_ms"] < r["before"]["vel_err_ms"]
+    assert f"{r['before']['pos_err_m']:.5f} m" in p.stdout and f"{r['after']['pos_err_m']:.5f} m" in p.stdout
+    # the predictor node's initial_checkpoint format, for this scene, holding the training transitions
+    role = PredictorRole.load(out)
+    assert role.interactions == r["train"] and len(role.buffer) == r["train"]
+    assert role.config.scene == "three_objects"
+    # --init continues from it: its "before" is the trained error
+    js2 = tmp_path / "off2.json"
+    p = train_offline("--bag", recorded_run / "recording", "--epochs", "1", "--init", out, "--out", tmp_path / "b.pt",
+                      "--json", js2)
+    assert p.returncode == 0, p.stderr
+    r2 = json.loads(js2.read_text())
+    assert r2["before"]["pos_err_m"] == pytest.approx(r["after"]["pos_err_m"], rel=1e-6)
+
+
+def _mcap(run_dir):
+    (f,) = (run_dir / "recording").glob("*.mcap")
+    return f
+
+
+def test_truncated_recording_is_used_with_a_warning(recorded_run, tmp_path):
+    data = _mcap(recorded_run).read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: int(len(data) * 0.6)])
+    js = tmp_path / "cut.json"
+    p = train_offline("--bag", cut, "--epochs", "1", "--out", tmp_path / "c.pt", "--json", js)
+    assert p.returncode == 0, p.stderr
+    assert "warning" in p.stderr and "truncated" in p.stderr and str(cut) in p.stderr
+    n = json.loads(js.read_text())["transitions"]
+    assert 0 < n < 150
+
+
+@pytest.mark.parametrize("kind", ["garbage", "empty", "missing", "foreign", "header_only", "no_transitions"])
+def test_bad_inputs_name_the_file(recorded_run, tmp_path, kind):
+    bad = tmp_path / f"{kind}.mcap"
+    expect = {"garbage": "not an MCAP file", "empty": "empty file", "missing": "no such file",
+              "foreign": "profile", "header_only": "damaged MCAP header", "no_transitions": "no /transition"}[kind]
+    if kind == "garbage":
+        bad.write_bytes(b"this is not a recording\n" * 50)
+    elif kind == "empty":
+        bad.write_bytes(b"")
+    elif kind == "foreign":
+        from mcap.writer import Writer
+
+        with open(bad, "wb") as f:
+            w = Writer(f)
+            w.start(profile="", library="someone else")
+            sid = w.register_schema("pose", "jsonschema", b"{}")
+            cid = w.register_channel("/transition", "json", sid)
+            w.add_message(cid, 1, b"{}", 1)
+            w.finish()
+    elif kind == "header_only":
+        bad.write_bytes(_mcap(recorded_run).read_bytes()[:40])
+    elif kind == "no_transitions":
+        from intuphys_agent.mcap_log import McapWriter
+
+        with McapWriter(bad) as w:
+            w.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+            w.write("/clock", "rosgraph_msgs/msg/Clock", b"\x00\x01\x00\x00" + b"\x00" * 8, 1)
+    p = train_offline("--bag", bad, "--out", tmp_path / "x.pt")
+    assert p.returncode == 2, p.stdout + p.stderr
+    assert str(bad) in p.stderr and expect in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr
+
+
+def test_damaged_chunk_keeps_the_prefix(recorded_run, tmp_path):
+    data = bytearray(_mcap(recorded_run).read_bytes())
+    mid = len(data) // 2
+    data[mid:mid + 64] = b"\xff" * 64
+    bad = tmp_path / "damaged.mcap"
+    bad.write_bytes(bytes(data))
+    js = tmp_path / "d.json"
+    p = train_offline("--bag", bad, "--epochs", "1", "--out", tmp_path / "d.pt", "--json", js)
+    # a damaged middle ends the readable prefix: used with a warning naming the file
+    assert p.returncode == 0, p.stderr
+    assert "warning" in p.stderr and str(bad) in p.stderr
+    assert 0 < json.loads(js.read_text())["transitions"] < 150
+
+
+# ------------------------------------------------------------------------------ evaluation sets
+def test_evaluation_sets_come_from_the_simulator():
+    from intuphys_agent import evaluation as ev
+    from intuphys_agent.core import Featurizer, Predictor
+
+    sets = ev.generalization_sets("three_objects", count=20, seed=5)
+    assert [s.k for s in sets] == [1, 2, 3]
+    for s in sets:
+        assert np.all(s.focus.sum(1) == s.k)
+        pushed = np.any(s.forces != 0, axis=-1)
+        assert not np.any(pushed & ~s.focus)  # forces only on focus objects (the zero action is in the set)
+        moved = np.linalg.norm(s.after_pos - s.before_pos, axis=-1)
+        assert np.all(moved[pushed] > 1e-4)  # the pushed spheres moved
+    again = ev.generalization_sets("three_objects", count=20, seed=5)
+    assert all(np.array_equal(a.after_pos, b.after_pos) for a, b in zip(sets, again))  # seeded, deterministic
+    cases = ev.nonstationary_cases("three_objects", count=5, seed=2, horizon=45)
+    assert len(cases) == 5 and cases.true_pos.shape[1] == 45 and np.all(cases.collided == 1)
+    assert np.all(np.abs(cases.forces[..., 2]) == 0)  # the 9 xy actions
+    assert cases.start_pos.shape == (5, 3, 3)
+    pred = Predictor(Featurizer(sets[0].before_pos[0], np.array([0.075, 0.05, 0.075]), np.array([1.0, 0.75, 0.5])))
+    e = ev.one_frame_errors(pred, sets[0])
+    assert e["pos_err_m"] > 0 and e["vel_err_ms"] > 0
+    r = ev.rollout_errors(pred, cases)
+    assert r["horizons"] == [1, 2, 4, 10, 15, 30, 45] and len(r["pos_err_m"]) == 7
+    assert 0 <= r["interpenetration_pred_all_frames"] <= 1
+    # two touching 5 cm spheres 5 cm apart overlap by 5 cm: interpenetrating
+    assert ev.interpenetrating(np.array([[[0, 0, 0.05], [0.05, 0, 0.05]]]), np.array([0.05, 0.05]), 0.005)[0]
+
+
+# ------------------------------------------------------------------------------ the pipeline
+@pytest.fixture(scope="module")
+def tiny_report(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    p = subprocess.run([sys.executable, str(ROOT / "scripts" / "reproduce.py"), "--tiny", "--out", str(out)],
+                       capture_output=True, text=True, timeout=180)
+    assert p.returncode == 0, p.stdout + p.stderr
+    return out, p.stdout
+
+
+def test_tiny_reproduction_writes_everything(tiny_report):
+    out, stdout = tiny_report
+    assert "expected run time" in stdout.splitlines()[0]
+    for name in ("REPORT.md", "results.json", "table1.csv", "coverage_three_objects.png", "coverage_six_objects.png",
+                 "coverage_eight_objects.png", "prediction_error.png", "nonstationary.png"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    res = json.loads((out / "results.json").read_text())
+    assert res["machine"]["nproc"] >= 1 and res["machine"]["cpu"] and res["wall_s"] > 0
+    assert all("config" in r for r in res["runs"] if r["kind"] in ("agent", "epsilon_greedy"))
+    assert not [r for r in res["runs"] if "error" in r]
+    assert len(res["table1"]) == 6
+
+
+def test_every_table_cell_comes_from_the_run(tiny_report):
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import reproduce as rp
+
+    out, _ = tiny_report
+    res = json.loads((out / "results.json").read_text())
+    report = (out / "REPORT.md").read_text()
+    # the aggregates are those of the per-seed runs in the same file
+    for key in rp.CONFIGS:
+        t = res["table1"][f"{key[0]}/{key[1]}"]
+        assert t["K"] == rp.K_of(*key)
+        for kind in ("agent", "epsilon_greedy", "random", "ucb1", "sweep"):
+            runs = [r for r in res["runs"] if r["kind"] == kind and (r["scene"], r["actions"]) == key]
+            again = rp.summarize(runs, t["K"])
+            assert again == t[kind]
+            assert again["n"] == len(runs) > 0
+    # the rendered tables are exactly what REPORT.md and table1.csv show
+    rows = rp.table1_rows(res)
+    assert rp.markdown_table(rp.TABLE1_COLUMNS, rows) in report
+    assert rp.markdown_table(rp.GEN_COLUMNS, rp.generalization_rows(res)) in report
+    assert rp.markdown_table(rp.ROLLOUT_COLUMNS, rp.rollout_rows(res["nonstationary"])) in report
+    import csv
+
+    assert list(csv.reader(open(out / "table1.csv")))[1:] == rows
+    # sweep and UCB1 cover in exactly K; a number in a cell is one of the run's numbers
+    for key in rp.CONFIGS:
+        t = res["table1"][f"{key[0]}/{key[1]}"]
+        assert t["sweep"]["mean"] == t["K"] == t["ucb1"]["mean"]
+        assert rp.fmt(t["random"]["mean"]) in report
+    # the generalization numbers are those of the runs' predictors
+    g = res["prediction_error"]["three_objects"]
+    per_run = [r["generalization"] for r in res["runs"] if r["kind"] == "agent" and r["scene"] == "three_objects"
+               and r["actions"] == "27"]
+    assert g["pos_err_m"][0] == pytest.approx(np.mean([p[0]["pos_err_m"] for p in per_run]))
+    # nothing numeric in the paper column that is not the paper's
+    for key, p in rp.PAPER_TABLE1.items():
+        assert rp.paper_cell(key) in report
+    assert re.search(r"wall time [0-9.]+ min", report)
