@@ -9,16 +9,12 @@ from typing import Callable, NamedTuple
 import numpy as np
 import torch
 
-from .actions import Choice, action_set
-from .baselines import DQNSelector, RandomSelector, Selector, SweepSelector, UCB1Selector
-from .buffers import ActorBuffer, PredictionBuffer
+from .actions import Choice
 from .config import AgentConfig
-from .coverage import Coverage
-from .dqn import DQNLearner
 from .features import Featurizer
 from .motivator import Motivator
-from .predictor import Predictor, as_batch
-from .seeding import seed_everything, set_torch_threads
+from .roles import ActorRole, PredictorRole, make_selector  # noqa: F401 - make_selector re-exported
+from .seeding import seed_everything
 
 
 class StepInfo(NamedTuple):
@@ -35,23 +31,9 @@ class StepInfo(NamedTuple):
     dqn_loss: float  # last DQN step's loss (nan if none)
 
 
-def make_selector(config: AgentConfig, learner: DQNLearner | None, num_objects: int, num_actions: int,
-                  rng: np.random.Generator) -> Selector:
-    """The selector named by config.selector."""
-    name = config.selector
-    if name in ("agent", "epsilon_greedy"):
-        return DQNSelector(learner)
-    if name == "random":
-        return RandomSelector(num_objects, num_actions, rng)
-    if name == "sweep":
-        return SweepSelector(num_objects, num_actions, rng)
-    if name == "ucb1":
-        return UCB1Selector(num_objects, num_actions, rng, c=config.ucb_c)
-    raise ValueError(f"unknown selector {name!r}")
-
-
 class Agent:
-    """The whole learning agent of one scene, ROS-free.
+    """The whole learning agent of one scene, ROS-free: the predictor and actor roles of the ROS
+    graph (core.roles) and the motivator between them, in one process.
 
     agent = Agent(config, world.initial_position, world.radii, world.masses)
     choice = agent.act(pos, vel); force = agent.force(choice)
@@ -62,105 +44,81 @@ class Agent:
         config.validate()
         self.config = config
         self.rng = seed_everything(config.seed)
-        self.num_objects = n = len(radii)
-        self.actions = action_set(config.action_set, config.max_force)  # [A, 3] N
-        self.num_actions = a = len(self.actions)
+        # One featurizer and one generator for both roles: what the nodes do in two processes,
+        # in one, with the same random stream as a single learner would use.
         self.featurizer = Featurizer(initial_position, radii, masses, config.features)
-        self.predictor = Predictor(self.featurizer, config.predictor)
+        shared = dict(rng=self.rng, featurizer=self.featurizer)
+        self.predictor_role = PredictorRole(config, initial_position, radii, masses, **shared)
         self.motivator = Motivator(config.motivator)
-        self.coverage = Coverage(n, a)
-        stationary = config.mode == "stationary"
-        self.learner: DQNLearner | None = None
-        if config.selector in ("agent", "epsilon_greedy"):
-            dqn_cfg = config.dqn
-            if config.selector == "epsilon_greedy":
-                # The baseline: unnormalized Q, random choice with probability epsilon (0.1 unless set).
-                dqn_cfg = type(dqn_cfg).from_dict({**dqn_cfg.to_dict(), "normalize": "none",
-                                                   "epsilon": dqn_cfg.epsilon or 0.1})
-            self.learner = DQNLearner(self.featurizer, a, dqn_cfg, stationary, self.rng)
-        self.selector = make_selector(config, self.learner, n, a, self.rng)
-        b = config.buffers
-        self.prediction_buffer = PredictionBuffer(b.prediction_capacity, n)
-        self.actor_buffer = ActorBuffer(b.actor_capacity, n, b.stratified) if self.learner is not None else None
-        self.interactions = 0
+        self.actor_role = ActorRole(config, initial_position, radii, masses, **shared)
+        self.num_objects = self.actor_role.num_objects
+        self.actions = self.actor_role.actions  # [A, 3] N
+        self.num_actions = self.actor_role.num_actions
+
+    # The parts, by the names the experiments and tests use.
+    predictor = property(lambda self: self.predictor_role.predictor)
+    prediction_buffer = property(lambda self: self.predictor_role.buffer)
+    learner = property(lambda self: self.actor_role.learner)
+    selector = property(lambda self: self.actor_role.selector)
+    actor_buffer = property(lambda self: self.actor_role.buffer)
+    coverage = property(lambda self: self.actor_role.coverage)
+    interactions = property(lambda self: self.actor_role.interactions)
 
     # -- acting -------------------------------------------------------------------------
     def act(self, pos, vel) -> Choice:
         """The selector's choice in state (pos, vel) [N, 3] (world frame)."""
-        set_torch_threads(self.config.act_threads)
-        return self.selector.select(pos, vel)
+        return self.actor_role.act(pos, vel)
 
     def force(self, choice: Choice) -> np.ndarray:
         """The force [3] N of a choice's action."""
-        return self.actions[choice[2]].copy()
+        return self.actor_role.force(choice)
 
     # -- learning -----------------------------------------------------------------------
     def observe(self, choice: Choice, before_pos, before_vel, after_pos, after_vel, reset: bool) -> StepInfo:
-        """Loss of the new transition before training on it -> reward -> store -> train both networks."""
+        """Loss of the new transition before training on it -> reward -> store -> train both networks
+        (the order of the graph: predictor, motivator, actor)."""
         focus, relation, action = choice
-        force = self.actions[action]
-        set_torch_threads(self.config.train_threads)
-        info = self.predictor.loss(as_batch(before_pos, before_vel, after_pos, after_vel, focus, relation, force))
+        sample = (before_pos, before_vel, after_pos, after_vel, focus, relation, self.actions[action])
+        info = self.predictor_role.evaluate(*sample)
         loss = float(info.loss[0])
         reward = float(self.motivator.reward(loss))
-        tidx = self.prediction_buffer.add(before_pos, before_vel, after_pos, after_vel, focus, relation, force)
-        if self.actor_buffer is not None:
-            self.actor_buffer.add(before_pos, before_vel, focus, relation, action, reward, after_pos, after_vel,
-                                  reset, tidx)
-        self.selector.update(choice, reward)
-        new = self.coverage.record(focus, relation, action)
-        self.interactions += 1
+        tidx = self.predictor_role.store(*sample)
+        new = self.actor_role.store(choice, before_pos, before_vel, reward, after_pos, after_vel, reset, tidx)
         pl, dl = self.train()
         return StepInfo(choice, loss, reward, float(info.pos_err[0]), float(info.vel_err[0]), new,
                         self.coverage.action_coverage(), pl, dl)
 
+    def _refreshed_rewards(self, transitions: np.ndarray) -> np.ndarray:
+        # R relabelled by the current predictor: a tried choice's reward falls as it is learned.
+        batch = self.prediction_buffer.get(transitions)
+        return self.motivator.reward(self.predictor.loss(batch).loss, update=False)
+
     def train(self) -> tuple[float, float]:
         """The training steps of one interaction: predictor first (so fresh rewards see it), then DQN."""
-        pc = self.config.predictor
-        pl = dl = float("nan")
-        for _ in range(pc.updates_per_step):
-            pl = self.predictor.train_step(self.prediction_buffer.sample(pc.batch_size, self.rng, pc.include_latest))
-        if self.learner is not None:
-            dc = self.learner.config
-            for _ in range(dc.updates_per_step):
-                obj, slot = self.actor_buffer.sample_slots(dc.batch_size, self.rng, dc.include_latest)
-                batch = self.actor_buffer.get(obj, slot)
-                reward = None
-                if dc.refresh_reward:
-                    # R relabelled by the current predictor: a tried choice's reward falls as it is learned.
-                    tr = self.prediction_buffer.get(self.actor_buffer.transition[obj, slot])
-                    reward = self.motivator.reward(self.predictor.loss(tr).loss, update=False)
-                dl = self.learner.train_step(batch, reward)
+        pl = self.predictor_role.train()
+        dl = self.actor_role.train(self._refreshed_rewards)
         return pl, dl
 
     # -- persistence --------------------------------------------------------------------
     def state_dict(self) -> dict:
         return {
             "config": self.config.to_dict(),
-            "predictor": self.predictor.state_dict(),
-            "learner": self.learner.state_dict() if self.learner is not None else None,
+            "predictor_role": self.predictor_role.state_dict(),
+            "actor_role": self.actor_role.state_dict(),
+            "predictor_interactions": self.predictor_role.interactions,
+            "interactions": self.actor_role.interactions,
             "motivator": self.motivator.state_dict(),
-            "prediction_buffer": self.prediction_buffer.state_dict(),
-            "actor_buffer": self.actor_buffer.state_dict() if self.actor_buffer is not None else None,
-            "coverage": self.coverage.state_dict(),
-            "selector": self.selector.state_dict(),
-            "interactions": self.interactions,
             "rng": self.rng.bit_generator.state,
             "torch_rng": torch.get_rng_state(),
             "py_rng": random.getstate(),
         }
 
     def load_state_dict(self, state: dict) -> None:
-        self.predictor.load_state_dict(state["predictor"])
-        if self.learner is not None:
-            self.learner.load_state_dict(state["learner"])
+        self.predictor_role.load_state_dict(state["predictor_role"])
+        self.actor_role.load_state_dict(state["actor_role"])
+        self.predictor_role.interactions = int(state["predictor_interactions"])
+        self.actor_role.interactions = int(state["interactions"])
         self.motivator.load_state_dict(state["motivator"])
-        self.prediction_buffer.load_state_dict(state["prediction_buffer"])
-        if self.actor_buffer is not None:
-            self.actor_buffer.load_state_dict(state["actor_buffer"])
-        self.coverage.load_state_dict(state["coverage"])
-        self.selector.load_state_dict(state["selector"])
-        self.interactions = int(state["interactions"])
         self.rng.bit_generator.state = state["rng"]
         torch.set_rng_state(state["torch_rng"])
         random.setstate(state["py_rng"])

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from .actions import Choice, action_set
-from .agent import make_selector
+from .baselines import DQNSelector, RandomSelector, Selector, SweepSelector, UCB1Selector
 from .buffers import ActorBuffer, PredictionBuffer
 from .config import AgentConfig
 from .coverage import Coverage
@@ -26,6 +26,21 @@ from .dqn import DQNLearner
 from .features import Featurizer
 from .predictor import LossInfo, Predictor, as_batch
 from .seeding import seed_everything, set_torch_threads
+
+
+def make_selector(config: AgentConfig, learner: DQNLearner | None, num_objects: int, num_actions: int,
+                  rng: np.random.Generator) -> Selector:
+    """The selector named by config.selector."""
+    name = config.selector
+    if name in ("agent", "epsilon_greedy"):
+        return DQNSelector(learner)
+    if name == "random":
+        return RandomSelector(num_objects, num_actions, rng)
+    if name == "sweep":
+        return SweepSelector(num_objects, num_actions, rng)
+    if name == "ucb1":
+        return UCB1Selector(num_objects, num_actions, rng, c=config.ucb_c)
+    raise ValueError(f"unknown selector {name!r}")
 
 
 def _rng_state(rng: np.random.Generator) -> dict:
@@ -41,14 +56,16 @@ def _set_rng_state(rng: np.random.Generator, state: dict) -> None:
 class _Role:
     """Shared persistence: the scene arrays, config and a state dict saved atomically."""
 
-    def __init__(self, config: AgentConfig, initial_position, radii, masses):
+    def __init__(self, config: AgentConfig, initial_position, radii, masses, rng=None, featurizer=None):
+        """`rng`/`featurizer` are shared when one process holds both roles (core.agent.Agent);
+        a role alone (a node) seeds its own."""
         config.validate()
         self.config = config
         self.scene = {"initial_position": np.asarray(initial_position, np.float64),
                       "radii": np.asarray(radii, np.float64), "masses": np.asarray(masses, np.float64)}
         self.num_objects = len(radii)
-        self.rng = seed_everything(config.seed)
-        self.featurizer = Featurizer(initial_position, radii, masses, config.features)
+        self.rng = rng if rng is not None else seed_everything(config.seed)
+        self.featurizer = featurizer or Featurizer(initial_position, radii, masses, config.features)
         self.interactions = 0
 
     def matches(self, initial_position, radii, masses) -> bool:
@@ -83,8 +100,8 @@ class _Role:
 class PredictorRole(_Role):
     """The predictor node's core: loss of each new transition before training on it, store, train."""
 
-    def __init__(self, config: AgentConfig, initial_position, radii, masses):
-        super().__init__(config, initial_position, radii, masses)
+    def __init__(self, config: AgentConfig, initial_position, radii, masses, rng=None, featurizer=None):
+        super().__init__(config, initial_position, radii, masses, rng, featurizer)
         self.predictor = Predictor(self.featurizer, config.predictor)
         self.buffer = PredictionBuffer(config.buffers.prediction_capacity, self.num_objects)
         self.last_train_loss = float("nan")
@@ -94,9 +111,11 @@ class PredictorRole(_Role):
         set_torch_threads(self.config.act_threads)
         return self.predictor.loss(as_batch(before_pos, before_vel, after_pos, after_vel, focus, relation, force))
 
-    def store(self, before_pos, before_vel, after_pos, after_vel, focus, relation, force) -> None:
-        self.buffer.add(before_pos, before_vel, after_pos, after_vel, focus, relation, force)
+    def store(self, before_pos, before_vel, after_pos, after_vel, focus, relation, force) -> int:
+        """Add a transition to the prediction buffer; returns its buffer index."""
+        index = self.buffer.add(before_pos, before_vel, after_pos, after_vel, focus, relation, force)
         self.interactions += 1
+        return index
 
     def observe(self, before_pos, before_vel, after_pos, after_vel, focus, relation, force) -> LossInfo:
         """Loss first (so it measures how surprising the push was), then store and train."""
@@ -124,8 +143,8 @@ class PredictorRole(_Role):
 class ActorRole(_Role):
     """The actor node's core: greedy choice, experience store, DQN training, coverage."""
 
-    def __init__(self, config: AgentConfig, initial_position, radii, masses):
-        super().__init__(config, initial_position, radii, masses)
+    def __init__(self, config: AgentConfig, initial_position, radii, masses, rng=None, featurizer=None):
+        super().__init__(config, initial_position, radii, masses, rng, featurizer)
         self.actions = action_set(config.action_set, config.max_force)  # [A, 3] N
         self.num_actions = len(self.actions)
         self.coverage = Coverage(self.num_objects, self.num_actions)
@@ -149,25 +168,36 @@ class ActorRole(_Role):
     def force(self, choice: Choice) -> np.ndarray:
         return self.actions[choice[2]].copy()
 
-    def observe(self, choice, before_pos, before_vel, reward: float, after_pos, after_vel, reset: bool) -> bool:
-        """Store one experience, record coverage, train; True if the (i, r, a) triple was new."""
+    def store(self, choice, before_pos, before_vel, reward: float, after_pos, after_vel, reset: bool,
+              transition: int = -1) -> bool:
+        """Store one experience and record coverage; True if the (i, r, a) triple was new.
+        `transition` is the index of the same push in an in-process prediction buffer (refresh_reward)."""
         focus, relation, action = (int(c) for c in choice)
         if self.buffer is not None:
-            self.buffer.add(before_pos, before_vel, focus, relation, action, reward, after_pos, after_vel, reset)
+            self.buffer.add(before_pos, before_vel, focus, relation, action, reward, after_pos, after_vel, reset,
+                            transition)
         self.selector.update(Choice(focus, relation, action), reward)
         new = self.coverage.record(focus, relation, action)
         self.interactions += 1
+        return new
+
+    def observe(self, choice, before_pos, before_vel, reward: float, after_pos, after_vel, reset: bool) -> bool:
+        """Store one experience, record coverage, train (the actor node's step)."""
+        new = self.store(choice, before_pos, before_vel, reward, after_pos, after_vel, reset)
         self.train()
         return new
 
-    def train(self) -> float:
+    def train(self, reward_fn=None) -> float:
+        """`updates_per_step` DQN steps; `reward_fn(transition indices) -> R` relabels the sampled
+        rewards (refresh_reward, only where the predictor lives in the same process)."""
         if self.learner is None:
             return self.last_train_loss
         dc = self.learner.config
         set_torch_threads(self.config.train_threads)
         for _ in range(dc.updates_per_step):
             obj, slot = self.buffer.sample_slots(dc.batch_size, self.rng, dc.include_latest)
-            self.last_train_loss = self.learner.train_step(self.buffer.get(obj, slot))
+            reward = reward_fn(self.buffer.transition[obj, slot]) if reward_fn and dc.refresh_reward else None
+            self.last_train_loss = self.learner.train_step(self.buffer.get(obj, slot), reward)
         return self.last_train_loss
 
     def state_dict(self) -> dict:
