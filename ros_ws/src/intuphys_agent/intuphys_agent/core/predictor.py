@@ -67,19 +67,34 @@ class Predictor:
 
     # -- core computation -------------------------------------------------------------
     def _errors(self, batch: PredictionBatch):
-        """Scaled errors of focus and relation: (pos [B, 2], vel [B, 2])."""
+        """Scaled errors of focus and relation: (pos [B, 2], vel [B, 2]).
+
+        The network's rows are computed once per distinct (state, pushed object, force,
+        object asked for): in the stationary problem a batch of 1024 draws on at most
+        N |A| distinct pushes, so most rows repeat. Gathering the distinct rows' outputs
+        back to the samples gives the same loss and, through the gather, the same gradient
+        (duplicates' contributions are summed) as computing every row.
+        """
         fz = self.featurizer
         first, inverse = unique_states(batch.before_pos, batch.before_vel)
         d, p = fz(batch.before_pos[first], batch.before_vel[first])  # d: [U, N, 8], p: [U, N, 3]
         b = len(batch.focus)
-        objects = torch.as_tensor(np.stack([batch.focus, batch.relation], axis=1))  # [B, 2]
-        forces = torch.zeros(b, self.num_objects, 3)  # [B, N, 3]
-        forces[torch.arange(b), objects[:, 0]] = fz.scale_force(batch.force)
-        dpos, dvel = self.net.forward_objects(d, p, torch.as_tensor(inverse), objects, forces)  # [B, 2, 3] each
+        objects = np.stack([batch.focus, batch.relation], axis=1)  # [B, 2]
+        key = np.concatenate([np.repeat(np.stack([inverse, batch.focus], 1)[:, None], 2, 1), objects[..., None],
+                              np.repeat(batch.force[:, None], 2, 1)], -1).reshape(2 * b, 6)  # [2B, 6]
+        rows, row_of = np.unique(key, axis=0, return_inverse=True)  # rows: [R, 6], row_of: [2B]
+        r = len(rows)
+        forces = torch.zeros(r, self.num_objects, 3)  # [R, N, 3]
+        forces[torch.arange(r), torch.as_tensor(rows[:, 1].astype(np.int64))] = fz.scale_force(rows[:, 3:])
+        dpos, dvel = self.net.forward_objects(
+            d, p, torch.as_tensor(rows[:, 0].astype(np.int64)),
+            torch.as_tensor(rows[:, 2:3].astype(np.int64)), forces)  # [R, 1, 3] each
+        gather = torch.as_tensor(row_of.reshape(-1))
+        dpos = dpos[gather, 0].view(b, 2, 3)  # [B, 2, 3]
+        dvel = dvel[gather, 0].view(b, 2, 3)  # [B, 2, 3]
         idx = np.arange(b)[:, None]
-        k = objects.numpy()
-        tpos, tvel = fz.scale_delta(batch.after_pos[idx, k] - batch.before_pos[idx, k],
-                                    batch.after_vel[idx, k] - batch.before_vel[idx, k])  # [B, 2, 3] each
+        tpos, tvel = fz.scale_delta(batch.after_pos[idx, objects] - batch.before_pos[idx, objects],
+                                    batch.after_vel[idx, objects] - batch.before_vel[idx, objects])  # [B, 2, 3] each
         return _norm(dpos - tpos), _norm(dvel - tvel)  # [B, 2] each
 
     def loss(self, batch: PredictionBatch) -> LossInfo:
