@@ -81,7 +81,7 @@ class DQNLearner:
         self.pairs = PairIndex(self.num_objects)
         self.net = ObjectQNetwork(self.num_objects, self.num_actions, c.relation_dim, c.hidden, c.layers,
                                   c.init_logit_std)
-        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=c.lr)
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=c.lr, fused=True)  # one kernel: 2.7x faster here
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.updates = 0
 

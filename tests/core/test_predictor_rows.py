@@ -1,0 +1,53 @@
+"""The predictor's distinct-row computation is exact: same loss and gradient as row by row."""
+import numpy as np
+import pytest
+import torch
+
+from intuphys_agent.core.config import FeatureConfig, PredictorConfig
+from intuphys_agent.core.features import Featurizer
+from intuphys_agent.core.predictor import Predictor, as_batch, unique_rows
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_unique_rows_is_numpy_unique(seed):
+    rng = np.random.default_rng(seed)
+    key = np.concatenate([rng.integers(0, 2, (300, 3)), rng.choice([-400.0, 0.0, 0.5, 400.0], (300, 3))], 1)
+    rows, inverse = unique_rows(key)
+    ref_rows, ref_inverse = np.unique(key, axis=0, return_inverse=True)
+    assert np.array_equal(rows, ref_rows) and np.array_equal(inverse, ref_inverse.ravel())
+    assert np.array_equal(rows[inverse], key)
+
+
+def batch_with_duplicates(n=4, b=64, seed=0):
+    rng = np.random.default_rng(seed)
+    init = np.stack([np.arange(n) * 0.2, np.zeros(n), np.full(n, 0.05)], 1)
+    pos = np.repeat(init[None], b, 0)
+    vel = np.zeros_like(pos)
+    focus = rng.integers(0, n, b)
+    relation = (focus + rng.integers(1, n, b)) % n
+    force = 400.0 * rng.choice([-1.0, 0.0, 1.0], (b, 3))[:, :] * np.array([1, 1, 0])
+    force[: b // 2] = force[b // 2:]  # many exact duplicates, as in the stationary problem
+    focus[: b // 2] = focus[b // 2:]
+    after = pos + rng.normal(0, 0.01, pos.shape)
+    after_v = rng.normal(0, 0.5, pos.shape)
+    return init, as_batch(pos, vel, after, after_v, focus, relation, force)
+
+
+def test_distinct_rows_give_the_same_loss_and_gradient_as_one_sample_at_a_time():
+    torch.manual_seed(0)
+    init, batch = batch_with_duplicates()
+    fz = Featurizer(init, np.full(4, 0.05), np.ones(4), FeatureConfig())
+    pred = Predictor(fz, PredictorConfig(hidden=16, relation_dim=8))
+    ep, ev = pred._errors(batch)
+    (ep + ev).sum().backward()
+    grads = [p.grad.clone() for p in pred.net.parameters()]
+    pred.net.zero_grad()
+    total = 0.0
+    for k in range(len(batch.focus)):
+        one = type(batch)(*[a[k:k + 1] for a in batch])
+        e1, v1 = pred._errors(one)
+        (e1 + v1).sum().backward()
+        total += float((e1 + v1).sum().detach())
+    assert float((ep + ev).sum().detach()) == pytest.approx(total, rel=1e-5)
+    for g, p in zip(grads, pred.net.parameters()):
+        assert torch.allclose(g, p.grad, rtol=1e-4, atol=1e-6)
