@@ -28,25 +28,14 @@ import sys
 import time
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "ros_ws" / "src" / "intuphys_agent"))
+sys.path[:0] = [str(ROOT / "ros_ws" / "src" / "intuphys_agent"), str(ROOT / "benchmarks")]
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
+from common import machine  # noqa: E402
 from intuphys_agent.core import (ActorBatch, DQNConfig, DQNLearner, Featurizer, PredictionBatch,  # noqa: E402
                                  Predictor, PredictorConfig, action_set, normalize_q)
-
-
-def machine() -> str:
-    model = "unknown CPU"
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{model}, nproc {os.cpu_count()}, torch {torch.__version__}, Python {platform.python_version()}"
 
 
 def scene(n, rng):

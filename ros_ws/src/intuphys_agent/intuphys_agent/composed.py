@@ -10,15 +10,11 @@ changes (intra-process hops, one thread: the learners no longer run in parallel)
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 
-import rclpy
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.utilities import remove_ros_args
 
-from intuphys_sim.node_utils import warn_unknown_parameters
+from intuphys_sim.node_utils import run_nodes
 
 
 def factories():
@@ -27,15 +23,10 @@ def factories():
     from .actor_node import ActorNode
     from .motivator_node import MotivatorNode
     from .predictor_node import PredictorNode
+    from .recorder_node import RecorderNode
 
-    out = {"simulator": SimulatorNode, "predictor": PredictorNode, "motivator": MotivatorNode, "actor": ActorNode}
-    try:
-        from .recorder_node import RecorderNode
-
-        out["recorder"] = RecorderNode
-    except ImportError:  # pragma: no cover - the recorder is optional here
-        pass
-    return out
+    return {"simulator": SimulatorNode, "predictor": PredictorNode, "motivator": MotivatorNode, "actor": ActorNode,
+            "recorder": RecorderNode}
 
 
 def main(args=None):
@@ -49,26 +40,7 @@ def main(args=None):
     unknown = [n for n in names if n not in known]
     if unknown:
         sys.exit(f"graph: unknown node(s) {unknown}; known: {', '.join(known)}")
-    rclpy.init(args=args)
-    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
-    executor = SingleThreadedExecutor()
-    nodes = []
-    try:
-        for n in names:
-            nodes.append(known[n]())
-            warn_unknown_parameters(nodes[-1])
-            executor.add_node(nodes[-1])
-        executor.spin()
-    except (ValueError, ParameterException) as err:
-        print(f"[graph] error: {err}", file=sys.stderr)
-        sys.exit(2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        for node in reversed(nodes):
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    run_nodes([known[n] for n in names], "graph", args, errors=(FileExistsError,))
 
 
 if __name__ == "__main__":

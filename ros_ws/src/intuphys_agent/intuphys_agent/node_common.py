@@ -2,15 +2,10 @@
 from __future__ import annotations
 
 import pathlib
-import signal
-import sys
 
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 
-from intuphys_sim.node_utils import warn_unknown_parameters
+from intuphys_sim.node_utils import run_nodes
 
 from .core.config import AgentConfig
 from .ros_params import declare_config
@@ -40,23 +35,5 @@ def checkpoint_path(params: dict, name: str) -> pathlib.Path | None:
 
 
 def run(node_factory, args=None) -> None:
-    """Spin one node until Ctrl-C / SIGTERM / shutdown; bad parameters exit 2 with one clear line."""
-    rclpy.init(args=args)
-    # SIGTERM (what `kill`, systemd and launch's escalation send) shuts down cleanly like SIGINT,
-    # so the node's destroy_node() writes its last checkpoint / closes its files.
-    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
-    node = None
-    try:
-        node = node_factory()
-        warn_unknown_parameters(node)
-        rclpy.spin(node)
-    except (ValueError, ParameterException) as err:
-        print(f"[{getattr(node_factory, 'NODE_NAME', 'node')}] error: {err}", file=sys.stderr)
-        sys.exit(2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    """The main of an agent node (intuphys_sim.node_utils.run_nodes)."""
+    run_nodes([node_factory], node_factory.NODE_NAME, args)

@@ -13,16 +13,13 @@ from __future__ import annotations
 
 import importlib
 import pathlib
-import signal
-import sys
 
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from intuphys_sim.node_utils import run_nodes
 
 from .mcap_log import McapWriter, default_bag_name, qos_profile, type_hash
 
@@ -126,36 +123,15 @@ class RecorderNode(Node):
         now = self.get_clock().now().nanoseconds
         self.writer.write(topic, type_name, data, now, info.get("source_timestamp") or now)
 
-    def finish(self) -> None:
+    def destroy_node(self):
         self.writer.close()
         counts = ", ".join(f"{t} {n}" for t, n in self.writer.counts.items()) or "no messages"
         self.get_logger().info(f"closed {self.writer.path}: {counts}")
-
-
-def _terminate(signum, frame):
-    raise KeyboardInterrupt  # SIGTERM ends spin like SIGINT: the finally block closes the file
+        super().destroy_node()
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    signal.signal(signal.SIGTERM, _terminate)
-    node = None
-    try:
-        node = RecorderNode()
-        rclpy.spin(node)
-    except (ValueError, ParameterException, FileExistsError) as err:
-        print(f"[recorder] error: {err}", file=sys.stderr)
-        sys.exit(2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            signal.signal(signal.SIGTERM, signal.SIG_IGN)  # one clean close, even if signalled twice
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
-            node.finish()
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    run_nodes([RecorderNode], "recorder", args, errors=(FileExistsError,))
 
 
 if __name__ == "__main__":

@@ -10,23 +10,18 @@ simulators side by side.
 """
 from __future__ import annotations
 
-import sys
-
-import rclpy
 from builtin_interfaces.msg import Time
 from intuphys_msgs.msg import ForceCommand, SceneState, Transition
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from .conversions import object_states, vector_array
-from .node_utils import warn_unknown_parameters
+from .node_utils import run_nodes
 from .qos import CLOCK, COMMANDS, LATCHED, STREAM
-from .scenes import SceneError, load_scene
+from .scenes import load_scene
 from .world import MODES, CommandError, World, WorldConfig
 
 PARAMETERS = {  # name: (default, description); the type is the default's type
@@ -132,23 +127,7 @@ class SimulatorNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimulatorNode()
-        warn_unknown_parameters(node)
-        rclpy.spin(node)
-    except (SceneError, ValueError, ParameterException) as err:
-        # Bad parameters: one clear line, non-zero exit, nothing half-started.
-        print(f"[simulator] error: {err}", file=sys.stderr)
-        sys.exit(2)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    run_nodes([SimulatorNode], "simulator", args)
 
 
 if __name__ == "__main__":
