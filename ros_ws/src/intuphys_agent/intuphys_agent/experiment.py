@@ -259,12 +259,20 @@ def main(argv=None):
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if args.resume:
         run_dir = args.resume
-        if not (run_dir / "params.yaml").is_file():
+        if not run_dir.is_dir() or not (run_dir / "params.yaml").is_file():
             sys.exit(f"experiment: --resume {run_dir}: no params.yaml there; is it a run folder?")
         saved = json.loads((run_dir / "args.json").read_text())
         for k in ("scene", "actions", "mode", "seed"):
             setattr(args, k, saved[k])
     else:
+        from intuphys_sim.scenes import SceneError, load_scene
+
+        try:  # fail here, in one line, rather than as a dead simulator process
+            load_scene(args.scene)
+        except SceneError as err:
+            sys.exit(f"experiment: {err}")
+        if args.max_interactions < 1:
+            sys.exit(f"experiment: --max-interactions must be >= 1, got {args.max_interactions}")
         stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
         run_dir = args.runs_dir / f"{args.scene}__{args.actions}__{args.seed}__{stamp}"
         run_dir.mkdir(parents=True, exist_ok=False)
