@@ -202,3 +202,15 @@ def test_predictor_killed_the_actor_detects_it_and_goes_on(ros, tmp_path):
         assert "resumed from" in g.procs["predictor"].output()
     finally:
         g.stop()
+
+
+@pytest.mark.parametrize("args, why", [
+    (["--scene", "nine_objects"], "known scenes: eight_objects, six_objects, three_objects"),
+    (["--resume", "/nonexistent/run"], "is it a run folder?"),
+    (["--max-interactions", "0"], "--max-interactions must be >= 1"),
+])
+def test_experiment_refuses_bad_options_before_starting_anything(tmp_path, args, why):
+    cmd = [str(executable("intuphys_agent", "experiment")), "--runs-dir", str(tmp_path), *args]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert out.returncode != 0 and why in out.stderr
+    assert not any(tmp_path.iterdir()), "no run folder for a run that never started"
