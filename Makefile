@@ -11,7 +11,9 @@ ARGS ?=
 help:
 	@echo "make run    - the main job (see README)"
 	@echo "make test   - every test (unit, node, end to end)"
-	@echo "make bench  - benchmark scripts (print figures)"
+	@echo "make bench  - benchmark scripts (print figures; slow: several minutes each)"
+	@echo "make reproduce [ARGS=--quick] - the paper's tables and figures into reports/<date>/"
+	@echo "make train-offline ARGS=\"--bag runs/<run>/recording --out predictor.pt\" - predictor from MCAP"
 	@echo "make setup  - only bring the environment up"
 	@echo "make clean  - remove .venv and the colcon build"
 
@@ -25,8 +27,9 @@ test: setup
 	@$(ENV) python -m pytest tests
 
 bench: setup
-	@$(ENV) python benchmarks/bench_world.py $(ARGS)
-	@$(ENV) python benchmarks/bench_graph.py $(ARGS)
+	@$(ENV) python benchmarks/bench_world.py
+	@$(ENV) python benchmarks/bench_core.py
+	@$(ENV) python benchmarks/bench_graph.py
 
 reproduce: setup
 	@$(ENV) python scripts/reproduce.py $(ARGS)
