@@ -35,6 +35,7 @@ import multiprocessing as mp
 import os
 import pathlib
 import platform
+import shutil
 import subprocess
 import sys
 import time
@@ -240,6 +241,10 @@ def graph_check(interactions: int, out_dir: pathlib.Path, epochs: int) -> dict:
                         "--out", str(out_dir / "models" / "predictor_offline.pt"), "--json", str(off_json),
                         "--no-progress"], capture_output=True, text=True, env=env, timeout=600)
     offline = json.loads(off_json.read_text()) if q.returncode == 0 else {"error": q.stderr[-2000:]}
+    # The core saves whole replay-buffer arrays (0.4 GB per predictor checkpoint): keep the report
+    # folder small; the recording stays, so the offline training can be rerun from it.
+    shutil.rmtree(run_dir / "checkpoints", ignore_errors=True)
+    shutil.rmtree(out_dir / "models", ignore_errors=True)
     graph_metrics = _graph_metrics(run_dir)
     return {"run_dir": str(run_dir.relative_to(out_dir)), "summary": summary, "wall_s": wall,
             "graph_curve": graph_metrics, "core": {k: core[k] for k in ("interactions", "full_at", "coverage",
@@ -638,7 +643,6 @@ def main(argv=None) -> int:
     started = datetime.datetime.now()
     out = args.out or ROOT / "reports" / started.strftime("%Y-%m-%d")
     out.mkdir(parents=True, exist_ok=True)
-    (out / "models").mkdir(exist_ok=True)
     jobs = jobs_of(prof)
     est = expected_seconds(prof, jobs)
     print(f"reproduce: {name} profile, {len(jobs)} jobs on {prof['workers']} processes; expected run time about "

@@ -61,6 +61,15 @@ def test_offline_training_beats_untrained(recorded_run, tmp_path):
     assert r2["before"]["pos_err_m"] == pytest.approx(r["after"]["pos_err_m"], rel=1e-6)
 
 
+def train_in_process(capsys, *args):
+    """train_offline's main in this process (the installed executable is tested above)."""
+    from intuphys_agent import train_offline as tr
+
+    capsys.readouterr()
+    rc = tr.main(["--no-progress", *map(str, args)])
+    return rc, capsys.readouterr().err
+
+
 def _mcap(run_dir):
     (f,) = (run_dir / "recording").glob("*.mcap")
     return f
@@ -79,7 +88,7 @@ def test_truncated_recording_is_used_with_a_warning(recorded_run, tmp_path):
 
 
 @pytest.mark.parametrize("kind", ["garbage", "empty", "missing", "foreign", "header_only", "no_transitions"])
-def test_bad_inputs_name_the_file(recorded_run, tmp_path, kind):
+def test_bad_inputs_name_the_file(recorded_run, tmp_path, kind, capsys):
     bad = tmp_path / f"{kind}.mcap"
     expect = {"garbage": "not an MCAP file", "empty": "empty file", "missing": "no such file",
               "foreign": "profile", "header_only": "damaged MCAP header", "no_transitions": "no /transition"}[kind]
@@ -105,23 +114,23 @@ def test_bad_inputs_name_the_file(recorded_run, tmp_path, kind):
         with McapWriter(bad) as w:
             w.add_topic("/clock", "rosgraph_msgs/msg/Clock")
             w.write("/clock", "rosgraph_msgs/msg/Clock", b"\x00\x01\x00\x00" + b"\x00" * 8, 1)
-    p = train_offline("--bag", bad, "--out", tmp_path / "x.pt")
-    assert p.returncode == 2, p.stdout + p.stderr
-    assert str(bad) in p.stderr and expect in p.stderr, p.stderr
-    assert "Traceback" not in p.stderr
+    rc, err = train_in_process(capsys, "--bag", bad, "--out", tmp_path / "x.pt")
+    assert rc == 2, err
+    assert str(bad) in err and expect in err, err
+    assert not (tmp_path / "x.pt").exists()
 
 
-def test_damaged_chunk_keeps_the_prefix(recorded_run, tmp_path):
+def test_damaged_chunk_keeps_the_prefix(recorded_run, tmp_path, capsys):
     data = bytearray(_mcap(recorded_run).read_bytes())
     mid = len(data) // 2
     data[mid:mid + 64] = b"\xff" * 64
     bad = tmp_path / "damaged.mcap"
     bad.write_bytes(bytes(data))
     js = tmp_path / "d.json"
-    p = train_offline("--bag", bad, "--epochs", "1", "--out", tmp_path / "d.pt", "--json", js)
+    rc, err = train_in_process(capsys, "--bag", bad, "--epochs", "1", "--out", tmp_path / "d.pt", "--json", js)
     # a damaged middle ends the readable prefix: used with a warning naming the file
-    assert p.returncode == 0, p.stderr
-    assert "warning" in p.stderr and str(bad) in p.stderr
+    assert rc == 0, err
+    assert "warning" in err and str(bad) in err
     assert 0 < json.loads(js.read_text())["transitions"] < 150
 
 

@@ -182,11 +182,14 @@ def parse_args(argv=None):
     ap.add_argument("--out", type=pathlib.Path, default=pathlib.Path("predictor_offline.pt"),
                     help="checkpoint to write (PredictorRole format) [predictor_offline.pt]")
     ap.add_argument("--init", type=pathlib.Path, help="start from this PredictorRole checkpoint")
+    ap.add_argument("--buffer-capacity", type=int, default=200_000,
+                    help="prediction replay buffer capacity of the new checkpoint (the node continues with it; "
+                         "the core saves the whole buffer array, so 2.5e6 makes a 0.4-1 GB file) [200000]")
     ap.add_argument("--json", type=pathlib.Path, help="also write the numbers here")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
-    if args.epochs < 0 or args.batch_size < 1 or not 0.0 < args.val_fraction < 1.0:
-        ap.error("need --epochs >= 0, --batch-size >= 1 and 0 < --val-fraction < 1")
+    if args.epochs < 0 or args.batch_size < 1 or not 0.0 < args.val_fraction < 1.0 or args.buffer_capacity < 1:
+        ap.error("need --epochs >= 0, --batch-size >= 1, --buffer-capacity >= 1 and 0 < --val-fraction < 1")
     return args
 
 
@@ -207,7 +210,8 @@ def run(args) -> dict:
         if not role.matches(scene["initial_position"], scene["radii"], scene["masses"]):
             raise OfflineDataError(f"{args.init}: checkpoint of another scene than {infos[0]['path']}")
     else:
-        data = {"seed": args.seed, "scene": infos[0]["scene_name"] or "recorded"}
+        data = {"seed": args.seed, "scene": infos[0]["scene_name"] or "recorded",
+                "buffers.prediction_capacity": max(args.buffer_capacity, len(train_set.focus))}
         if args.lr:
             data["predictor.lr"] = args.lr
         role = PredictorRole(AgentConfig.from_dict(data), scene["initial_position"], scene["radii"], scene["masses"])
