@@ -482,7 +482,11 @@ def write_report(results: dict, out: pathlib.Path, figs: list[str]) -> None:
     L = [f"# Reproduction of Choi & Yoon (2019): {results['profile']} profile", "",
          f"Run {results['started']} to {results['finished']}, wall time {fmt(results['wall_s'] / 60, 1)} min, on "
          f"{m['cpu']} ({m['nproc']} CPUs), {m['platform']}; torch {m['torch']}, pybullet {m['pybullet']}; "
-         f"git {results['git']['commit']}{' (working tree differs in core/)' if results['git']['core_dirty'] else ''}.",
+         f"git {results['git']['commit']} (core {results['git']['core_commit']}"
+         f"{', working tree differs in core/' if results['git']['core_dirty'] else ''}) at the start"
+         + (f"; the core changed during the run (core {results['git_end']['core_commit']} at the end: the graph "
+            "check, run last, used it)" if results['git_end']['core_commit'] != results['git']['core_commit']
+            or results['git_end']['core_dirty'] != results['git']['core_dirty'] else "") + ".",
          f"Command: `{results['command']}`. Every number below was produced by this run (results.json); "
          "the paper's numbers are labelled as such, with their source.", "",
          "Method: the many-seed runs use the no-ROS loop (`core.agent.run_loop` driving the pybullet `World`), "
@@ -591,8 +595,10 @@ def git_info() -> dict:
             return subprocess.run(["git", *a], cwd=ROOT, capture_output=True, text=True, timeout=20).stdout.strip()
         except Exception:  # noqa: BLE001
             return ""
-    dirty = g("status", "--porcelain", "--", "ros_ws/src/intuphys_agent/intuphys_agent/core")
-    return {"commit": g("rev-parse", "--short", "HEAD"), "core_dirty": bool(dirty), "core_status": dirty}
+    core = "ros_ws/src/intuphys_agent/intuphys_agent/core"
+    dirty = g("status", "--porcelain", "--", core)
+    return {"commit": g("rev-parse", "--short", "HEAD"), "core_commit": g("log", "-1", "--format=%h", "--", core),
+            "core_dirty": bool(dirty), "core_status": dirty}
 
 
 def jobs_of(prof: dict) -> list[dict]:
@@ -644,6 +650,7 @@ def main(argv=None) -> int:
     out = args.out or ROOT / "reports" / started.strftime("%Y-%m-%d")
     out.mkdir(parents=True, exist_ok=True)
     jobs = jobs_of(prof)
+    git_start = git_info()  # the workers import the core now: this is the code the tables ran
     est = expected_seconds(prof, jobs)
     print(f"reproduce: {name} profile, {len(jobs)} jobs on {prof['workers']} processes; expected run time about "
           f"{est / 60:.0f} min on a 2-vCPU machine (profile budget ~{prof['expected_min']} min); output {out}",
@@ -667,7 +674,7 @@ def main(argv=None) -> int:
     table_runs = [r for r in runs if r.get("mode") != "non_stationary"]
     results = {"profile": name, "command": " ".join(["scripts/reproduce.py", *(argv if argv is not None
                                                                                else sys.argv[1:])]),
-               "started": started.isoformat(timespec="seconds"), "machine": machine(), "git": git_info(),
+               "started": started.isoformat(timespec="seconds"), "machine": machine(), "git": git_start, "git_end": git_info(),
                "settings": {**{k: v for k, v in prof.items() if not k.endswith("_caps")},
                             "agent_caps": {f"{s}/{a}": v for (s, a), v in prof["agent_caps"].items()},
                             "eps_caps": {f"{s}/{a}": v for (s, a), v in prof["eps_caps"].items()}},
