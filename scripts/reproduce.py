@@ -69,8 +69,8 @@ PAPER_NS = ("Choi & Yoon (2019), Sec. Non-stationary State: errors negligibly sm
 
 # Profiles. agent_caps / eps_caps: interaction cap per (scene, actions) (never above 75000, the
 # paper's); run_budget_s: wall-clock guard of one run (a run it stops is reported as such).
-# Measured on this 2-vCPU machine (2026-12-14, one process): about 18 interactions/s (3 objects),
-# 12 (6 objects), 8 (8 objects, 27 actions), 6 (8 objects, 75 actions).
+# Measured on this 2-vCPU machine (2026-12-14, core 26b0eb9, two processes side by side): median
+# 26 interactions/s (3 objects), 16 (6 objects), 15 (8 objects); the full profile took 16 min.
 PROFILES = {
     "tiny": dict(
         seeds=[0], agent_caps={c: 12 for c in CONFIGS}, eps_seeds=[0], eps_caps={c: 8 for c in CONFIGS},
@@ -96,10 +96,10 @@ PROFILES = {
                   ("six_objects", "75"): 1000, ("eight_objects", "27"): 600, ("eight_objects", "75"): 600},
         baseline_seeds=[0, 1, 2, 3, 4], baseline_cap=75000, run_budget_s=300, gen_count=100, gen_seed=1234,
         ns_interactions=1500, ns_cases=51, ns_seed=4321, ns_scene="three_objects", graph=300, offline_epochs=30,
-        workers=2, expected_min=45),
+        workers=2, expected_min=20),
 }
 # interactions per second measured here (single process), for the run-time estimate
-SPEED = {"three_objects": 18.0, "six_objects": 12.0, "eight_objects": 7.0}
+SPEED = {"three_objects": 25.0, "six_objects": 15.0, "eight_objects": 13.0}
 
 
 def K_of(scene: str, actions: str) -> int:
@@ -628,7 +628,7 @@ def expected_seconds(prof: dict, jobs: list[dict]) -> float:
         if j["selector"] in ("agent", "epsilon_greedy"):
             guess = j["cap"] if j["cap"] < 75000 else 2.0 * K_of(j["scene"], j["actions"])
             work += min(j["budget_s"], guess / SPEED[j["scene"]]) + 5
-    return work / (0.7 * prof["workers"]) + (60 if prof["graph"] else 0) + 20
+    return work / prof["workers"] + (60 if prof["graph"] else 0) + 20
 
 
 def main(argv=None) -> int:

@@ -2,9 +2,9 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 14791501805
+    nanoseconds: 10711783760
   starting_time:
-    nanoseconds_since_epoch: 1797285511169039082
+    nanoseconds_since_epoch: 1797286659792617887
   message_count: 1548
   topics_with_message_count:
   - topic_metadata:
@@ -190,9 +190,9 @@ rosbag2_bagfile_information:
   files:
   - path: recording_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797285511169039082
+      nanoseconds_since_epoch: 1797286659792617887
     duration:
-      nanoseconds: 14791501805
+      nanoseconds: 10711783760
     message_count: 1548
   custom_data: {}
   ros_distro: jazzy
