@@ -214,3 +214,26 @@ def test_experiment_refuses_bad_options_before_starting_anything(tmp_path, args,
     out = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
     assert out.returncode != 0 and why in out.stderr
     assert not any(tmp_path.iterdir()), "no run folder for a run that never started"
+
+
+def test_ctrl_c_stops_every_node_and_still_writes_the_run_folder(tmp_path):
+    cmd = [str(executable("intuphys_agent", "experiment")), "--runs-dir", str(tmp_path), "--quiet",
+           "--scene", "six_objects", "--max-interactions", "5000"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline:
+        runs = [p for p in tmp_path.iterdir() if p.is_dir()]
+        if runs and (runs[0] / "logs" / "actor.log").exists() and "actor for" in (runs[0] / "logs" / "actor.log").read_text():
+            break
+        time.sleep(0.5)
+    time.sleep(3.0)  # a few interactions in
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 0, out
+    (run_dir,) = runs
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["outcome"] == "interrupted" and summary["interactions"] > 0
+    assert (run_dir / "report.md").is_file() and (run_dir / "coverage.png").is_file()
+    assert (run_dir / "checkpoints" / "actor.pt").is_file(), "the actor checkpointed on the way out"
+    left = subprocess.run(["pgrep", "-f", str(run_dir)], capture_output=True, text=True).stdout.split()
+    assert not left, f"node processes left behind: {left}"

@@ -285,8 +285,12 @@ def main(argv=None):
     params_file.write_text(yaml.safe_dump(params, sort_keys=False))
 
     import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init()
+    # Ctrl-C must reach this loop as KeyboardInterrupt (not shut rclpy down under it), so the
+    # runner can stop the nodes in order and still write the run folder.
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     monitor = Monitor()
     print(f"experiment: {args.scene}, {args.actions} actions, {args.mode}, seed {args.seed}; "
           f"{'composed' if args.composed else 'separate processes'}; run folder {run_dir}", flush=True)
@@ -321,12 +325,14 @@ def main(argv=None):
             if args.timeout and time.time() - t_start > args.timeout:
                 outcome = f"wall-clock limit {args.timeout} s"
                 break
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
         outcome = "interrupted"
     finally:
         print(flush=True)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean stop short
         graph.stop()
-        monitor.spin(0.2)
+        if rclpy.ok():
+            monitor.spin(0.2)
         summary = write_outputs(run_dir, args, monitor, time.time() - t_start, outcome)
         monitor.node.destroy_node()
         rclpy.shutdown()
