@@ -4,6 +4,7 @@ The experiment runner is started as the installed `experiment` executable, so
 this is exactly what `make run` does, on a small cap.
 """
 import json
+import os
 import pathlib
 import signal
 import subprocess
@@ -216,24 +217,46 @@ def test_experiment_refuses_bad_options_before_starting_anything(tmp_path, args,
     assert not any(tmp_path.iterdir()), "no run folder for a run that never started"
 
 
-def test_ctrl_c_stops_every_node_and_still_writes_the_run_folder(tmp_path):
+def start_long_experiment(tmp_path):
+    """A six-object run with a high cap, returned once its actor is acting: (Popen, run folder)."""
     cmd = [str(executable("intuphys_agent", "experiment")), "--runs-dir", str(tmp_path), "--quiet",
            "--scene", "six_objects", "--max-interactions", "5000"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     deadline = time.monotonic() + 90
     while time.monotonic() < deadline:
         runs = [p for p in tmp_path.iterdir() if p.is_dir()]
-        if runs and (runs[0] / "logs" / "actor.log").exists() and "actor for" in (runs[0] / "logs" / "actor.log").read_text():
-            break
+        log = runs[0] / "logs" / "actor.log" if runs else None
+        if log and log.exists() and "actor for" in log.read_text():
+            return proc, runs[0]
         time.sleep(0.5)
+    proc.kill()
+    raise TimeoutError("the experiment's actor never started")
+
+
+def processes_of(run_dir):
+    return subprocess.run(["pgrep", "-f", str(run_dir)], capture_output=True, text=True).stdout.split()
+
+
+def test_ctrl_c_stops_every_node_and_still_writes_the_run_folder(tmp_path):
+    proc, run_dir = start_long_experiment(tmp_path)
     time.sleep(3.0)  # a few interactions in
     proc.send_signal(signal.SIGINT)
     out, _ = proc.communicate(timeout=60)
     assert proc.returncode == 0, out
-    (run_dir,) = runs
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["outcome"] == "interrupted" and summary["interactions"] > 0
     assert (run_dir / "report.md").is_file() and (run_dir / "coverage.png").is_file()
     assert (run_dir / "checkpoints" / "actor.pt").is_file(), "the actor checkpointed on the way out"
-    left = subprocess.run(["pgrep", "-f", str(run_dir)], capture_output=True, text=True).stdout.split()
-    assert not left, f"node processes left behind: {left}"
+    assert not processes_of(run_dir), "node processes left behind"
+
+
+def test_a_crashed_node_stops_the_run_and_leaves_no_process_behind(tmp_path):
+    proc, run_dir = start_long_experiment(tmp_path)
+    (pid,) = [int(p) for p in subprocess.run(["pgrep", "-f", f"lib/intuphys_agent/predictor .*{run_dir}"],
+                                             capture_output=True, text=True).stdout.split()]
+    os.kill(pid, signal.SIGKILL)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 1, out
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["outcome"].startswith("node died: predictor"), summary["outcome"]
+    assert not processes_of(run_dir), "node processes left behind"
