@@ -16,3 +16,16 @@ for pkg in ("intuphys_sim", "intuphys_agent"):
 # so that parallel runs never cross-talk (ids 1..100 are free of the default 0).
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
+
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def ros():
+    """rclpy initialised for the tests of one module (a test client node lives in this process)."""
+    import rclpy
+
+    rclpy.init()
+    yield
+    rclpy.shutdown()

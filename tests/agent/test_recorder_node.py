@@ -22,13 +22,6 @@ from rosutil import Proc, spin_until  # noqa: E402
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
-@pytest.fixture(scope="module")
-def ros():
-    rclpy.init()
-    yield
-    rclpy.shutdown()
-
-
 @pytest.fixture
 def graph(ros, tmp_path):
     """Starts a simulator and a recorder writing to tmp_path/bag; yields (client, recorder, bag)."""

@@ -116,13 +116,6 @@ def test_resume_continues_without_repeating_coverage(tmp_path):
     assert "resumed from" in (run_dir / "logs" / "actor.log").read_text()
 
 
-@pytest.fixture(scope="module")
-def ros():
-    rclpy.init()
-    yield
-    rclpy.shutdown()
-
-
 class LiveGraph:
     """The five nodes as separate processes from one params file, and a monitor of agent_status."""
 

@@ -45,13 +45,6 @@ class Client:
         self.node.destroy_node()
 
 
-@pytest.fixture(scope="module")
-def ros():
-    rclpy.init()
-    yield
-    rclpy.shutdown()
-
-
 @pytest.fixture
 def sim(ros, tmp_path):
     procs = []
