@@ -81,3 +81,24 @@ def test_uniform_random_matches_coupon_collector():
         counts.append(cov.full_at)
     assert abs(np.mean(counts) - k * h) < 4 * np.sqrt(var / trials), (np.mean(counts), k * h)
     assert 0.6 < np.std(counts) / np.sqrt(var) < 1.4
+
+
+def test_buffer_checkpoints_hold_only_the_filled_slots():
+    from intuphys_agent.core.buffers import ActorBuffer, PredictionBuffer
+
+    pb = PredictionBuffer(2_500_000, 3)
+    ab = ActorBuffer(100_000, 3)
+    z = np.zeros((3, 3))
+    for k in range(10):
+        pb.add(z + k, z, z, z, k % 3, (k + 1) % 3, [1.0, 2.0, 3.0])
+        ab.add(z + k, z, k % 3, (k + 1) % 3, k, 0.5, z, z, False)
+    ps, as_ = pb.state_dict(), ab.state_dict()
+    assert ps["before_pos"].shape[0] == 10 and as_["pos_"].shape[1] == 4  # not 2.5e6 / 33333
+    pb2, ab2 = PredictionBuffer(2_500_000, 3), ActorBuffer(100_000, 3)
+    pb2.load_state_dict(ps)
+    ab2.load_state_dict(as_)
+    idx = np.arange(10)
+    assert all(np.array_equal(x, y) for x, y in zip(pb.get(idx), pb2.get(idx)))
+    assert len(ab2) == 10 and np.array_equal(ab2.pos_[:, :4], ab.pos_[:, :4])
+    rng1, rng2 = np.random.default_rng(0), np.random.default_rng(0)
+    assert all(np.array_equal(x, y) for x, y in zip(ab.sample(16, rng1), ab2.sample(16, rng2)))

@@ -51,3 +51,4 @@ def test_distinct_rows_give_the_same_loss_and_gradient_as_one_sample_at_a_time()
     assert float((ep + ev).sum().detach()) == pytest.approx(total, rel=1e-5)
     for g, p in zip(grads, pred.net.parameters()):
         assert torch.allclose(g, p.grad, rtol=1e-4, atol=1e-6)
+

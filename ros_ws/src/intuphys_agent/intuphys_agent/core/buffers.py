@@ -82,15 +82,22 @@ class PredictionBuffer:
         """Uniform sample with replacement (paper: uniform sampling)."""
         return self.get(self.sample_indices(batch_size, rng, include_latest))
 
+    _ARRAYS = ("before_pos", "before_vel", "after_pos", "after_vel", "focus", "relation", "force")
+
     def state_dict(self) -> dict:
-        return {k: getattr(self, k) for k in ("before_pos", "before_vel", "after_pos", "after_vel", "focus",
-                                              "relation", "force")} | {"pos": self.pos, "size": self.size,
-                                                                       "total": self.total}
+        # Only the filled slots: a ring that has not wrapped holds them in 0..size-1, so a
+        # checkpoint after 200 interactions is kilobytes, not the 0.4 GB of the whole capacity.
+        return {k: getattr(self, k)[: self.size].copy() for k in self._ARRAYS} | {
+            "pos": self.pos, "size": self.size, "total": self.total, "capacity": self.capacity}
 
     def load_state_dict(self, state: dict) -> None:
-        for k, v in state.items():
-            setattr(self, k, np.array(v) if isinstance(v, np.ndarray) else int(v))
-        self.capacity = len(self.focus)
+        capacity = int(state.get("capacity", len(state["focus"])))
+        if capacity != self.capacity:
+            self.__init__(capacity, self.num_objects)
+        size = int(state["size"])
+        for k in self._ARRAYS:
+            getattr(self, k)[:size] = state[k][:size]
+        self.pos, self.size, self.total = int(state["pos"]), size, int(state["total"])
 
 
 class ActorBuffer:
@@ -174,12 +181,24 @@ class ActorBuffer:
                "head", "sizes")
 
     def state_dict(self) -> dict:
-        return {k: getattr(self, k) for k in self._ARRAYS} | {"total": self.total, "last": self.last,
-                                                              "stratified": self.stratified}
+        # Only the slots in use (each object's ring fills from slot 0), not the whole capacity.
+        used = int(self.sizes.max()) if self.sizes.size else 0
+        return {k: (getattr(self, k)[:, :used].copy() if getattr(self, k).ndim >= 2 and k not in ("head", "sizes")
+                    else getattr(self, k).copy()) for k in self._ARRAYS} | {
+            "total": self.total, "last": self.last, "stratified": self.stratified, "per_object": self.per_object}
 
     def load_state_dict(self, state: dict) -> None:
+        per_object = int(state.get("per_object", state["relation"].shape[1]))
+        if per_object != self.per_object:
+            raise ValueError(f"actor buffer checkpoint holds {per_object} slots per object, this buffer "
+                             f"{self.per_object}; build it with the checkpoint's buffers.actor_capacity")
         for k in self._ARRAYS:
-            setattr(self, k, np.array(state[k]))
+            value = np.asarray(state[k])
+            target = getattr(self, k)
+            if k in ("head", "sizes") or target.ndim < 2:
+                setattr(self, k, value.copy())
+            else:
+                target[:, : value.shape[1]] = value
         self.total = int(state["total"])
         self.last = tuple(int(x) for x in state["last"])
         self.stratified = bool(state["stratified"])
