@@ -46,6 +46,14 @@ def graph_rate(scene, n, composed, tmp):
 
 
 def noros_rate(scene, n):
+    """The no-ROS loop in its own process, like the graph variants (this process stays idle, so
+    nothing of it competes with the variant being measured)."""
+    out = subprocess.run([sys.executable, __file__, "--noros-child", scene, str(n)], check=True,
+                         capture_output=True, text=True, timeout=1800).stdout
+    return float(out.strip().splitlines()[-1])
+
+
+def noros_child(scene, n):
     from intuphys_agent.core.agent import Agent, run_loop
     from intuphys_agent.core.config import AgentConfig
     from intuphys_sim.scenes import load_scene
@@ -66,7 +74,11 @@ def main():
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--interactions", type=int, default=300)
     ap.add_argument("--scenes", default=",".join(SCENES))
+    ap.add_argument("--noros-child", nargs=2, metavar=("SCENE", "N"), help=argparse.SUPPRESS)
     args, _ = ap.parse_known_args()
+    if args.noros_child:
+        print(noros_child(args.noros_child[0], int(args.noros_child[1])))
+        return
     print(f"machine: {machine()}")
     print(f"closed loop, {args.interactions} interactions, interactions/s median (min..max) of {args.repeats}")
     print(f"  {'scene':14s} {'process graph':>26s} {'composed':>26s} {'no ROS':>26s}   graph/noROS")
