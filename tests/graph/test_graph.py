@@ -104,9 +104,11 @@ def test_mcap_decodes_with_mcap_ros2_and_rosbags(run300):
 
 
 def test_resume_continues_without_repeating_coverage(tmp_path):
-    run_dir, _ = experiment(tmp_path, "--max-interactions", "120")
+    # Both sessions run to the cap: the agent may cover 3 x 27 in under 200 interactions.
+    run_dir, _ = experiment(tmp_path, "--max-interactions", "120", "--no-stop-at-full-coverage")
     first = csv_rows(run_dir / "metrics.csv")
-    run_dir2, _ = experiment(tmp_path, "--resume", str(run_dir), "--max-interactions", "200")
+    run_dir2, _ = experiment(tmp_path, "--resume", str(run_dir), "--max-interactions", "200",
+                             "--no-stop-at-full-coverage")
     assert run_dir2 == run_dir
     rows = csv_rows(run_dir / "metrics.csv")
     after = rows[len(first):]
