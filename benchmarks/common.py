@@ -4,16 +4,20 @@ import platform
 import statistics
 
 
-def machine() -> str:
-    model = "unknown CPU"
+def cpu_model() -> str:
+    """The CPU's model name from /proc/cpuinfo."""
     try:
         for line in open("/proc/cpuinfo"):
             if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
+                return line.split(":", 1)[1].strip()
     except OSError:
         pass
-    return f"{model}, {os.cpu_count()} vCPUs, {platform.system()} {platform.release()}, Python {platform.python_version()}"
+    return "unknown CPU"
+
+
+def machine() -> str:
+    return (f"{cpu_model()}, {os.cpu_count()} vCPUs, {platform.system()} {platform.release()}, "
+            f"Python {platform.python_version()}")
 
 
 def summary(values) -> str:

@@ -43,6 +43,7 @@ import time
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 for _pkg in ("intuphys_sim", "intuphys_agent"):
     sys.path.insert(0, str(ROOT / "ros_ws" / "src" / _pkg))
+sys.path.insert(0, str(ROOT / "benchmarks"))  # common.cpu_model
 
 import numpy as np  # noqa: E402
 
@@ -573,19 +574,13 @@ def _caps(caps: dict) -> str:
 
 
 def machine() -> dict:
-    cpu = "unknown"
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    import pybullet
-    import torch
+    from importlib.metadata import version
 
-    return {"cpu": cpu, "nproc": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
-            "torch": torch.__version__, "pybullet": getattr(pybullet, "__version__", "3.2.7"),
+    import torch
+    from common import cpu_model
+
+    return {"cpu": cpu_model(), "nproc": os.cpu_count(), "platform": platform.platform(),
+            "python": platform.python_version(), "torch": torch.__version__, "pybullet": version("pybullet"),
             "numpy": np.__version__}
 
 
