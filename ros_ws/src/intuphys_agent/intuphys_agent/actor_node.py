@@ -70,6 +70,7 @@ class ActorNode(Node):
         self.create_subscription(IntrinsicReward, "intrinsic_reward", self.on_reward, STREAM)
         self.create_timer(0.5, self.watchdog)
         self.waiting_logged = False
+        self.peers_seen: float | None = None  # when all peers were first seen
 
     # -- callbacks ------------------------------------------------------------------------
     def on_state(self, msg: SceneState) -> None:
@@ -136,12 +137,23 @@ class ActorNode(Node):
             del self.next_states[k]
 
     def ready(self) -> bool:
-        peers = (self.cmd_pub.get_subscription_count() > 0 and self.count_publishers("intrinsic_reward") > 0
-                 and self.count_publishers("prediction_loss") > 0)
-        if not peers and not self.waiting_logged:
-            self.get_logger().info("waiting for the simulator, predictor and motivator to appear")
-            self.waiting_logged = True
-        return peers
+        """True once the simulator, predictor and motivator are all up (graph queries only until then:
+        they are not needed on the per-interaction path; a peer that goes away later is the watchdog's)."""
+        if self.peers_seen is None:
+            # The predictor's and the motivator's subscriptions too, not only their publishers:
+            # the first transition must not be sent before anyone listens for it.
+            up = (self.cmd_pub.get_subscription_count() > 0
+                  and self.count_subscribers("transition") > 0 and self.count_publishers("prediction_loss") > 0
+                  and self.count_subscribers("prediction_loss") > 0 and self.count_publishers("intrinsic_reward") > 0)
+            if up:
+                self.peers_seen = time.monotonic()
+            elif not self.waiting_logged:
+                self.get_logger().info("waiting for the simulator, predictor and motivator to appear")
+                self.waiting_logged = True
+            return False
+        # Seen in this node's graph view; give the peers' own matching (simulator -> predictor)
+        # a moment before the first command, so the first transition is not lost to the race.
+        return time.monotonic() - self.peers_seen > 0.5
 
     def act(self) -> None:
         s = self.state

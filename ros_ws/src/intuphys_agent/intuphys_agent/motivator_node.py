@@ -35,8 +35,9 @@ class MotivatorNode(Node):
             self.get_logger().info(f"resumed from {self.ckpt} (U = {self.motivator.upper_bound:.4g})")
         else:
             self.count = 0
-        self.pub = self.create_publisher(IntrinsicReward, "intrinsic_reward", STREAM)
+        # Subscription first: once this node's publisher is visible, it already listens.
         self.create_subscription(PredictionLoss, "prediction_loss", self.on_loss, STREAM)
+        self.pub = self.create_publisher(IntrinsicReward, "intrinsic_reward", STREAM)
 
     def on_loss(self, msg: PredictionLoss) -> None:
         try:

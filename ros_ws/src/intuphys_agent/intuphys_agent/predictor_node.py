@@ -37,8 +37,9 @@ class PredictorNode(Node):
                 self.role = PredictorRole.load(path)
                 self.get_logger().info(f"resumed from {path} ({self.role.interactions} transitions learned)")
                 break
-        self.pub = self.create_publisher(PredictionLoss, "prediction_loss", STREAM)
+        # Subscription first: once this node's publisher is visible, it already listens.
         self.create_subscription(Transition, "transition", self.on_transition, STREAM)
+        self.pub = self.create_publisher(PredictionLoss, "prediction_loss", STREAM)
 
     def on_transition(self, msg: Transition) -> None:
         b, a = arrays(msg.before), arrays(msg.after)
