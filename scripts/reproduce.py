@@ -68,13 +68,19 @@ PAPER_PRED = ("Choi & Yoon (2019), Sec. Experiments, Prediction Error: 1-frame p
 PAPER_NS = ("Choi & Yoon (2019), Sec. Non-stationary State: errors negligibly small at 1, 2, 4 frames, large from "
             "10 frames on; predicted spheres pass through one another (Limitation); no values tabulated")
 
-# Profiles. agent_caps / eps_caps: interaction cap per (scene, actions) (never above 75000, the
-# paper's); run_budget_s: wall-clock guard of one run (a run it stops is reported as such).
-# Measured on this 2-vCPU machine (2026-12-14, core 26b0eb9, two processes side by side): median
-# 26 interactions/s (3 objects), 16 (6 objects), 15 (8 objects); the full profile took 16 min.
+def K_of(scene: str, actions: str) -> int:
+    n = SCENES[scene]
+    return n * (n - 1) * NUM_ACTIONS[actions]
+
+
+# Profiles. agent_caps / eps_caps / ablation_caps: interaction cap per (scene, actions) (never above
+# 75000, the paper's); run_budget_s: wall-clock guard of one run (a run it stops is reported as such).
+# The full profile runs the agent to the paper's cap; the baselines that run the learning loop
+# (epsilon-greedy, the ablation) get caps sized for a 2-vCPU machine, and their cells say so.
 PROFILES = {
     "tiny": dict(
         seeds=[0], agent_caps={c: 12 for c in CONFIGS}, eps_seeds=[0], eps_caps={c: 8 for c in CONFIGS},
+        ablation_seeds=[0], ablation_caps={c: 8 for c in CONFIGS},
         baseline_seeds=[0, 1], baseline_cap=75000, run_budget_s=60, gen_count=10, gen_seed=1234,
         ns_interactions=20, ns_cases=4, ns_seed=4321, ns_scene="three_objects", graph=0, offline_epochs=2,
         workers=2, expected_min=1),
@@ -85,27 +91,24 @@ PROFILES = {
         quick_single_seed=True, eps_seeds=[0],
         eps_caps={("three_objects", "27"): 600, ("three_objects", "75"): 200, ("six_objects", "27"): 150,
                   ("six_objects", "75"): 100, ("eight_objects", "27"): 80, ("eight_objects", "75"): 60},
+        ablation_seeds=[0], ablation_caps={c: 60 for c in CONFIGS},
         baseline_seeds=[0, 1, 2, 3, 4], baseline_cap=75000, run_budget_s=150, gen_count=100, gen_seed=1234,
         ns_interactions=400, ns_cases=51, ns_seed=4321, ns_scene="three_objects", graph=300, offline_epochs=20,
         workers=2, expected_min=6),
     "full": dict(
         seeds=[0, 1, 2],
-        agent_caps={("three_objects", "27"): 75000, ("three_objects", "75"): 75000, ("six_objects", "27"): 3240,
-                    ("six_objects", "75"): 2700, ("eight_objects", "27"): 1800, ("eight_objects", "75"): 1050},
+        agent_caps={c: 75000 for c in CONFIGS},
         eps_seeds=[0],
         eps_caps={("three_objects", "27"): 1500, ("three_objects", "75"): 1500, ("six_objects", "27"): 1000,
                   ("six_objects", "75"): 1000, ("eight_objects", "27"): 600, ("eight_objects", "75"): 600},
-        baseline_seeds=[0, 1, 2, 3, 4], baseline_cap=75000, run_budget_s=300, gen_count=100, gen_seed=1234,
+        ablation_seeds=[0, 1, 2], ablation_caps={c: 2 * K_of(*c) for c in CONFIGS},
+        baseline_seeds=[0, 1, 2, 3, 4], baseline_cap=75000, run_budget_s=2700, gen_count=100, gen_seed=1234,
         ns_interactions=1500, ns_cases=51, ns_seed=4321, ns_scene="three_objects", graph=300, offline_epochs=30,
-        workers=2, expected_min=20),
+        workers=2, expected_min=45),
 }
-# interactions per second measured here (single process), for the run-time estimate
-SPEED = {"three_objects": 25.0, "six_objects": 15.0, "eight_objects": 13.0}
-
-
-def K_of(scene: str, actions: str) -> int:
-    n = SCENES[scene]
-    return n * (n - 1) * NUM_ACTIONS[actions]
+# Interactions per second measured here (2 vCPUs, two runs side by side, 2026-12-14: 3-object 27-action
+# 65/s, 6-object 27-action 35/s, 8-object 75-action 17/s), for the run-time estimate.
+SPEED = {"three_objects": 50.0, "six_objects": 28.0, "eight_objects": 17.0}
 
 
 # ----------------------------------------------------------------------------- workers (separate processes)
@@ -129,7 +132,7 @@ def agent_job(job: dict) -> dict:
     torch.set_num_threads(1)
     scene, actions, seed, cap = job["scene"], job["actions"], job["seed"], job["cap"]
     data = {"scene": scene, "action_set": actions, "seed": seed, "selector": job["selector"],
-            "mode": job.get("mode", "stationary"), "buffers.prediction_capacity": 200_000}
+            "mode": job.get("mode", "stationary"), "buffers.prediction_capacity": 200_000, **job.get("overrides", {})}
     cfg = AgentConfig.from_dict(data)
     world = World(load_scene(scene), WorldConfig(mode=cfg.mode, max_force=cfg.max_force))
     agent = Agent(cfg, world.initial_position, world.radii, world.masses)
@@ -156,7 +159,7 @@ def agent_job(job: dict) -> dict:
         curve.append([c.interactions, c.action_coverage(), c.triple_fraction()])
     if stopped is None:
         stopped = "full coverage" if c.full and job.get("stop_at_full", True) else "interaction cap"
-    out = {"kind": job["selector"], "scene": scene, "actions": actions, "seed": seed, "mode": cfg.mode,
+    out = {"kind": job.get("kind", job["selector"]), "scene": scene, "actions": actions, "seed": seed, "mode": cfg.mode,
            "K": c.K, "cap": cap, "budget_s": budget, "interactions": agent.interactions, "full_at": c.full_at,
            "coverage": c.action_coverage(), "triple_fraction": c.triple_fraction(), "stopped": stopped,
            "seconds": seconds, "interactions_per_s": agent.interactions / max(seconds, 1e-9), "curve": curve,
@@ -325,7 +328,8 @@ def paper_cell(key) -> str:
 
 
 TABLE1_COLUMNS = ["Scene", "|A|", "K = N(N-1)|A|", "Paper (Table 1)", "Agent (ours)", "Agent coverage at stop",
-                  "epsilon-greedy", "Uniform random", "UCB1", "Tabular sweep"]
+                  "Ablation: agent with ReLU, no logit penalty", "epsilon-greedy", "Uniform random", "UCB1",
+                  "Tabular sweep"]
 
 
 def table1_rows(results: dict) -> list[list[str]]:
@@ -334,7 +338,7 @@ def table1_rows(results: dict) -> list[list[str]]:
         t = results["table1"][f"{key[0]}/{key[1]}"]
         rows.append([SCENE_LABEL[key[0]], key[1], str(t["K"]), paper_cell(key), cell(t["agent"]),
                      f"{fmt(t['agent']['coverage_mean'], 3)} +- {fmt(t['agent']['coverage_sd'], 3)}",
-                     cell(t["epsilon_greedy"]), cell(t["random"]), cell(t["ucb1"]), cell(t["sweep"])])
+                     cell(t[ABLATION]), cell(t["epsilon_greedy"]), cell(t["random"]), cell(t["ucb1"]), cell(t["sweep"])])
     return rows
 
 
@@ -369,6 +373,14 @@ ROLLOUT_COLUMNS = ["frames", "position error [m]", "sd over cases [m]", "focus o
                    "predicted frames interpenetrating", "ground truth interpenetrating"]
 
 
+# The agent without its two guards against a stuck softmax (DQNConfig.logit_penalty, .activation):
+# a plain ReLU network trained by the paper's rule alone.
+ABLATION = "agent_relu_no_penalty"
+ABLATION_OVERRIDES = {"dqn.logit_penalty": 0.0, "dqn.activation": "relu"}
+TABLE_KINDS = ("agent", ABLATION, "epsilon_greedy", "random", "ucb1", "sweep")
+LOOP_KINDS = ("agent", ABLATION, "epsilon_greedy")  # the kinds that run the full learning loop
+
+
 def aggregate(results: dict) -> None:
     runs = results["runs"]
     table = {}
@@ -377,7 +389,7 @@ def aggregate(results: dict) -> None:
         sel = lambda kind: [r for r in runs if r.get("kind") == kind and (r["scene"], r["actions"]) == key]  # noqa: E731
         table[f"{key[0]}/{key[1]}"] = {"K": K, "paper": PAPER_TABLE1[key],
                                        **{kind: summarize(sel(kind), K)
-                                          for kind in ("agent", "epsilon_greedy", "random", "ucb1", "sweep")}}
+                                          for kind in TABLE_KINDS}}
     results["table1"] = table
     pe = {}
     for scene in SCENES:
@@ -404,9 +416,10 @@ def figures(results: dict, out: pathlib.Path) -> list[str]:
     import matplotlib.pyplot as plt
 
     names = []
-    colors = {"agent": "C0", "epsilon_greedy": "C1", "random": "C2", "ucb1": "C3", "sweep": "C4"}
-    labels = {"agent": "agent (normalized-Q DQN)", "epsilon_greedy": "epsilon-greedy DQN", "random": "uniform random",
-              "ucb1": "UCB1", "sweep": "tabular sweep"}
+    colors = {"agent": "C0", ABLATION: "C5", "epsilon_greedy": "C1", "random": "C2", "ucb1": "C3", "sweep": "C4"}
+    labels = {"agent": "agent (normalized-Q DQN)", ABLATION: "ablation: ReLU, no logit penalty",
+              "epsilon_greedy": "epsilon-greedy DQN", "random": "uniform random", "ucb1": "UCB1",
+              "sweep": "tabular sweep"}
     for scene in SCENES:
         fig, axes = plt.subplots(1, 2, figsize=(11, 4))
         for ax, actions in zip(axes, ("27", "75")):
@@ -494,13 +507,17 @@ def write_report(results: dict, out: pathlib.Path, figs: list[str]) -> None:
          "the same library the ROS nodes run; the graph check below runs the real ROS graph once. "
          "Uniform random, UCB1 and the tabular sweep are run on the coverage matrix alone (their choices do not "
          "depend on the physics or the predictor before full coverage: UCB1 tries every untried triple first); "
-         "epsilon-greedy (raw Q, epsilon 0.1) runs the full DQN + predictor loop.", "",
+         "epsilon-greedy (raw Q, epsilon 0.1) runs the full DQN + predictor loop. The ablation is the agent "
+         f"with {', '.join(f'{k} = {v}' for k, v in ABLATION_OVERRIDES.items())}: without the two guards "
+         "against a stuck softmax that the agent adds to the paper's rule (README, the learning core).", "",
          "## Table 1: interactions to full action coverage (stationary)", "",
-         f"Agent seeds: {prof['seeds']} (see per-config n); epsilon-greedy seeds {prof['eps_seeds']}; "
+         f"Agent seeds: {prof['seeds']} (see per-config n); ablation seeds {prof['ablation_seeds']}; "
+         f"epsilon-greedy seeds {prof['eps_seeds']}; "
          f"random/UCB1/sweep seeds {prof['baseline_seeds']} (cap {prof['baseline_cap']}). "
          f"Cells: mean +- sd (sample sd) of the interaction count at which coverage first reached 1, its ratio to "
          f"K, and n seeds. Interaction caps here (the paper's is 75000; lower caps are this profile's CPU budget): "
-         f"agent {_caps(prof['agent_caps'])}; epsilon-greedy {_caps(prof['eps_caps'])}; every run also stops after "
+         f"agent {_caps(prof['agent_caps'])}; ablation {_caps(prof['ablation_caps'])}; epsilon-greedy "
+         f"{_caps(prof['eps_caps'])}; every run also stops after "
          f"{prof['run_budget_s']} s of wall time (reported as 'wall budget' in results.json).", "",
          f"Paper column: {PAPER_SOURCE}.", "",
          markdown_table(TABLE1_COLUMNS, table1_rows(results)), ""]
@@ -604,6 +621,10 @@ def jobs_of(prof: dict) -> list[dict]:
             jobs.append({"selector": "agent", "scene": key[0], "actions": key[1], "seed": seed,
                          "cap": min(75000, prof["agent_caps"][key]), "budget_s": prof["run_budget_s"],
                          "evaluate": key[1] == "27", "gen_count": prof["gen_count"], "gen_seed": prof["gen_seed"]})
+        for seed in prof["ablation_seeds"]:
+            jobs.append({"selector": "agent", "kind": ABLATION, "overrides": ABLATION_OVERRIDES,
+                         "scene": key[0], "actions": key[1], "seed": seed,
+                         "cap": min(75000, prof["ablation_caps"][key]), "budget_s": prof["run_budget_s"]})
         for seed in prof["eps_seeds"]:
             jobs.append({"selector": "epsilon_greedy", "scene": key[0], "actions": key[1], "seed": seed,
                          "cap": min(75000, prof["eps_caps"][key]), "budget_s": prof["run_budget_s"]})
@@ -617,12 +638,18 @@ def jobs_of(prof: dict) -> list[dict]:
     return jobs
 
 
+def job_seconds(j: dict) -> float:
+    """Guessed wall time of one job: the agent covers in about 1.2-1.5 K; the loop baselines
+    (epsilon-greedy, the ablation) mostly run to their caps; the count-based ones take no time."""
+    if j["selector"] not in ("agent", "epsilon_greedy"):
+        return 0.0
+    main_agent = j["selector"] == "agent" and "kind" not in j and j.get("mode", "stationary") == "stationary"
+    n = min(j["cap"], 1.5 * K_of(j["scene"], j["actions"])) if main_agent else j["cap"]
+    return min(j["budget_s"], n / SPEED[j["scene"]]) + 5
+
+
 def expected_seconds(prof: dict, jobs: list[dict]) -> float:
-    work = 0.0
-    for j in jobs:
-        if j["selector"] in ("agent", "epsilon_greedy"):
-            guess = j["cap"] if j["cap"] < 75000 else 2.0 * K_of(j["scene"], j["actions"])
-            work += min(j["budget_s"], guess / SPEED[j["scene"]]) + 5
+    work = sum(job_seconds(j) for j in jobs)
     return work / prof["workers"] + (60 if prof["graph"] else 0) + 20
 
 
@@ -652,14 +679,13 @@ def main(argv=None) -> int:
           flush=True)
     t0 = time.perf_counter()
     # Longest first, so the two processes finish together.
-    order = sorted(jobs, key=lambda j: -(j["cap"] / SPEED[j["scene"]] if j["selector"] in ("agent", "epsilon_greedy")
-                                         else 0))
+    order = sorted(jobs, key=lambda j: -job_seconds(j))
     runs = []
     ctx = mp.get_context("spawn")
     with ctx.Pool(prof["workers"]) as pool:
         for r in pool.imap_unordered(run_job, order):
             runs.append(r)
-            if r["kind"] in ("agent", "epsilon_greedy") or "error" in r:
+            if r["kind"] in LOOP_KINDS or "error" in r:
                 what = r.get("error") or (f"{r['stopped']} at {r['interactions']} interactions, coverage "
                                           f"{r['coverage']:.3f}, {r['seconds']:.0f} s")
                 print(f"  [{time.perf_counter() - t0:6.0f} s] {r['kind']} {r['scene']}/{r['actions']} "
@@ -672,7 +698,8 @@ def main(argv=None) -> int:
                "started": started.isoformat(timespec="seconds"), "machine": machine(), "git": git_start, "git_end": git_info(),
                "settings": {**{k: v for k, v in prof.items() if not k.endswith("_caps")},
                             "agent_caps": {f"{s}/{a}": v for (s, a), v in prof["agent_caps"].items()},
-                            "eps_caps": {f"{s}/{a}": v for (s, a), v in prof["eps_caps"].items()}},
+                            "eps_caps": {f"{s}/{a}": v for (s, a), v in prof["eps_caps"].items()},
+                            "ablation_caps": {f"{s}/{a}": v for (s, a), v in prof["ablation_caps"].items()}},
                "paper": {"source": PAPER_SOURCE, "table1": {f"{s}/{a}": v for (s, a), v in PAPER_TABLE1.items()},
                          "prediction_error": PAPER_PRED, "nonstationary": PAPER_NS},
                "runs": table_runs}

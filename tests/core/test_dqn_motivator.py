@@ -6,7 +6,8 @@ import pytest
 import torch
 
 from intuphys_agent.core import (ActorBatch, DQNConfig, DQNLearner, Featurizer, Motivator, MotivatorConfig,
-                                 normalize_q, stationary_target, td_target)
+                                 logit_spread, normalize_q, q_loss, stationary_target,
+                                 td_target)
 
 
 def test_softmax_normalization_on_hand_made_q():
@@ -60,6 +61,46 @@ def test_train_step_moves_the_trained_entry_toward_r_and_lifts_untried():
     assert after.max() > 1.0 and np.argmax(after) != np.ravel_multi_index((1, 1, 4), after.shape)
 
 
+def test_logit_spread_on_hand_made_q():
+    q = torch.zeros(2, 1, 2)
+    q[0, 0, 0] = 4.0  # logits 4, 0, 0, 0: mean 1, squared deviations 9, 1, 1, 1
+    assert torch.isclose(logit_spread(q, "all"), torch.tensor(3.0))
+    assert torch.isclose(logit_spread(q, "action"), torch.tensor(2.0))  # per (i, r): (4, 0) -> 4, 4; (0, 0) -> 0, 0
+    assert logit_spread(q, "none") == 0.0
+
+
+@pytest.mark.parametrize("penalty", [0.0, 0.01])
+def test_a_saturated_entry_gets_a_gradient_only_with_the_logit_penalty(penalty):
+    # One logit 120 above the other 23: that entry holds all n = 24 units of mass, and training it
+    # toward R = 0.01 gives an exactly zero gradient without the penalty (the 8-object stall).
+    q = torch.zeros(1, 3, 2, 4)
+    q[0, 1, 0, 2] = 120.0
+    q.requires_grad_(True)
+    one = np.array([0])
+    loss = q_loss(q, one, np.array([1]), one, np.array([2]), torch.tensor([0.01]),
+                  DQNConfig(logit_penalty=penalty))
+    loss.backward()
+    assert float(normalize_q(q.detach(), "all")[0, 1, 0, 2]) == pytest.approx(24.0)
+    if penalty:
+        assert q.grad[0, 1, 0, 2] > 0  # gradient descent lowers the saturated logit
+    else:
+        assert torch.count_nonzero(q.grad) == 0
+
+
+def test_q_loss_is_the_mse_of_the_sampled_normalized_entries():
+    torch.manual_seed(0)
+    q = torch.randn(2, 3, 2, 4)
+    cfg = DQNConfig(logit_penalty=0.0)
+    y = torch.tensor([0.2, 0.7])
+    got = q_loss(q, np.array([1, 0]), np.array([2, 0]), np.array([1, 0]), np.array([3, 1]), y, cfg)
+    nq = normalize_q(q, "all")
+    want = ((nq[1, 2, 1, 3] - 0.2) ** 2 + (nq[0, 0, 0, 1] - 0.7) ** 2) / 2
+    assert torch.isclose(got, want)
+    pen = q_loss(q, np.array([1, 0]), np.array([2, 0]), np.array([1, 0]), np.array([3, 1]), y,
+                 DQNConfig(logit_penalty=0.5))
+    assert torch.isclose(pen, want + 0.5 * logit_spread(q, "all"))
+
+
 def test_non_stationary_target_uses_next_state_q():
     fz = Featurizer(np.zeros((3, 3)), np.full(3, 0.05), np.ones(3))
     learner = DQNLearner(fz, 4, DQNConfig(gamma=0.5), stationary=False)
@@ -80,3 +121,14 @@ def test_motivator_range_and_upper_bounds():
     assert none.reward(9.0) == 3.0
     with pytest.raises(ValueError):
         m.reward(-1.0)
+
+
+def test_dqn_activation_is_configurable_and_checked():
+    fz = Featurizer(np.zeros((3, 3)), np.full(3, 0.05), np.ones(3))
+    default = DQNLearner(fz, 4)
+    kinds = {type(m) for m in default.net.modules()}
+    assert torch.nn.SiLU in kinds and torch.nn.ReLU not in kinds  # no dead units (see DQNConfig.activation)
+    relu = DQNLearner(fz, 4, DQNConfig(activation="relu"))
+    assert torch.nn.ReLU in {type(m) for m in relu.net.modules()}
+    with pytest.raises(ValueError, match="activation must be one of"):
+        DQNConfig(activation="tanh").validate()

@@ -13,6 +13,10 @@ import pytest
 pytest.importorskip("rclpy")
 from rosutil import executable  # noqa: E402
 
+ROOT_SCRIPTS = pathlib.Path(__file__).resolve().parents[2] / "scripts"
+sys.path.insert(0, str(ROOT_SCRIPTS))
+import reproduce as rp  # noqa: E402
+
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
@@ -181,15 +185,12 @@ def test_tiny_reproduction_writes_everything(tiny_report):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, name
     res = json.loads((out / "results.json").read_text())
     assert res["machine"]["nproc"] >= 1 and res["machine"]["cpu"] and res["wall_s"] > 0
-    assert all("config" in r for r in res["runs"] if r["kind"] in ("agent", "epsilon_greedy"))
+    assert all("config" in r for r in res["runs"] if r["kind"] in rp.LOOP_KINDS)
     assert not [r for r in res["runs"] if "error" in r]
     assert len(res["table1"]) == 6
 
 
 def test_every_table_cell_comes_from_the_run(tiny_report):
-    sys.path.insert(0, str(ROOT / "scripts"))
-    import reproduce as rp
-
     out, _ = tiny_report
     res = json.loads((out / "results.json").read_text())
     report = (out / "REPORT.md").read_text()
@@ -197,7 +198,7 @@ def test_every_table_cell_comes_from_the_run(tiny_report):
     for key in rp.CONFIGS:
         t = res["table1"][f"{key[0]}/{key[1]}"]
         assert t["K"] == rp.K_of(*key)
-        for kind in ("agent", "epsilon_greedy", "random", "ucb1", "sweep"):
+        for kind in rp.TABLE_KINDS:
             runs = [r for r in res["runs"] if r["kind"] == kind and (r["scene"], r["actions"]) == key]
             again = rp.summarize(runs, t["K"])
             assert again == t[kind]

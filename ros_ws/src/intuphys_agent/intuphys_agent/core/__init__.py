@@ -10,7 +10,7 @@ from .buffers import ActorBuffer, PredictionBuffer
 from .config import (AgentConfig, BufferConfig, DQNConfig, ExperimentConfig, FeatureConfig, MotivatorConfig,
                      PredictorConfig)
 from .coverage import Coverage, coverage_of
-from .dqn import ActorBatch, DQNLearner, normalize_q, stationary_target, td_target
+from .dqn import ActorBatch, DQNLearner, logit_spread, normalize_q, q_loss, stationary_target, td_target
 from .features import Featurizer, PairIndex, unique_states
 from .motivator import Motivator
 from .networks import GraphPhysicsNetwork, ObjectQNetwork

@@ -51,6 +51,33 @@ def normalize_q(q: torch.Tensor, mode: str = "all", scale_by_count: bool = True)
     return out * n if scale_by_count else out
 
 
+def logit_spread(q: torch.Tensor, mode: str = "all") -> torch.Tensor:
+    """Mean squared deviation of the raw logits q [..., N, N-1, A] from their mean over the softmax
+    set of `mode` ('all': every (i, r, a) of a state; 'action': each (i, r)'s actions); 0 for 'none'.
+
+    The normalized Q is n * softmax: once one logit leads the rest by ~100 its entry holds all
+    the mass, d nq / d q underflows to 0 everywhere and no target can move it again. Penalising
+    the spread keeps the softmax in the range where R still shapes it (DQNConfig.logit_penalty).
+    """
+    if mode == "none":
+        return q.new_zeros(())
+    dims = (-3, -2, -1) if mode == "all" else (-1,)
+    return ((q - q.mean(dim=dims, keepdim=True)) ** 2).mean()
+
+
+def q_loss(q: torch.Tensor, inverse, focus, slot, action, y: torch.Tensor, config: DQNConfig) -> torch.Tensor:
+    """The DQN's training loss from the raw Q of the distinct states q [U, N, N-1, A]: mean squared
+    error of the sampled normalized entries (state inverse [B], focus [B], slot [B], action [B])
+    against y [B], plus config.logit_penalty * logit_spread(q)."""
+    nq = normalize_q(q, config.normalize, config.scale_by_count)  # nq: [U, N, N-1, A]
+    pred = nq[torch.as_tensor(inverse), torch.as_tensor(focus), torch.as_tensor(slot),
+              torch.as_tensor(action)]  # pred: [B]
+    loss = torch.mean((pred - y) ** 2)
+    if config.logit_penalty:
+        loss = loss + config.logit_penalty * logit_spread(q, config.normalize)
+    return loss
+
+
 def stationary_target(reward) -> np.ndarray:
     """y = R (paper: the stationary problem has a single state)."""
     return np.asarray(reward, np.float64)
@@ -80,7 +107,7 @@ class DQNLearner:
         self.stationary = stationary
         self.pairs = PairIndex(self.num_objects)
         self.net = ObjectQNetwork(self.num_objects, self.num_actions, c.relation_dim, c.hidden, c.layers,
-                                  c.init_logit_std)
+                                  c.init_logit_std, c.activation)
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=c.lr, fused=True)  # one kernel: 2.7x faster here
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.updates = 0
@@ -138,18 +165,16 @@ class DQNLearner:
         return td_target(reward, batch.reset, next_max, self.config.gamma)
 
     def train_step(self, batch: ActorBatch, reward=None) -> float:
-        """One Adam step: normalized Q of the sampled (i, r, a) toward y (paper: Q trained toward R).
+        """One Adam step: normalized Q of the sampled (i, r, a) toward y (paper: Q trained toward R),
+        plus logit_penalty * logit_spread of every encoded state's Q (not in the paper; see logit_spread).
 
         Only the sampled entries enter the loss, and each distinct state is encoded once.
         `reward` overrides batch.reward (fresh rewards from the current predictor).
         """
         y = torch.as_tensor(self.targets(batch, reward), dtype=torch.float32)  # [B]
         q, inverse = self._q(batch.pos, batch.vel)  # q: [U, N, N-1, A]
-        nq = normalize_q(q, self.config.normalize, self.config.scale_by_count)  # [U, N, N-1, A]
         slot = self.pairs.slot(batch.focus, batch.relation)
-        pred = nq[torch.as_tensor(inverse), torch.as_tensor(batch.focus), torch.as_tensor(slot),
-                  torch.as_tensor(batch.action)]  # pred: [B]
-        loss = torch.mean((pred - y) ** 2)
+        loss = q_loss(q, inverse, batch.focus, slot, batch.action, y, self.config)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         self.optimizer.step()

@@ -22,15 +22,20 @@ from torch import nn
 from .features import FEATURE_DIM, PairIndex
 
 
-class MLP(nn.Module):
-    """ReLU MLP: in -> hidden x layers -> out; `first` is kept separate so callers can split it."""
+ACTIVATIONS = {"relu": nn.ReLU, "leaky_relu": lambda: nn.LeakyReLU(0.1), "silu": nn.SiLU, "elu": nn.ELU}
 
-    def __init__(self, in_dim: int, hidden: int, out_dim: int, layers: int = 2):
+
+class MLP(nn.Module):
+    """MLP: in -> hidden x layers -> out (ReLU unless `activation` names another of ACTIVATIONS);
+    `first` is kept separate so callers can split it."""
+
+    def __init__(self, in_dim: int, hidden: int, out_dim: int, layers: int = 2, activation: str = "relu"):
         super().__init__()
+        act = ACTIVATIONS[activation]
         self.first = nn.Linear(in_dim, hidden)
-        rest: list[nn.Module] = [nn.ReLU()]
+        rest: list[nn.Module] = [act()]
         for _ in range(layers - 1):
-            rest += [nn.Linear(hidden, hidden), nn.ReLU()]
+            rest += [nn.Linear(hidden, hidden), act()]
         rest.append(nn.Linear(hidden, out_dim))
         self.rest = nn.Sequential(*rest)
 
@@ -47,11 +52,11 @@ class RelationEncoder(nn.Module):
     """r_ij = f_r(d_i, d_j, p_j - p_i) for every ordered pair (paper Eq. 2, plus the displacement),
     e_i = sum_j r_ij (Eq. 4), s_i = [d_i, e_i] (Eq. 5)."""
 
-    def __init__(self, pairs: PairIndex, relation_dim: int, hidden: int, layers: int):
+    def __init__(self, pairs: PairIndex, relation_dim: int, hidden: int, layers: int, activation: str = "relu"):
         super().__init__()
         self.pairs = pairs
         self.relation_dim = relation_dim
-        self.f_r = MLP(2 * FEATURE_DIM + 3, hidden, relation_dim, layers)
+        self.f_r = MLP(2 * FEATURE_DIM + 3, hidden, relation_dim, layers, activation)
 
     def forward(self, d: torch.Tensor, p: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         n = self.pairs.n
@@ -145,12 +150,12 @@ class ObjectQNetwork(nn.Module):
     """
 
     def __init__(self, num_objects: int, num_actions: int, relation_dim: int = 32, hidden: int = 128,
-                 layers: int = 2, init_logit_std: float = 0.0):
+                 layers: int = 2, init_logit_std: float = 0.0, activation: str = "relu"):
         super().__init__()
         self.pairs = PairIndex(num_objects)
         self.num_actions = num_actions
-        self.encoder = RelationEncoder(self.pairs, relation_dim, hidden, layers)
-        self.head = MLP(FEATURE_DIM + 2 * relation_dim, hidden, num_actions, layers)
+        self.encoder = RelationEncoder(self.pairs, relation_dim, hidden, layers, activation)
+        self.head = MLP(FEATURE_DIM + 2 * relation_dim, hidden, num_actions, layers, activation)
         last = self.head.rest[-1]
         with torch.no_grad():
             # Zero (or small) final layer: every (i, r, a) starts with the same Q, so no
