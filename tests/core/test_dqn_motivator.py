@@ -132,3 +132,15 @@ def test_dqn_activation_is_configurable_and_checked():
     assert torch.nn.ReLU in {type(m) for m in relu.net.modules()}
     with pytest.raises(ValueError, match="activation must be one of"):
         DQNConfig(activation="tanh").validate()
+
+
+@pytest.mark.parametrize("clip", [0.0, 1e-3])
+def test_dqn_grad_clip_bounds_the_step_gradient(clip):
+    fz = Featurizer(np.c_[np.eye(3)[:, :2], np.full(3, 0.05)], np.full(3, 0.05), np.ones(3))
+    learner = DQNLearner(fz, 5, DQNConfig(hidden=16, relation_dim=8, init_logit_std=1.0, grad_clip=clip))
+    learner.train_step(_batch(3, 8, 1, 2, 4, 0.1))
+    norm = torch.nn.utils.get_total_norm([p.grad for p in learner.net.parameters() if p.grad is not None])
+    if clip:
+        assert norm <= clip * (1 + 1e-4)
+    else:
+        assert norm > 1e-2  # the unclipped gradient of this step is far larger

@@ -162,6 +162,9 @@ class DQNConfig(_Config):
     """Hidden-layer activation of the DQN: 'silu' (default), 'relu', 'leaky_relu' (slope 0.1) or 'elu'.
     With ReLU the Q head's units died near the end of 8-object/75-action exploration (alive 0.38 ->
     0.02 of them at 95% of triples tried), Q went flat and the agent repeated itself; SiLU has no dead units."""
+    grad_clip: float = 0.0
+    """Max global gradient norm of a DQN step (0: no clipping). Off by default until a full
+    reproduction has run with it: 10 kept 8-object/75-action seed 2 from saturating (README)."""
     logit_penalty: float = 0.01
     """Weight of an L2 penalty on the raw Q logits' deviation from their mean over the softmax set
     (not in the paper). It keeps the softmax from saturating: without it one entry of the
@@ -176,7 +179,7 @@ class DQNConfig(_Config):
             raise ValueError(f"DQNConfig.gamma must lie in [0, 1], got {self.gamma!r}")
         if not 0.0 <= self.epsilon <= 1.0:
             raise ValueError(f"DQNConfig.epsilon must lie in [0, 1], got {self.epsilon!r}")
-        _positive(self, "init_logit_std", "logit_penalty", allow_zero=True)
+        _positive(self, "init_logit_std", "logit_penalty", "grad_clip", allow_zero=True)
 
 
 @dataclasses.dataclass

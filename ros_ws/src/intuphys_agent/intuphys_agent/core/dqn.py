@@ -177,6 +177,8 @@ class DQNLearner:
         loss = q_loss(q, inverse, batch.focus, slot, batch.action, y, self.config)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
+        if self.config.grad_clip:
+            torch.nn.utils.clip_grad_norm_(self.net.parameters(), self.config.grad_clip)
         self.optimizer.step()
         self.updates += 1
         return float(loss.detach())
