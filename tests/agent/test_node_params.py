@@ -84,7 +84,9 @@ def test_a_typo_in_a_params_file_is_reported(tmp_path):
 
 
 @pytest.mark.parametrize("override, why", [
-    ("dqn.lr:=-1.0", "DQNConfig.lr must be"),
+    ("dqn.lr:=-1.0", "dqn.lr must be a finite number > 0"),
+    ("dqn.lr:=fast", "dqn.lr: 'fast' \\(str\\) is not a number"),
+    ("dqn.gamma:=1.5", "dqn.gamma must be a finite number in \\[0, 1\\]"),
     ("action_set:='12'", "action_set must be one of"),
     ("motivator.phi:=cube", "phi must be one of"),
 ])

@@ -3,17 +3,17 @@ from __future__ import annotations
 
 import pathlib
 
-from rcl_interfaces.msg import ParameterDescriptor
-
 from intuphys_sim.node_utils import run_nodes
+from intuphys_sim.params import Range, Spec, declare
 
 from .core.config import AgentConfig
 from .ros_params import declare_config
 
-COMMON = {  # name: (default, description)
-    "checkpoint_dir": ("", "folder of this node's checkpoint (<dir>/<node>.pt); '' = no checkpoints"),
-    "checkpoint_every": (500, "interactions between checkpoints (also written on shutdown)"),
-    "resume": (True, "start from <checkpoint_dir>/<node>.pt if it exists"),
+COMMON = {
+    "checkpoint_dir": Spec("", "folder of this node's checkpoint (<dir>/<node>.pt); '' = no checkpoints"),
+    "checkpoint_every": Spec(500, "interactions between checkpoints (also written on shutdown)",
+                             Range(1, integer=True)),
+    "resume": Spec(True, "start from <checkpoint_dir>/<node>.pt if it exists"),
 }
 
 
@@ -26,8 +26,7 @@ def declare_agent_config(node, skip_prefixes=()) -> AgentConfig:
 
 
 def declare_common(node) -> dict:
-    return {name: node.declare_parameter(name, default, ParameterDescriptor(description=desc)).value
-            for name, (default, desc) in COMMON.items()}
+    return declare(node, COMMON)
 
 
 def checkpoint_path(params: dict, name: str) -> pathlib.Path | None:

@@ -2,10 +2,11 @@
 
 Every leaf field of a config dataclass becomes one ROS parameter named by its
 dotted path (`dqn.lr`, `motivator.upper_bound`, ...), with the field's default,
-its type (inferred from the default, so a wrong type is refused by rclpy) and its
-docstring as the description (`ros2 param describe /actor dqn.lr`). The values
-read back go through the dataclass's own `from_dict`/`validate`, so a bad value
-fails at start with the config's message.
+its docstring as the description and the field's range or choices
+(`ros2 param describe /actor dqn.lr`), read-only. Values typed on the command line
+follow the YAML rule (intuphys_sim.params: `dqn.lr:=1` is a float, `action_set:=75`
+the string '75'). The values read back go through the dataclass's own
+`from_dict`/`validate`, so a bad value fails at start with the config's message.
 
 No rclpy import: the node passes itself in.
 """
@@ -40,27 +41,32 @@ def field_docs(cls) -> dict[str, str]:
 
 def flatten(config, prefix: str = "") -> dict[str, tuple[object, str]]:
     """{dotted name: (default, description)} for every leaf field of a dataclass instance."""
-    out: dict[str, tuple[object, str]] = {}
+    return {name: (spec.default, spec.description) for name, spec in specs(config, prefix).items()}
+
+
+def specs(config, prefix: str = "") -> dict:
+    """{dotted name: intuphys_sim.params.Spec} for every leaf field: default, docstring, the
+    field's range or choices (the config class's CONSTRAINTS). Read-only: a node builds its
+    networks and buffers from these once, so a change at run time would be ignored."""
+    from intuphys_sim.params import Spec
+
+    out = {}
     docs = field_docs(type(config))
+    constraints = getattr(config, "CONSTRAINTS", {})
     for f in dataclasses.fields(config):
         value = getattr(config, f.name)
         name = f"{prefix}{f.name}"
         if dataclasses.is_dataclass(value):
-            out.update(flatten(value, name + "."))
+            out.update(specs(value, name + "."))
         else:
-            out[name] = (value, docs.get(f.name, ""))
+            out[name] = Spec(value, docs.get(f.name, ""), constraints.get(f.name))
     return out
 
 
 def declare_config(node, config, skip=(), prefix: str = "") -> object:
     """Declare every leaf of `config` as a ROS parameter `<prefix><dotted name>` of `node`;
     return the config built (and validated) from the values."""
-    from rcl_interfaces.msg import ParameterDescriptor
+    from intuphys_sim.params import declare
 
-    values = {}
-    for name, (default, description) in flatten(config).items():
-        if name in skip:
-            continue
-        values[name] = node.declare_parameter(prefix + name, default,
-                                              ParameterDescriptor(description=description)).value
-    return type(config).from_dict(values)
+    wanted = {name: spec for name, spec in specs(config).items() if name not in skip}
+    return type(config).from_dict(declare(node, wanted, prefix=prefix))

@@ -10,6 +10,8 @@ import dataclasses
 import math
 from typing import Any
 
+from intuphys_sim.params import OneOf, Range
+
 from .actions import NAMES as ACTION_SET_NAMES
 
 
@@ -52,27 +54,25 @@ class _Config:
         obj.validate()
         return obj
 
-    def validate(self) -> None:  # pragma: no cover - overridden
+    CONSTRAINTS: dict = {}
+    """{field: Range or OneOf}: what each field accepts; validate() checks them, and the ROS
+    parameter of the field carries the same range or choices (ros_params)."""
+
+    def validate(self) -> None:
+        for name, constraint in self.CONSTRAINTS.items():
+            constraint.check(f"{type(self).__name__}.{name}", getattr(self, name))
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
             if isinstance(value, _Config):
                 value.validate()
 
 
-def _positive(obj, *names, integer=False, allow_zero=False):
-    for name in names:
-        v = getattr(obj, name)
-        ok_type = isinstance(v, int) if integer else isinstance(v, (int, float))
-        if isinstance(v, bool) or not ok_type or not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-            kind = "an integer" if integer else "a finite number"
-            bound = ">= 0" if allow_zero else "> 0"
-            raise ValueError(f"{type(obj).__name__}.{name} must be {kind} {bound}, got {v!r}")
+def _positive(integer=False, allow_zero=False) -> Range:
+    return Range(1 if integer and not allow_zero else 0, low_open=not allow_zero and not integer, integer=integer)
 
 
-def _choice(obj, name, choices):
-    v = getattr(obj, name)
-    if v not in choices:
-        raise ValueError(f"{type(obj).__name__}.{name} must be one of {choices}, got {v!r}")
+POSITIVE, NON_NEGATIVE, COUNT = _positive(), _positive(allow_zero=True), _positive(integer=True)
+UNIT = Range(0.0, 1.0)
 
 
 @dataclasses.dataclass
@@ -92,8 +92,8 @@ class FeatureConfig(_Config):
     force_scale: float = 400.0
     """Forces (decoder input) are divided by this [N]; the paper's max_force."""
 
-    def validate(self) -> None:
-        _positive(self, "position_scale", "velocity_scale", "displacement_scale", "radius_scale", "mass_scale", "force_scale")
+    CONSTRAINTS = {name: POSITIVE for name in ("position_scale", "velocity_scale", "displacement_scale",
+                                               "radius_scale", "mass_scale", "force_scale")}
 
 
 @dataclasses.dataclass
@@ -118,10 +118,8 @@ class PredictorConfig(_Config):
     grad_clip: float = 10.0
     """Max global gradient norm (0: no clipping)."""
 
-    def validate(self) -> None:
-        _positive(self, "relation_dim", "hidden", "layers", "batch_size", "updates_per_step", integer=True)
-        _positive(self, "lr")
-        _positive(self, "grad_clip", allow_zero=True)
+    CONSTRAINTS = {**{name: COUNT for name in ("relation_dim", "hidden", "layers", "batch_size", "updates_per_step")},
+                   "lr": POSITIVE, "grad_clip": NON_NEGATIVE}
 
 
 @dataclasses.dataclass
@@ -170,16 +168,10 @@ class DQNConfig(_Config):
     (not in the paper). It keeps the softmax from saturating: without it one entry of the
     8-object/27-action Q took all the mass, its gradient underflowed and the agent repeated it forever."""
 
-    def validate(self) -> None:
-        _positive(self, "relation_dim", "hidden", "layers", "batch_size", "updates_per_step", integer=True)
-        _positive(self, "lr")
-        _choice(self, "normalize", ("all", "action", "none"))
-        _choice(self, "activation", ("relu", "leaky_relu", "silu", "elu"))
-        if not 0.0 <= self.gamma <= 1.0:
-            raise ValueError(f"DQNConfig.gamma must lie in [0, 1], got {self.gamma!r}")
-        if not 0.0 <= self.epsilon <= 1.0:
-            raise ValueError(f"DQNConfig.epsilon must lie in [0, 1], got {self.epsilon!r}")
-        _positive(self, "init_logit_std", "logit_penalty", "grad_clip", allow_zero=True)
+    CONSTRAINTS = {**{name: COUNT for name in ("relation_dim", "hidden", "layers", "batch_size", "updates_per_step")},
+                   "lr": POSITIVE, "normalize": OneOf(("all", "action", "none")),
+                   "activation": OneOf(("relu", "leaky_relu", "silu", "elu")), "gamma": UNIT, "epsilon": UNIT,
+                   **{name: NON_NEGATIVE for name in ("init_logit_std", "logit_penalty", "grad_clip")}}
 
 
 @dataclasses.dataclass
@@ -197,11 +189,12 @@ class MotivatorConfig(_Config):
     """Clip R to [0, 1] (the DQN's targets assume it)."""
     eps: float = 1e-8
     """Floor of U, so R is defined when every loss so far is 0."""
+    outlier_ratio: float = 10.0
+    """With running_max, U is at most this times the second largest phi(loss) seen, so one outlier
+    (a rogue 1e300 loss, a predictor spike) cannot set U for good; 0: the plain running max."""
 
-    def validate(self) -> None:
-        _choice(self, "phi", ("identity", "sqrt", "log1p"))
-        _choice(self, "upper_bound", ("running_max", "fixed", "none"))
-        _positive(self, "fixed_value", "eps")
+    CONSTRAINTS = {"phi": OneOf(("identity", "sqrt", "log1p")), "upper_bound": OneOf(("running_max", "fixed", "none")),
+                   "fixed_value": POSITIVE, "eps": POSITIVE, "outlier_ratio": NON_NEGATIVE}
 
 
 @dataclasses.dataclass
@@ -215,8 +208,7 @@ class BufferConfig(_Config):
     stratified: bool = True
     """Sample the actor buffer evenly over focus objects (paper Sec. "Deep Q Network")."""
 
-    def validate(self) -> None:
-        _positive(self, "prediction_capacity", "actor_capacity", integer=True)
+    CONSTRAINTS = {"prediction_capacity": COUNT, "actor_capacity": COUNT}
 
 
 SELECTORS = ("agent", "random", "epsilon_greedy", "ucb1", "sweep")
@@ -256,18 +248,15 @@ class AgentConfig(_Config):
     buffers: BufferConfig = dataclasses.field(default_factory=BufferConfig)
     """Replay buffers."""
 
+    CONSTRAINTS = {"action_set": OneOf(tuple(ACTION_SET_NAMES)), "max_force": POSITIVE, "ucb_c": POSITIVE,
+                   "mode": OneOf(MODES), "selector": OneOf(SELECTORS), "seed": Range(0, integer=True),
+                   "train_threads": COUNT, "act_threads": COUNT}
+
     def validate(self) -> None:
-        if str(self.action_set) not in ACTION_SET_NAMES:
-            raise ValueError(f"AgentConfig.action_set must be one of {ACTION_SET_NAMES}, got {self.action_set!r}")
-        self.action_set = str(self.action_set)
-        _positive(self, "max_force", "ucb_c")
-        _choice(self, "mode", MODES)
-        _choice(self, "selector", SELECTORS)
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"AgentConfig.seed must be an integer >= 0, got {self.seed!r}")
-        _positive(self, "train_threads", "act_threads", integer=True)
-        for sub in (self.features, self.predictor, self.dqn, self.motivator, self.buffers):
-            sub.validate()
+        # 27 (an int, as YAML reads it) names the same action set as '27'.
+        if isinstance(self.action_set, int) and not isinstance(self.action_set, bool):
+            self.action_set = str(self.action_set)
+        super().validate()
 
 
 @dataclasses.dataclass
@@ -283,6 +272,4 @@ class ExperimentConfig(_Config):
     agent: AgentConfig = dataclasses.field(default_factory=AgentConfig)
     """The agent."""
 
-    def validate(self) -> None:
-        _positive(self, "max_interactions", "eval_samples", integer=True)
-        self.agent.validate()
+    CONSTRAINTS = {"max_interactions": COUNT, "eval_samples": COUNT}
