@@ -36,7 +36,8 @@ class Client:
     def wait_ready(self):
         spin_until(self.node, lambda: self.states and self.pub.get_subscription_count() > 0, 20, "the simulator")
 
-    def send(self, interaction_id, focus, force, relation=0, action=0):
+    def send(self, interaction_id, focus, force, relation=None, action=0):
+        relation = (1 if focus == 0 else 0) if relation is None else relation  # any object but the focus
         cmd = ForceCommand(interaction_id=interaction_id, focus=focus, relation=relation, action=action)
         cmd.force.x, cmd.force.y, cmd.force.z = (float(f) for f in force)
         self.pub.publish(cmd)
@@ -89,10 +90,11 @@ def test_lockstep_transitions_match_the_world(sim):
 
 
 BAD = [
-    ("wrong id", dict(interaction_id=5, focus=0, force=[10, 0, 0]), "not the expected"),
-    ("unknown focus", dict(interaction_id=0, focus=7, force=[10, 0, 0]), "not an object"),
-    ("non-finite", dict(interaction_id=0, focus=0, force=[float("nan"), 0, 0]), "finite"),
-    ("too large", dict(interaction_id=0, focus=0, force=[0, 0, 400.5]), "max_force"),
+    ("wrong id", dict(interaction_id=5, focus=0, relation=1, force=[10, 0, 0]), "ahead of the expected 0"),
+    ("unknown focus", dict(interaction_id=0, focus=7, relation=1, force=[10, 0, 0]), "not an object index"),
+    ("bad relation", dict(interaction_id=0, focus=1, relation=1, force=[10, 0, 0]), "other than focus"),
+    ("non-finite", dict(interaction_id=0, focus=0, relation=1, force=[float("nan"), 0, 0]), "is not finite"),
+    ("too large", dict(interaction_id=0, focus=0, relation=1, force=[0, 0, 400.5]), "exceeds max_force"),
 ]
 
 
@@ -114,7 +116,8 @@ def test_bad_commands_are_rejected_counted_and_change_nothing(sim):
     c.send(0, 1, [400.0, 0.0, 0.0])
     spin_until(c.node, lambda: c.transitions, 10, "a transition after the rejections")
     assert c.transitions[0].interaction_id == 0
-    assert proc.output().count("rejected command #") == len(BAD)
+    # One line per reason (each is new here); the flood case is in tests/graph/test_fuzz.py.
+    assert proc.output().count("rejected force_command message #") == len(BAD)
     c.close()
 
 
@@ -146,7 +149,15 @@ def test_reset_service_and_non_stationary_mode(sim):
     assert future.result().success
     spin_until(c.node, lambda: c.states[-1].episode == 1, 10, "the state after reset")
     assert np.array_equal(arrays(c.states[-1].objects)["position"], arrays(c.transitions[0].before)["position"])
-    assert c.states[-1].interaction_id == 1
+    # The reset invalidates a command in flight: one made for interaction 1 (the state before the
+    # reset) is refused as stale, not applied to the reset state.
+    assert c.states[-1].interaction_id == 2
+    c.send(1, 1, [400.0, 0.0, 0.0])
+    spin_until(c.node, lambda: c.states[-1].rejected_commands == 1, 10, "the stale command refused")
+    assert len(c.transitions) == 1 and c.states[-1].episode == 1
+    c.send(2, 1, [400.0, 0.0, 0.0], relation=0)
+    spin_until(c.node, lambda: len(c.transitions) == 2, 10, "the command for the reset state")
+    assert c.transitions[1].interaction_id == 2
     c.close()
 
 
@@ -163,9 +174,10 @@ def test_namespace_runs_side_by_side(sim):
 
 @pytest.mark.parametrize("args, why", [
     (("-p", "scene:=seven_objects"), "known scenes: eight_objects, six_objects, three_objects"),
-    (("-p", "mode:=bandit"), "not one of"),
-    (("-p", "max_force:=-3.0"), "max_force must be"),
-    (("-p", "max_force:=loud"), "expecting type 'DOUBLE'"),
+    (("-p", "mode:=bandit"), "mode must be one of"),
+    (("-p", "max_force:=-3.0"), "max_force must be a finite number > 0"),
+    (("-p", "max_force:=loud"), "'loud' (str) is not a number"),
+    (("-p", "publish_markers:=1"), "is not a bool"),
 ])
 def test_bad_parameters_fail_at_start_with_the_reason(sim, args, why):
     proc = sim(*args)

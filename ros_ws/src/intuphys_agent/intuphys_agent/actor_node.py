@@ -2,35 +2,55 @@
 
 Lockstep, as in the paper: it acts on the `scene_state` the simulator waits on
 only once the `intrinsic_reward` of its previous interaction has arrived and
-been learned from. A watchdog keeps the graph from deadlocking: if the
-simulator still waits on a command after `reward_timeout` seconds the command
-was lost and is sent again; if the simulator moved on but no reward came (a
-restarted predictor or motivator), the actor says so and goes on without it. A
-restarted actor resumes from its checkpoint and acts on the latched state.
-All maths is core.roles.ActorRole.
+been learned from. A watchdog on a steady clock (it runs with use_sim_time too,
+where /clock stands still while the actor waits) covers every wait: if the
+simulator still waits on the command after `command_timeout` seconds the command
+was lost and is sent again; if the simulator moved on but no reward (or no next
+state) came within `reward_timeout` (a restarted predictor or motivator), the
+actor says so and goes on without it. A restarted actor resumes from its
+checkpoint and acts on the latched state. All maths is core.roles.ActorRole.
+
+Every message is checked first (intuphys_sim.validation): a scene_state must be a
+well-formed scene; a reward is taken only for the command this actor sent (same
+interaction id, focus, relation and action), finite and in [0, 1]. A refused one
+is counted and reported on /diagnostics. The scene it acts in changes only when
+the simulator's scene_state names another scene; the role of the scene it left is
+kept (core.roles.RoleCache).
 """
 from __future__ import annotations
 
 import collections
+import math
 import time
 
 import numpy as np
 from intuphys_msgs.msg import AgentStatus, ForceCommand, IntrinsicReward, SceneState
-from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
+from intuphys_sim import validation as v
 from intuphys_sim.conversions import arrays, vector3
-from intuphys_sim.qos import COMMANDS, LATCHED, STREAM
+from intuphys_sim.health import NodeHealth
+from intuphys_sim.params import Range, Spec, declare
+from intuphys_sim.qos import COMMANDS, INBOX, LATCHED, STREAM
 
-from .core.roles import ActorRole
+from .core.roles import ActorRole, RoleCache
 from .node_common import checkpoint_path, declare_agent_config, declare_common, run
 
+SECONDS = Range(0.0, low_open=True)
 PARAMETERS = {
-    "max_interactions": (75000, "stop acting after this many interactions (paper's cap: 75000)"),
-    "stop_at_full_coverage": (False, "stop acting once action coverage reaches 1"),
-    "reward_timeout": (10.0, "seconds to wait for a reward before the watchdog acts [s]"),
-    "status_window": (100, "interactions averaged in agent_status mean_loss / mean_reward"),
+    "max_interactions": Spec(75000, "stop acting after this many interactions (paper's cap: 75000)",
+                             Range(1, integer=True), read_only=False),
+    "stop_at_full_coverage": Spec(False, "stop acting once action coverage reaches 1", read_only=False),
+    "reward_timeout": Spec(10.0, "seconds to wait for a reward before the watchdog acts [s]", SECONDS,
+                           read_only=False),
+    "command_timeout": Spec(2.0, "seconds after which a command the simulator still waits on is sent again [s]",
+                            SECONDS, read_only=False),
+    "exit_when_done": Spec(False, "exit (status 0) once done, so `ros2 launch` can end the run"),
+    "status_window": Spec(100, "interactions averaged in agent_status mean_loss / mean_reward",
+                          Range(1, integer=True)),
 }
+EXIT_LINGER = 1.0  # [s] between done and exit: the last agent_status reaches its subscribers
 
 
 class Pending:
@@ -38,7 +58,7 @@ class Pending:
 
     def __init__(self, interaction_id, choice, pos, vel, command):
         self.id, self.choice, self.pos, self.vel, self.command = interaction_id, choice, pos, vel, command
-        self.sent = time.monotonic()
+        self.sent = self.resent = time.monotonic()
         self.reward: IntrinsicReward | None = None
 
 
@@ -49,62 +69,113 @@ class ActorNode(Node):
         super().__init__(self.NODE_NAME)
         self.config = declare_agent_config(self, skip_prefixes=("predictor.", "motivator."))
         self.params = declare_common(self)
-        self.params.update({n: self.declare_parameter(n, d, ParameterDescriptor(description=t)).value
-                            for n, (d, t) in PARAMETERS.items()})
+        self.params.update(declare(self, PARAMETERS, on_change=self.on_param))
         self.ckpt = checkpoint_path(self.params, self.NODE_NAME)
+        self.roles = RoleCache(lambda *scene: ActorRole(self.config, *scene))
         self.role: ActorRole | None = None
         if self.ckpt and self.params["resume"] and self.ckpt.is_file():
             self.role = ActorRole.load(self.ckpt)
+            self.roles.add(self.role)
             cov = self.role.coverage
             self.get_logger().info(f"resumed from {self.ckpt}: {self.role.interactions} interactions, "
                                    f"coverage {cov.action_coverage():.1%}")
+        self.scene: v.SceneRef | None = None
         self.state: SceneState | None = None  # the latest state the simulator waits on
         self.next_states: dict[int, dict] = {}  # interaction id -> arrays of that state
         self.pending: Pending | None = None
         self.last_sent = -1  # interaction id of the last command sent: act once per state
         self.window = collections.deque(maxlen=self.params["status_window"])
         self.done = False
+        self.done_at: float | None = None
+        self.health = NodeHealth(self, self.status)
         self.cmd_pub = self.create_publisher(ForceCommand, "force_command", COMMANDS)
         self.status_pub = self.create_publisher(AgentStatus, "agent_status", STREAM)
         self.create_subscription(SceneState, "scene_state", self.on_state, LATCHED)
-        self.create_subscription(IntrinsicReward, "intrinsic_reward", self.on_reward, STREAM)
-        self.create_timer(0.5, self.watchdog)
+        self.create_subscription(IntrinsicReward, "intrinsic_reward", self.on_reward, INBOX)
+        self.create_timer(0.5, self.watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.waiting_logged = False
         self.peers_seen: float | None = None  # when all peers were first seen
 
+    def on_param(self, name, value) -> None:
+        if name in ("max_interactions", "stop_at_full_coverage") and self.done and self.done_at is None:
+            self.done = False  # a higher cap (or no stop at full coverage) lets a finished actor go on
+            self.step()
+
+    def status(self):
+        if self.role is None:
+            return "OK", "waiting for the simulator's scene_state", {}
+        state = ("done" if self.done else f"waiting for interaction {self.pending.id}" if self.pending
+                 else "waiting for the simulator, predictor and motivator" if self.peers_seen is None else "acting")
+        cov = self.role.coverage
+        return "OK", state, {"interactions": self.role.interactions, "action coverage": cov.action_coverage(),
+                             "triples tried": cov.triple_fraction(), "scene": self.scene.name if self.scene else ""}
+
     # -- callbacks ------------------------------------------------------------------------
     def on_state(self, msg: SceneState) -> None:
-        if self.state is not None and msg.interaction_id < self.state.interaction_id:
+        objects = arrays(msg.objects)
+        problem = v.check_scene_state(msg.scene, msg.mode, msg.max_force, objects, [o.id for o in msg.objects])
+        if problem:
+            return self.health.reject("scene_state", *problem)
+        scene = v.SceneRef.of(msg.scene, objects)
+        if not scene.same(self.scene):
+            if self.scene is not None:
+                self.get_logger().warning(f"the simulator now serves scene {msg.scene!r}; following it")
+            self.scene, self.role = scene, None  # act() takes the role of this scene
+            self.pending, self.next_states, self.last_sent = None, {}, -1
+            if msg.mode != self.config.mode:
+                self.get_logger().warning(f"the simulator runs mode {msg.mode!r} but this actor's targets are for "
+                                          f"{self.config.mode!r}; set the actor's `mode` parameter to match")
+        elif self.state is not None and msg.interaction_id < self.state.interaction_id:
             self.get_logger().warning(f"the simulator restarted (expects interaction {msg.interaction_id}); following it")
             self.pending, self.next_states, self.last_sent = None, {}, -1
-        if self.state is None and msg.mode != self.config.mode:
-            self.get_logger().warning(f"the simulator runs mode {msg.mode!r} but this actor's targets are for "
-                                      f"{self.config.mode!r}; set the actor's `mode` parameter to match")
         self.state = msg
-        self.next_states[msg.interaction_id] = arrays(msg.objects)
+        self.next_states[msg.interaction_id] = objects
         self.step()
 
+    def check_reward(self, msg: IntrinsicReward) -> v.Problem:
+        p = self.pending
+        if p is None or msg.interaction_id != p.id or p.reward is not None:
+            return "unasked", (f"reward for interaction {msg.interaction_id} arrived late, twice or unasked "
+                               f"(waiting for {p.id if p and p.reward is None else 'none'})")
+        if (msg.focus, msg.relation, msg.action) != tuple(p.choice):
+            return "other command", (f"(focus, relation, action) ({msg.focus}, {msg.relation}, {msg.action}) is not "
+                                     f"the command sent, {tuple(p.choice)}")
+        problem = v.check_unit(reward=msg.reward) or v.check_nonnegative(loss=msg.loss)
+        if problem:
+            return problem
+        if not (math.isfinite(msg.upper_bound) and msg.upper_bound > 0):
+            return "out of range", f"upper_bound {msg.upper_bound!r} must be finite and > 0"
+        return None
+
     def on_reward(self, msg: IntrinsicReward) -> None:
-        if self.pending is None or msg.interaction_id != self.pending.id:
-            self.get_logger().warning(f"reward for interaction {msg.interaction_id} arrived late or unasked "
-                                      f"(waiting for {self.pending.id if self.pending else 'none'}); ignored")
-            return
+        problem = self.check_reward(msg)
+        if problem:
+            return self.health.reject("intrinsic_reward", *problem)
         self.pending.reward = msg
         self.step()
 
     def watchdog(self) -> None:
+        now = time.monotonic()
+        if self.done_at is not None and now - self.done_at > EXIT_LINGER:
+            raise SystemExit(0)  # exit_when_done: run_nodes' finally checkpoints and shuts down
         p = self.pending
-        if p is None or p.reward is not None or time.monotonic() - p.sent < self.params["reward_timeout"]:
-            if p is None and not self.done:
+        if p is None:
+            if not self.done:
                 self.step()  # e.g. waiting for peers to appear
             return
-        if self.state is not None and self.state.interaction_id == p.id:
-            self.get_logger().warning(f"no transition for interaction {p.id} after {self.params['reward_timeout']} s:"
-                                      " command lost? sending it again")
+        still_waits = self.state is not None and self.state.interaction_id == p.id
+        if still_waits and now - p.resent > self.params["command_timeout"]:
+            # The simulator never took the command (lost, or pushed out of its queue by a flood). A
+            # reward that came meanwhile cannot be for it: drop it and wait for the real one.
+            self.get_logger().warning(f"the simulator still waits on interaction {p.id} after "
+                                      f"{now - p.resent:.1f} s: command lost? sending it again",
+                                      throttle_duration_sec=5.0)
+            p.reward = None
             self.cmd_pub.publish(p.command)
-            p.sent = time.monotonic()
-        else:
-            self.get_logger().warning(f"no reward for interaction {p.id} after {self.params['reward_timeout']} s "
+            p.resent = now
+        elif not still_waits and now - p.sent > self.params["reward_timeout"]:
+            what = "reward" if p.reward is None else "next state"
+            self.get_logger().warning(f"no {what} for interaction {p.id} after {self.params['reward_timeout']} s "
                                       "(predictor or motivator restarted?); going on without it")
             self.pending = None
             self.step()
@@ -126,6 +197,7 @@ class ActorNode(Node):
         r = p.reward
         self.role.observe(p.choice, p.pos, p.vel, r.reward, nxt["position"], nxt["velocity"], r.reset)
         self.window.append((r.loss, r.reward))
+        self.health.rates.add("interactions")
         cov = self.role.coverage
         if cov.full_at == self.role.interactions:
             self.get_logger().info(f"full action coverage after {cov.full_at} interactions "
@@ -160,10 +232,10 @@ class ActorNode(Node):
         if s is None or self.done or s.interaction_id <= self.last_sent or not self.ready():
             return
         objects = self.next_states[s.interaction_id]
-        if self.role is None or not self.role.matches(objects["initial_position"], objects["radius"], objects["mass"]):
-            self.role = ActorRole(self.config, objects["initial_position"], objects["radius"], objects["mass"])
-            self.get_logger().info(f"actor for {self.role.num_objects} spheres, {self.role.num_actions} actions "
-                                   f"({self.config.selector}), K = {self.role.coverage.K}")
+        if self.role is None:
+            self.role, new = self.roles.get(objects["initial_position"], objects["radius"], objects["mass"])
+            self.get_logger().info(f"{'actor' if new else 'back to the actor'} for {self.role.num_objects} spheres, "
+                                   f"{self.role.num_actions} actions ({self.config.selector}), K = {self.role.coverage.K}")
         if self.finished():
             return
         choice = self.role.act(objects["position"], objects["velocity"])
@@ -175,6 +247,7 @@ class ActorNode(Node):
             return
         cmd = ForceCommand(interaction_id=s.interaction_id, focus=int(choice.focus), relation=int(choice.relation),
                            action=int(choice.action), force=vector3(force))
+        # Sim time, like every stamp of the graph: the state it answers (the simulation waits meanwhile).
         cmd.header.stamp = s.header.stamp
         cmd.header.frame_id = s.header.frame_id
         self.pending = Pending(s.interaction_id, choice, objects["position"], objects["velocity"], cmd)
@@ -186,20 +259,26 @@ class ActorNode(Node):
         why = ("the interaction cap" if n >= self.params["max_interactions"] else
                "full coverage" if self.params["stop_at_full_coverage"] and cov.full else None)
         if why:
+            # The agent_status of the last interaction learned is the final one: no second
+            # status (it used to repeat it with a NaN reward, outside the message's [0..1]).
             self.done = True
             self.get_logger().info(f"done: {why} ({n} interactions, coverage {cov.action_coverage():.1%})")
-            self.publish_status(float("nan"))
+            if self.params["exit_when_done"]:
+                self.done_at = time.monotonic()
         return self.done
 
     def publish_status(self, last_reward: float) -> None:
         cov = self.role.coverage
-        losses, rewards = zip(*self.window) if self.window else ((0.0,), (0.0,))
+        losses, rewards = zip(*self.window)
         msg = AgentStatus(interactions=self.role.interactions, action_coverage=cov.action_coverage(),
                           triples_tried=cov.triple_fraction(), full_coverage_at=int(cov.full_at or 0),
                           mean_loss=float(np.mean(losses)), mean_reward=float(np.mean(rewards)),
                           last_reward=float(last_reward), num_objects=self.role.num_objects,
                           num_actions=self.role.num_actions)
-        msg.header.stamp = self.get_clock().now().to_msg()
+        # The sim time of the state the simulator now waits on: one time base for every stamp of a
+        # recording (the wall clock here used to mix two).
+        msg.header.stamp = self.state.header.stamp
+        msg.header.frame_id = self.state.header.frame_id
         self.status_pub.publish(msg)
 
     def destroy_node(self):

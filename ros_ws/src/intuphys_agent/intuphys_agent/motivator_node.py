@@ -1,22 +1,35 @@
 """ROS 2 node `motivator`: the internal motivator (paper Eq. phi and normR).
 
 Subscribes `prediction_loss`, publishes `intrinsic_reward` with R = phi(loss) / U
-in [0, 1]; the maths (phi, the upper bound U) is core.motivator.Motivator.
+in [0, 1]; the maths (phi, the upper bound U, robust to one outlier) is
+core.motivator.Motivator.
+
+A loss is taken only for an interaction the graph is running: the motivator also
+follows `transition` (published by the simulator, which checked the command), and
+a loss must name an interaction id it has seen there, not yet rewarded, with the
+same focus, relation and action, and be finite and >= 0 (-0.0 included: no loss
+is negative zero). A loss that comes before its transition waits for it (a few at
+most). Everything else is refused and counted (intuphys_sim.health): one bad
+message can neither crash the node nor set U for good.
 """
 from __future__ import annotations
 
-import pathlib
+import collections
 
 import torch
-from intuphys_msgs.msg import IntrinsicReward, PredictionLoss
+from intuphys_msgs.msg import IntrinsicReward, PredictionLoss, Transition
 from rclpy.node import Node
 
-from intuphys_sim.qos import STREAM
+from intuphys_sim import validation as v
+from intuphys_sim.health import NodeHealth
+from intuphys_sim.qos import INBOX, STREAM
 
 from .core.config import MotivatorConfig
 from .core.motivator import Motivator
 from .node_common import checkpoint_path, declare_common, run
 from .ros_params import declare_config
+
+RECENT = 16  # transitions remembered (and losses held) for matching; the loop runs one at a time
 
 
 class MotivatorNode(Node):
@@ -35,19 +48,71 @@ class MotivatorNode(Node):
             self.get_logger().info(f"resumed from {self.ckpt} (U = {self.motivator.upper_bound:.4g})")
         else:
             self.count = 0
-        # Subscription first: once this node's publisher is visible, it already listens.
-        self.create_subscription(PredictionLoss, "prediction_loss", self.on_loss, STREAM)
+        self.commands: collections.OrderedDict[int, tuple] = collections.OrderedDict()  # id -> (focus, relation, action)
+        self.held: collections.OrderedDict[int, PredictionLoss] = collections.OrderedDict()
+        self.answered: collections.deque = collections.deque(maxlen=RECENT)
+        self.outliers_logged = self.motivator.outliers
+        self.health = NodeHealth(self, self.status)
+        # Subscriptions first: once this node's publisher is visible, it already listens.
+        self.create_subscription(Transition, "transition", self.on_transition, INBOX)
+        self.create_subscription(PredictionLoss, "prediction_loss", self.on_loss, INBOX)
         self.pub = self.create_publisher(IntrinsicReward, "intrinsic_reward", STREAM)
 
+    def status(self):
+        m = self.motivator
+        return "OK", f"{self.count} rewards published", {
+            "upper bound U": m.upper_bound, "running max of phi(loss)": m.running_max,
+            "outliers capped [count]": m.outliers}
+
+    def on_transition(self, msg: Transition) -> None:
+        c = msg.command
+        if msg.interaction_id in self.commands or msg.interaction_id in self.answered:
+            return self.health.reject("transition", "repeated interaction_id",
+                                      f"interaction {msg.interaction_id} was seen already")
+        self.commands[msg.interaction_id] = (c.focus, c.relation, c.action)
+        while len(self.commands) > RECENT:
+            self.commands.popitem(last=False)
+        held = self.held.pop(msg.interaction_id, None)
+        if held is not None:
+            self.on_loss(held)
+
+    def check(self, msg: PredictionLoss) -> v.Problem:
+        problem = v.check_nonnegative(loss=msg.loss, position_error=msg.position_error,
+                                      velocity_error=msg.velocity_error)
+        if problem:
+            return problem
+        if msg.interaction_id in self.answered:
+            return "repeated interaction_id", f"interaction {msg.interaction_id} was rewarded already"
+        if self.commands[msg.interaction_id] != (msg.focus, msg.relation, msg.action):
+            return "other command", (f"(focus, relation, action) ({msg.focus}, {msg.relation}, {msg.action}) is not "
+                                     f"interaction {msg.interaction_id}'s {self.commands[msg.interaction_id]}")
+        return None
+
     def on_loss(self, msg: PredictionLoss) -> None:
-        try:
-            reward = float(self.motivator.reward(msg.loss))
-        except ValueError as err:  # a non-finite or negative loss: say so, keep U as it was
-            self.get_logger().error(f"interaction {msg.interaction_id}: {err}; no reward published")
+        if msg.interaction_id not in self.commands and msg.interaction_id not in self.answered:
+            # Its transition may still be on its way (another topic): hold it, a few at most.
+            self.held[msg.interaction_id] = msg
+            if len(self.held) > RECENT:
+                old_id, _ = self.held.popitem(last=False)
+                self.health.reject("prediction_loss", "no such interaction",
+                                   f"no transition {old_id} came; the graph is not running it")
             return
+        problem = self.check(msg)
+        if problem:
+            return self.health.reject("prediction_loss", *problem)
+        del self.commands[msg.interaction_id]
+        self.answered.append(msg.interaction_id)
+        reward = float(self.motivator.reward(msg.loss))
+        if self.motivator.outliers > self.outliers_logged:
+            self.outliers_logged = self.motivator.outliers
+            self.get_logger().warning(
+                f"interaction {msg.interaction_id}: loss {msg.loss:.4g} is over {self.motivator.config.outlier_ratio:g}"
+                f" x the largest before; U is capped at {self.motivator.upper_bound:.4g} "
+                f"({self.motivator.outliers} such losses so far)", throttle_duration_sec=1.0)
         self.pub.publish(IntrinsicReward(header=msg.header, interaction_id=msg.interaction_id, focus=msg.focus,
                                          relation=msg.relation, action=msg.action, reward=reward, loss=msg.loss,
                                          upper_bound=float(self.motivator.upper_bound), reset=msg.reset))
+        self.health.rates.add("rewards")
         self.count += 1
         if self.ckpt and self.count % self.params["checkpoint_every"] == 0:
             self.save()

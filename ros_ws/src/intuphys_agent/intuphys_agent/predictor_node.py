@@ -5,20 +5,33 @@ relation objects under the current network (before training on it, so the loss
 measures how surprising the push was), publishes `prediction_loss`, stores the
 transition in the prediction replay buffer and trains. All maths is in
 core.roles.PredictorRole.
+
+The scene it learns is the one the simulator's latched `scene_state` names; a
+transition is taken only if it fits that scene (object count, spheres, finite
+values in range, force within max_force, focus and relation valid) and is the
+interaction the simulator is running (not older than its state, not a repeat).
+Anything else is refused and counted (intuphys_sim.health), so no message can
+crash the node or make it discard what it learned. Transitions that arrive
+before the first scene_state wait for it (a few at most).
 """
 from __future__ import annotations
 
+import collections
 import pathlib
 
-from intuphys_msgs.msg import PredictionLoss, Transition
-from rcl_interfaces.msg import ParameterDescriptor
+from intuphys_msgs.msg import PredictionLoss, SceneState, Transition
 from rclpy.node import Node
 
+from intuphys_sim import validation as v
 from intuphys_sim.conversions import arrays, vector_array
-from intuphys_sim.qos import STREAM
+from intuphys_sim.health import NodeHealth
+from intuphys_sim.params import Spec, declare
+from intuphys_sim.qos import INBOX, LATCHED, STREAM
 
-from .core.roles import PredictorRole
+from .core.roles import PredictorRole, RoleCache
 from .node_common import checkpoint_path, declare_agent_config, declare_common, run
+
+EARLY_TRANSITIONS = 16  # held until the first scene_state says which scene they belong to
 
 
 class PredictorNode(Node):
@@ -28,26 +41,78 @@ class PredictorNode(Node):
         super().__init__(self.NODE_NAME)
         self.config = declare_agent_config(self, skip_prefixes=("dqn.", "motivator.", "ucb_c", "selector"))
         self.params = declare_common(self)
-        self.initial = self.declare_parameter("initial_checkpoint", "", ParameterDescriptor(
-            description="start from this predictor checkpoint (e.g. from train_offline) if no run checkpoint")).value
+        self.initial = declare(self, {"initial_checkpoint": Spec("", "start from this predictor checkpoint (e.g. "
+                                                                 "from train_offline) if no run checkpoint")})[
+            "initial_checkpoint"]
         self.ckpt = checkpoint_path(self.params, self.NODE_NAME)
+        self.roles = RoleCache(lambda *scene: PredictorRole(self.config, *scene))
         self.role: PredictorRole | None = None
         for path in ([self.ckpt] if self.ckpt and self.params["resume"] else []) + ([self.initial] if self.initial else []):
             if pathlib.Path(path).is_file():
                 self.role = PredictorRole.load(path)
+                self.roles.add(self.role)
                 self.get_logger().info(f"resumed from {path} ({self.role.interactions} transitions learned)")
                 break
-        # Subscription first: once this node's publisher is visible, it already listens.
-        self.create_subscription(Transition, "transition", self.on_transition, STREAM)
+        self.scene: v.SceneRef | None = None
+        self.state: SceneState | None = None
+        self.last_id: int | None = None  # interaction id of the last transition taken
+        self.early = collections.deque(maxlen=EARLY_TRANSITIONS)
+        self.health = NodeHealth(self, self.status)
+        # Subscriptions first: once this node's publisher is visible, it already listens.
+        self.create_subscription(SceneState, "scene_state", self.on_state, LATCHED)
+        self.create_subscription(Transition, "transition", self.on_transition, INBOX)
         self.pub = self.create_publisher(PredictionLoss, "prediction_loss", STREAM)
 
+    def status(self):
+        if self.scene is None:
+            return "OK", "waiting for the simulator's scene_state", {}
+        return "OK", f"learning {self.scene.name!r}", {
+            "transitions learned": self.role.interactions, "last interaction_id": self.last_id,
+            "last training loss": self.role.last_train_loss}
+
+    def on_state(self, msg: SceneState) -> None:
+        objects = arrays(msg.objects)
+        problem = v.check_scene_state(msg.scene, msg.mode, msg.max_force, objects, [o.id for o in msg.objects])
+        if problem:
+            return self.health.reject("scene_state", *problem)
+        scene = v.SceneRef.of(msg.scene, objects)
+        if not scene.same(self.scene):
+            self.role, new = self.roles.get(scene.initial_position, scene.radius, scene.mass)
+            self.get_logger().info(f"{'predictor' if new else 'back to the predictor'} for scene {msg.scene!r} "
+                                   f"({scene.num_objects} spheres, {self.role.interactions} transitions learned)")
+            self.scene, self.last_id = scene, None
+        elif self.state is not None and msg.interaction_id < self.state.interaction_id:
+            self.last_id = None  # the simulator restarted: its ids start again
+        self.state = msg
+        while self.early:
+            self.on_transition(self.early.popleft())
+
+    def check(self, msg: Transition, b: dict, a: dict) -> v.Problem:
+        c = msg.command
+        if c.interaction_id != msg.interaction_id:
+            return "bad field", f"command.interaction_id {c.interaction_id} != interaction_id {msg.interaction_id}"
+        if self.last_id is not None and msg.interaction_id <= self.last_id:
+            return "stale interaction_id", f"interaction {msg.interaction_id} is not after the last one taken, {self.last_id}"
+        # Transition k comes between scene_state k and k+1, in either order with the latter.
+        if not self.state.interaction_id - 1 <= msg.interaction_id <= self.state.interaction_id:
+            return "not running", (f"interaction {msg.interaction_id} is not the one the simulator runs "
+                                   f"(its state expects {self.state.interaction_id})")
+        return (v.check_objects(b, [o.id for o in msg.before], self.scene, "before")
+                or v.check_objects(a, [o.id for o in msg.after], self.scene, "after")
+                or v.check_choice(c.focus, c.relation, self.scene.num_objects)
+                or v.check_force(vector_array(c.force), self.state.max_force))
+
     def on_transition(self, msg: Transition) -> None:
+        if self.state is None:
+            if len(self.early) == self.early.maxlen:
+                self.health.reject("transition", "no scene yet", "held transitions full before the first scene_state")
+            self.early.append(msg)
+            return
         b, a = arrays(msg.before), arrays(msg.after)
-        if self.role is None or not self.role.matches(b["initial_position"], b["radius"], b["mass"]):
-            if self.role is not None:
-                self.get_logger().warning("the scene changed (other spheres): starting a new predictor")
-            self.role = PredictorRole(self.config, b["initial_position"], b["radius"], b["mass"])
-            self.get_logger().info(f"predictor for {len(b['radius'])} spheres")
+        problem = self.check(msg, b, a)
+        if problem:
+            return self.health.reject("transition", *problem)
+        self.last_id = msg.interaction_id
         c = msg.command
         sample = (b["position"], b["velocity"], a["position"], a["velocity"], c.focus, c.relation,
                   vector_array(c.force))
@@ -57,6 +122,7 @@ class PredictorNode(Node):
                              position_error=float(info.pos_err[0]), velocity_error=float(info.vel_err[0]))
         # Publish before training: the motivator and actor work while this process trains.
         self.pub.publish(out)
+        self.health.rates.add("transitions")
         self.role.store(*sample)
         self.role.train()
         if self.ckpt and self.role.interactions % self.params["checkpoint_every"] == 0:

@@ -18,11 +18,15 @@ def warn_unknown_parameters(node) -> list[str]:
 def run_nodes(factories, name: str, args=None, errors: tuple = ()) -> None:
     """Create the nodes (in order) and spin them on one executor until Ctrl-C, SIGTERM or shutdown.
 
-    One main for every intuphys executable: SIGTERM (what `kill`, systemd and launch's
-    escalation send) ends the spin like SIGINT, so each node's destroy_node() writes its
-    last checkpoint or closes its file, once, even if signalled again meanwhile. Bad
-    parameters (ValueError, rclpy's ParameterException, or `errors`) exit with status 2
-    and one line that says what was wrong.
+    One main for every intuphys executable. SIGINT and SIGTERM (what `kill`, systemd,
+    `docker stop` and launch's escalation send) are left to rclpy's own handlers: they
+    run in C and wake the executor even while it waits in rcl, where a Python handler
+    would not run until the next message (an idle simulator ignored SIGTERM that way).
+    Each node's destroy_node() then writes its last checkpoint or closes its file,
+    once, even if signalled again meanwhile; a node logs its last line after its own
+    destroy, when the context is gone and the line goes to the console, not rosout.
+    Bad parameters (ValueError, rclpy's ParameterException, or `errors`) exit with
+    status 2 and one line that says what was wrong.
     """
     import signal
     import sys
@@ -31,11 +35,7 @@ def run_nodes(factories, name: str, args=None, errors: tuple = ()) -> None:
     from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
-    def terminate(signum, frame):
-        raise KeyboardInterrupt
-
     rclpy.init(args=args)
-    signal.signal(signal.SIGTERM, terminate)
     executor = SingleThreadedExecutor()
     nodes = []
     try:

@@ -7,53 +7,72 @@ node expects), wait for a `force_command` carrying that id, push, publish
 QoS: see intuphys_sim.qos (scene_state and markers are latched, so a late
 subscriber still gets the state the simulator waits on). Topic names are relative, so `--ros-args -r __ns:=/env0` runs several
 simulators side by side.
+
+force_command is an open door: a refused command (stale or future id, bad index,
+non-finite or too large force) costs O(1): it is counted per reason, logged at
+most once a second per reason, and the latched state is republished at most
+twice a second with the new rejected_commands count (so a sender still learns
+what the simulator waits for), never once per refused command. The command
+queue is deep (intuphys_sim.qos.INBOX), so a flood does not push the actor's
+valid command out before it is taken; the actor resends a command that was lost.
+The reset service advances the expected interaction id: a command sent before
+the reset is refused as stale instead of being applied to the reset state.
 """
 from __future__ import annotations
 
+import time
+
 from builtin_interfaces.msg import Time
 from intuphys_msgs.msg import ForceCommand, SceneState, Transition
-from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
+from . import validation as v
 from .conversions import object_states, vector_array
+from .health import NodeHealth
 from .node_utils import run_nodes
-from .qos import CLOCK, COMMANDS, LATCHED, STREAM
+from .params import OneOf, Range, Spec, declare
+from .qos import CLOCK, INBOX, LATCHED, STREAM
 from .scenes import load_scene
 from .world import MODES, CommandError, World, WorldConfig
 
-PARAMETERS = {  # name: (default, description); the type is the default's type
-    "scene": ("three_objects", "scene name (file share/intuphys_sim/scenes/<name>.yaml) or path to a scene .yaml"),
-    "mode": ("stationary", "'stationary' (reset after every push) or 'non_stationary' (reset when out of bounds)"),
-    "max_force": (400.0, "largest accepted magnitude of each force component [N]"),
-    "bounds": (3.0, "side of the square objects must stay in, non_stationary mode [m]"),
-    "frame_id": ("world", "frame of every position, velocity and marker"),
-    "publish_markers": (True, "publish visualization_msgs/MarkerArray on 'markers' with every scene_state"),
-    "gui": (False, "open pybullet's GUI window (needs a display) instead of DIRECT mode"),
+PARAMETERS = {
+    "scene": Spec("three_objects", "scene name (file share/intuphys_sim/scenes/<name>.yaml) or path to a scene .yaml"),
+    "mode": Spec("stationary", "'stationary' (reset after every push) or 'non_stationary' (reset when out of bounds)",
+                 OneOf(MODES)),
+    "max_force": Spec(400.0, "largest accepted magnitude of each force component [N]", Range(0.0, low_open=True)),
+    "bounds": Spec(3.0, "side of the square objects must stay in, non_stationary mode [m]", Range(0.0, low_open=True)),
+    "frame_id": Spec("world", "frame of every position, velocity and marker"),
+    "publish_markers": Spec(True, "publish visualization_msgs/MarkerArray on 'markers' with every scene_state",
+                            read_only=False),
+    "publish_clock": Spec(True, "publish /clock (sim time) with every scene_state; only one simulator of a graph may"),
+    "gui": Spec(False, "open pybullet's GUI window (needs a display) instead of DIRECT mode"),
 }
+REPUBLISH_PERIOD = 0.5  # [s] at most this often the state is republished after refused commands
 
 
 class SimulatorNode(Node):
     def __init__(self):
         super().__init__("simulator")
-        p = {name: self.declare_parameter(name, default, ParameterDescriptor(description=desc)).value
-             for name, (default, desc) in PARAMETERS.items()}
-        if p["mode"] not in MODES:
-            raise ValueError(f"parameter mode={p['mode']!r} is not one of {MODES}")
+        self.params = p = declare(self, PARAMETERS)
         self.frame_id = p["frame_id"]
-        self.publish_markers = p["publish_markers"]
         self.world = World(load_scene(p["scene"]), WorldConfig(
             mode=p["mode"], max_force=float(p["max_force"]), bounds=float(p["bounds"]), gui=p["gui"]))
         self.expected_id = 0
-        self.rejected = 0
+        self.republish_due = False  # refused commands since the state was last published
+        self.last_published = 0.0
+        self.health = NodeHealth(self, self.status)
         self.state_pub = self.create_publisher(SceneState, "scene_state", LATCHED)
         self.transition_pub = self.create_publisher(Transition, "transition", STREAM)
         self.marker_pub = self.create_publisher(MarkerArray, "markers", LATCHED)
-        self.clock_pub = self.create_publisher(Clock, "/clock", CLOCK)
-        self.create_subscription(ForceCommand, "force_command", self.on_command, COMMANDS)
+        self.clock_pub = self.create_publisher(Clock, "/clock", CLOCK) if p["publish_clock"] else None
+        self.create_subscription(ForceCommand, "force_command", self.on_command, INBOX)
         self.create_service(Trigger, "reset", self.on_reset)
+        self.create_timer(REPUBLISH_PERIOD, self.republish, clock=RosClock(clock_type=ClockType.STEADY_TIME))
         w = self.world
         self.get_logger().info(
             f"scene {w.scene.name!r} ({w.num_objects} spheres), mode {w.config.mode}, "
@@ -74,12 +93,15 @@ class SimulatorNode(Node):
         pos, vel = w.state()
         msg = SceneState(interaction_id=self.expected_id, episode=w.episode, scene=w.scene.name,
                          mode=w.config.mode, max_force=w.config.max_force,
-                         rejected_commands=self.rejected, objects=self.objects(pos, vel))
+                         rejected_commands=self.health.rejections.by_topic().get("force_command", 0),
+                         objects=self.objects(pos, vel))
         msg.header.stamp, msg.header.frame_id = stamp, self.frame_id
         self.last_state = msg
-        self.clock_pub.publish(Clock(clock=stamp))
+        if self.clock_pub:
+            self.clock_pub.publish(Clock(clock=stamp))
         self.state_pub.publish(msg)
-        if self.publish_markers:
+        self.republish_due, self.last_published = False, time.monotonic()
+        if self.params["publish_markers"]:
             self.marker_pub.publish(self.markers(pos, stamp))
 
     def markers(self, pos, stamp) -> MarkerArray:
@@ -94,19 +116,37 @@ class SimulatorNode(Node):
             out.markers.append(m)
         return out
 
-    def reject(self, why: str) -> None:
-        self.rejected += 1
-        self.get_logger().warning(f"rejected command #{self.rejected}: {why}; still waiting for interaction {self.expected_id}")
-        self.last_state.rejected_commands = self.rejected
-        self.state_pub.publish(self.last_state)
+    def reject(self, problem) -> None:
+        reason, detail = problem
+        self.health.reject("force_command", reason, f"{detail}; still waiting for interaction {self.expected_id}")
+        self.republish_due = True
+
+    def republish(self) -> None:
+        """The latched state again, with the new rejected_commands count (at most every REPUBLISH_PERIOD)."""
+        if self.republish_due and time.monotonic() - self.last_published >= REPUBLISH_PERIOD:
+            self.last_state.rejected_commands = self.health.rejections.by_topic().get("force_command", 0)
+            self.state_pub.publish(self.last_state)
+            self.republish_due, self.last_published = False, time.monotonic()
+
+    def status(self):
+        n = self.world.num_objects
+        return "OK", f"waiting for interaction {self.expected_id}", {
+            "scene": self.world.scene.name, "objects": n, "mode": self.world.config.mode,
+            "expected interaction_id": self.expected_id, "episode": self.world.episode,
+            "sim time [s]": self.world.sim_time}
 
     def on_command(self, cmd: ForceCommand) -> None:
-        if cmd.interaction_id != self.expected_id:
-            return self.reject(f"interaction_id {cmd.interaction_id} is not the expected {self.expected_id}")
+        force = vector_array(cmd.force)
+        problem = (v.check_interaction_id(cmd.interaction_id, self.expected_id)
+                   or v.check_choice(cmd.focus, cmd.relation, self.world.num_objects)
+                   or v.check_force(force, self.world.config.max_force))
+        if problem:
+            return self.reject(problem)
         try:
-            result = self.world.push(cmd.focus, vector_array(cmd.force))
-        except CommandError as err:
-            return self.reject(str(err))
+            result = self.world.push(cmd.focus, force)
+        except CommandError as err:  # what the checks above let through but the world refuses
+            return self.reject(("refused by the world", str(err)))
+        self.health.rates.add("interactions")
         msg = Transition(interaction_id=cmd.interaction_id, episode=result.episode, command=cmd, reset=result.reset,
                          before=self.objects(result.before_position, result.before_velocity),
                          after=self.objects(result.after_position, result.after_velocity))
@@ -117,8 +157,14 @@ class SimulatorNode(Node):
 
     def on_reset(self, request, response):
         self.world.reset()
+        # A command already on its way was made for the state before the reset: advancing the
+        # expected id makes the simulator refuse it as stale instead of applying it to the reset
+        # state, where the actor would learn from a state it never saw.
+        self.expected_id += 1
         self.publish_state()
-        response.success, response.message = True, f"reset to the initial state; episode {self.world.episode}"
+        response.success = True
+        response.message = (f"reset to the initial state; episode {self.world.episode}, "
+                            f"waiting for interaction {self.expected_id}")
         return response
 
     def destroy_node(self):

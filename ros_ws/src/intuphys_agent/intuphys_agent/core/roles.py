@@ -211,3 +211,28 @@ class ActorRole(_Role):
             self.buffer.load_state_dict(state["buffer"])
         self.coverage.load_state_dict(state["coverage"])
         self.selector.load_state_dict(state["selector"])
+
+
+class RoleCache:
+    """The roles of the scenes a node has served, newest last (at most `limit`).
+
+    A node switches scene only on the simulator's word (its latched scene_state), but
+    that word can be a rogue message or a short-lived simulator of another scene: the
+    role of the scene it left stays here, so switching back finds everything it had
+    learned instead of starting over."""
+
+    def __init__(self, make, limit: int = 4):
+        self.make, self.limit, self.roles = make, limit, []
+
+    def add(self, role) -> None:
+        self.roles = [r for r in self.roles if r is not role][-(self.limit - 1):] + [role]
+
+    def get(self, initial_position, radii, masses):
+        """(the role of this scene, True if it was made now)."""
+        for role in self.roles:
+            if role.matches(initial_position, radii, masses):
+                self.add(role)
+                return role, False
+        role = self.make(initial_position, radii, masses)
+        self.add(role)
+        return role, True

@@ -1,0 +1,125 @@
+"""Checks of every message the graph takes: shapes, object counts against the scene served,
+finiteness, ranges and ids. Plain numpy; each check returns None or (reason, detail).
+
+`reason` is one of a fixed vocabulary (it keys the rejection counters, so a fuzzer
+cannot grow them); `detail` says what was wrong and what is accepted.
+
+The scene a node serves is fixed by the simulator's latched scene_state (`SceneRef`);
+a transition, state or command that does not fit it is refused, never taken as a
+new scene.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+MODES = ("stationary", "non_stationary")
+# Far outside anything the 3 m x 3 m scenes produce, and still catches a 1e300 from a fuzzer.
+MAX_ABS_POSITION = 1e4  # [m]
+MAX_ABS_VELOCITY = 1e4  # [m/s]
+# The paper's scenes have 3 to 8 spheres; a node builds networks and a coverage matrix of
+# N (N-1) |A| entries for a scene, so a rogue scene of 10^4 objects must not get that far.
+MAX_OBJECTS = 64
+
+Problem = tuple[str, str] | None
+
+
+@dataclasses.dataclass(frozen=True)
+class SceneRef:
+    """What identifies a scene: its name and its spheres (initial positions, radii, masses)."""
+
+    name: str
+    initial_position: np.ndarray  # [N, 3] m
+    radius: np.ndarray  # [N] m
+    mass: np.ndarray  # [N] kg
+
+    @property
+    def num_objects(self) -> int:
+        return len(self.radius)
+
+    @classmethod
+    def of(cls, name: str, objects: dict) -> "SceneRef":
+        return cls(name, objects["initial_position"], objects["radius"], objects["mass"])
+
+    def same(self, other: "SceneRef | None") -> bool:
+        return (other is not None and self.name == other.name and self.num_objects == other.num_objects
+                and np.allclose(self.initial_position, other.initial_position, atol=1e-6)
+                and np.allclose(self.radius, other.radius) and np.allclose(self.mass, other.mass))
+
+
+def check_objects(objects: dict, ids, ref: SceneRef | None = None, what: str = "objects") -> Problem:
+    """An ObjectState[] as arrays (intuphys_sim.conversions.arrays) and its ids."""
+    n = len(objects["radius"])
+    if ref is not None and n != ref.num_objects:
+        return "object count", f"{what}: {n} objects, the scene {ref.name!r} has {ref.num_objects}"
+    if not 2 <= n <= MAX_OBJECTS:
+        return "object count", f"{what}: {n} objects; a scene has 2 to {MAX_OBJECTS}"
+    if list(ids) != list(range(n)):
+        return "object ids", f"{what}: ids {list(ids)[:10]} are not 0..{n - 1} in order"
+    for key in ("position", "velocity", "initial_position", "radius", "mass"):
+        if not np.all(np.isfinite(objects[key])):
+            return "non-finite value", f"{what}: {key} is not finite"
+    if np.any(np.abs(objects["position"]) > MAX_ABS_POSITION) or np.any(np.abs(objects["initial_position"])
+                                                                       > MAX_ABS_POSITION):
+        return "out of range", f"{what}: a position beyond {MAX_ABS_POSITION:g} m"
+    if np.any(np.abs(objects["velocity"]) > MAX_ABS_VELOCITY):
+        return "out of range", f"{what}: a velocity beyond {MAX_ABS_VELOCITY:g} m/s"
+    if np.any(objects["radius"] <= 0) or np.any(objects["mass"] <= 0):
+        return "out of range", f"{what}: radii and masses must be > 0"
+    if ref is not None and not SceneRef.of(ref.name, objects).same(ref):
+        return "other scene", f"{what}: spheres differ from the scene {ref.name!r} (initial positions, radii, masses)"
+    return None
+
+
+def check_scene_state(scene: str, mode: str, max_force: float, objects: dict, ids) -> Problem:
+    """A scene_state on its own (it defines the scene, so there is no reference to hold it to)."""
+    if not scene:
+        return "bad field", "scene name is empty"
+    if mode not in MODES:
+        return "bad field", f"mode {mode!r} is not one of {MODES}"
+    if not (np.isfinite(max_force) and max_force > 0):
+        return "bad field", f"max_force {max_force!r} must be finite and > 0 [N]"
+    return check_objects(objects, ids, what="scene_state")
+
+
+def check_choice(focus: int, relation: int, num_objects: int) -> Problem:
+    if not 0 <= focus < num_objects:
+        return "bad focus", f"focus {focus} is not an object index 0..{num_objects - 1}"
+    if not 0 <= relation < num_objects or relation == focus:
+        return "bad relation", f"relation {relation} must be an object index 0..{num_objects - 1} other than focus {focus}"
+    return None
+
+
+def check_force(force: np.ndarray, max_force: float) -> Problem:
+    if not np.all(np.isfinite(force)):
+        return "non-finite value", f"force {force.tolist()} is not finite"
+    if np.any(np.abs(force) > max_force):
+        return "out of range", f"force {force.tolist()} N exceeds max_force {max_force} N per component"
+    return None
+
+
+def check_interaction_id(got: int, expected: int) -> Problem:
+    if got < expected:
+        return "stale interaction_id", f"interaction_id {got} is older than the expected {expected}"
+    if got > expected:
+        return "future interaction_id", f"interaction_id {got} is ahead of the expected {expected}"
+    return None
+
+
+def check_nonnegative(**values) -> Problem:
+    """Finite and >= 0 (and not -0.0: no loss or error, a sum of norms, is ever negative zero)."""
+    for name, v in values.items():
+        if not np.isfinite(v):
+            return "non-finite value", f"{name} {v!r} is not finite"
+        if np.signbit(v):
+            return "out of range", f"{name} {v!r} is negative; accepted: finite and >= 0"
+    return None
+
+
+def check_unit(**values) -> Problem:
+    """In [0, 1] (the normalized reward, paper Eq. normR)."""
+    for name, v in values.items():
+        if not (np.isfinite(v) and 0.0 <= v <= 1.0) or np.signbit(v):
+            return "out of range", f"{name} {v!r} is not in [0, 1]"
+    return None
