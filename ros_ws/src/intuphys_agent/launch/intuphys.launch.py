@@ -13,14 +13,23 @@ from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
+
+
+def text(argument):
+    """The launch argument as a string parameter.
+
+    launch_ros reads every substituted parameter value as YAML, so `actions:=27`
+    would reach the actor as an integer and its string parameter `action_set`
+    would refuse it at start. A new ParameterValue per use: it keeps its evaluated
+    value, and each node evaluates its own."""
+    return ParameterValue(LaunchConfiguration(argument), value_type=str)
 
 
 def generate_launch_description():
     params_file = LaunchConfiguration("params_file")
-    seed = LaunchConfiguration("seed")
-    checkpoint_dir = LaunchConfiguration("checkpoint_dir")
-    agent = {"seed": seed, "checkpoint_dir": checkpoint_dir}
+    seed = LaunchConfiguration("seed")  # an int parameter: YAML is what it wants
     return LaunchDescription([
         DeclareLaunchArgument("scene", default_value="three_objects",
                               description="three_objects | six_objects | eight_objects | a scene .yaml"),
@@ -36,15 +45,16 @@ def generate_launch_description():
             default_value=PathJoinSubstitution([FindPackageShare("intuphys_agent"), "config", "intuphys.yaml"]),
             description="ROS parameter file for all nodes"),
         Node(package="intuphys_sim", executable="simulator", name="simulator", output="screen",
-             parameters=[params_file, {"scene": LaunchConfiguration("scene"), "mode": LaunchConfiguration("mode")}]),
+             parameters=[params_file, {"scene": text("scene"), "mode": text("mode")}]),
         Node(package="intuphys_agent", executable="predictor", name="predictor", output="screen",
-             parameters=[params_file, agent]),
+             parameters=[params_file, {"seed": seed, "checkpoint_dir": text("checkpoint_dir")}]),
+        # The motivator declares no seed (it draws no random numbers).
         Node(package="intuphys_agent", executable="motivator", name="motivator", output="screen",
-             parameters=[params_file, agent]),
+             parameters=[params_file, {"checkpoint_dir": text("checkpoint_dir")}]),
         Node(package="intuphys_agent", executable="actor", name="actor", output="screen",
-             parameters=[params_file, {**agent, "action_set": LaunchConfiguration("actions"),
-                                       "mode": LaunchConfiguration("mode")}]),
+             parameters=[params_file, {"seed": seed, "checkpoint_dir": text("checkpoint_dir"),
+                                       "action_set": text("actions"), "mode": text("mode")}]),
         Node(package="intuphys_agent", executable="recorder", name="recorder", output="screen",
-             parameters=[params_file, {"output": LaunchConfiguration("output")}],
+             parameters=[params_file, {"output": text("output")}],
              condition=IfCondition(LaunchConfiguration("record"))),
     ])

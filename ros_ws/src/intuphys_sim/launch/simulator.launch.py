@@ -6,6 +6,7 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
 
@@ -25,9 +26,11 @@ def generate_launch_description():
             executable="simulator",
             name="simulator",
             output="screen",
+            # launch_ros reads a substituted value as YAML: strings are wrapped so that a
+            # scene named like a number (or `true`) stays a string; gui is meant as a YAML bool.
             parameters=[params_file, {
-                "scene": LaunchConfiguration("scene"),
-                "mode": LaunchConfiguration("mode"),
+                "scene": ParameterValue(LaunchConfiguration("scene"), value_type=str),
+                "mode": ParameterValue(LaunchConfiguration("mode"), value_type=str),
                 "gui": LaunchConfiguration("gui"),
             }],
         ),
