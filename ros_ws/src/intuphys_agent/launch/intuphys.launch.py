@@ -37,8 +37,9 @@ def generate_launch_description():
         DeclareLaunchArgument("mode", default_value="stationary", description="stationary | non_stationary"),
         DeclareLaunchArgument("seed", default_value="0", description="seed of random, numpy and torch"),
         DeclareLaunchArgument("checkpoint_dir", default_value="", description="folder for checkpoints ('' = none)"),
-        DeclareLaunchArgument("output", default_value="intuphys_recording",
-                              description="rosbag2 (MCAP) folder the recorder writes"),
+        DeclareLaunchArgument("output", default_value="",
+                              description="rosbag2 (MCAP) folder the recorder writes "
+                                          "('' = a new runs/recording-<date>-<time>)"),
         DeclareLaunchArgument("record", default_value="true", description="start the recorder"),
         DeclareLaunchArgument(
             "params_file",
