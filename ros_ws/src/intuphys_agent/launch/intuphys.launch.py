@@ -6,11 +6,15 @@
 
 Every node reads the same ROS parameter file (sections keyed by node name; the
 default is share/intuphys_agent/config/intuphys.yaml); the launch arguments
-override scene, mode, action set and seed on top of it.
+override scene, mode, action set and seed on top of it. The launch ends when
+the actor is done (its interaction cap or full coverage): the actor exits and
+the whole launch shuts down.
 """
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
 from launch.conditions import IfCondition
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
@@ -30,6 +34,10 @@ def text(argument):
 def generate_launch_description():
     params_file = LaunchConfiguration("params_file")
     seed = LaunchConfiguration("seed")  # an int parameter: YAML is what it wants
+    actor = Node(package="intuphys_agent", executable="actor", name="actor", output="screen",
+                 parameters=[params_file, {"seed": seed, "checkpoint_dir": text("checkpoint_dir"),
+                                           "action_set": text("actions"), "mode": text("mode"),
+                                           "exit_when_done": True}])
     return LaunchDescription([
         DeclareLaunchArgument("scene", default_value="three_objects",
                               description="three_objects | six_objects | eight_objects | a scene .yaml"),
@@ -52,10 +60,13 @@ def generate_launch_description():
         # The motivator declares no seed (it draws no random numbers).
         Node(package="intuphys_agent", executable="motivator", name="motivator", output="screen",
              parameters=[params_file, {"checkpoint_dir": text("checkpoint_dir")}]),
-        Node(package="intuphys_agent", executable="actor", name="actor", output="screen",
-             parameters=[params_file, {"seed": seed, "checkpoint_dir": text("checkpoint_dir"),
-                                       "action_set": text("actions"), "mode": text("mode")}]),
+        actor,
         Node(package="intuphys_agent", executable="recorder", name="recorder", output="screen",
              parameters=[params_file, {"output": text("output")}],
              condition=IfCondition(LaunchConfiguration("record"))),
+        # exit_when_done makes the actor exit (status 0) once it is done; without this the
+        # other nodes would keep the launch running for ever.
+        RegisterEventHandler(OnProcessExit(
+            target_action=actor,
+            on_exit=[EmitEvent(event=Shutdown(reason="actor done"))])),
     ])
