@@ -3,12 +3,14 @@
     ros2 launch intuphys_agent intuphys.launch.py scene:=six_objects actions:=75
     ros2 launch intuphys_agent intuphys.launch.py mode:=non_stationary actions:=9 seed:=3
     ros2 launch intuphys_agent intuphys.launch.py params_file:=/path/to/my_params.yaml
+    ros2 launch intuphys_agent intuphys.launch.py respawn:=true
 
 Every node reads the same ROS parameter file (sections keyed by node name; the
 default is share/intuphys_agent/config/intuphys.yaml); the launch arguments
 override scene, mode, action set and seed on top of it. The launch ends when
 the actor is done (its interaction cap or full coverage): the actor exits and
-the whole launch shuts down.
+the whole launch shuts down. With respawn true, launch restarts any other node
+that dies (1 s later).
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
@@ -34,6 +36,8 @@ def text(argument):
 def generate_launch_description():
     params_file = LaunchConfiguration("params_file")
     seed = LaunchConfiguration("seed")  # an int parameter: YAML is what it wants
+    # The actor has none: once it is done (or dead) the run is over, see the handler below.
+    respawn = {"respawn": LaunchConfiguration("respawn"), "respawn_delay": 1.0}
     actor = Node(package="intuphys_agent", executable="actor", name="actor", output="screen",
                  parameters=[params_file, {"seed": seed, "checkpoint_dir": text("checkpoint_dir"),
                                            "action_set": text("actions"), "mode": text("mode"),
@@ -49,21 +53,23 @@ def generate_launch_description():
                               description="rosbag2 (MCAP) folder the recorder writes "
                                           "('' = a new runs/recording-<date>-<time>)"),
         DeclareLaunchArgument("record", default_value="true", description="start the recorder"),
+        DeclareLaunchArgument("respawn", default_value="false",
+                              description="restart a node other than the actor 1 s after it dies"),
         DeclareLaunchArgument(
             "params_file",
             default_value=PathJoinSubstitution([FindPackageShare("intuphys_agent"), "config", "intuphys.yaml"]),
             description="ROS parameter file for all nodes"),
         Node(package="intuphys_sim", executable="simulator", name="simulator", output="screen",
-             parameters=[params_file, {"scene": text("scene"), "mode": text("mode")}]),
+             parameters=[params_file, {"scene": text("scene"), "mode": text("mode")}], **respawn),
         Node(package="intuphys_agent", executable="predictor", name="predictor", output="screen",
-             parameters=[params_file, {"seed": seed, "checkpoint_dir": text("checkpoint_dir")}]),
+             parameters=[params_file, {"seed": seed, "checkpoint_dir": text("checkpoint_dir")}], **respawn),
         # The motivator declares no seed (it draws no random numbers).
         Node(package="intuphys_agent", executable="motivator", name="motivator", output="screen",
-             parameters=[params_file, {"checkpoint_dir": text("checkpoint_dir")}]),
+             parameters=[params_file, {"checkpoint_dir": text("checkpoint_dir")}], **respawn),
         actor,
         Node(package="intuphys_agent", executable="recorder", name="recorder", output="screen",
              parameters=[params_file, {"output": text("output")}],
-             condition=IfCondition(LaunchConfiguration("record"))),
+             condition=IfCondition(LaunchConfiguration("record")), **respawn),
         # exit_when_done makes the actor exit (status 0) once it is done; without this the
         # other nodes would keep the launch running for ever.
         RegisterEventHandler(OnProcessExit(

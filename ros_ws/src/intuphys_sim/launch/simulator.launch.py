@@ -17,6 +17,7 @@ def generate_launch_description():
                               description="scene name (share/intuphys_sim/scenes/<name>.yaml) or path to a .yaml"),
         DeclareLaunchArgument("mode", default_value="stationary", description="stationary | non_stationary"),
         DeclareLaunchArgument("gui", default_value="false", description="open pybullet's GUI window"),
+        DeclareLaunchArgument("respawn", default_value="false", description="restart the simulator 1 s after it dies"),
         DeclareLaunchArgument(
             "params_file",
             default_value=PathJoinSubstitution([FindPackageShare("intuphys_sim"), "config", "simulator.yaml"]),
@@ -26,6 +27,8 @@ def generate_launch_description():
             executable="simulator",
             name="simulator",
             output="screen",
+            respawn=LaunchConfiguration("respawn"),
+            respawn_delay=1.0,
             # launch_ros reads a substituted value as YAML: strings are wrapped so that a
             # scene named like a number (or `true`) stays a string; gui is meant as a YAML bool.
             parameters=[params_file, {
