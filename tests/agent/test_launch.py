@@ -1,0 +1,424 @@
+"""The launch files as `ros2 launch` runs them, and the YAML rule on every documented value.
+
+`launch` and `launch_ros` cannot be installed here, so tests/launchshim stands in for them
+(it mirrors launch 3.4.3 / launch_ros 0.26.6: launch arguments, substitutions, and the
+exact command line and parameter files launch_ros builds for each node). The graph is
+then started from those command lines as real processes.
+"""
+import ast
+import functools
+import os
+import pathlib
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+import pytest
+import yaml
+
+rclpy = pytest.importorskip("rclpy")
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tests" / "launchshim"))
+import launchshim  # noqa: E402
+from launch.actions import EmitEvent  # noqa: E402
+from launch.conditions import InvalidConditionExpressionError  # noqa: E402
+from launch.event_handlers import OnProcessExit  # noqa: E402
+from launch.events import Shutdown  # noqa: E402
+from launch.substitutions import LaunchConfiguration  # noqa: E402
+from launch_ros.actions import Node  # noqa: E402
+from launch_ros.parameter_descriptions import ParameterValue  # noqa: E402
+
+AGENT_LAUNCH = ROOT / "ros_ws" / "src" / "intuphys_agent" / "launch" / "intuphys.launch.py"
+SIM_LAUNCH = ROOT / "ros_ws" / "src" / "intuphys_sim" / "launch" / "simulator.launch.py"
+LAUNCH_FILES = {("intuphys_agent", "intuphys.launch.py"): AGENT_LAUNCH,
+                ("intuphys_sim", "simulator.launch.py"): SIM_LAUNCH}
+README = ROOT / "README.md"
+NODES = ["simulator", "predictor", "motivator", "actor", "recorder"]
+
+
+@pytest.fixture(autouse=True)
+def in_tmp(tmp_path, monkeypatch):
+    """Run where the recorder's default output may land, with launch_ros's temporary
+    parameter files (NamedTemporaryFile) in the same folder."""
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+
+
+def node_classes():
+    from intuphys_agent.actor_node import ActorNode
+    from intuphys_agent.motivator_node import MotivatorNode
+    from intuphys_agent.predictor_node import PredictorNode
+    from intuphys_agent.recorder_node import RecorderNode
+    from intuphys_sim.simulator_node import SimulatorNode
+
+    return {"simulator": SimulatorNode, "predictor": PredictorNode, "motivator": MotivatorNode,
+            "actor": ActorNode, "recorder": RecorderNode}
+
+
+def launched_params(process) -> dict:
+    """The parameters the launch gives the node, merged over its files in order as rcl does
+    (a section applies if keyed by /** or by the node's name)."""
+    merged = {}
+    for f in process.params_files:
+        for key, section in (yaml.safe_load(pathlib.Path(f).read_text()) or {}).items():
+            if key in ("/**", process.node_name, process.node_name.lstrip("/")):
+                merged.update(section["ros__parameters"])
+    return merged
+
+
+def own_params(process) -> dict:
+    """Only what the launch file itself sets (its parameter dicts), not the shipped params file."""
+    merged = {}
+    for f in process.params_files:
+        if pathlib.Path(f).name.startswith("launch_params_"):
+            merged.update(yaml.safe_load(pathlib.Path(f).read_text())["/**"]["ros__parameters"])
+    return merged
+
+
+def ros_args(process) -> list:
+    return process.cmd[process.cmd.index("--ros-args"):]
+
+
+def construct(name, args):
+    """The node class built in this process with `args` as its command line; destroyed by the caller."""
+    rclpy.init(args=args)
+    try:
+        return node_classes()[name]()
+    except BaseException:
+        rclpy.shutdown()
+        raise
+
+
+def destroy(node):
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+@functools.lru_cache(maxsize=None)
+def declared(name) -> dict:
+    """{parameter: default} as the node declares it (its type is the default's type)."""
+    cwd = os.getcwd()
+    with tempfile.TemporaryDirectory() as tmp:
+        os.chdir(tmp)  # the recorder creates its default output here
+        try:
+            node = construct(name, ["--ros-args"])
+            try:
+                return {n: node.get_parameter(n).value for n in node._parameters}
+            finally:
+                destroy(node)
+        finally:
+            os.chdir(cwd)
+
+
+# -- the documented examples ----------------------------------------------------------------
+def docs() -> dict:
+    """README.md and each launch file's docstring."""
+    out = {"README.md": README.read_text()}
+    for path in LAUNCH_FILES.values():
+        out[path.name] = ast.get_docstring(ast.parse(path.read_text()))
+    return out
+
+
+LAUNCH_CMD = re.compile(r"ros2 launch (\w+) (\S+\.launch\.py)((?: [\w.]+:=[^\s`]+)*)")
+RUN_CMD = re.compile(r"ros2 run (\w+) (\w+) --ros-args((?: -p [\w.]+:=[^\s`]+)+)")
+ASSIGNMENT = re.compile(r"([\w.]+):=([^\s`)]+)")
+# `:=` mentions in the README outside a full command: which nodes they are about.
+MENTIONS = {
+    ("use_sim_time", "true"): NODES,  # "Every node accepts use_sim_time:=true"
+    ("gui", "true"): ["simulator"],
+    ("initial_checkpoint", "pred.pt"): ["predictor"],
+}
+REMAPS = {("__ns", "/env0")}  # `-r` rules, not parameters
+
+
+def launch_examples():
+    """(launch file, [name:=value, ...]) of every documented `ros2 launch`, once each."""
+    seen = []
+    for text in docs().values():
+        for pkg, file, args in LAUNCH_CMD.findall(text):
+            example = (LAUNCH_FILES[(pkg, file)], tuple(args.split()))
+            if example not in seen:
+                seen.append(example)
+    return seen
+
+
+def run_examples():
+    """(node, (name:=value, ...)) of every documented `ros2 run ... --ros-args -p`."""
+    return [(exe, tuple(args.split()[1::2])) for text in docs().values() for _, exe, args in RUN_CMD.findall(text)]
+
+
+def test_every_documented_assignment_is_one_of_the_tested_examples():
+    covered = {a for _, args in launch_examples() for a in args} | {a for _, args in run_examples() for a in args}
+    covered |= {f"{k}:={v}" for k, v in MENTIONS} | {f"{k}:={v}" for k, v in REMAPS}
+    found = {f"{k}:={v}" for text in docs().values() for k, v in ASSIGNMENT.findall(text)}
+    assert found - covered == set(), "a documented name:=value that no test runs"
+    assert len(launch_examples()) >= 4 and len(run_examples()) >= 3
+
+
+def argument_of(value):
+    """The launch argument a (normalized, not yet evaluated) parameter value comes from."""
+    if isinstance(value, ParameterValue):
+        value = value.value
+    if isinstance(value, (list, tuple)) and len(value) == 1 and isinstance(value[0], LaunchConfiguration):
+        return "".join(s.text for s in value[0].variable_name)
+    return None
+
+
+def argument_targets(path) -> dict:
+    """{launch argument: [(node, parameter), ...]} as the launch file wires them."""
+    out = {}
+    for entity in launchshim.load(path).entities:
+        if isinstance(entity, Node):
+            for params in entity.parameters:
+                if isinstance(params, dict):
+                    for key, value in params.items():
+                        if (arg := argument_of(value)) is not None:
+                            out.setdefault(arg, []).append((entity.node_executable, "".join(s.text for s in key)))
+    return out
+
+
+def defaults(path) -> dict:
+    return {a.name: "".join(s.text for s in a.default_value) for a in launchshim.load(path).get_launch_arguments()
+            if all(hasattr(s, "text") for s in a.default_value)}
+
+
+def yaml_rule_cases():
+    """(id, node, [(parameter, text), ...]): one node construction per case."""
+    cases = []
+    for path in LAUNCH_FILES.values():
+        targets = argument_targets(path)
+        sets = [("defaults", defaults(path))] + [
+            (" ".join(args), launchshim.parse_launch_arguments(args)) for p, args in launch_examples() if p == path]
+        for label, values in sets:
+            by_node = {}
+            for arg, text in values.items():
+                for node, param in targets.get(arg, []):
+                    by_node.setdefault(node, []).append((param, text))
+            cases += [(f"{path.name} {label}: {node}", node, assigns) for node, assigns in by_node.items()]
+    for node, args in run_examples():
+        cases.append((f"ros2 run {node} " + " ".join(args), node, [tuple(a.split(":=", 1)) for a in args]))
+    for (param, text), nodes in MENTIONS.items():
+        cases += [(f"{param}:={text}: {node}", node, [(param, text)]) for node in nodes]
+    return cases
+
+
+def intended(text: str, default):
+    """What a node should read back for `name:=text` given its declared default: YAML's
+    value, read as the declared type (an int for a string parameter is that text, an int
+    for a float parameter that float)."""
+    value = yaml.safe_load(text)
+    if isinstance(default, bool):
+        return value
+    if isinstance(default, str):
+        return value if isinstance(value, str) else text
+    if isinstance(default, float):
+        return float(text)
+    return value
+
+
+# pybullet's GUI needs a display: these are checked on the declaration, not the running node.
+SIDE_EFFECTS = {("simulator", "gui", "true")}
+
+
+@pytest.mark.parametrize("label, node, assigns", yaml_rule_cases(), ids=[c[0] for c in yaml_rule_cases()])
+def test_every_documented_value_is_accepted_under_the_yaml_rule(label, node, assigns):
+    # rcl reads `-p name:=value` with the same YAML rule launch_ros applies to a substituted
+    # value; an empty value is written '' as launch_ros does (an empty `-p a:=` does not parse).
+    args = ["--ros-args"] + [x for p, t in assigns for x in ("-p", f"{p}:={t or chr(39) * 2}")]
+    expect = {p: intended(t or "''", declared(node)[p]) for p, t in assigns}
+    if any((node, p, t) in SIDE_EFFECTS for p, t in assigns):
+        from rclpy.node import Node as RclpyNode
+
+        rclpy.init(args=args)
+        try:
+            probe = RclpyNode(node)
+            for p in expect:
+                probe.declare_parameter(p, declared(node)[p])
+            got = {p: probe.get_parameter(p).value for p in expect}
+            probe.destroy_node()
+        finally:
+            rclpy.shutdown()
+    else:
+        n = construct(node, args)
+        try:
+            got = {p: n.get_parameter(p).value for p in expect}
+        finally:
+            destroy(n)
+    assert got == expect and all(type(got[p]) is type(expect[p]) for p in expect), label
+
+
+# -- the launch description ------------------------------------------------------------------
+EXAMPLE_SETS = [(path, ()) for path in LAUNCH_FILES.values()] + launch_examples()
+
+
+@pytest.mark.parametrize("path, args", EXAMPLE_SETS, ids=[f"{p.name} {' '.join(a)}" for p, a in EXAMPLE_SETS])
+def test_launched_parameters_have_the_declared_types(path, args):
+    launch = launchshim.evaluate(path, args)
+    assert launch.processes
+    for process in launch.processes:
+        for key, value in own_params(process).items():
+            if key in declared(process.executable):
+                want = type(declared(process.executable)[key])
+                assert type(value) is want, (process.executable, key, value, want)
+
+
+@pytest.mark.parametrize("path, args", EXAMPLE_SETS, ids=[f"{p.name} {' '.join(a)}" for p, a in EXAMPLE_SETS])
+def test_each_node_starts_from_its_launch_command_line(path, args):
+    """rcl reads the very files and arguments launch_ros would pass."""
+    launch = launchshim.evaluate(path, args)
+    for process in launch.processes:
+        n = construct(process.executable, ros_args(process))
+        try:
+            assert n.get_name() == process.node_name.lstrip("/")
+            for key, value in own_params(process).items():
+                if n.has_parameter(key):
+                    assert n.get_parameter(key).value == value, (process.executable, key)
+        finally:
+            destroy(n)
+
+
+@pytest.mark.parametrize("name", NODES)
+def test_the_launch_gives_each_node_only_parameters_it_declares(name):
+    from intuphys_sim.node_utils import warn_unknown_parameters
+
+    process = launchshim.evaluate(AGENT_LAUNCH).process(name)
+    n = construct(name, ros_args(process))
+    try:
+        assert warn_unknown_parameters(n) == []
+    finally:
+        destroy(n)
+
+
+def test_string_arguments_reach_the_nodes_as_strings():
+    launch = launchshim.evaluate(AGENT_LAUNCH, ["actions:=75", "scene:=six_objects", "seed:=3", "mode:=stationary"])
+    actor = own_params(launch.process("actor"))
+    assert actor["action_set"] == "75" and actor["seed"] == 3 and actor["exit_when_done"] is True
+    assert own_params(launch.process("simulator")) == {"scene": "six_objects", "mode": "stationary"}
+    assert "seed" not in own_params(launch.process("motivator"))
+    sim = launchshim.evaluate(SIM_LAUNCH, ["scene:=six_objects", "gui:=false"])
+    assert own_params(sim.process("simulator")) == {"scene": "six_objects", "mode": "stationary", "gui": False}
+
+
+def test_a_second_launch_in_the_same_folder_gets_its_own_recording(tmp_path):
+    """The recorder refuses an output folder that exists: with the default `output` ('')
+    each recorder names a new runs/recording-<date>-<time> itself."""
+    from intuphys_agent.recorder_node import PARAMETERS
+
+    outputs = [launched_params(launchshim.evaluate(AGENT_LAUNCH).process("recorder"))["output"] for _ in range(2)]
+    assert outputs == ["", ""]
+    assert PARAMETERS["output"][0] == "" and "recording-<date>-<time>" in PARAMETERS["output"][1]
+    assert not (tmp_path / "intuphys_recording").exists()
+
+
+def test_the_launch_shuts_down_when_the_actor_exits():
+    launch = launchshim.evaluate(AGENT_LAUNCH)
+    actor = launch.process("actor")
+    (handler,) = [h for h in launch.event_handlers if isinstance(h, OnProcessExit)]
+    assert handler.target_action is actor.action
+    (emit,) = handler.on_exit
+    assert isinstance(emit, EmitEvent) and isinstance(emit.event, Shutdown)
+    assert own_params(actor)["exit_when_done"] is True
+
+
+def test_respawn_argument_restarts_every_node_but_the_actor():
+    assert all(not p.respawn for p in launchshim.evaluate(AGENT_LAUNCH).processes)
+    launch = launchshim.evaluate(AGENT_LAUNCH, ["respawn:=true"])
+    assert {p.executable: p.respawn for p in launch.processes} == {n: n != "actor" for n in NODES}
+    assert {p.respawn_delay for p in launch.processes if p.respawn} == {1.0}
+    assert launchshim.evaluate(SIM_LAUNCH, ["respawn:=true"]).process("simulator").respawn is True
+
+
+def test_record_argument_is_a_launch_condition():
+    assert "recorder" not in {p.executable for p in launchshim.evaluate(AGENT_LAUNCH, ["record:=false"]).processes}
+    with pytest.raises(InvalidConditionExpressionError):
+        launchshim.evaluate(AGENT_LAUNCH, ["record:=yes"])
+
+
+# -- the graph, started from the launch's command lines ---------------------------------------
+class Launched:
+    """The processes of a launch, each in its own session (as launch starts them), logs to files."""
+
+    def __init__(self, launch, log_dir: pathlib.Path):
+        self.procs = {}
+        for p in launch.processes:
+            log = open(log_dir / f"{p.executable}.log", "wb")
+            self.procs[p.executable] = (subprocess.Popen(p.cmd, stdout=log, stderr=subprocess.STDOUT,
+                                                         start_new_session=True), log)
+
+    def log(self, name) -> str:
+        popen, log = self.procs[name]
+        if not log.closed:
+            log.flush()
+        return pathlib.Path(log.name).read_text(errors="replace")
+
+    def dead(self) -> list:
+        return [n for n, (popen, _) in self.procs.items() if popen.poll() is not None]
+
+    def stop(self) -> dict:
+        """SIGINT to each (what launch sends on shutdown), SIGKILL after 15 s; the exit codes."""
+        for popen, _ in self.procs.values():
+            if popen.poll() is None:
+                os.killpg(popen.pid, signal.SIGINT)
+        deadline = time.monotonic() + 15
+        for popen, log in self.procs.values():
+            try:
+                popen.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(popen.pid, signal.SIGKILL)
+                popen.wait(5)
+            log.close()
+        return {n: popen.returncode for n, (popen, _) in self.procs.items()}
+
+
+def run_graph(tmp_path, args, until, timeout=90.0):
+    """Start the launch's processes, wait for an agent_status that satisfies `until`, stop them."""
+    from intuphys_msgs.msg import AgentStatus
+
+    from intuphys_sim.qos import STREAM
+
+    launch = launchshim.evaluate(AGENT_LAUNCH, args)
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    graph = Launched(launch, logs)
+    rclpy.init()
+    try:
+        node = rclpy.create_node("launch_test")
+        got = []
+        node.create_subscription(AgentStatus, "agent_status", got.append, STREAM)
+        deadline = time.monotonic() + timeout
+        while not any(until(m) for m in got) and not graph.dead() and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        node.destroy_node()
+    finally:
+        rclpy.shutdown()
+        dead = graph.dead()
+        codes = graph.stop()
+    detail = "\n".join(f"--- {n}\n{graph.log(n)[-3000:]}" for n in graph.procs)
+    assert not dead, f"died before the first agent_status: {dead}\n{detail}"
+    assert any(until(m) for m in got), f"no agent_status within {timeout} s\n{detail}"
+    assert codes == {n: 0 for n in graph.procs}, f"not a clean stop on SIGINT: {codes}\n{detail}"
+    return launch, got, graph
+
+
+@pytest.mark.slow
+def test_the_default_launch_runs_the_graph(tmp_path):
+    launch, got, graph = run_graph(tmp_path, [], lambda m: m.interactions >= 1)
+    assert {p.executable for p in launch.processes} == set(NODES)
+    status = next(m for m in got if m.interactions >= 1)
+    assert (status.num_objects, status.num_actions) == (3, 27)
+    (bag,) = (tmp_path / "runs").iterdir()
+    assert bag.name.startswith("recording-") and (bag / "metadata.yaml").is_file()
+
+
+@pytest.mark.slow
+def test_the_launch_arguments_reach_the_running_graph(tmp_path):
+    launch, got, graph = run_graph(tmp_path, ["scene:=six_objects", "actions:=75", "seed:=3"],
+                                   lambda m: m.interactions >= 1)
+    status = next(m for m in got if m.interactions >= 1)
+    assert (status.num_objects, status.num_actions) == (6, 75)
+    assert "actor for 6 spheres, 75 actions" in graph.log("actor")
+    assert launched_params(launch.process("actor"))["seed"] == 3
