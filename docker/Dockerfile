@@ -17,13 +17,15 @@ RUN apt-get update && apt-get install -y --no-install-recommends \
 WORKDIR /ws
 COPY ros_ws/src src
 # rosdep resolves every <depend> of the three package.xml files (rclpy, the
-# message packages, numpy, yaml, matplotlib, tqdm).
+# message packages, launch, numpy, yaml, matplotlib, tqdm, and pybullet from pip
+# through its key python3-pybullet-pip: hence PIP_BREAK_SYSTEM_PACKAGES).
 RUN apt-get update && rosdep update --rosdistro jazzy \
     && rosdep install --from-paths src --ignore-src -y --rosdistro jazzy \
     && rm -rf /var/lib/apt/lists/*
 # Python packages without a reliable rosdep key (package.xml says which):
-# torch, pybullet and the MCAP readers. (PyPI's torch wheel is a CUDA build;
-# point pip at PyTorch's CPU wheel index for a smaller image.)
+# torch and the MCAP readers; and pybullet pinned to the tested 3.2.7 (rosdep's
+# key installs the latest). (PyPI's torch wheel is a CUDA build; point pip at
+# PyTorch's CPU wheel index for a smaller image.)
 RUN pip3 install --no-cache-dir torch==2.13.0 \
     && pip3 install --no-cache-dir pybullet==3.2.7 mcap==1.6.0 mcap-ros2-support==0.6.0 rosbags==0.11.9 tqdm
 RUN source /opt/ros/jazzy/setup.bash && colcon build --symlink-install

@@ -8,17 +8,26 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>intuphys_msgs</exec_depend>
   <exec_depend>intuphys_sim</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <!-- The recorder imports these by type name (markers, /clock). -->
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <!-- The nodes publish /diagnostics. -->
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
+  <!-- launch/intuphys.launch.py: `ros2 launch` is ros2launch. -->
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
+  <exec_depend>ros2launch</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- evaluation.py; rosdistro's rosdep/python.yaml key (pip package pybullet). -->
+  <exec_depend>python3-pybullet-pip</exec_depend>
   <!-- torch (2.13.0, CPU), mcap, mcap-ros2-support and rosbags are pip
        dependencies without reliable rosdep keys: docker/Dockerfile and
        requirements.txt install them. -->
