@@ -80,3 +80,89 @@ def test_the_contract_field_names():
     assert fields(PredictionLoss) >= {"interaction_id", "focus", "relation", "action", "loss",
                                       "position_error", "velocity_error"}
     assert fields(IntrinsicReward) >= {"reward", "loss", "reset"}
+
+
+# ROS packages the code may import that have no wheel on this machine (so they are in no
+# ament index here), but are ROS packages on a real Jazzy install.
+ROS_ELSEWHERE = {"launch", "launch_ros", "launch_testing", "launch_testing_ros", "ros2cli", "ros2launch",
+                 "rosbag2_py", "rosidl_runtime_py", "sros2", "diagnostic_msgs"}
+# Other imports and the rosdep key that provides each; None: a pip dependency without a
+# reliable key (the package.xml says so, docker/Dockerfile and requirements.txt install it).
+ROSDEP_KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml", "pybullet": "python3-pybullet-pip",
+               "matplotlib": "python3-matplotlib", "tqdm": "python3-tqdm", "setuptools": None,
+               "torch": None, "mcap": None, "mcap_ros2": None, "rosbags": None}
+TYPE_NAME = re.compile(r"([a-z][a-z0-9_]*)/(?:msg|srv|action)/[A-Z][A-Za-z0-9]*")
+
+
+def ros_packages() -> set:
+    names = set(ROS_ELSEWHERE) | set(PACKAGES)
+    for index in [ROOT / ".venv" / "share" / "ament_index" / "resource_index" / "packages",
+                  *INSTALL.glob("*/share/ament_index/resource_index/packages")]:
+        names |= {p.name for p in index.iterdir()}
+    return names
+
+
+def imports(pkg) -> dict:
+    """{top-level module: first file using it} over the package's Python files (launch files
+    too), with message types named as strings ('visualization_msgs/msg/MarkerArray', imported
+    by name at run time) counted as imports of their package."""
+    import ast
+
+    found = {}
+    for path in sorted((SRC / pkg).rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                modules = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                modules = [node.module]
+            elif isinstance(node, ast.Constant) and isinstance(node.value, str) and TYPE_NAME.fullmatch(node.value):
+                modules = [TYPE_NAME.fullmatch(node.value).group(1)]
+            else:
+                continue
+            for m in modules:
+                found.setdefault(m.split(".")[0], str(path.relative_to(SRC)))
+    found.pop(pkg, None)
+    return found
+
+
+def exec_depends(pkg) -> set:
+    from catkin_pkg.package import parse_package
+
+    return {d.name for d in parse_package(str(SRC / pkg / "package.xml")).exec_depends}
+
+
+@pytest.mark.parametrize("pkg", ["intuphys_sim", "intuphys_agent"])
+def test_every_imported_ros_package_is_an_exec_depend(pkg):
+    found, ros = imports(pkg), ros_packages()
+    assert {"rclpy", "launch", "launch_ros"} <= set(found), "the scan sees the nodes and the launch file"
+    missing = {m: where for m, where in found.items() if m in ros and m not in exec_depends(pkg)}
+    assert missing == {}, f"{pkg}/package.xml lacks <exec_depend> for these ROS packages"
+
+
+@pytest.mark.parametrize("pkg", ["intuphys_sim", "intuphys_agent"])
+def test_every_other_import_is_the_standard_library_or_a_known_dependency(pkg):
+    import sys
+
+    found, ros = imports(pkg), ros_packages()
+    unknown = {m: where for m, where in found.items()
+               if m not in ros and m not in sys.stdlib_module_names and m not in ROSDEP_KEYS}
+    assert unknown == {}, "a new dependency: give it its rosdep key (ROSDEP_KEYS) and an exec_depend"
+    keys = {ROSDEP_KEYS[m] for m in found if ROSDEP_KEYS.get(m)}
+    assert keys - exec_depends(pkg) == set(), f"{pkg}/package.xml lacks these rosdep keys"
+
+
+@pytest.mark.parametrize("pkg", ["intuphys_sim", "intuphys_agent"])
+def test_a_package_with_launch_files_depends_on_ros2launch(pkg):
+    assert list((SRC / pkg / "launch").glob("*.launch.py"))
+    assert {"launch", "launch_ros", "ros2launch"} <= exec_depends(pkg)
+
+
+@pytest.mark.parametrize("pkg", PACKAGES)
+def test_each_package_ships_the_apache_license(pkg):
+    from catkin_pkg.package import parse_package
+
+    text = (ROOT / "LICENSE").read_text()
+    assert text.split()[:4] == ["Apache", "License", "Version", "2.0,"] and "END OF TERMS AND CONDITIONS" in text
+    assert len(text.splitlines()) >= 200, "the full license text, as ros2 pkg create writes it"
+    assert (SRC / pkg / "LICENSE").read_text() == text
+    assert [str(x) for x in parse_package(str(SRC / pkg / "package.xml")).licenses] == ["Apache-2.0"]
