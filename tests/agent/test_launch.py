@@ -226,6 +226,9 @@ SIDE_EFFECTS = {("simulator", "gui", "true")}
 
 @pytest.mark.parametrize("label, node, assigns", yaml_rule_cases(), ids=[c[0] for c in yaml_rule_cases()])
 def test_every_documented_value_is_accepted_under_the_yaml_rule(label, node, assigns):
+    """`ros2 run ... -p name:=value` types the value by YAML, and so would a launch file that
+    forgot ParameterValue: the node itself must take `action_set:=75` as '75' and an int
+    for a float parameter as that float."""
     # rcl reads `-p name:=value` with the same YAML rule launch_ros applies to a substituted
     # value; an empty value is written '' as launch_ros does (an empty `-p a:=` does not parse).
     args = ["--ros-args"] + [x for p, t in assigns for x in ("-p", f"{p}:={t or chr(39) * 2}")]
@@ -342,12 +345,16 @@ def test_record_argument_is_a_launch_condition():
 class Launched:
     """The processes of a launch, each in its own session (as launch starts them), logs to files."""
 
-    def __init__(self, launch, log_dir: pathlib.Path):
+    def __init__(self, launch, log_dir: pathlib.Path, cwd: pathlib.Path):
         self.procs = {}
-        for p in launch.processes:
-            log = open(log_dir / f"{p.executable}.log", "wb")
-            self.procs[p.executable] = (subprocess.Popen(p.cmd, stdout=log, stderr=subprocess.STDOUT,
-                                                         start_new_session=True), log)
+        try:
+            for p in launch.processes:
+                log = open(log_dir / f"{p.executable}.log", "wb")
+                self.procs[p.executable] = (subprocess.Popen(p.cmd, stdout=log, stderr=subprocess.STDOUT, cwd=cwd,
+                                                             start_new_session=True), log)
+        except BaseException:
+            self.stop()  # none left behind
+            raise
 
     def log(self, name) -> str:
         popen, log = self.procs[name]
@@ -383,7 +390,7 @@ def run_graph(tmp_path, args, until, timeout=90.0):
     launch = launchshim.evaluate(AGENT_LAUNCH, args)
     logs = tmp_path / "logs"
     logs.mkdir()
-    graph = Launched(launch, logs)
+    graph = Launched(launch, logs, cwd=tmp_path)  # the recorder's default output lands in tmp_path
     rclpy.init()
     try:
         node = rclpy.create_node("launch_test")
