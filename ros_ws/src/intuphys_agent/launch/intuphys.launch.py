@@ -3,24 +3,45 @@
     ros2 launch intuphys_agent intuphys.launch.py scene:=six_objects actions:=75
     ros2 launch intuphys_agent intuphys.launch.py mode:=non_stationary actions:=9 seed:=3
     ros2 launch intuphys_agent intuphys.launch.py params_file:=/path/to/my_params.yaml
+    ros2 launch intuphys_agent intuphys.launch.py respawn:=true
 
 Every node reads the same ROS parameter file (sections keyed by node name; the
 default is share/intuphys_agent/config/intuphys.yaml); the launch arguments
-override scene, mode, action set and seed on top of it.
+override scene, mode, action set and seed on top of it. The launch ends when
+the actor is done (its interaction cap or full coverage): the actor exits and
+the whole launch shuts down. With respawn true, launch restarts any other node
+that dies (1 s later).
 """
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
 from launch.conditions import IfCondition
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
+
+
+def text(argument):
+    """The launch argument as a string parameter.
+
+    launch_ros reads every substituted parameter value as YAML, so `actions:=27`
+    would reach the actor as an integer and its string parameter `action_set`
+    would refuse it at start. A new ParameterValue per use: it keeps its evaluated
+    value, and each node evaluates its own."""
+    return ParameterValue(LaunchConfiguration(argument), value_type=str)
 
 
 def generate_launch_description():
     params_file = LaunchConfiguration("params_file")
-    seed = LaunchConfiguration("seed")
-    checkpoint_dir = LaunchConfiguration("checkpoint_dir")
-    agent = {"seed": seed, "checkpoint_dir": checkpoint_dir}
+    seed = LaunchConfiguration("seed")  # an int parameter: YAML is what it wants
+    # The actor has none: once it is done (or dead) the run is over, see the handler below.
+    respawn = {"respawn": LaunchConfiguration("respawn"), "respawn_delay": 1.0}
+    actor = Node(package="intuphys_agent", executable="actor", name="actor", output="screen",
+                 parameters=[params_file, {"seed": seed, "checkpoint_dir": text("checkpoint_dir"),
+                                           "action_set": text("actions"), "mode": text("mode"),
+                                           "exit_when_done": True}])
     return LaunchDescription([
         DeclareLaunchArgument("scene", default_value="three_objects",
                               description="three_objects | six_objects | eight_objects | a scene .yaml"),
@@ -28,23 +49,30 @@ def generate_launch_description():
         DeclareLaunchArgument("mode", default_value="stationary", description="stationary | non_stationary"),
         DeclareLaunchArgument("seed", default_value="0", description="seed of random, numpy and torch"),
         DeclareLaunchArgument("checkpoint_dir", default_value="", description="folder for checkpoints ('' = none)"),
-        DeclareLaunchArgument("output", default_value="intuphys_recording",
-                              description="rosbag2 (MCAP) folder the recorder writes"),
+        DeclareLaunchArgument("output", default_value="",
+                              description="rosbag2 (MCAP) folder the recorder writes "
+                                          "('' = a new runs/recording-<date>-<time>)"),
         DeclareLaunchArgument("record", default_value="true", description="start the recorder"),
+        DeclareLaunchArgument("respawn", default_value="false",
+                              description="restart a node other than the actor 1 s after it dies"),
         DeclareLaunchArgument(
             "params_file",
             default_value=PathJoinSubstitution([FindPackageShare("intuphys_agent"), "config", "intuphys.yaml"]),
             description="ROS parameter file for all nodes"),
         Node(package="intuphys_sim", executable="simulator", name="simulator", output="screen",
-             parameters=[params_file, {"scene": LaunchConfiguration("scene"), "mode": LaunchConfiguration("mode")}]),
+             parameters=[params_file, {"scene": text("scene"), "mode": text("mode")}], **respawn),
         Node(package="intuphys_agent", executable="predictor", name="predictor", output="screen",
-             parameters=[params_file, agent]),
+             parameters=[params_file, {"seed": seed, "checkpoint_dir": text("checkpoint_dir")}], **respawn),
+        # The motivator declares no seed (it draws no random numbers).
         Node(package="intuphys_agent", executable="motivator", name="motivator", output="screen",
-             parameters=[params_file, agent]),
-        Node(package="intuphys_agent", executable="actor", name="actor", output="screen",
-             parameters=[params_file, {**agent, "action_set": LaunchConfiguration("actions"),
-                                       "mode": LaunchConfiguration("mode")}]),
+             parameters=[params_file, {"checkpoint_dir": text("checkpoint_dir")}], **respawn),
+        actor,
         Node(package="intuphys_agent", executable="recorder", name="recorder", output="screen",
-             parameters=[params_file, {"output": LaunchConfiguration("output")}],
-             condition=IfCondition(LaunchConfiguration("record"))),
+             parameters=[params_file, {"output": text("output")}],
+             condition=IfCondition(LaunchConfiguration("record")), **respawn),
+        # exit_when_done makes the actor exit (status 0) once it is done; without this the
+        # other nodes would keep the launch running for ever.
+        RegisterEventHandler(OnProcessExit(
+            target_action=actor,
+            on_exit=[EmitEvent(event=Shutdown(reason="actor done"))])),
     ])

@@ -6,6 +6,7 @@ from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
 
@@ -16,6 +17,7 @@ def generate_launch_description():
                               description="scene name (share/intuphys_sim/scenes/<name>.yaml) or path to a .yaml"),
         DeclareLaunchArgument("mode", default_value="stationary", description="stationary | non_stationary"),
         DeclareLaunchArgument("gui", default_value="false", description="open pybullet's GUI window"),
+        DeclareLaunchArgument("respawn", default_value="false", description="restart the simulator 1 s after it dies"),
         DeclareLaunchArgument(
             "params_file",
             default_value=PathJoinSubstitution([FindPackageShare("intuphys_sim"), "config", "simulator.yaml"]),
@@ -25,9 +27,13 @@ def generate_launch_description():
             executable="simulator",
             name="simulator",
             output="screen",
+            respawn=LaunchConfiguration("respawn"),
+            respawn_delay=1.0,
+            # launch_ros reads a substituted value as YAML: strings are wrapped so that a
+            # scene named like a number (or `true`) stays a string; gui is meant as a YAML bool.
             parameters=[params_file, {
-                "scene": LaunchConfiguration("scene"),
-                "mode": LaunchConfiguration("mode"),
+                "scene": ParameterValue(LaunchConfiguration("scene"), value_type=str),
+                "mode": ParameterValue(LaunchConfiguration("mode"), value_type=str),
                 "gui": LaunchConfiguration("gui"),
             }],
         ),
