@@ -173,6 +173,11 @@ def declare(node, specs: dict[str, Spec], prefix: str = "",
         bare = ParameterDescriptor(description=full.description, dynamic_typing=full.dynamic_typing)
         raw = node.declare_parameter(prefix + name, spec.default, bare).value
         values[name] = validate(prefix + name, raw, spec)
+        if type(values[name]) is not type(raw):
+            # `ros2 param get` must show what the node uses ('75', not 75): store the coerced value.
+            from rclpy.parameter import Parameter
+
+            node.set_parameters([Parameter(prefix + name, value=values[name])])
         node.set_descriptor(prefix + name, full)
     live = {prefix + n: n for n, s in specs.items() if not s.read_only}
     if live:
