@@ -32,7 +32,7 @@ from intuphys_sim import validation as v
 from intuphys_sim.conversions import arrays, vector3
 from intuphys_sim.health import NodeHealth
 from intuphys_sim.params import Range, Spec, declare
-from intuphys_sim.qos import COMMANDS, INBOX, LATCHED, STREAM
+from intuphys_sim.qos import COMMANDS, INBOX, LATCHED_INBOX, STREAM
 
 from .core.roles import ActorRole, RoleCache
 from .node_common import checkpoint_path, declare_agent_config, declare_common, run
@@ -90,7 +90,7 @@ class ActorNode(Node):
         self.health = NodeHealth(self, self.status)
         self.cmd_pub = self.create_publisher(ForceCommand, "force_command", COMMANDS)
         self.status_pub = self.create_publisher(AgentStatus, "agent_status", STREAM)
-        self.create_subscription(SceneState, "scene_state", self.on_state, LATCHED)
+        self.create_subscription(SceneState, "scene_state", self.on_state, LATCHED_INBOX)
         self.create_subscription(IntrinsicReward, "intrinsic_reward", self.on_reward, INBOX)
         self.create_timer(0.5, self.watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.waiting_logged = False

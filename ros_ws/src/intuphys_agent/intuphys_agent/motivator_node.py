@@ -5,11 +5,12 @@ in [0, 1]; the maths (phi, the upper bound U, robust to one outlier) is
 core.motivator.Motivator.
 
 A loss is taken only for an interaction the graph is running: the motivator also
-follows `transition` (published by the simulator, which checked the command), and
-a loss must name an interaction id it has seen there, not yet rewarded, with the
-same focus, relation and action, and be finite and >= 0 (-0.0 included: no loss
-is negative zero). A loss that comes before its transition waits for it (a few at
-most). Everything else is refused and counted (intuphys_sim.health): one bad
+follows `scene_state` and `transition` (published by the simulator, which checked
+the command; a transition must pass the same gate as in the predictor,
+intuphys_sim.validation.TransitionGate), and a loss must name an interaction id
+it has seen there, not yet rewarded, with the same focus, relation and action,
+and be finite and >= 0 (-0.0 included: no loss is negative zero). A loss that
+comes before its transition waits for it (a few at most). Everything else is refused and counted (intuphys_sim.health): one bad
 message can neither crash the node nor set U for good.
 """
 from __future__ import annotations
@@ -17,12 +18,13 @@ from __future__ import annotations
 import collections
 
 import torch
-from intuphys_msgs.msg import IntrinsicReward, PredictionLoss, Transition
+from intuphys_msgs.msg import IntrinsicReward, PredictionLoss, SceneState, Transition
 from rclpy.node import Node
 
 from intuphys_sim import validation as v
+from intuphys_sim.conversions import arrays
 from intuphys_sim.health import NodeHealth
-from intuphys_sim.qos import INBOX, STREAM
+from intuphys_sim.qos import INBOX, LATCHED_INBOX, STREAM
 
 from .core.config import MotivatorConfig
 from .core.motivator import Motivator
@@ -49,11 +51,13 @@ class MotivatorNode(Node):
         else:
             self.count = 0
         self.commands: collections.OrderedDict[int, tuple] = collections.OrderedDict()  # id -> (focus, relation, action)
-        self.held: collections.OrderedDict[int, PredictionLoss] = collections.OrderedDict()
+        self.held: collections.OrderedDict[int, list[PredictionLoss]] = collections.OrderedDict()
         self.answered: collections.deque = collections.deque(maxlen=RECENT)
         self.outliers_logged = self.motivator.outliers
+        self.gate = v.TransitionGate()
         self.health = NodeHealth(self, self.status)
         # Subscriptions first: once this node's publisher is visible, it already listens.
+        self.create_subscription(SceneState, "scene_state", self.on_state, LATCHED_INBOX)
         self.create_subscription(Transition, "transition", self.on_transition, INBOX)
         self.create_subscription(PredictionLoss, "prediction_loss", self.on_loss, INBOX)
         self.pub = self.create_publisher(IntrinsicReward, "intrinsic_reward", STREAM)
@@ -62,19 +66,25 @@ class MotivatorNode(Node):
         m = self.motivator
         return "OK", f"{self.count} rewards published", {
             "upper bound U": m.upper_bound, "running max of phi(loss)": m.running_max,
-            "outliers capped [count]": m.outliers}
+            "outliers capped [count]": m.outliers, "losses held [count]": sum(map(len, self.held.values()))}
+
+    def on_state(self, msg: SceneState) -> None:
+        objects = arrays(msg.objects)
+        problem = v.check_scene_state(msg.scene, msg.mode, msg.max_force, objects, [o.id for o in msg.objects])
+        if problem:
+            return self.health.reject("scene_state", *problem)
+        self.gate.on_state(v.SceneRef.of(msg.scene, objects), msg.interaction_id, msg.max_force)
 
     def on_transition(self, msg: Transition) -> None:
+        problem, _, _ = self.gate.check(msg, arrays)
+        if problem:
+            return self.health.reject("transition", *problem)
         c = msg.command
-        if msg.interaction_id in self.commands or msg.interaction_id in self.answered:
-            return self.health.reject("transition", "repeated interaction_id",
-                                      f"interaction {msg.interaction_id} was seen already")
         self.commands[msg.interaction_id] = (c.focus, c.relation, c.action)
         while len(self.commands) > RECENT:
             self.commands.popitem(last=False)
-        held = self.held.pop(msg.interaction_id, None)
-        if held is not None:
-            self.on_loss(held)
+        for loss in self.held.pop(msg.interaction_id, []):
+            self.on_loss(loss)
 
     def check(self, msg: PredictionLoss) -> v.Problem:
         problem = v.check_nonnegative(loss=msg.loss, position_error=msg.position_error,
@@ -90,12 +100,14 @@ class MotivatorNode(Node):
 
     def on_loss(self, msg: PredictionLoss) -> None:
         if msg.interaction_id not in self.commands and msg.interaction_id not in self.answered:
-            # Its transition may still be on its way (another topic): hold it, a few at most.
-            self.held[msg.interaction_id] = msg
+            # Its transition may still be on its way (another topic): hold it, a few ids at most;
+            # every loss held for an id is checked when the transition comes (the first good one wins).
+            self.held.setdefault(msg.interaction_id, []).append(msg)
             if len(self.held) > RECENT:
-                old_id, _ = self.held.popitem(last=False)
-                self.health.reject("prediction_loss", "no such interaction",
-                                   f"no transition {old_id} came; the graph is not running it")
+                old_id, old = self.held.popitem(last=False)
+                for _ in old:
+                    self.health.reject("prediction_loss", "no such interaction",
+                                       f"no transition {old_id} came; the graph is not running it")
             return
         problem = self.check(msg)
         if problem:

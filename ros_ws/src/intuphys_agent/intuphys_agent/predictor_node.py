@@ -26,7 +26,7 @@ from intuphys_sim import validation as v
 from intuphys_sim.conversions import arrays, vector_array
 from intuphys_sim.health import NodeHealth
 from intuphys_sim.params import Spec, declare
-from intuphys_sim.qos import INBOX, LATCHED, STREAM
+from intuphys_sim.qos import INBOX, LATCHED_INBOX, STREAM
 
 from .core.roles import PredictorRole, RoleCache
 from .node_common import checkpoint_path, declare_agent_config, declare_common, run
@@ -53,21 +53,19 @@ class PredictorNode(Node):
                 self.roles.add(self.role)
                 self.get_logger().info(f"resumed from {path} ({self.role.interactions} transitions learned)")
                 break
-        self.scene: v.SceneRef | None = None
-        self.state: SceneState | None = None
-        self.last_id: int | None = None  # interaction id of the last transition taken
+        self.gate = v.TransitionGate()
         self.early = collections.deque(maxlen=EARLY_TRANSITIONS)
         self.health = NodeHealth(self, self.status)
         # Subscriptions first: once this node's publisher is visible, it already listens.
-        self.create_subscription(SceneState, "scene_state", self.on_state, LATCHED)
+        self.create_subscription(SceneState, "scene_state", self.on_state, LATCHED_INBOX)
         self.create_subscription(Transition, "transition", self.on_transition, INBOX)
         self.pub = self.create_publisher(PredictionLoss, "prediction_loss", STREAM)
 
     def status(self):
-        if self.scene is None:
+        if self.gate.scene is None:
             return "OK", "waiting for the simulator's scene_state", {}
-        return "OK", f"learning {self.scene.name!r}", {
-            "transitions learned": self.role.interactions, "last interaction_id": self.last_id,
+        return "OK", f"learning {self.gate.scene.name!r}", {
+            "transitions learned": self.role.interactions, "last interaction_id": self.gate.last_id,
             "last training loss": self.role.last_train_loss}
 
     def on_state(self, msg: SceneState) -> None:
@@ -76,43 +74,22 @@ class PredictorNode(Node):
         if problem:
             return self.health.reject("scene_state", *problem)
         scene = v.SceneRef.of(msg.scene, objects)
-        if not scene.same(self.scene):
+        if self.gate.on_state(scene, msg.interaction_id, msg.max_force):
             self.role, new = self.roles.get(scene.initial_position, scene.radius, scene.mass)
             self.get_logger().info(f"{'predictor' if new else 'back to the predictor'} for scene {msg.scene!r} "
                                    f"({scene.num_objects} spheres, {self.role.interactions} transitions learned)")
-            self.scene, self.last_id = scene, None
-        elif self.state is not None and msg.interaction_id < self.state.interaction_id:
-            self.last_id = None  # the simulator restarted: its ids start again
-        self.state = msg
         while self.early:
             self.on_transition(self.early.popleft())
 
-    def check(self, msg: Transition, b: dict, a: dict) -> v.Problem:
-        c = msg.command
-        if c.interaction_id != msg.interaction_id:
-            return "bad field", f"command.interaction_id {c.interaction_id} != interaction_id {msg.interaction_id}"
-        if self.last_id is not None and msg.interaction_id <= self.last_id:
-            return "stale interaction_id", f"interaction {msg.interaction_id} is not after the last one taken, {self.last_id}"
-        # Transition k comes between scene_state k and k+1, in either order with the latter.
-        if not self.state.interaction_id - 1 <= msg.interaction_id <= self.state.interaction_id:
-            return "not running", (f"interaction {msg.interaction_id} is not the one the simulator runs "
-                                   f"(its state expects {self.state.interaction_id})")
-        return (v.check_objects(b, [o.id for o in msg.before], self.scene, "before")
-                or v.check_objects(a, [o.id for o in msg.after], self.scene, "after")
-                or v.check_choice(c.focus, c.relation, self.scene.num_objects)
-                or v.check_force(vector_array(c.force), self.state.max_force))
-
     def on_transition(self, msg: Transition) -> None:
-        if self.state is None:
+        if self.gate.scene is None:
             if len(self.early) == self.early.maxlen:
                 self.health.reject("transition", "no scene yet", "held transitions full before the first scene_state")
             self.early.append(msg)
             return
-        b, a = arrays(msg.before), arrays(msg.after)
-        problem = self.check(msg, b, a)
+        problem, b, a = self.gate.check(msg, arrays)
         if problem:
             return self.health.reject("transition", *problem)
-        self.last_id = msg.interaction_id
         c = msg.command
         sample = (b["position"], b["velocity"], a["position"], a["velocity"], c.focus, c.relation,
                   vector_array(c.force))

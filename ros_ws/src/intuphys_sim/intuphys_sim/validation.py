@@ -99,6 +99,52 @@ def check_force(force: np.ndarray, max_force: float) -> Problem:
     return None
 
 
+class TransitionGate:
+    """Which transitions a node takes: those of the scene the simulator's scene_state names, and
+    of the interaction it runs, each once. Shared by the predictor and the motivator.
+
+    `on_state` takes each (already checked) scene_state and returns True when the scene
+    changed; `check` returns the problem of a transition (any object with the message's
+    fields) and the arrays of its before and after states."""
+
+    def __init__(self):
+        self.scene: SceneRef | None = None
+        self.state_id: int | None = None
+        self.max_force = 0.0
+        self.last_id: int | None = None  # interaction id of the last transition taken
+
+    def on_state(self, scene: SceneRef, interaction_id: int, max_force: float) -> bool:
+        changed = not scene.same(self.scene)
+        if changed or (self.state_id is not None and interaction_id < self.state_id):
+            self.last_id = None  # another scene, or the simulator restarted: its ids start again
+        self.scene, self.state_id, self.max_force = scene, interaction_id, max_force
+        return changed
+
+    def check(self, msg, arrays) -> tuple[Problem, dict | None, dict | None]:
+        c = msg.command
+        if self.scene is None:
+            return ("no scene yet", "no scene_state came yet"), None, None
+        if c.interaction_id != msg.interaction_id:
+            return ("bad field", f"command.interaction_id {c.interaction_id} != interaction_id "
+                                 f"{msg.interaction_id}"), None, None
+        if self.last_id is not None and msg.interaction_id <= self.last_id:
+            return ("stale interaction_id", f"interaction {msg.interaction_id} is not after the last one taken, "
+                                            f"{self.last_id}"), None, None
+        # Transition k comes between scene_state k and k+1, in either order with the latter.
+        if not self.state_id - 1 <= msg.interaction_id <= self.state_id:
+            return ("not running", f"interaction {msg.interaction_id} is not the one the simulator runs "
+                                   f"(its state expects {self.state_id})"), None, None
+        b, a = arrays(msg.before), arrays(msg.after)
+        force = np.array((c.force.x, c.force.y, c.force.z), dtype=np.float64)
+        problem = (check_objects(b, [o.id for o in msg.before], self.scene, "before")
+                   or check_objects(a, [o.id for o in msg.after], self.scene, "after")
+                   or check_choice(c.focus, c.relation, self.scene.num_objects)
+                   or check_force(force, self.max_force))
+        if problem is None:
+            self.last_id = msg.interaction_id
+        return problem, b, a
+
+
 def check_interaction_id(got: int, expected: int) -> Problem:
     if got < expected:
         return "stale interaction_id", f"interaction_id {got} is older than the expected {expected}"
