@@ -184,3 +184,37 @@ def test_bad_parameters_fail_at_start_with_the_reason(sim, args, why):
     proc.popen.wait(20)
     assert proc.popen.returncode == 2
     assert why in proc.output()
+
+
+def test_a_flood_of_bad_commands_is_counted_cheaply_and_does_not_starve_a_valid_one(sim):
+    """10,000 bad commands in about a second, a valid one in the middle of them."""
+    import time
+
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    proc = sim("-p", "scene:=three_objects")
+    c = Client()
+    flood = c.node.create_publisher(ForceCommand, "force_command",
+                                    QoSProfile(depth=10_000, reliability=ReliabilityPolicy.RELIABLE))
+    c.wait_ready()
+    spin_until(c.node, lambda: flood.get_subscription_count() > 0, 10, "the flood's match")
+    n, t0 = 10_000, time.monotonic()
+    for k in range(n):
+        bad = ForceCommand(interaction_id=k % 7, focus=9, relation=1)  # no object 9: refused whatever the id
+        flood.publish(bad)
+        if k == n // 2:
+            c.send(0, 0, [400.0, 0.0, 0.0])
+    sent_s = time.monotonic() - t0
+    spin_until(c.node, lambda: c.transitions, 20, "the valid command's transition during the flood")
+    applied = time.monotonic() - t0
+    spin_until(c.node, lambda: c.states[-1].rejected_commands == n, 20, f"all {n} refusals counted")
+    took = time.monotonic() - t0
+    print(f"\nflood: {n} bad commands sent in {sent_s:.2f} s; the valid one applied after {applied:.2f} s, "
+          f"all refusals counted after {took:.2f} s; {len(c.states)} states received")
+    assert c.transitions[0].interaction_id == 0 and proc.alive()
+    # O(1) per refusal: one log line per reason (bad focus, stale and future id) and second, the state
+    # republished at most twice a second.
+    lines = proc.output().count("rejected force_command message #")
+    assert lines <= 3 * (1 + took), lines
+    assert len(c.states) <= 4 + 2 * took, len(c.states)
+    c.close()

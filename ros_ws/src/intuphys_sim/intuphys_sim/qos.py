@@ -8,20 +8,27 @@
   reward and a line in the log; a burst must not drop one.
 - COMMANDS (force_command, the actor's writer): reliable, volatile, depth 10.
 - INBOX (every subscription to force_command, transition, prediction_loss and
-  intrinsic_reward): reliable, volatile, depth 1000. Any process can publish on
+  intrinsic_reward): reliable, volatile, keep all. Any process can publish on
   these topics, and a keep-last reader queue is shared by every writer: with
-  depth 10, 8,900 of a flood of 10,000 bad commands were pushed out of the queue
-  uncounted (and the actor's valid one can be pushed out the same way) before the
-  simulator could count and refuse them. The refusals cost O(1), so a deep queue is drained at once.
-- CLOCK (/clock): reliable, depth 1; compatible with rclpy's best-effort clock
-  subscription, so nodes started with use_sim_time follow the simulation.
+  depth 10, 8,900 of a flood of 10,000 bad commands were pushed out uncounted, and
+  the actor's valid command can be pushed out the same way. Measured here
+  (tests/sim/test_simulator_node.py, the flood test): with keep-last 1000 the
+  simulator still saw only about 2,500 of 10,000 sent in 0.3 s and lost the valid
+  command sent among them; with keep all it counted all 10,000 and applied the
+  valid command, in its turn, within 4 s. Keep all makes a full reader hold back
+  its writers (reliable flow control) instead of dropping samples, so a flood
+  slows its sender, not the graph.
+- LATCHED_INBOX (every subscription to scene_state): LATCHED, but keep all. A
+  depth-1 reader keeps only the newest sample, so a burst of bad states would
+  overwrite the simulator's real one before the callback saw it, and the loop
+  would wait on a state it never received.
 """
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 STREAM = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 COMMANDS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-INBOX = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-LATCHED_INBOX = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+INBOX = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED_INBOX = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
