@@ -131,3 +131,60 @@ def test_launch_file_is_in_launch_ros_form_and_names_installed_executables():
     args = {n.args[0].value for n in ast.walk(tree) if isinstance(n, ast.Call)
             and getattr(n.func, "id", "") == "DeclareLaunchArgument"}
     assert {"scene", "actions", "mode", "seed", "params_file"} <= args
+
+
+def test_parameters_that_cannot_change_at_run_time_are_read_only_and_others_are_checked():
+    """`ros2 param set /simulator max_force 10` used to report success and change nothing."""
+    from rclpy.parameter import Parameter
+
+    from intuphys_agent.actor_node import ActorNode
+
+    node = start(ActorNode)
+    try:
+        refused = node.set_parameters([Parameter("dqn.lr", value=0.5)])[0]
+        assert not refused.successful and "read-only" in refused.reason
+        assert node.config.dqn.lr == 1e-3
+        live = node.set_parameters([Parameter("reward_timeout", value=3)])[0]  # an int, as YAML reads `3`
+        assert live.successful and node.params["reward_timeout"] == 3.0
+        bad = node.set_parameters([Parameter("reward_timeout", value=-1.0)])[0]
+        assert not bad.successful and "reward_timeout out of range" in bad.reason  # rclpy checks the range
+        assert node.params["reward_timeout"] == 3.0
+    finally:
+        stop(node)
+
+
+def test_every_parameter_has_its_range_or_choices_in_its_descriptor():
+    node = start(node_classes()["actor"])
+    try:
+        gamma = node.describe_parameter("dqn.gamma")
+        assert gamma.read_only and gamma.floating_point_range[0].from_value == 0.0
+        assert gamma.floating_point_range[0].to_value == 1.0
+        assert node.describe_parameter("dqn.batch_size").integer_range[0].from_value == 1
+        assert "'silu'" in node.describe_parameter("dqn.activation").additional_constraints
+        assert "'75'" in node.describe_parameter("action_set").additional_constraints
+        # Numbers and names: every one has a range or choices, or is free text on purpose.
+        free = {"scene", "checkpoint_dir"}
+        for name in node._parameters:
+            d = node.describe_parameter(name)
+            if name == "use_sim_time" or isinstance(node.get_parameter(name).value, bool) or name in free:
+                continue
+            assert d.integer_range or d.floating_point_range or d.additional_constraints, name
+    finally:
+        stop(node)
+
+
+@pytest.mark.parametrize("override, name, value", [
+    ("action_set:=75", "action_set", "75"),  # the README's example: YAML makes it an int
+    ("max_force:=400", "max_force", 400.0),
+    ("dqn.lr:=1", "dqn.lr", 1.0),
+    ("seed:=3.0", "seed", 3),
+])
+def test_values_typed_as_yaml_reads_them_are_taken_as_meant(override, name, value):
+    from intuphys_agent.actor_node import ActorNode
+
+    node = start(ActorNode, overrides=[override])
+    try:
+        got = node.get_parameter(name).value
+        assert got == value and type(got) is type(value)
+    finally:
+        stop(node)

@@ -144,3 +144,22 @@ def test_dqn_grad_clip_bounds_the_step_gradient(clip):
         assert norm <= clip * (1 + 1e-4)
     else:
         assert norm > 1e-2  # the unclipped gradient of this step is far larger
+
+
+def test_one_outlier_loss_cannot_own_the_upper_bound():
+    """A 1e300 loss used to become U for good: every later R ~1e-301, curiosity over."""
+    rng = np.random.default_rng(1)
+    m, plain = Motivator(), Motivator(MotivatorConfig(outlier_ratio=0.0))
+    normal = rng.exponential(2.0, 200)
+    for x in normal:
+        assert m.reward(x) == plain.reward(x)  # no outlier: exactly the running max
+    assert m.reward(1e300) == 1.0 and m.outliers == 1
+    assert m.upper_bound == pytest.approx(10.0 * np.sort(normal)[-1])
+    later = [m.reward(x) for x in normal[:50]]
+    assert np.mean(later) > 0.01 and plain.reward(1e300) == 1.0 and plain.reward(normal[0]) < 1e-290
+    state = m.state_dict()
+    again = Motivator()
+    again.load_state_dict(state)
+    assert again.upper_bound == m.upper_bound and again.outliers == 1
+    with pytest.raises(ValueError, match="finite and >= 0"):
+        m.reward(-0.0)

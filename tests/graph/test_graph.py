@@ -103,6 +103,23 @@ def test_mcap_decodes_with_mcap_ros2_and_rosbags(run300):
     assert msgs[5].command.interaction_id == 5
 
 
+def test_one_time_base_and_no_status_outside_its_range(run300):
+    """Every stamp of the recording is simulation time (AgentStatus used the wall clock), and the
+    final agent_status is not published a second time with last_reward NaN."""
+    run_dir, _ = run300
+    stamps = {}
+    for topic in ("/scene_state", "/force_command", "/transition", "/prediction_loss", "/intrinsic_reward",
+                  "/agent_status"):
+        msgs = _decode(run_dir, topic)
+        stamps[topic] = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in msgs]
+    last_state = max(stamps["/scene_state"])
+    for topic, ts in stamps.items():
+        assert 0 <= min(ts) and max(ts) <= last_state, topic
+    status = _decode(run_dir, "/agent_status")
+    assert [s.interactions for s in status] == list(range(1, len(status) + 1))
+    assert all(0.0 <= s.last_reward <= 1.0 and 0.0 <= s.mean_reward <= 1.0 for s in status)
+
+
 def test_resume_continues_without_repeating_coverage(tmp_path):
     # Both sessions run to the cap: the agent may cover 3 x 27 in under 200 interactions.
     run_dir, _ = experiment(tmp_path, "--max-interactions", "120", "--no-stop-at-full-coverage")

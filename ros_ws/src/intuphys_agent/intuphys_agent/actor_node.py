@@ -35,7 +35,7 @@ from intuphys_sim.params import Range, Spec, declare
 from intuphys_sim.qos import COMMANDS, INBOX, LATCHED_INBOX, STREAM
 
 from .core.roles import ActorRole, RoleCache
-from .node_common import checkpoint_path, declare_agent_config, declare_common, run
+from .node_common import COMMON, checkpoint_path, declare_agent_config, run
 
 SECONDS = Range(0.0, low_open=True)
 PARAMETERS = {
@@ -68,8 +68,8 @@ class ActorNode(Node):
     def __init__(self):
         super().__init__(self.NODE_NAME)
         self.config = declare_agent_config(self, skip_prefixes=("predictor.", "motivator."))
-        self.params = declare_common(self)
-        self.params.update(declare(self, PARAMETERS, on_change=self.on_param))
+        # One dict: the live parameters are updated in it on `ros2 param set`.
+        self.params = declare(self, {**COMMON, **PARAMETERS}, on_change=self.on_param)
         self.ckpt = checkpoint_path(self.params, self.NODE_NAME)
         self.roles = RoleCache(lambda *scene: ActorRole(self.config, *scene))
         self.role: ActorRole | None = None
