@@ -1,6 +1,7 @@
 # Progress of the actor, published after every interaction it has learned from.
 
-# stamp = time of publication.
+# stamp = simulation time of the SceneState the simulator waits on after this
+# interaction (the graph's one time base); frame_id = its frame.
 std_msgs/Header header
 
 # Interactions the agent has completed (rewards received).

@@ -3,10 +3,12 @@
 # The simulator applies `force` to the centre of the focus object during the
 # first physics step (1/240 s) of the next frame, then steps the whole frame
 # (8 steps, 1/30 s). The impulse given to the object is force * 1/240 [N s].
-# relation and action are the agent's bookkeeping: the simulator checks nothing
-# about them and echoes them back in the Transition.
+# relation and action are the agent's bookkeeping, echoed back in the
+# Transition; the simulator only checks that relation is an object other than
+# focus.
 
-# stamp = time the command was made; frame_id = frame of `force` (world).
+# stamp = simulation time of the SceneState this command answers (the
+# simulation waits while the agent decides); frame_id = frame of `force` (world).
 std_msgs/Header header
 
 # Must equal the interaction_id of the SceneState being answered; any other
@@ -16,7 +18,8 @@ uint64 interaction_id
 # Index of the object pushed; must be a valid index of the scene.
 uint32 focus
 
-# Index of the relation object the agent attends to (bookkeeping).
+# Index of the relation object the agent attends to; an object index other
+# than focus.
 uint32 relation
 
 # Index of the action in the agent's action set (bookkeeping).

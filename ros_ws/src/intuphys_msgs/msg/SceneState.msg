@@ -24,10 +24,12 @@ string mode
 # Largest accepted magnitude of each force component [N].
 float64 max_force
 
-# Commands rejected so far (wrong interaction_id, unknown focus, non-finite or
-# too large force) [count]. When a command is rejected the simulator publishes
-# this state again, unchanged but for this counter, so the sender learns at
-# once that it was refused and what the simulator still waits for.
+# Commands rejected so far (stale or future interaction_id, unknown focus or
+# relation, non-finite or too large force) [count]. After rejections the
+# simulator publishes this state again, unchanged but for this counter, at most
+# twice a second (a flood of bad commands costs O(1) each), so a sender learns
+# that it was refused and what the simulator still waits for. /diagnostics has
+# the counts per reason.
 uint64 rejected_commands
 
 # Every object of the scene, in index order (objects[i].id == i).
