@@ -73,7 +73,15 @@ class MotivatorNode(Node):
         problem = v.check_scene_state(msg.scene, msg.mode, msg.max_force, objects, [o.id for o in msg.objects])
         if problem:
             return self.health.reject("scene_state", *problem)
-        self.gate.on_state(v.SceneRef.of(msg.scene, objects), msg.interaction_id, msg.max_force)
+        if self.gate.on_state(v.SceneRef.of(msg.scene, objects), msg.interaction_id, msg.max_force):
+            # Another scene or a restarted simulator: its ids start again, the old ones mean nothing.
+            for old_id, losses in self.held.items():
+                for _ in losses:
+                    self.health.reject("prediction_loss", "no such interaction",
+                                       f"interaction {old_id} is of the scene or run before")
+            self.commands.clear()
+            self.answered.clear()
+            self.held.clear()
 
     def on_transition(self, msg: Transition) -> None:
         problem, _, _ = self.gate.check(msg, arrays)

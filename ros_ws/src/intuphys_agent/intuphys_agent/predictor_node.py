@@ -74,7 +74,9 @@ class PredictorNode(Node):
         if problem:
             return self.health.reject("scene_state", *problem)
         scene = v.SceneRef.of(msg.scene, objects)
-        if self.gate.on_state(scene, msg.interaction_id, msg.max_force):
+        other_scene = not scene.same(self.gate.scene)
+        self.gate.on_state(scene, msg.interaction_id, msg.max_force)
+        if other_scene:
             self.role, new = self.roles.get(scene.initial_position, scene.radius, scene.mass)
             self.get_logger().info(f"{'predictor' if new else 'back to the predictor'} for scene {msg.scene!r} "
                                    f"({scene.num_objects} spheres, {self.role.interactions} transitions learned)")

@@ -103,9 +103,10 @@ class TransitionGate:
     """Which transitions a node takes: those of the scene the simulator's scene_state names, and
     of the interaction it runs, each once. Shared by the predictor and the motivator.
 
-    `on_state` takes each (already checked) scene_state and returns True when the scene
-    changed; `check` returns the problem of a transition (any object with the message's
-    fields) and the arrays of its before and after states."""
+    `on_state` takes each (already checked) scene_state and returns True when the
+    interaction ids start again (another scene, or a restarted simulator); `scene`
+    then tells which. `check` returns the problem of a transition (any object with the
+    message's fields) and the arrays of its before and after states."""
 
     def __init__(self):
         self.scene: SceneRef | None = None
@@ -114,11 +115,11 @@ class TransitionGate:
         self.last_id: int | None = None  # interaction id of the last transition taken
 
     def on_state(self, scene: SceneRef, interaction_id: int, max_force: float) -> bool:
-        changed = not scene.same(self.scene)
-        if changed or (self.state_id is not None and interaction_id < self.state_id):
-            self.last_id = None  # another scene, or the simulator restarted: its ids start again
+        restarted = not scene.same(self.scene) or (self.state_id is not None and interaction_id < self.state_id)
+        if restarted:
+            self.last_id = None
         self.scene, self.state_id, self.max_force = scene, interaction_id, max_force
-        return changed
+        return restarted
 
     def check(self, msg, arrays) -> tuple[Problem, dict | None, dict | None]:
         c = msg.command
