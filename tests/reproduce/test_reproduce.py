@@ -126,7 +126,17 @@ def test_bad_inputs_name_the_file(recorded_run, tmp_path, kind, capsys):
 
 def test_damaged_chunk_keeps_the_prefix(recorded_run, tmp_path, capsys):
     data = bytearray(_mcap(recorded_run).read_bytes())
-    mid = len(data) // 2
+    # The middle of the middle chunk's compressed records: the middle of the file can fall into a
+    # message index or between records, which a reader may skip without noticing (it did, at times).
+    chunks, pos = [], 8  # after the magic: records of opcode u8, length u64 LE, content
+    while pos + 9 <= len(data):
+        op, length = data[pos], int.from_bytes(data[pos + 1:pos + 9], "little")
+        if op == 0x06:
+            chunks.append((pos + 9, length))
+        pos += 9 + length
+    assert len(chunks) >= 3, "the recording has too few chunks to damage one in the middle"
+    start, length = chunks[len(chunks) // 2]
+    mid = start + length // 2
     data[mid:mid + 64] = b"\xff" * 64
     bad = tmp_path / "damaged.mcap"
     bad.write_bytes(bytes(data))
