@@ -17,8 +17,9 @@ from rosbags.rosbag2 import Reader as Rosbag2Reader
 from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
 from intuphys_agent.mcap_log import (
-    SEPARATOR, DefinitionNotFound, McapError, McapWriter, TruncatedMcapWarning, message_definition,
-    qos_profile, qos_profiles_yaml, read_messages, topic_counts)
+    CUSTOM_GAP, CUSTOM_IDS, CUSTOM_RECOVERED, SEPARATOR, DefinitionNotFound, IdSet, McapError, McapWriter,
+    TruncatedMcapWarning, bag_files, interaction_id, message_definition, new_bag_directory, qos_profile,
+    qos_profiles_yaml, read_messages, topic_counts)
 
 pytestmark = pytest.mark.skipif(
     not any((pathlib.Path(p) / "share/intuphys_msgs/msg/Transition.msg").is_file()
@@ -246,3 +247,167 @@ def test_writer_refuses_a_used_directory_and_bad_options(tmp_path):
         McapWriter(tmp_path / "a.mcap", chunk_size=0)
     with pytest.raises(ValueError, match="compression"):
         McapWriter(tmp_path / "a.mcap", compression="gzip")
+
+
+# ------------------------------------------------------------- continuing a bag
+def test_interaction_id_reads_header_and_id_of_any_cdr_layout(ts):
+    T = ts.types
+    for frame_id in ("", "w", "world", "a_longer_frame_id"):  # every alignment of the id after the string
+        for k in (0, 7, 2**40 + 3):
+            header = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=1, nanosec=2),
+                                              frame_id=frame_id)
+            cmd = T[COMMAND](header=header, interaction_id=k, focus=0, relation=1, action=2,
+                             force=T["geometry_msgs/msg/Vector3"](x=1.0, y=2.0, z=3.0))
+            for little in (True, False):
+                assert interaction_id(ts.serialize_cdr(cmd, COMMAND, little_endian=little)) == k
+    assert interaction_id(transition(ts, 12)[0]) == 12
+    for bad in (b"", b"\x01\x00\x00\x00" + bytes(40), b"\x00\x01\x00\x00" + b"\xff" * 20):
+        with pytest.raises(ValueError):
+            interaction_id(bad)
+
+
+def test_id_set_keeps_ranges_counts_repeats_and_names_the_gaps():
+    s = IdSet()
+    for i in [*range(0, 5), 9, 10, 7, 3, 11]:
+        s.add(i)
+    assert s.ranges() == [(0, 4), (7, 7), (9, 11)] and len(s) == 9 and s.repeated == 1
+    assert str(s) == "0-4,7,9-11" and IdSet.parse(str(s)) == s and str(s.missing()) == "5-6,8"
+    assert list(s.missing()) == [5, 6, 8] and str(IdSet()) == "" and str(IdSet.parse("").missing()) == ""
+    t = IdSet.parse("10-20")
+    t.update(s)
+    assert str(t) == "0-4,7,9-20" and t.repeated == 1 + 2
+
+
+def killed_bag(ts, directory, ids, tail=b"\x06" + (5000).to_bytes(8, "little") + b"abc"):
+    """A bag directory as a SIGKILLed recorder leaves it: whole chunks of the transitions `ids`
+    (and their commands) on disk, no summary, no footer, no metadata.yaml, half a record at the end."""
+    w = McapWriter.create_bag(directory, chunk_size=1024)
+    w.add_topic("/transition", TRANSITION, [STREAM])
+    w.add_topic("/force_command", COMMAND, [qos_profile(depth=10)])
+    for k in ids:
+        t, c = transition(ts, k)
+        w.write("/force_command", COMMAND, c, 1_000_000_000 + 10 * k)
+        w.write("/transition", TRANSITION, t, 1_000_000_000 + 10 * k + 5)
+    w.flush()
+    w._file.close()  # the process dies: no summary, and its lock goes with it
+    with open(w.path, "ab") as f:
+        f.write(tail)
+    return w.path
+
+
+def bag_info(directory):
+    return yaml.safe_load((directory / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+
+
+def test_a_killed_bag_is_continued_in_the_next_file_and_the_gap_is_named(ts, tmp_path):
+    bag = tmp_path / "bag"
+    first = killed_bag(ts, bag, range(0, 20))
+    size = first.stat().st_size
+    w = McapWriter.create_bag(bag, chunk_size=1024)
+    assert w.path == bag / "bag_1.mcap"
+    assert w.recovered == [f"bag_0.mcap: closed after 40 messages (12 bytes of an unfinished record dropped)"]
+    assert first.stat().st_size == size - 12 + 13 + 37  # cut, then DataEnd, Footer and magic appended
+    w.add_topic("/transition", TRANSITION, [STREAM])
+    for k in range(26, 30):
+        w.write("/transition", TRANSITION, transition(ts, k)[0], 2_000_000_000 + k)
+    w.close()
+    info = bag_info(bag)
+    assert info["relative_file_paths"] == ["bag_0.mcap", "bag_1.mcap"]
+    assert [f["message_count"] for f in info["files"]] == [40, 4] and info["message_count"] == 44
+    assert info["files"][1]["starting_time"]["nanoseconds_since_epoch"] == 2_000_000_026
+    by_topic = {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]}
+    assert by_topic == {"/transition": 24, "/force_command": 20}
+    assert info["custom_data"][CUSTOM_IDS] == "0-19,26-29" and info["custom_data"][CUSTOM_GAP] == "20-25"
+    assert "bag_0.mcap: closed after 40 messages" in info["custom_data"][CUSTOM_RECOVERED]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the killed file is whole again: no truncation warning
+        assert topic_counts(bag) == by_topic
+    with Rosbag2Reader(bag) as reader:
+        assert reader.storage.metadata.custom[CUSTOM_GAP] == "20-25" and reader.message_count == 44
+    with AnyReader([bag]) as reader:  # rosbags reads both files through metadata.yaml
+        conn = next(c for c in reader.connections if c.topic == "/transition")
+        ids = [reader.deserialize(raw, conn.msgtype).interaction_id for _, _, raw in reader.messages([conn])]
+    assert ids == [*range(20), *range(26, 30)]
+    with open(first, "rb") as f:  # mcap's seeking reader falls back to scanning a file without summary
+        got = [d.interaction_id for _, c, _, d in make_reader(f, decoder_factories=[DecoderFactory()])
+               .iter_decoded_messages(topics=["/transition"])]
+    assert got == list(range(20))
+
+
+def test_killed_twice_then_closed_lists_every_file_in_order(ts, tmp_path):
+    bag = tmp_path / "b"
+    killed_bag(ts, bag, range(0, 10))
+    (bag / "b_0.mcap").rename(bag / "b_9.mcap")  # _10 must come after _9, not before _2
+    w = McapWriter.create_bag(bag)
+    assert w.path.name == "b_10.mcap"
+    w.add_topic("/transition", TRANSITION, [STREAM])
+    for k in range(10, 15):
+        w.write("/transition", TRANSITION, transition(ts, k)[0], 3_000 + k)
+    w.flush()
+    w._file.close()  # killed again
+    w = McapWriter.create_bag(bag)
+    assert w.path.name == "b_11.mcap" and len(w.recovered) == 1  # b_9 was closed by the first restart
+    w.write("/transition", TRANSITION, transition(ts, 15)[0], 4_000)
+    w.close()
+    assert bag_info(bag)["relative_file_paths"] == ["b_9.mcap", "b_10.mcap", "b_11.mcap"]
+    assert bag_info(bag)["custom_data"][CUSTOM_IDS] == "0-15" and bag_info(bag)["custom_data"][CUSTOM_GAP] == ""
+    assert [interaction_id(m.data) for m in read_messages(bag, ["transition"])] == list(range(16))
+
+
+def test_a_finished_bag_is_refused_unless_appending_and_a_live_one_always(ts, tmp_path):
+    record(ts, tmp_path / "bag", n=5)
+    with pytest.raises(FileExistsError, match="finished recording .*never overwritten or mixed"):
+        McapWriter.create_bag(tmp_path / "bag")
+    w = McapWriter.create_bag(tmp_path / "bag", append=True)
+    assert w.path.name == "bag_1.mcap" and w.recovered == []
+    with pytest.raises(FileExistsError, match="bag_1.mcap is being recorded by another running process"):
+        McapWriter.create_bag(tmp_path / "bag", append=True)
+    w.write("/transition", TRANSITION, transition(ts, 5)[0], 10**9)
+    w.flush()
+    w._file.close()  # killed while appending: metadata.yaml is stale (lists bag_0 only)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ids = [interaction_id(m.data) for m in read_messages(tmp_path / "bag", ["transition"])]
+    assert ids == list(range(6)), "the file the old metadata.yaml does not list is read too"
+    assert len(caught) == 1 and "bag_1.mcap" in str(caught[0].message)
+    w = McapWriter.create_bag(tmp_path / "bag")  # no longer finished: continued without asking
+    w.close()
+    assert bag_info(tmp_path / "bag")["relative_file_paths"] == ["bag_0.mcap", "bag_1.mcap", "bag_2.mcap"]
+    assert bag_info(tmp_path / "bag")["custom_data"][CUSTOM_IDS] == "0-5"
+
+
+def test_a_file_damaged_before_its_end_is_left_alone_and_refused(ts, tmp_path):
+    path = killed_bag(ts, tmp_path / "bag", range(0, 30), tail=b"")
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0xFF  # inside a whole chunk: disk damage, not a killed writer
+    path.write_bytes(bytes(data))
+    with pytest.raises(McapError, match="damaged before its end"):
+        McapWriter.create_bag(tmp_path / "bag")
+    assert path.read_bytes() == bytes(data) and sorted(p.name for p in (tmp_path / "bag").iterdir()) == ["bag_0.mcap"]
+
+
+def test_a_file_killed_before_its_first_record_is_removed(tmp_path):
+    (tmp_path / "bag").mkdir()
+    (tmp_path / "bag" / "bag_0.mcap").write_bytes(b"\x89MCAP0\r\n\x01\x40")
+    w = McapWriter.create_bag(tmp_path / "bag")
+    assert w.path.name == "bag_0.mcap" and w.recovered == ["bag_0.mcap: removed (no record in it)"]
+    w.close()
+    assert bag_info(tmp_path / "bag")["relative_file_paths"] == ["bag_0.mcap"]
+
+
+def test_a_directory_with_other_files_is_refused(tmp_path):
+    (tmp_path / "d").mkdir()
+    (tmp_path / "d" / "d_0.mcap").write_bytes(b"")
+    (tmp_path / "d" / "notes.txt").write_text("mine")
+    with pytest.raises(FileExistsError, match="not part of a rosbag2 MCAP bag"):
+        McapWriter.create_bag(tmp_path / "d")
+
+
+def test_new_bag_directories_in_one_second_never_share_a_name(tmp_path):
+    import datetime
+
+    now = datetime.datetime(2026, 12, 15, 1, 2, 3)
+    made = [new_bag_directory(tmp_path, now) for _ in range(3)]
+    assert [p.name for p in made] == ["recording-20261215-010203", "recording-20261215-010203-2",
+                                      "recording-20261215-010203-3"]
+    assert all(p.is_dir() and not any(p.iterdir()) for p in made)

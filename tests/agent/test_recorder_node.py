@@ -66,11 +66,16 @@ class Client:
 
     def drive(self, count):
         for k in range(count):
-            cmd = ForceCommand(interaction_id=k, focus=k % 3, relation=(k + 1) % 3, action=k)
-            cmd.force.x, cmd.force.y = 300.0, 10.0 * k
-            self.pub.publish(cmd)
-            spin_until(self.node, lambda: len(self.transitions) > k and self.states[-1].interaction_id == k + 1,
-                       10, f"interaction {k}")
+            self.send(k)
+
+    def send(self, k):
+        """Interaction k, once the simulator has answered it."""
+        cmd = ForceCommand(interaction_id=k, focus=k % 3, relation=(k + 1) % 3, action=k)
+        cmd.force.x, cmd.force.y = 300.0, 10.0 * k
+        n = len(self.transitions)
+        self.pub.publish(cmd)
+        spin_until(self.node, lambda: len(self.transitions) > n and self.states[-1].interaction_id == k + 1,
+                   10, f"interaction {k}")
 
 
 def stop_and_read(rec, bag, sig):
@@ -101,7 +106,9 @@ def test_sigint_finalises_a_complete_bag_with_every_message(graph):
         ids = [reader.deserialize(raw, conn.msgtype).interaction_id for _, _, raw in reader.messages([conn])]
     assert ids == list(range(30))
     out = rec.log_path.read_text()  # the process has ended (its log is closed)
-    assert f"closed {bag / 'bag_0.mcap'}" in out and "/transition 30" in out
+    assert f"closed {bag / 'bag_0.mcap'}" in out and "/transition 30" in out and "transition ids 0-29" in out
+    # The last line is logged after the node is gone: under SIGINT its context already is.
+    assert "Failed to publish log message to rosout" not in out, out
 
 
 def test_sigterm_also_finalises(graph):
@@ -135,9 +142,66 @@ def test_sigkill_leaves_a_prefix_readable_up_to_the_last_flushed_chunk(graph):
     assert seen == [m.data for m in got]
 
 
+def _counts(path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncatedMcapWarning)  # a file still being written
+        return topic_counts(path)
+
+
 def _deserialize(msgs, topic):
     from rclpy.serialization import deserialize_message
     return [(m.topic, deserialize_message(m.data, Transition), m.log_time_ns) for m in msgs if m.topic == topic]
+
+
+def test_a_recorder_restarted_on_a_killed_ones_bag_continues_it_and_names_the_gap(graph, tmp_path):
+    c, rec, bag = graph("-p", "flush_period:=0.1")
+    c.drive(10)
+    time.sleep(0.5)  # flushed
+    rec.stop(signal.SIGKILL)
+    for k in range(10, 15):  # no recorder runs now: these five are not recorded
+        c.send(k)
+    rec2 = Proc("intuphys_agent", "recorder", "-p", f"output:={bag}", "-p", "discovery_period:=0.1",
+                "-p", "flush_period:=0.1", log_dir=tmp_path)
+    try:
+        # The killed recorder's readers linger in the graph until their lease ends, so the counts
+        # of subscribers say nothing here; the latched scene_state in the new file does: the
+        # simulator's writers have found the new recorder.
+        spin_until(c.node, lambda: (bag / "bag_1.mcap").exists() and "/scene_state" in _counts(bag / "bag_1.mcap"),
+                   20, "the latched state in the new file")
+        for k in range(15, 25):
+            c.send(k)
+        assert stop_and_read(rec2, bag, signal.SIGINT)["/transition"] <= 20
+    finally:
+        rec2.stop()
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["relative_file_paths"] == ["bag_0.mcap", "bag_1.mcap"]
+    with AnyReader([bag]) as reader:  # both files, the killed one closed by the restarted recorder
+        counts = {conn.topic: conn.msgcount for conn in reader.connections}
+        conn = next(x for x in reader.connections if x.topic == "/transition")
+        ids = [reader.deserialize(raw, conn.msgtype).interaction_id for _, _, raw in reader.messages([conn])]
+    by_topic = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]
+                if t["message_count"]}  # the graph topics without a publisher here are listed with 0
+    assert by_topic == topic_counts(bag) and by_topic["/transition"] == len(ids) and counts["/transition"] == len(ids)
+    assert ids[:10] == list(range(10)) and ids[-1] == 24 and len(set(ids)) == len(ids)
+    assert ids == [*range(10), *range(15, 25)], "all but the five sent while no recorder ran"
+    assert meta["custom_data"]["intuphys.transition_gap"] == "10-14"
+    log = rec2.log_path.read_text()
+    assert "continuing the bag" in log and "transition ids recorded so far 0-9" in log
+    assert f"missing {meta['custom_data']['intuphys.transition_gap']}" in log
+
+
+def test_a_finished_bag_is_refused_and_appended_to_only_when_asked(graph, tmp_path):
+    c, rec, bag = graph()
+    c.drive(2)
+    stop_and_read(rec, bag, signal.SIGINT)
+    again = Proc("intuphys_agent", "recorder", "-p", f"output:={bag}", log_dir=tmp_path)
+    again.popen.wait(20)
+    assert again.popen.returncode == 2 and "holds a finished recording" in again.output()
+    more = Proc("intuphys_agent", "recorder", "-p", f"output:={bag}", "-p", "append:=true", log_dir=tmp_path)
+    spin_until(c.node, lambda: "recording /clock" in more.output(), 20, "the appending recorder")
+    assert more.stop() == 0
+    assert yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"][
+        "relative_file_paths"] == ["bag_0.mcap", "bag_1.mcap"]
 
 
 @pytest.mark.parametrize("args, why", [

@@ -8,6 +8,11 @@ scene_state and markers are recorded), and the offers go into the channel metada
 as `ros2 bag record` does. Chunks are flushed when full and every `flush_period`, so
 a SIGKILL loses at most that much. SIGINT or SIGTERM: the file is finalised (summary,
 metadata.yaml), the counts per topic are logged, exit code 0.
+
+Restarted with the `output` of a killed recorder, it continues that bag in the next
+file (`<name>_<k>.mcap`, see mcap_log.McapWriter.create_bag); on close, metadata.yaml
+lists every file, and its custom_data names the transition ids no file holds (the
+gap while no recorder ran). A finished bag is refused unless `append` is true.
 """
 from __future__ import annotations
 
@@ -21,7 +26,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from intuphys_sim.node_utils import run_nodes
 
-from .mcap_log import McapWriter, default_bag_name, qos_profile, type_hash
+from .mcap_log import (CUSTOM_GAP, CUSTOM_IDS, McapWriter, new_bag_directory, qos_profile, transition_summary,
+                       type_hash)
 
 GRAPH_TOPICS = ["scene_state", "force_command", "transition", "prediction_loss", "intrinsic_reward",
                 "agent_status", "markers", "/clock"]
@@ -46,8 +52,10 @@ def _graph_types():
         "/clock": ("rosgraph_msgs/msg/Clock", qos.CLOCK),
     }
 PARAMETERS = {  # name: (default, description); the type is the default's type
-    "output": ("", "rosbag2 directory to create (holds <name>_0.mcap and metadata.yaml); "
-                   "empty: runs/recording-<date>-<time>"),
+    "output": ("", "rosbag2 directory to create (holds <name>_0.mcap and metadata.yaml), or the bag a killed "
+                   "recorder left, to continue in its next file; empty: a new runs/recording-<date>-<time>[-<n>]"),
+    "append": (False, "also continue a finished bag (one a recorder closed cleanly) in a new file of it; "
+                      "false: refuse it, so that two recordings are never mixed by accident"),
     "topics": (GRAPH_TOPICS, "topics to record, relative ones resolved in the node's namespace"),
     "chunk_size": (256 * 1024, "bytes of messages per MCAP chunk; a full chunk is written and flushed"),
     "flush_period": (1.0, "also write the chunk in progress every this many seconds (0: only when full) [s]"),
@@ -70,8 +78,15 @@ class RecorderNode(Node):
         if not p["topics"]:
             raise ValueError("topics must name at least one topic")
         self.wanted = [self.resolve_topic_name(t) for t in p["topics"]]
-        out = pathlib.Path(p["output"] or pathlib.Path("runs") / default_bag_name())
-        self.writer = McapWriter.create_bag(out, chunk_size=p["chunk_size"], compression=p["compression"])
+        out = pathlib.Path(p["output"]) if p["output"] else new_bag_directory("runs")
+        self.writer = McapWriter.create_bag(out, append=p["append"], chunk_size=p["chunk_size"],
+                                            compression=p["compression"])
+        if self.writer.previous:
+            before = transition_summary(self.writer.previous)
+            self.get_logger().warning(
+                f"continuing the bag {out} in {self.writer.path.name}: "
+                + "; ".join(self.writer.recovered or [f"{len(self.writer.previous)} finished file(s) kept"])
+                + f"; transition ids recorded so far {before[CUSTOM_IDS] or 'none'}")
         self.subs = {}
         steady = Clock(clock_type=ClockType.STEADY_TIME)  # timers run even when /clock stands still
         self.create_timer(p["discovery_period"], self.discover, clock=steady)
@@ -124,10 +139,18 @@ class RecorderNode(Node):
         self.writer.write(topic, type_name, data, now, info.get("source_timestamp") or now)
 
     def destroy_node(self):
-        self.writer.close()
-        counts = ", ".join(f"{t} {n}" for t, n in self.writer.counts.items()) or "no messages"
-        self.get_logger().info(f"closed {self.writer.path}: {counts}")
+        w = self.writer
+        w.close()
+        counts = ", ".join(f"{t} {n}" for t, n in w.counts.items()) or "no messages"
+        ids = transition_summary(w.bag())
+        line = f"closed {w.path}: {counts}; transition ids {ids[CUSTOM_IDS] or 'none'}"
+        if w.previous:
+            line += (f" in the {len(w.previous) + 1} files of {w.path.parent}, missing "
+                     f"{ids[CUSTOM_GAP] or 'none'} (metadata.yaml custom_data names them)")
         super().destroy_node()
+        # After the node is gone: under SIGINT the context is already shut down, and a node's
+        # logger would try its rosout publisher and fail; now the line goes to the console only.
+        self.get_logger().info(line)
 
 
 def main(args=None):
