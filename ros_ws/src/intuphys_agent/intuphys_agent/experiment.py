@@ -8,7 +8,8 @@ It starts what `launch/intuphys.launch.py` starts (simulator, predictor,
 motivator, actor, recorder), each its own process, or all of them in one process
 on one executor with `--composed`; shows interactions, coverage, loss and
 interactions per second; stops every process at full coverage, at the cap, on
-Ctrl-C or when a node dies; and writes `runs/<scene>__<actions>__<seed>__<time>/`:
+Ctrl-C or when a node dies (with `--respawn N` it restarts a dead node instead, up
+to N times per node, and goes on); and writes `runs/<scene>__<actions>__<seed>__<time>/`:
 params.yaml (the ROS parameters used), checkpoints/, the rosbag2/MCAP recording,
 metrics.csv, coverage.png, loss.png and report.md.
 """
@@ -46,6 +47,8 @@ def parse_args(argv=None):
     ap.add_argument("--composed", action="store_true", help="all nodes in one process on one executor")
     ap.add_argument("--no-record", action="store_true", help="do not start the recorder")
     ap.add_argument("--timeout", type=float, default=0.0, help="wall-clock limit [s] (0: none)")
+    ap.add_argument("--respawn", type=int, default=0, metavar="N",
+                    help="restart a node that dies, up to N times per node, and go on [0: a death stops the run]")
     ap.add_argument("--quiet", action="store_true", help="no live progress line")
     return ap.parse_args(argv)
 
@@ -60,7 +63,9 @@ def node_params(args, run_dir: pathlib.Path, recording: pathlib.Path) -> dict:
         "motivator": {"checkpoint_dir": ckpt},
         "actor": {**agent, "action_set": args.actions, "mode": args.mode, "max_interactions": args.max_interactions,
                   "stop_at_full_coverage": not args.no_stop_at_full_coverage},
-        "recorder": {"output": str(recording)},
+        # The recording folder is this session's own: a recorder restarted on it (--respawn) adds
+        # a file to it even if the one before had closed it cleanly.
+        "recorder": {"output": str(recording), "append": True},
     }
     if args.params:
         extra = yaml.safe_load(args.params.read_text()) or {}
@@ -85,6 +90,10 @@ class Graph:
         self.logs = run_dir / "logs"
         self.logs.mkdir(parents=True, exist_ok=True)
         self.procs: dict[str, subprocess.Popen] = {}
+        self.cmds: dict[str, list[str]] = {}
+        self.restarts: list[dict] = []  # {node, time, seconds, exit_code, interactions}
+        # Given to a restarted simulator, so that it continues the run's interaction count.
+        self.respawn_params = params_file.with_name(params_file.stem + "_respawn.yaml")
         nodes = [n for n in NODES if record or n[1] != "recorder"]
         if composed:
             names = ",".join(name for _, name in nodes)
@@ -100,12 +109,37 @@ class Graph:
         return str(pathlib.Path(get_package_prefix(pkg)) / "lib" / pkg / name)
 
     def start(self, name, exe, flag, value, params_file):
-        cmd = [exe] + ([flag, value] if flag else []) + ["--ros-args", "--params-file", str(params_file)]
-        log = open(self.logs / f"{name}.log", "ab")
-        self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, preexec_fn=_die_with_parent)
+        self.cmds[name] = [exe] + ([flag, value] if flag else []) + ["--ros-args", "--params-file", str(params_file)]
+        self.spawn(name, self.cmds[name])
 
-    def dead(self) -> list[str]:
-        return [f"{n} (exit {p.returncode})" for n, p in self.procs.items() if p.poll() is not None]
+    def spawn(self, name, cmd):
+        with open(self.logs / f"{name}.log", "ab") as log:  # the child keeps its own descriptor
+            self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
+                                                preexec_fn=_die_with_parent)
+
+    def dead(self) -> list[tuple[str, int]]:
+        return [(n, p.returncode) for n, p in self.procs.items() if p.poll() is not None]
+
+    def restarts_of(self, name: str) -> int:
+        return sum(r["node"] == name for r in self.restarts)
+
+    def restart(self, name: str, exit_code: int, t_start: float, next_interaction: int, interactions: int) -> None:
+        """Start a dead node again: the same command line and log file (appended), so it resumes
+        from its checkpoint (actor, predictor, motivator) or continues the bag (recorder); the
+        simulator also gets the run's next interaction id, so no id is used twice in a run."""
+        cmd = list(self.cmds[name])
+        if name in ("simulator", "graph"):
+            self.respawn_params.write_text(yaml.safe_dump(
+                {"simulator": {"ros__parameters": {"first_interaction": int(next_interaction)}}}))
+            cmd += ["--params-file", str(self.respawn_params)]
+        now = time.time()
+        with open(self.logs / f"{name}.log", "ab") as log:
+            log.write(f"\n--- experiment: {name} exited with {exit_code}; restarted "
+                      f"{datetime.datetime.fromtimestamp(now).isoformat(timespec='seconds')} ---\n".encode())
+        self.spawn(name, cmd)
+        self.restarts.append({"node": name, "time": datetime.datetime.fromtimestamp(now).isoformat(timespec="seconds"),
+                              "seconds": round(now - t_start, 1), "exit_code": exit_code,
+                              "interactions": interactions})
 
     def stop(self, timeout: float = 15.0) -> None:
         # The actor first (it checkpoints), the recorder last (it records the end).
@@ -133,13 +167,22 @@ class Monitor:
         from rclpy.node import Node
 
         self.rclpy = rclpy
+        from intuphys_msgs.msg import SceneState, Transition
+        from intuphys_sim.qos import LATCHED, STREAM
+
         self.node = Node("experiment_monitor")
         self.status = []  # (wall time, AgentStatus)
         self.losses = []  # (interaction_id, loss, position_error, velocity_error)
+        self.next_interaction = 0  # no id below this one may be used again (a restarted simulator's first)
         self.node.create_subscription(AgentStatus, "agent_status", lambda m: self.status.append((time.time(), m)), 100)
         self.node.create_subscription(
             PredictionLoss, "prediction_loss",
             lambda m: self.losses.append((m.interaction_id, m.loss, m.position_error, m.velocity_error)), 100)
+        self.node.create_subscription(SceneState, "scene_state", lambda m: self.seen(m.interaction_id), LATCHED)
+        self.node.create_subscription(Transition, "transition", lambda m: self.seen(m.interaction_id + 1), STREAM)
+
+    def seen(self, next_id: int) -> None:
+        self.next_interaction = max(self.next_interaction, next_id)
 
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -154,7 +197,9 @@ def progress_line(status, t0: float, n0: int) -> str:
             f"| loss {s.mean_loss:8.4f} | reward {s.mean_reward:5.3f} | {rate:6.1f} it/s")
 
 
-def write_outputs(run_dir: pathlib.Path, args, monitor: Monitor, wall: float, outcome: str) -> dict:
+def write_outputs(run_dir: pathlib.Path, args, monitor: Monitor, wall: float, outcome: str,
+                  restarts: list | None = None) -> dict:
+    restarts = list(restarts or [])
     rows = [{"wall_time": t, "interactions": s.interactions, "action_coverage": s.action_coverage,
              "triples_tried": s.triples_tried, "mean_loss": s.mean_loss, "mean_reward": s.mean_reward,
              "full_coverage_at": s.full_coverage_at} for t, s in monitor.status]
@@ -186,6 +231,7 @@ def write_outputs(run_dir: pathlib.Path, args, monitor: Monitor, wall: float, ou
         "final_mean_loss": float(last.get("mean_loss", 0) or 0), "wall_seconds_this_session": round(wall, 1),
         "interactions_per_second": rate(monitor.status),
         "composed": args.composed,
+        "restarts": restarts,
     }
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     plots(run_dir, all_rows)
@@ -230,6 +276,8 @@ def plots(run_dir: pathlib.Path, rows) -> None:
 
 def report(run_dir: pathlib.Path, s: dict) -> None:
     ratio = f"{s['ratio_to_K']:.2f} x K" if s["ratio_to_K"] else "-"
+    restarts = "; ".join(f"{r['node']} at {r['seconds']} s ({r['time']}, exit {r['exit_code']}, "
+                         f"{r['interactions']} interactions)" for r in s.get("restarts", [])) or "none"
     reached = (f"full action coverage after **{s['full_coverage_at']}** interactions ({ratio}, "
                f"lower bound K = N(N-1)|A| = {s['lower_bound_K']})" if s["full_coverage_at"]
                else f"action coverage {s['action_coverage']:.1%} (not full) after {s['interactions']} interactions")
@@ -241,6 +289,7 @@ def report(run_dir: pathlib.Path, s: dict) -> None:
 - triples (focus, relation, action) tried: {s['triples_tried']:.1%}
 - final mean prediction loss (last window): {s['final_mean_loss']:.5f}
 - wall time of this session: {s['wall_seconds_this_session']} s
+- nodes restarted (--respawn): {restarts}
 
 Paper (Choi & Yoon, Table 1) for comparison: 3 objects / 27 actions 770 +- 188 interactions,
 3/75 2506 +- 402, 6/27 7311 +- 2182, 6/75 25959 +- 3609, 8/27 22836 +- 2225, 8/75 coverage 0.8 at 75000.
@@ -273,6 +322,8 @@ def main(argv=None):
             sys.exit(f"experiment: {err}")
         if args.max_interactions < 1:
             sys.exit(f"experiment: --max-interactions must be >= 1, got {args.max_interactions}")
+        if args.respawn < 0:
+            sys.exit(f"experiment: --respawn must be >= 0, got {args.respawn}")
         stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
         run_dir = args.runs_dir / f"{args.scene}__{args.actions}__{args.seed}__{stamp}"
         run_dir.mkdir(parents=True, exist_ok=False)
@@ -307,9 +358,18 @@ def main(argv=None):
         while True:
             monitor.spin(0.5)
             dead = graph.dead()
-            if dead:
-                outcome = f"node died: {', '.join(dead)} (see {run_dir / 'logs'})"
+            gone = [(n, code) for n, code in dead if graph.restarts_of(n) >= args.respawn]
+            if gone:
+                outcome = (f"node died: {', '.join(f'{n} (exit {code})' for n, code in gone)}"
+                           + (f" after {args.respawn} restart(s)" if args.respawn else "")
+                           + f" (see {run_dir / 'logs'})")
                 break
+            for name, code in dead:
+                monitor.spin(0.2)  # what the dead node sent last, so that no interaction id is used twice
+                n = monitor.status[-1][1].interactions if monitor.status else 0
+                graph.restart(name, code, t_start, monitor.next_interaction, n)
+                print(f"\nexperiment: {name} exited with {code}; restarted it "
+                      f"({graph.restarts_of(name)} of {args.respawn})", flush=True)
             if monitor.status:
                 t, s = monitor.status[-1]
                 if n0 is None:
@@ -333,11 +393,12 @@ def main(argv=None):
         graph.stop()
         if rclpy.ok():
             monitor.spin(0.2)
-        summary = write_outputs(run_dir, args, monitor, time.time() - t_start, outcome)
+        summary = write_outputs(run_dir, args, monitor, time.time() - t_start, outcome, graph.restarts)
         monitor.node.destroy_node()
         rclpy.shutdown()
     print(f"experiment: {outcome}; {summary['interactions']} interactions, coverage {summary['action_coverage']:.1%}"
           + (f", full at {summary['full_coverage_at']} ({summary['ratio_to_K']:.2f} x K)" if summary["ratio_to_K"] else "")
+          + (f"; {len(graph.restarts)} restart(s)" if graph.restarts else "")
           + f"\nreport: {run_dir / 'report.md'}")
     return 0 if not outcome.startswith("node died") else 1
 

@@ -406,7 +406,8 @@ class McapWriter:
             previous.append(info)
             if dropped is not None:
                 notes.append(f"{p.name}: closed after {sum(info.counts.values())} messages "
-                             f"({dropped} bytes of an unfinished record dropped)")
+                             + (f"({dropped} bytes of an unfinished record dropped)" if dropped
+                                else "(it ended on a whole record)"))
         pattern = re.compile(rf"{re.escape(directory.name)}_(\d+)\.mcap")
         used = [int(m.group(1)) for p in files if p.exists() and (m := pattern.fullmatch(p.name))]
         k = max(used, default=len(previous) - 1) + 1

@@ -32,6 +32,7 @@ PARAMETERS = {  # name: (default, description); the type is the default's type
     "frame_id": ("world", "frame of every position, velocity and marker"),
     "publish_markers": (True, "publish visualization_msgs/MarkerArray on 'markers' with every scene_state"),
     "gui": (False, "open pybullet's GUI window (needs a display) instead of DIRECT mode"),
+    "first_interaction": (0, "interaction id to wait for first (a restarted simulator continues a run's count)"),
 }
 
 
@@ -42,11 +43,13 @@ class SimulatorNode(Node):
              for name, (default, desc) in PARAMETERS.items()}
         if p["mode"] not in MODES:
             raise ValueError(f"parameter mode={p['mode']!r} is not one of {MODES}")
+        if p["first_interaction"] < 0:
+            raise ValueError(f"parameter first_interaction={p['first_interaction']} must be >= 0")
         self.frame_id = p["frame_id"]
         self.publish_markers = p["publish_markers"]
         self.world = World(load_scene(p["scene"]), WorldConfig(
             mode=p["mode"], max_force=float(p["max_force"]), bounds=float(p["bounds"]), gui=p["gui"]))
-        self.expected_id = 0
+        self.expected_id = p["first_interaction"]
         self.rejected = 0
         self.state_pub = self.create_publisher(SceneState, "scene_state", LATCHED)
         self.transition_pub = self.create_publisher(Transition, "transition", STREAM)
@@ -57,7 +60,7 @@ class SimulatorNode(Node):
         w = self.world
         self.get_logger().info(
             f"scene {w.scene.name!r} ({w.num_objects} spheres), mode {w.config.mode}, "
-            f"max_force {w.config.max_force} N; waiting for interaction 0")
+            f"max_force {w.config.max_force} N; waiting for interaction {self.expected_id}")
         self.publish_state()
 
     def stamp(self) -> Time:
