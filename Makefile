@@ -7,11 +7,12 @@ ENV := . scripts/env.sh &&
 # Extra options, e.g. make run ARGS="--scene six_objects --actions 75 --seed 3"
 ARGS ?=
 
-.PHONY: help setup run test bench clean reproduce train-offline
+.PHONY: help setup run test bench soak clean reproduce train-offline
 help:
 	@echo "make run    - the main job (see README)"
 	@echo "make test   - every test (unit, node, end to end)"
 	@echo "make bench  - benchmark scripts (print figures; slow: several minutes each)"
+	@echo "make soak [ARGS=...] - 20,000-interaction graph run, RSS of every node sampled (docs/bench/soak.json)"
 	@echo "make reproduce [ARGS=--quick] - the paper's tables and figures into reports/<date>/"
 	@echo "make train-offline ARGS=\"--bag runs/<run>/recording --out predictor.pt\" - predictor from MCAP"
 	@echo "make setup  - only bring the environment up"
@@ -30,6 +31,10 @@ bench: setup
 	@$(ENV) python benchmarks/bench_world.py
 	@$(ENV) python benchmarks/bench_core.py
 	@$(ENV) python benchmarks/bench_graph.py
+
+# Not part of bench: half an hour or so on 2 vCPUs (ARGS="--max-interactions 300" for a quick look).
+soak: setup
+	@$(ENV) python benchmarks/bench_soak.py $(ARGS)
 
 reproduce: setup
 	@$(ENV) python scripts/reproduce.py $(ARGS)
