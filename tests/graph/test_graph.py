@@ -255,3 +255,19 @@ def test_a_crashed_node_stops_the_run_and_leaves_no_process_behind(tmp_path):
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["outcome"].startswith("node died: predictor"), summary["outcome"]
     assert not processes_of(run_dir), "node processes left behind"
+
+
+def test_the_runner_killed_takes_every_node_with_it(tmp_path):
+    """SIGKILL the runner itself: each node gets SIGTERM (PR_SET_PDEATHSIG) and must stop even when
+    idle (the simulator, predictor and motivator have no timer: only a signal can wake them)."""
+    proc, run_dir = start_long_experiment(tmp_path)
+    assert len(processes_of(run_dir)) == 5
+    proc.kill()
+    proc.communicate(timeout=30)
+    deadline = time.monotonic() + 20
+    while processes_of(run_dir) and time.monotonic() < deadline:
+        time.sleep(0.5)
+    left = processes_of(run_dir)
+    for pid in left:  # ours, started by this test: do not leave them to the next one
+        os.kill(int(pid), signal.SIGKILL)
+    assert not left, "node processes outlived the killed runner"

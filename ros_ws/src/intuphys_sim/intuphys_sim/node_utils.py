@@ -34,8 +34,10 @@ def run_nodes(factories, name: str, args=None, errors: tuple = ()) -> None:
     def terminate(signum, frame):
         raise KeyboardInterrupt
 
-    rclpy.init(args=args)
+    # Before rclpy.init: rclpy's own handler then wakes the executor and chains to this one; set
+    # after it, a node without a timer (simulator, predictor, motivator) never woke to stop.
     signal.signal(signal.SIGTERM, terminate)
+    rclpy.init(args=args)
     executor = SingleThreadedExecutor()
     nodes = []
     try:
