@@ -3,9 +3,10 @@
 coverage, that nothing learned is lost beyond the last checkpoint, and that the
 recording holds every transition or names the gap.
 
-One run of three_objects / 27 actions to a cap of 400 interactions (full coverage
-comes at about 200-300; it cannot come before K = 162): each node is killed once,
-after the graph has gone 15 interactions past the previous restart.
+One run of three_objects / 75 actions until full coverage, which the runner detects
+and stops at by itself: it cannot come before K = 450 interactions (it comes at about
+600-900), while the five kills are over by about 250. Each node is killed once, after
+the graph has gone 15 interactions past the previous restart.
 """
 import json
 import os
@@ -26,7 +27,7 @@ from rosutil import executable, spin_until  # noqa: E402
 
 ORDER = ["actor", "predictor", "motivator", "simulator", "recorder"]
 EVERY = 10  # checkpoint_every of the learning nodes
-CAP = 400
+CAP = 3000  # not reached: the run stops at full coverage
 
 
 def pids(run_dir, name):
@@ -49,8 +50,8 @@ def test_every_node_killed_in_turn_the_run_still_covers_and_the_recording_names_
     runs = tmp_path / "runs"
     runs.mkdir()
     cmd = [str(executable("intuphys_agent", "experiment")), "--runs-dir", str(runs), "--quiet", "--respawn", "1",
-           "--scene", "three_objects", "--actions", "27", "--no-stop-at-full-coverage",
-           "--max-interactions", str(CAP), "--params", str(extra), "--timeout", "150"]
+           "--scene", "three_objects", "--actions", "75", "--max-interactions", str(CAP),
+           "--params", str(extra), "--timeout", "150"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     node = Node("kill_matrix")
     status = []  # (monotonic time, interactions)
@@ -84,8 +85,8 @@ def test_every_node_killed_in_turn_the_run_still_covers_and_the_recording_names_
     assert proc.returncode == 0, out
 
     summary = json.loads((run_dir / "summary.json").read_text())
-    assert summary["outcome"] == "interaction cap" and summary["interactions"] == CAP, summary
-    assert summary["action_coverage"] == 1.0 and summary["full_coverage_at"] > 0, "full coverage in spite of it all"
+    assert summary["outcome"] == "full coverage", summary
+    assert summary["action_coverage"] == 1.0 and summary["full_coverage_at"] >= 450, summary
     assert sorted(r["node"] for r in summary["restarts"]) == sorted(ORDER), summary["restarts"]
     assert all(r["exit_code"] == -signal.SIGKILL for r in summary["restarts"])
     report = (run_dir / "report.md").read_text()
@@ -99,7 +100,7 @@ def test_every_node_killed_in_turn_the_run_still_covers_and_the_recording_names_
     assert resumed > killed_at["actor"] - 2 * EVERY, (resumed, killed_at["actor"])
     assert actor_after and min(actor_after) >= resumed, (resumed, actor_after[:5])
     # The restarted simulator continued the run's interaction ids instead of starting again at 0.
-    waits = [int(x) for x in re.findall(r"waiting for interaction (\d+)", logs["simulator"])]
+    waits = [int(x) for x in re.findall(r" N; waiting for interaction (\d+)", logs["simulator"])]  # its start lines
     assert len(waits) == 2 and waits[0] == 0 and waits[1] > killed_at["simulator"], waits
     assert "continuing the bag" in logs["recorder"]
 
