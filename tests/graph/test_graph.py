@@ -204,6 +204,7 @@ def test_predictor_killed_the_actor_detects_it_and_goes_on(ros, tmp_path):
     (["--scene", "nine_objects"], "known scenes: eight_objects, six_objects, three_objects"),
     (["--resume", "/nonexistent/run"], "is it a run folder?"),
     (["--max-interactions", "0"], "--max-interactions must be >= 1"),
+    (["--respawn", "-1"], "--respawn must be >= 0"),
 ])
 def test_experiment_refuses_bad_options_before_starting_anything(tmp_path, args, why):
     cmd = [str(executable("intuphys_agent", "experiment")), "--runs-dir", str(tmp_path), *args]
