@@ -195,11 +195,17 @@ def test_a_finished_bag_is_refused_and_appended_to_only_when_asked(graph, tmp_pa
     c.drive(2)
     stop_and_read(rec, bag, signal.SIGINT)
     again = Proc("intuphys_agent", "recorder", "-p", f"output:={bag}", log_dir=tmp_path)
-    again.popen.wait(20)
-    assert again.popen.returncode == 2 and "holds a finished recording" in again.output()
-    more = Proc("intuphys_agent", "recorder", "-p", f"output:={bag}", "-p", "append:=true", log_dir=tmp_path)
-    spin_until(c.node, lambda: "recording /clock" in more.output(), 20, "the appending recorder")
-    assert more.stop() == 0
+    more = None
+    try:
+        again.popen.wait(20)
+        assert again.popen.returncode == 2 and "holds a finished recording" in again.output()
+        more = Proc("intuphys_agent", "recorder", "-p", f"output:={bag}", "-p", "append:=true", log_dir=tmp_path)
+        spin_until(c.node, lambda: "recording /clock" in more.output(), 20, "the appending recorder")
+        assert more.stop() == 0
+    finally:  # a recorder that wrongly started must not outlive the test
+        for p in (again, more):
+            if p is not None:
+                p.stop()
     assert yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"][
         "relative_file_paths"] == ["bag_0.mcap", "bag_1.mcap"]
 
