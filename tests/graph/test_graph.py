@@ -221,6 +221,7 @@ def test_predictor_killed_the_actor_detects_it_and_goes_on(ros, tmp_path):
     (["--scene", "nine_objects"], "known scenes: eight_objects, six_objects, three_objects"),
     (["--resume", "/nonexistent/run"], "is it a run folder?"),
     (["--max-interactions", "0"], "--max-interactions must be >= 1"),
+    (["--respawn", "-1"], "--respawn must be >= 0"),
 ])
 def test_experiment_refuses_bad_options_before_starting_anything(tmp_path, args, why):
     cmd = [str(executable("intuphys_agent", "experiment")), "--runs-dir", str(tmp_path), *args]
@@ -272,3 +273,19 @@ def test_a_crashed_node_stops_the_run_and_leaves_no_process_behind(tmp_path):
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["outcome"].startswith("node died: predictor"), summary["outcome"]
     assert not processes_of(run_dir), "node processes left behind"
+
+
+def test_the_runner_killed_takes_every_node_with_it(tmp_path):
+    """SIGKILL the runner itself: each node gets SIGTERM (PR_SET_PDEATHSIG) and must stop even when
+    idle (the simulator, predictor and motivator have no timer: only a signal can wake them)."""
+    proc, run_dir = start_long_experiment(tmp_path)
+    assert len(processes_of(run_dir)) == 5
+    proc.kill()
+    proc.communicate(timeout=30)
+    deadline = time.monotonic() + 20
+    while processes_of(run_dir) and time.monotonic() < deadline:
+        time.sleep(0.5)
+    left = processes_of(run_dir)
+    for pid in left:  # ours, started by this test: do not leave them to the next one
+        os.kill(int(pid), signal.SIGKILL)
+    assert not left, "node processes outlived the killed runner"

@@ -51,6 +51,8 @@ PARAMETERS = {
                             read_only=False),
     "publish_clock": Spec(True, "publish /clock (sim time) with every scene_state; only one simulator of a graph may"),
     "gui": Spec(False, "open pybullet's GUI window (needs a display) instead of DIRECT mode"),
+    "first_interaction": Spec(0, "interaction id to wait for first (a restarted simulator continues a run's count)",
+                              Range(0, integer=True)),
 }
 REPUBLISH_PERIOD = 0.5  # [s] at most this often the state is republished after refused commands
 
@@ -62,7 +64,7 @@ class SimulatorNode(Node):
         self.frame_id = p["frame_id"]
         self.world = World(load_scene(p["scene"]), WorldConfig(
             mode=p["mode"], max_force=float(p["max_force"]), bounds=float(p["bounds"]), gui=p["gui"]))
-        self.expected_id = 0
+        self.expected_id = p["first_interaction"]
         self.republish_due = False  # refused commands since the state was last published
         self.last_published = 0.0
         self.health = NodeHealth(self, self.status)
@@ -76,7 +78,7 @@ class SimulatorNode(Node):
         w = self.world
         self.get_logger().info(
             f"scene {w.scene.name!r} ({w.num_objects} spheres), mode {w.config.mode}, "
-            f"max_force {w.config.max_force} N; waiting for interaction 0")
+            f"max_force {w.config.max_force} N; waiting for interaction {self.expected_id}")
         self.publish_state()
 
     def stamp(self) -> Time:
