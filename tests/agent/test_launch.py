@@ -131,7 +131,11 @@ MENTIONS = {
     ("use_sim_time", "true"): NODES,  # "Every node accepts use_sim_time:=true"
     ("gui", "true"): ["simulator"],
     ("initial_checkpoint", "pred.pt"): ["predictor"],
+    ("max_force", "10"): ["simulator", "actor"],  # "max_force:=10 is 10.0"
+    ("publish_clock", "false"): ["simulator"],
+    ("append", "true"): ["recorder"],
 }
+PLACEHOLDERS = {("name", "value")}  # "`-p name:=value`": the form, not an example
 REMAPS = {("__ns", "/env0")}  # `-r` rules, not parameters
 
 
@@ -153,7 +157,7 @@ def run_examples():
 
 def test_every_documented_assignment_is_one_of_the_tested_examples():
     covered = {a for _, args in launch_examples() for a in args} | {a for _, args in run_examples() for a in args}
-    covered |= {f"{k}:={v}" for k, v in MENTIONS} | {f"{k}:={v}" for k, v in REMAPS}
+    covered |= {f"{k}:={v}" for k, v in MENTIONS} | {f"{k}:={v}" for k, v in REMAPS | PLACEHOLDERS}
     found = {f"{k}:={v}" for text in docs().values() for k, v in ASSIGNMENT.findall(text)}
     assert found - covered == set(), "a documented name:=value that no test runs"
     assert len(launch_examples()) >= 4 and len(run_examples()) >= 3
