@@ -317,7 +317,7 @@ def test_a_second_launch_in_the_same_folder_gets_its_own_recording(tmp_path):
 
     outputs = [launched_params(launchshim.evaluate(AGENT_LAUNCH).process("recorder"))["output"] for _ in range(2)]
     assert outputs == ["", ""]
-    assert PARAMETERS["output"][0] == "" and "recording-<date>-<time>" in PARAMETERS["output"][1]
+    assert PARAMETERS["output"].default == "" and "recording-<date>-<time>" in PARAMETERS["output"].description
     assert not (tmp_path / "intuphys_recording").exists()
 
 

@@ -182,6 +182,9 @@ def test_ten_thousand_malformed_messages_crash_stall_and_reset_nothing(ros, tmp_
         spin_until(node, lambda: status[-1].interactions >= CAP, 120, f"the run to reach its cap of {CAP}")
         spin_for(node, 2.5)  # two more /diagnostics periods after the last message
         print(f"\nfuzz: {sum(sent.values())} messages in {flood_s:.1f} s; {during} interactions meanwhile")
+        # Every node reports on /diagnostics; the recorder refuses nothing (it keeps the evidence).
+        assert set(diag) == {"simulator", "predictor", "motivator", "actor", "recorder"}, set(diag)
+        assert int(values(diag["recorder"])["recorded /transition [count]"]) >= sent["transition"]
         for topic, receivers in RECEIVERS.items():
             for name in receivers:
                 got = int(values(diag[name]).get(f"rejected {topic} [count]", "0"))

@@ -19,12 +19,13 @@ from __future__ import annotations
 import importlib
 import pathlib
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from intuphys_sim.health import NodeHealth
 from intuphys_sim.node_utils import run_nodes
+from intuphys_sim.params import OneOf, Range, Spec, declare
 
 from .mcap_log import (CUSTOM_GAP, CUSTOM_IDS, McapWriter, new_bag_directory, qos_profile, transition_summary,
                        type_hash)
@@ -51,16 +52,19 @@ def _graph_types():
         "markers": ("visualization_msgs/msg/MarkerArray", qos.LATCHED),
         "/clock": ("rosgraph_msgs/msg/Clock", qos.CLOCK),
     }
-PARAMETERS = {  # name: (default, description); the type is the default's type
-    "output": ("", "rosbag2 directory to create (holds <name>_0.mcap and metadata.yaml), or the bag a killed "
-                   "recorder left, to continue in its next file; empty: a new runs/recording-<date>-<time>[-<n>]"),
-    "append": (False, "also continue a finished bag (one a recorder closed cleanly) in a new file of it; "
-                      "false: refuse it, so that two recordings are never mixed by accident"),
-    "topics": (GRAPH_TOPICS, "topics to record, relative ones resolved in the node's namespace"),
-    "chunk_size": (256 * 1024, "bytes of messages per MCAP chunk; a full chunk is written and flushed"),
-    "flush_period": (1.0, "also write the chunk in progress every this many seconds (0: only when full) [s]"),
-    "discovery_period": (0.5, "look for listed topics not yet recorded every this many seconds [s]"),
-    "compression": ("zstd", "chunk compression: zstd, lz4 or none"),
+PARAMETERS = {
+    "output": Spec("", "rosbag2 directory to create (holds <name>_0.mcap and metadata.yaml), or the bag a killed "
+                       "recorder left, to continue in its next file; empty: a new runs/recording-<date>-<time>[-<n>]"),
+    "append": Spec(False, "also continue a finished bag (one a recorder closed cleanly) in a new file of it; "
+                          "false: refuse it, so that two recordings are never mixed by accident"),
+    "topics": Spec(GRAPH_TOPICS, "topics to record, relative ones resolved in the node's namespace"),
+    "chunk_size": Spec(256 * 1024, "bytes of messages per MCAP chunk; a full chunk is written and flushed",
+                       Range(1, integer=True)),
+    "flush_period": Spec(1.0, "also write the chunk in progress every this many seconds (0: only when full) [s]",
+                         Range(0.0)),
+    "discovery_period": Spec(0.5, "look for listed topics not yet recorded every this many seconds [s]",
+                             Range(0.0, low_open=True)),
+    "compression": Spec("zstd", "chunk compression: zstd, lz4 or none", OneOf(("zstd", "lz4", "none"))),
 }
 
 
@@ -71,10 +75,7 @@ def _ns(duration) -> int:
 class RecorderNode(Node):
     def __init__(self):
         super().__init__("recorder")
-        p = {name: self.declare_parameter(name, default, ParameterDescriptor(description=desc)).value
-             for name, (default, desc) in PARAMETERS.items()}
-        if p["chunk_size"] <= 0 or p["discovery_period"] <= 0 or p["flush_period"] < 0:
-            raise ValueError("chunk_size and discovery_period must be > 0 and flush_period >= 0")
+        p = declare(self, PARAMETERS)
         if not p["topics"]:
             raise ValueError("topics must name at least one topic")
         self.wanted = [self.resolve_topic_name(t) for t in p["topics"]]
@@ -88,6 +89,10 @@ class RecorderNode(Node):
                 + "; ".join(self.writer.recovered or [f"{len(self.writer.previous)} finished file(s) kept"])
                 + f"; transition ids recorded so far {before[CUSTOM_IDS] or 'none'}")
         self.subs = {}
+        # It records what comes, as it comes (a rogue message too: the recording is the evidence), so
+        # it refuses nothing; /diagnostics says what it wrote.
+        self.health = NodeHealth(self, lambda: ("OK", f"recording to {self.writer.path}", {
+            f"recorded {t} [count]": n for t, n in self.writer.counts.items()}))
         steady = Clock(clock_type=ClockType.STEADY_TIME)  # timers run even when /clock stands still
         self.create_timer(p["discovery_period"], self.discover, clock=steady)
         if p["flush_period"] > 0:
@@ -97,10 +102,11 @@ class RecorderNode(Node):
         for topic in self.wanted:
             if topic in known:
                 name, offer = known[topic]
-                # Same reliability and durability as the offer, but a deep history: a latched
-                # depth-1 reader would drop samples whenever a write burst outruns this callback.
-                qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(100, offer.depth),
-                                 reliability=offer.reliability, durability=offer.durability)
+                # Same reliability and durability as the offer, but keep all (as every input of the
+                # graph, intuphys_sim.qos.INBOX): a latched depth-1 reader would drop samples whenever
+                # a burst (a flood of rogue messages on a topic, say) outruns this callback.
+                qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=offer.reliability,
+                                 durability=offer.durability)
                 self.subscribe(topic, name, qos, [offer], type_hash=type_hash(name))
         self.discover()
 
@@ -135,6 +141,7 @@ class RecorderNode(Node):
                                f"{qos.durability.name.lower()})")
 
     def on_message(self, topic, type_name, data, info) -> None:
+        self.health.rates.add("messages")
         now = self.get_clock().now().nanoseconds
         self.writer.write(topic, type_name, data, now, info.get("source_timestamp") or now)
 
