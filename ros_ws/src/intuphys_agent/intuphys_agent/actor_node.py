@@ -24,6 +24,7 @@ import math
 import time
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from intuphys_msgs.msg import AgentStatus, ForceCommand, IntrinsicReward, SceneState
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -51,6 +52,8 @@ PARAMETERS = {
                           Range(1, integer=True)),
 }
 EXIT_LINGER = 1.0  # [s] between done and exit: the last agent_status reaches its subscribers
+PEERS_WITH_SCENE = ("predictor", "motivator")  # must have the scene (their /diagnostics say) before the first command
+PEER_SCENE_TIMEOUT = 10.0  # [s] then act anyway (a peer that publishes no diagnostics)
 
 
 class Pending:
@@ -95,6 +98,18 @@ class ActorNode(Node):
         self.create_timer(0.5, self.watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.waiting_logged = False
         self.peers_seen: float | None = None  # when all peers were first seen
+        self.peers_with_scene: set[str] = set()
+        self.diag_sub = self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, 10)
+
+    def on_diagnostics(self, msg: DiagnosticArray) -> None:
+        """Which peers have the simulator's scene: only then has the simulator matched them, so the
+        first transition is not published before they listen (on a loaded machine the first one
+        was lost to that race, and the loop waited reward_timeout for its reward)."""
+        for st in msg.status:
+            name = st.name.rsplit("/", 1)[-1]
+            if name in PEERS_WITH_SCENE and st.name.endswith(f"{self.get_namespace().rstrip('/')}/{name}") \
+                    and any(kv.key == "scene" and kv.value for kv in st.values):
+                self.peers_with_scene.add(name)
 
     def on_param(self, name, value) -> None:
         if name in ("max_interactions", "stop_at_full_coverage") and self.done and self.done_at is None:
@@ -223,9 +238,15 @@ class ActorNode(Node):
                 self.get_logger().info("waiting for the simulator, predictor and motivator to appear")
                 self.waiting_logged = True
             return False
-        # Seen in this node's graph view; give the peers' own matching (simulator -> predictor)
-        # a moment before the first command, so the first transition is not lost to the race.
-        return time.monotonic() - self.peers_seen > 0.5
+        # Seen in this node's graph view; the peers' own matching (simulator -> predictor, motivator)
+        # is done once they have the latched scene_state, which their /diagnostics say.
+        waited = time.monotonic() - self.peers_seen
+        if self.peers_with_scene >= set(PEERS_WITH_SCENE) or waited > PEER_SCENE_TIMEOUT:
+            if self.diag_sub is not None:
+                self.destroy_subscription(self.diag_sub)  # not needed on the per-interaction path
+                self.diag_sub = None
+            return waited > 0.5
+        return False
 
     def act(self) -> None:
         s = self.state

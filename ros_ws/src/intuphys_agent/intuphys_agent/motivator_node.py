@@ -65,7 +65,7 @@ class MotivatorNode(Node):
     def status(self):
         m = self.motivator
         return "OK", f"{self.count} rewards published", {
-            "upper bound U": m.upper_bound, "running max of phi(loss)": m.running_max,
+            **({"scene": self.gate.scene.name} if self.gate.scene else {}), "upper bound U": m.upper_bound, "running max of phi(loss)": m.running_max,
             "outliers capped [count]": m.outliers, "losses held [count]": sum(map(len, self.held.values()))}
 
     def on_state(self, msg: SceneState) -> None:

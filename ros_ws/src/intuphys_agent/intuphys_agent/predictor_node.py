@@ -65,7 +65,7 @@ class PredictorNode(Node):
         if self.gate.scene is None:
             return "OK", "waiting for the simulator's scene_state", {}
         return "OK", f"learning {self.gate.scene.name!r}", {
-            "transitions learned": self.role.interactions, "last interaction_id": self.gate.last_id,
+            "scene": self.gate.scene.name, "transitions learned": self.role.interactions, "last interaction_id": self.gate.last_id,
             "last training loss": self.role.last_train_loss}
 
     def on_state(self, msg: SceneState) -> None:
