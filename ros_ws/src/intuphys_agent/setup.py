@@ -11,7 +11,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
-        ("share/" + package_name + "/config", glob("config/*.yaml")),
+        ("share/" + package_name + "/config", glob("config/*.yaml") + glob("config/*.json") + glob("config/*.rviz")),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
@@ -23,6 +23,7 @@ setup(
     entry_points={
         "console_scripts": [
             "recorder = intuphys_agent.recorder_node:main",
+            "foxglove = intuphys_agent.foxglove_node:main",
             "predictor = intuphys_agent.predictor_node:main",
             "motivator = intuphys_agent.motivator_node:main",
             "actor = intuphys_agent.actor_node:main",
