@@ -50,13 +50,14 @@ def in_tmp(tmp_path, monkeypatch):
 
 def node_classes():
     from intuphys_agent.actor_node import ActorNode
+    from intuphys_agent.foxglove_node import FoxgloveNode
     from intuphys_agent.motivator_node import MotivatorNode
     from intuphys_agent.predictor_node import PredictorNode
     from intuphys_agent.recorder_node import RecorderNode
     from intuphys_sim.simulator_node import SimulatorNode
 
     return {"simulator": SimulatorNode, "predictor": PredictorNode, "motivator": MotivatorNode,
-            "actor": ActorNode, "recorder": RecorderNode}
+            "actor": ActorNode, "recorder": RecorderNode, "foxglove": FoxgloveNode}
 
 
 def launched_params(process) -> dict:
@@ -339,6 +340,18 @@ def test_record_argument_is_a_launch_condition():
     assert "recorder" not in {p.executable for p in launchshim.evaluate(AGENT_LAUNCH, ["record:=false"]).processes}
     with pytest.raises(InvalidConditionExpressionError):
         launchshim.evaluate(AGENT_LAUNCH, ["record:=yes"])
+
+
+def test_foxglove_argument_adds_the_foxglove_node_only_when_true():
+    assert "foxglove" not in {p.executable for p in launchshim.evaluate(AGENT_LAUNCH).processes}
+    launch = launchshim.evaluate(AGENT_LAUNCH, ["foxglove:=true"])
+    assert {p.executable for p in launch.processes} == {*NODES, "foxglove"}
+    fox = launch.process("foxglove")
+    assert fox.node_name.lstrip("/") == "foxglove" and own_params(fox) == {}
+    # It serves on the loopback interface unless the params file says otherwise.
+    assert "host" not in launched_params(fox) and "port" not in launched_params(fox)
+    with pytest.raises(InvalidConditionExpressionError):
+        launchshim.evaluate(AGENT_LAUNCH, ["foxglove:=yes"])
 
 
 # -- the graph, started from the launch's command lines ---------------------------------------

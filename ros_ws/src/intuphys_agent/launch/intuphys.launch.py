@@ -4,13 +4,15 @@
     ros2 launch intuphys_agent intuphys.launch.py mode:=non_stationary actions:=9 seed:=3
     ros2 launch intuphys_agent intuphys.launch.py params_file:=/path/to/my_params.yaml
     ros2 launch intuphys_agent intuphys.launch.py respawn:=true
+    ros2 launch intuphys_agent intuphys.launch.py foxglove:=true
 
 Every node reads the same ROS parameter file (sections keyed by node name; the
 default is share/intuphys_agent/config/intuphys.yaml); the launch arguments
 override scene, mode, action set and seed on top of it. The launch ends when
 the actor is done (its interaction cap or full coverage): the actor exits and
 the whole launch shuts down. With respawn true, launch restarts any other node
-that dies (1 s later).
+that dies (1 s later). With foxglove true, the foxglove node serves every topic
+live at ws://127.0.0.1:8765 (open it in Foxglove, see the README).
 """
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
@@ -55,6 +57,8 @@ def generate_launch_description():
         DeclareLaunchArgument("record", default_value="true", description="start the recorder"),
         DeclareLaunchArgument("respawn", default_value="false",
                               description="restart a node other than the actor 1 s after it dies"),
+        DeclareLaunchArgument("foxglove", default_value="false",
+                              description="serve the topics live to Foxglove at ws://127.0.0.1:8765"),
         DeclareLaunchArgument(
             "params_file",
             default_value=PathJoinSubstitution([FindPackageShare("intuphys_agent"), "config", "intuphys.yaml"]),
@@ -70,6 +74,8 @@ def generate_launch_description():
         Node(package="intuphys_agent", executable="recorder", name="recorder", output="screen",
              parameters=[params_file, {"output": text("output")}],
              condition=IfCondition(LaunchConfiguration("record")), **respawn),
+        Node(package="intuphys_agent", executable="foxglove", name="foxglove", output="screen",
+             parameters=[params_file], condition=IfCondition(LaunchConfiguration("foxglove")), **respawn),
         # exit_when_done makes the actor exit (status 0) once it is done; without this the
         # other nodes would keep the launch running for ever.
         RegisterEventHandler(OnProcessExit(
