@@ -9,6 +9,7 @@ World (continuous random forces, not the training transitions).
     .venv/bin/python benchmarks/core_loop.py --scene three_objects --actions 27 --seed 0
     .venv/bin/python benchmarks/core_loop.py --selector random      # a baseline
     .venv/bin/python benchmarks/core_loop.py --set dqn.updates_per_step=3 --set predictor.hidden=64
+    .venv/bin/python benchmarks/core_loop.py --tensorboard runs/core_loop   # then tensorboard --logdir runs
 """
 from __future__ import annotations
 
@@ -26,6 +27,7 @@ import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
 from intuphys_agent.core import Agent, AgentConfig, as_batch, run_loop  # noqa: E402
+from intuphys_agent.core.tensorboard_log import RunLoopScalars  # noqa: E402
 from intuphys_sim.scenes import load_scene  # noqa: E402
 from intuphys_sim.world import World, WorldConfig  # noqa: E402
 
@@ -61,6 +63,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--eval", type=int, default=300, help="held-out pushes for the 1-frame errors")
     ap.add_argument("--extra", type=int, default=0, help="keep training this many interactions after full coverage")
     ap.add_argument("--json", type=pathlib.Path, help="also write the result here")
+    ap.add_argument("--tensorboard", type=pathlib.Path, metavar="DIR",
+                    help="TensorBoard scalars of every interaction into DIR (core/tensorboard_log.py)")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
 
@@ -85,9 +89,18 @@ def main(argv=None) -> dict:
             print(f"  {c.interactions:6d} interactions ({c.interactions / k:.2f} K): triples tried "
                   f"{c.triple_fraction():.3f}, coverage {c.action_coverage():.3f}, R {info.reward:.3f}", flush=True)
 
-    res = run_loop(world, agent, cap, True, progress)
+    scalars = RunLoopScalars(args.tensorboard, agent) if args.tensorboard else None
+
+    def step(info):
+        progress(info)
+        if scalars:
+            scalars(info)
+
+    res = run_loop(world, agent, cap, True, step)
     if args.extra:
-        run_loop(world, agent, agent.interactions + args.extra, False)
+        run_loop(world, agent, agent.interactions + args.extra, False, scalars)
+    if scalars:
+        scalars.close()
     seconds = time.perf_counter() - t0
     test = agent.predictor.loss(held_out(args.scene, args.eval, args.seed, cfg.max_force))
     test_set = agent.predictor.loss(held_out(args.scene, args.eval, args.seed, cfg.max_force, agent.actions))
