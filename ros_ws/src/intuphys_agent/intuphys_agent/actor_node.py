@@ -47,6 +47,7 @@ PARAMETERS = {
     "command_timeout": Spec(2.0, "seconds after which a command the simulator still waits on is sent again [s]",
                             SECONDS, read_only=False),
     "exit_when_done": Spec(False, "exit (status 0) once done, so `ros2 launch` can end the run"),
+    "tensorboard_dir": Spec("", "folder for the actor's TensorBoard scalars (dqn/loss, on no topic); '' = none"),
     "status_window": Spec(100, "interactions averaged in agent_status mean_loss / mean_reward",
                           Range(1, integer=True)),
 }
@@ -71,6 +72,11 @@ class ActorNode(Node):
         # One dict: the live parameters are updated in it on `ros2 param set`.
         self.params = declare(self, {**COMMON, **PARAMETERS}, on_change=self.on_param)
         self.ckpt = checkpoint_path(self.params, self.NODE_NAME)
+        self.tb = None
+        if self.params["tensorboard_dir"]:
+            from .core.tensorboard_log import writer
+
+            self.tb = writer(self.params["tensorboard_dir"])
         self.roles = RoleCache(lambda *scene: ActorRole(self.config, *scene))
         self.role: ActorRole | None = None
         if self.ckpt and self.params["resume"] and self.ckpt.is_file():
@@ -197,6 +203,10 @@ class ActorNode(Node):
         r = p.reward
         self.role.observe(p.choice, p.pos, p.vel, r.reward, nxt["position"], nxt["velocity"], r.reset)
         self.window.append((r.loss, r.reward))
+        if self.tb:
+            from .core.tensorboard_log import add
+
+            add(self.tb, "dqn/loss", self.role.last_train_loss, self.role.interactions)
         self.health.rates.add("interactions")
         cov = self.role.coverage
         if cov.full_at == self.role.interactions:
@@ -284,6 +294,8 @@ class ActorNode(Node):
     def destroy_node(self):
         if self.ckpt and self.role is not None:
             self.role.save(self.ckpt)
+        if self.tb:
+            self.tb.close()
         super().destroy_node()
 
 

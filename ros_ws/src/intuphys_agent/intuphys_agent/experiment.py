@@ -10,7 +10,8 @@ on one executor with `--composed`; shows interactions, coverage, loss and
 interactions per second; stops every process at full coverage, at the cap, on
 Ctrl-C or when a node dies; and writes `runs/<scene>__<actions>__<seed>__<time>/`:
 params.yaml (the ROS parameters used), checkpoints/, the rosbag2/MCAP recording,
-metrics.csv, coverage.png, loss.png and report.md.
+metrics.csv, coverage.png, loss.png, report.md and tensorboard/ (`tensorboard --logdir runs`).
+With `--foxglove` the foxglove node serves every topic live (the runner prints its address).
 """
 from __future__ import annotations
 
@@ -47,6 +48,8 @@ def parse_args(argv=None):
     ap.add_argument("--no-record", action="store_true", help="do not start the recorder")
     ap.add_argument("--timeout", type=float, default=0.0, help="wall-clock limit [s] (0: none)")
     ap.add_argument("--quiet", action="store_true", help="no live progress line")
+    ap.add_argument("--foxglove", action="store_true",
+                    help="also start the foxglove node: the topics live at ws://127.0.0.1:8765")
     return ap.parse_args(argv)
 
 
@@ -62,6 +65,8 @@ def node_params(args, run_dir: pathlib.Path, recording: pathlib.Path) -> dict:
                   "stop_at_full_coverage": not args.no_stop_at_full_coverage},
         "recorder": {"output": str(recording)},
     }
+    # The actor's own writer: dqn/loss is on no topic the runner could read.
+    params["actor"]["tensorboard_dir"] = str(run_dir / "tensorboard" / "actor")
     if args.params:
         extra = yaml.safe_load(args.params.read_text()) or {}
         for node, section in extra.items():
@@ -145,6 +150,40 @@ class Monitor:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             self.rclpy.spin_once(self.node, timeout_sec=max(0.0, end - time.monotonic()))
+
+
+class TensorBoardLog:
+    """What the Monitor has received, as TensorBoard scalars in <run_dir>/tensorboard (the
+    tags of core/tensorboard_log.py; step = interaction count), written as it comes in."""
+
+    def __init__(self, log_dir: pathlib.Path):
+        from .core import tensorboard_log
+
+        self.tb = tensorboard_log
+        self.w = tensorboard_log.writer(log_dir)
+        self.rate = tensorboard_log.Rate()
+        self.seen_status = self.seen_losses = 0
+
+    def update(self, monitor: Monitor) -> None:
+        add = self.tb.add
+        for t, s in monitor.status[self.seen_status:]:
+            n = s.interactions
+            add(self.w, "coverage/action_coverage", s.action_coverage, n)
+            add(self.w, "coverage/triples_tried", s.triples_tried, n)
+            add(self.w, "loss/mean_prediction", s.mean_loss, n)
+            add(self.w, "reward/mean", s.mean_reward, n)
+            add(self.w, "reward/intrinsic", s.last_reward, n)
+            self.rate(self.w, n, t)
+        self.seen_status = len(monitor.status)
+        # Interaction ids count from 0: id + 1 is the interaction count agent_status gives.
+        for i, loss, pos, vel in monitor.losses[self.seen_losses:]:
+            add(self.w, "loss/prediction", loss, i + 1)
+            add(self.w, "error/position", pos, i + 1)
+            add(self.w, "error/velocity", vel, i + 1)
+        self.seen_losses = len(monitor.losses)
+
+    def close(self) -> None:
+        self.w.close()
 
 
 def progress_line(status, t0: float, n0: int) -> str:
@@ -292,9 +331,14 @@ def main(argv=None):
     # runner can stop the nodes in order and still write the run folder.
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     monitor = Monitor()
+    tensorboard = TensorBoardLog(run_dir / "tensorboard")
     print(f"experiment: {args.scene}, {args.actions} actions, {args.mode}, seed {args.seed}; "
           f"{'composed' if args.composed else 'separate processes'}; run folder {run_dir}", flush=True)
     graph = Graph(run_dir, params_file, args.composed, not args.no_record)
+    if args.foxglove:
+        graph.start("foxglove", graph.exe("intuphys_agent", "foxglove"), None, None, params_file)
+        fox = params.get("foxglove", {}).get("ros__parameters", {})
+        print(f"Foxglove: ws://{fox.get('host', '127.0.0.1')}:{fox.get('port', 8765)}", flush=True)
     t_start = time.time()
     outcome = "stopped"
 
@@ -306,6 +350,7 @@ def main(argv=None):
         n0, t0 = None, None
         while True:
             monitor.spin(0.5)
+            tensorboard.update(monitor)
             dead = graph.dead()
             if dead:
                 outcome = f"node died: {', '.join(dead)} (see {run_dir / 'logs'})"
@@ -333,6 +378,8 @@ def main(argv=None):
         graph.stop()
         if rclpy.ok():
             monitor.spin(0.2)
+        tensorboard.update(monitor)
+        tensorboard.close()
         summary = write_outputs(run_dir, args, monitor, time.time() - t_start, outcome)
         monitor.node.destroy_node()
         rclpy.shutdown()
