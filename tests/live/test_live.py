@@ -196,3 +196,41 @@ def test_the_rviz_config_shows_the_markers_in_the_world_frame():
     assert markers["Reliability Policy"] == "Reliable" and markers["Durability Policy"] == "Transient Local"
     named = {d["Topic"]["Value"] for d in manager["Displays"] if isinstance(d.get("Topic"), dict)}
     assert named <= GRAPH_TOPICS
+
+
+def test_a_late_client_gets_the_current_latched_scene_at_once(ros, tmp_path):
+    """The SDK keeps no history: without the node's resend, a client that subscribes after the
+    last scene_state would see no scene until the next push (in a paused graph, never)."""
+    from intuphys_msgs.msg import SceneState
+    from intuphys_sim.qos import LATCHED
+    from rclpy.node import Node
+    from rclpy.serialization import deserialize_message
+    from rosutil import Proc, spin_until
+
+    port = free_port()
+    fox = Proc("intuphys_agent", "foxglove", "-p", f"port:={port}", log_dir=tmp_path)
+    node = Node("latched_publisher")
+    try:
+        pub = node.create_publisher(SceneState, "scene_state", LATCHED)
+        spin_until(node, lambda: pub.get_subscription_count() > 0, 20, "the foxglove node's reader")
+        msg = SceneState(interaction_id=7)
+        pub.publish(msg)
+        time.sleep(1.0)  # published and delivered well before any client subscribes
+
+        async def first_scene():
+            async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"]) as ws:
+                ids = {}
+                while True:
+                    frame = await asyncio.wait_for(ws.recv(), 2.0)
+                    if isinstance(frame, str) and json.loads(frame)["op"] == "advertise":
+                        ids = {c["topic"]: c["id"] for c in json.loads(frame)["channels"]}
+                        await ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                            {"id": 1, "channelId": ids["/scene_state"]}]}))
+                    elif isinstance(frame, bytes) and frame[0] == 0x01:
+                        return bytes(frame[13:])
+
+        # Compared decoded: CDR alignment padding is not the same bytes from every serializer.
+        assert deserialize_message(asyncio.run(first_scene()), SceneState) == msg
+    finally:
+        node.destroy_node()
+        assert fox.stop() == 0, fox.output()
