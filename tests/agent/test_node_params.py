@@ -122,7 +122,7 @@ def test_launch_file_is_in_launch_ros_form_and_names_installed_executables():
     nodes = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "id", "") == "Node"]
     execs = {(kw.value.value if isinstance(kw.value, ast.Constant) else None)
              for n in nodes for kw in n.keywords if kw.arg == "executable"}
-    assert execs == {"simulator", "predictor", "motivator", "actor", "recorder"}
+    assert execs == {"simulator", "predictor", "motivator", "actor", "recorder", "foxglove"}
     for n in nodes:
         kws = {kw.arg: kw.value for kw in n.keywords}
         pkg, exe, name = kws["package"].value, kws["executable"].value, kws["name"].value
@@ -163,7 +163,7 @@ def test_every_parameter_has_its_range_or_choices_in_its_descriptor():
         assert "'silu'" in node.describe_parameter("dqn.activation").additional_constraints
         assert "'75'" in node.describe_parameter("action_set").additional_constraints
         # Numbers and names: every one has a range or choices, or is free text on purpose.
-        free = {"scene", "checkpoint_dir"}
+        free = {"scene", "checkpoint_dir", "tensorboard_dir"}
         for name in node._parameters:
             d = node.describe_parameter(name)
             if name == "use_sim_time" or isinstance(node.get_parameter(name).value, bool) or name in free:

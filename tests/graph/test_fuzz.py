@@ -191,6 +191,8 @@ def test_ten_thousand_malformed_messages_crash_stall_and_reset_nothing(ros, tmp_
                 print(f"  {name:9s} {topic:16s} refused {got} of {sent[topic]}")
                 if name == "motivator" and topic == "prediction_loss":
                     got += int(values(diag[name])["losses held [count]"])  # still waiting for a transition
+                if topic == "transition":
+                    got += int(values(diag[name])["transitions held [count]"])  # still waiting for a state
                 if name == "simulator":
                     # A command the actor sent again (it logs each) is refused as stale if the first
                     # one was only late, not lost.

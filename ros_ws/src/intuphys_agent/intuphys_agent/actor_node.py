@@ -35,6 +35,7 @@ from intuphys_sim.health import NodeHealth
 from intuphys_sim.params import Range, Spec, declare
 from intuphys_sim.qos import COMMANDS, INBOX, LATCHED_INBOX, STREAM
 
+from .core import tensorboard_log
 from .core.roles import ActorRole, RoleCache
 from .node_common import COMMON, checkpoint_path, declare_agent_config, run
 
@@ -77,9 +78,7 @@ class ActorNode(Node):
         self.ckpt = checkpoint_path(self.params, self.NODE_NAME)
         self.tb = None
         if self.params["tensorboard_dir"]:
-            from .core.tensorboard_log import writer
-
-            self.tb = writer(self.params["tensorboard_dir"])
+            self.tb = tensorboard_log.writer(self.params["tensorboard_dir"])
         self.roles = RoleCache(lambda *scene: ActorRole(self.config, *scene))
         self.role: ActorRole | None = None
         if self.ckpt and self.params["resume"] and self.ckpt.is_file():
@@ -133,11 +132,9 @@ class ActorNode(Node):
 
     # -- callbacks ------------------------------------------------------------------------
     def on_state(self, msg: SceneState) -> None:
-        objects = arrays(msg.objects)
-        problem = v.check_scene_state(msg.scene, msg.mode, msg.max_force, objects, [o.id for o in msg.objects])
+        problem, scene, objects = v.read_scene_state(msg, arrays)
         if problem:
             return self.health.reject("scene_state", *problem)
-        scene = v.SceneRef.of(msg.scene, objects)
         if not scene.same(self.scene):
             if self.scene is not None:
                 self.get_logger().warning(f"the simulator now serves scene {msg.scene!r}; following it")
@@ -219,9 +216,7 @@ class ActorNode(Node):
         self.role.observe(p.choice, p.pos, p.vel, r.reward, nxt["position"], nxt["velocity"], r.reset)
         self.window.append((r.loss, r.reward))
         if self.tb:
-            from .core.tensorboard_log import add
-
-            add(self.tb, "dqn/loss", self.role.last_train_loss, self.role.interactions)
+            tensorboard_log.add(self.tb, "dqn/loss", self.role.last_train_loss, self.role.interactions)
         self.health.rates.add("interactions")
         cov = self.role.coverage
         if cov.full_at == self.role.interactions:

@@ -23,35 +23,18 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 
 from intuphys_sim.params import Range, Spec, declare
+from intuphys_sim.qos import graph_topics
 
 from .mcap_log import message_definition
 from .node_common import run
 
-TOPICS = ["scene_state", "force_command", "transition", "prediction_loss", "intrinsic_reward",
-          "agent_status", "markers", "/clock", "/diagnostics"]
+TOPICS = list(graph_topics())
 PARAMETERS = {
     "host": Spec("127.0.0.1", "interface the WebSocket server binds (0.0.0.0 exposes the graph to the network)"),
     "port": Spec(8765, "WebSocket port (0: any free port, logged at start)", Range(0, 65535, integer=True)),
     "topics": Spec(TOPICS, "topics to serve, relative ones resolved in the node's namespace"),
 }
 RESEND_PERIOD = 0.1  # [s] a late subscriber to a latched topic waits at most this for its current value
-
-
-def _types():
-    """Type and publisher offer of each topic the graph has (intuphys_sim.qos, as the recorder)."""
-    from intuphys_sim import qos
-
-    return {
-        "/scene_state": ("intuphys_msgs/msg/SceneState", qos.LATCHED),
-        "/force_command": ("intuphys_msgs/msg/ForceCommand", qos.COMMANDS),
-        "/transition": ("intuphys_msgs/msg/Transition", qos.STREAM),
-        "/prediction_loss": ("intuphys_msgs/msg/PredictionLoss", qos.STREAM),
-        "/intrinsic_reward": ("intuphys_msgs/msg/IntrinsicReward", qos.STREAM),
-        "/agent_status": ("intuphys_msgs/msg/AgentStatus", qos.STREAM),
-        "/markers": ("visualization_msgs/msg/MarkerArray", qos.LATCHED),
-        "/clock": ("rosgraph_msgs/msg/Clock", qos.CLOCK),
-        "/diagnostics": ("diagnostic_msgs/msg/DiagnosticArray", qos.STREAM),
-    }
 
 
 class _Listener:
@@ -79,7 +62,7 @@ class FoxgloveNode(Node):
         import foxglove
 
         p = declare(self, PARAMETERS)
-        known = _types()
+        known = {self.resolve_topic_name(t): v for t, v in graph_topics().items()}
         wanted = [self.resolve_topic_name(t) for t in p["topics"]]
         unknown = [t for t in wanted if t not in known]
         if unknown:

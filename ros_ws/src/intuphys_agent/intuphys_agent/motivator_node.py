@@ -66,14 +66,14 @@ class MotivatorNode(Node):
         m = self.motivator
         return "OK", f"{self.count} rewards published", {
             **({"scene": self.gate.scene.name} if self.gate.scene else {}), "upper bound U": m.upper_bound, "running max of phi(loss)": m.running_max,
-            "outliers capped [count]": m.outliers, "losses held [count]": sum(map(len, self.held.values()))}
+            "outliers capped [count]": m.outliers, "losses held [count]": sum(map(len, self.held.values())),
+            "transitions held [count]": self.gate.holding}
 
     def on_state(self, msg: SceneState) -> None:
-        objects = arrays(msg.objects)
-        problem = v.check_scene_state(msg.scene, msg.mode, msg.max_force, objects, [o.id for o in msg.objects])
+        problem, scene, objects = v.read_scene_state(msg, arrays)
         if problem:
             return self.health.reject("scene_state", *problem)
-        if self.gate.on_state(v.SceneRef.of(msg.scene, objects), msg.interaction_id, msg.max_force):
+        if self.gate.on_state(scene, msg.interaction_id, msg.max_force):
             # Another scene or a restarted simulator: its ids start again, the old ones mean nothing.
             for old_id, losses in self.held.items():
                 for _ in losses:
@@ -82,9 +82,14 @@ class MotivatorNode(Node):
             self.commands.clear()
             self.answered.clear()
             self.held.clear()
+        for verdict in self.gate.release(arrays):
+            self.take(*verdict)
 
     def on_transition(self, msg: Transition) -> None:
-        problem, _, _ = self.gate.check(msg, arrays)
+        for verdict in self.gate.offer(msg, arrays):
+            self.take(*verdict)
+
+    def take(self, msg: Transition, problem, _before, _after) -> None:
         if problem:
             return self.health.reject("transition", *problem)
         c = msg.command

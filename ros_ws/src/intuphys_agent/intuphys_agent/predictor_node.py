@@ -11,12 +11,11 @@ transition is taken only if it fits that scene (object count, spheres, finite
 values in range, force within max_force, focus and relation valid) and is the
 interaction the simulator is running (not older than its state, not a repeat).
 Anything else is refused and counted (intuphys_sim.health), so no message can
-crash the node or make it discard what it learned. Transitions that arrive
-before the first scene_state wait for it (a few at most).
+crash the node or make it discard what it learned. A transition ahead of the
+latest scene_state this node has seen waits for it (a few at most).
 """
 from __future__ import annotations
 
-import collections
 import pathlib
 
 from intuphys_msgs.msg import PredictionLoss, SceneState, Transition
@@ -30,9 +29,6 @@ from intuphys_sim.qos import INBOX, LATCHED_INBOX, STREAM
 
 from .core.roles import PredictorRole, RoleCache
 from .node_common import checkpoint_path, declare_agent_config, declare_common, run
-
-EARLY_TRANSITIONS = 16  # held until the first scene_state says which scene they belong to
-
 
 class PredictorNode(Node):
     NODE_NAME = "predictor"
@@ -54,7 +50,6 @@ class PredictorNode(Node):
                 self.get_logger().info(f"resumed from {path} ({self.role.interactions} transitions learned)")
                 break
         self.gate = v.TransitionGate()
-        self.early = collections.deque(maxlen=EARLY_TRANSITIONS)
         self.health = NodeHealth(self, self.status)
         # Subscriptions first: once this node's publisher is visible, it already listens.
         self.create_subscription(SceneState, "scene_state", self.on_state, LATCHED_INBOX)
@@ -66,30 +61,26 @@ class PredictorNode(Node):
             return "OK", "waiting for the simulator's scene_state", {}
         return "OK", f"learning {self.gate.scene.name!r}", {
             "scene": self.gate.scene.name, "transitions learned": self.role.interactions, "last interaction_id": self.gate.last_id,
-            "last training loss": self.role.last_train_loss}
+            "last training loss": self.role.last_train_loss, "transitions held [count]": self.gate.holding}
 
     def on_state(self, msg: SceneState) -> None:
-        objects = arrays(msg.objects)
-        problem = v.check_scene_state(msg.scene, msg.mode, msg.max_force, objects, [o.id for o in msg.objects])
+        problem, scene, objects = v.read_scene_state(msg, arrays)
         if problem:
             return self.health.reject("scene_state", *problem)
-        scene = v.SceneRef.of(msg.scene, objects)
         other_scene = not scene.same(self.gate.scene)
         self.gate.on_state(scene, msg.interaction_id, msg.max_force)
         if other_scene:
             self.role, new = self.roles.get(scene.initial_position, scene.radius, scene.mass)
             self.get_logger().info(f"{'predictor' if new else 'back to the predictor'} for scene {msg.scene!r} "
                                    f"({scene.num_objects} spheres, {self.role.interactions} transitions learned)")
-        while self.early:
-            self.on_transition(self.early.popleft())
+        for verdict in self.gate.release(arrays):
+            self.learn(*verdict)
 
     def on_transition(self, msg: Transition) -> None:
-        if self.gate.scene is None:
-            if len(self.early) == self.early.maxlen:
-                self.health.reject("transition", "no scene yet", "held transitions full before the first scene_state")
-            self.early.append(msg)
-            return
-        problem, b, a = self.gate.check(msg, arrays)
+        for verdict in self.gate.offer(msg, arrays):
+            self.learn(*verdict)
+
+    def learn(self, msg: Transition, problem, b, a) -> None:
         if problem:
             return self.health.reject("transition", *problem)
         c = msg.command

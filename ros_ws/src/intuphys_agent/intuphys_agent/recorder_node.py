@@ -26,6 +26,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from intuphys_sim.health import NodeHealth
 from intuphys_sim.node_utils import run_nodes
 from intuphys_sim.params import OneOf, Range, Spec, declare
+from intuphys_sim.qos import graph_topics
 
 from .mcap_log import (CUSTOM_GAP, CUSTOM_IDS, McapWriter, new_bag_directory, qos_profile, transition_summary,
                        type_hash)
@@ -34,24 +35,6 @@ GRAPH_TOPICS = ["scene_state", "force_command", "transition", "prediction_loss",
                 "agent_status", "markers", "/clock"]
 
 
-def _graph_types():
-    """The graph's own topics: their types and the QoS their publishers offer (intuphys_sim.qos).
-
-    These are subscribed at start, before any publisher exists, so not even the first
-    message of a node that starts right after the recorder is missed (waiting for
-    discovery would race the actor's first command)."""
-    from intuphys_sim import qos
-
-    return {
-        "scene_state": ("intuphys_msgs/msg/SceneState", qos.LATCHED),
-        "force_command": ("intuphys_msgs/msg/ForceCommand", qos.COMMANDS),
-        "transition": ("intuphys_msgs/msg/Transition", qos.STREAM),
-        "prediction_loss": ("intuphys_msgs/msg/PredictionLoss", qos.STREAM),
-        "intrinsic_reward": ("intuphys_msgs/msg/IntrinsicReward", qos.STREAM),
-        "agent_status": ("intuphys_msgs/msg/AgentStatus", qos.STREAM),
-        "markers": ("visualization_msgs/msg/MarkerArray", qos.LATCHED),
-        "/clock": ("rosgraph_msgs/msg/Clock", qos.CLOCK),
-    }
 PARAMETERS = {
     "output": Spec("", "rosbag2 directory to create (holds <name>_0.mcap and metadata.yaml), or the bag a killed "
                        "recorder left, to continue in its next file; empty: a new runs/recording-<date>-<time>[-<n>]"),
@@ -98,7 +81,10 @@ class RecorderNode(Node):
         if p["flush_period"] > 0:
             self.create_timer(p["flush_period"], self.writer.flush, clock=steady)
         self.get_logger().info(f"recording {', '.join(self.wanted)} to {self.writer.path}")
-        known = {self.resolve_topic_name(t): v for t, v in _graph_types().items()}
+        # The graph's own topics are subscribed at start, before any publisher exists, so not even the
+        # first message of a node that starts right after the recorder is missed (waiting for
+        # discovery would race the actor's first command).
+        known = {self.resolve_topic_name(t): v for t, v in graph_topics().items()}
         for topic in self.wanted:
             if topic in known:
                 name, offer = known[topic]

@@ -32,3 +32,19 @@ INBOX = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy
 LATCHED_INBOX = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
 CLOCK = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def graph_topics() -> dict[str, tuple[str, QoSProfile]]:
+    """Each topic of the graph (relative names resolve in a node's namespace): its type and the QoS
+    its publishers offer. The recorder and the live view subscribe from this one table."""
+    return {
+        "scene_state": ("intuphys_msgs/msg/SceneState", LATCHED),
+        "force_command": ("intuphys_msgs/msg/ForceCommand", COMMANDS),
+        "transition": ("intuphys_msgs/msg/Transition", STREAM),
+        "prediction_loss": ("intuphys_msgs/msg/PredictionLoss", STREAM),
+        "intrinsic_reward": ("intuphys_msgs/msg/IntrinsicReward", STREAM),
+        "agent_status": ("intuphys_msgs/msg/AgentStatus", STREAM),
+        "markers": ("visualization_msgs/msg/MarkerArray", LATCHED),
+        "/clock": ("rosgraph_msgs/msg/Clock", CLOCK),
+        "/diagnostics": ("diagnostic_msgs/msg/DiagnosticArray", STREAM),
+    }

@@ -83,6 +83,13 @@ def check_scene_state(scene: str, mode: str, max_force: float, objects: dict, id
     return check_objects(objects, ids, what="scene_state")
 
 
+def read_scene_state(msg, arrays) -> tuple[Problem, SceneRef | None, dict]:
+    """(problem, scene, arrays of its objects) of a scene_state message (any object with its fields)."""
+    objects = arrays(msg.objects)
+    problem = check_scene_state(msg.scene, msg.mode, msg.max_force, objects, [o.id for o in msg.objects])
+    return problem, (None if problem else SceneRef.of(msg.scene, objects)), objects
+
+
 def check_choice(focus: int, relation: int, num_objects: int) -> Problem:
     if not 0 <= focus < num_objects:
         return "bad focus", f"focus {focus} is not an object index 0..{num_objects - 1}"
@@ -104,15 +111,22 @@ class TransitionGate:
     of the interaction it runs, each once. Shared by the predictor and the motivator.
 
     `on_state` takes each (already checked) scene_state and returns True when the
-    interaction ids start again (another scene, or a restarted simulator); `scene`
-    then tells which. `check` returns the problem of a transition (any object with the
-    message's fields) and the arrays of its before and after states."""
+    interaction ids start again (another scene, or a restarted simulator). `offer` takes a
+    transition (any object with the message's fields) and `release` is called after each
+    state; both return the verdicts now due: (message, problem or None, before, after
+    arrays). A transition ahead of the latest state this node has seen is held, not refused:
+    its scene_state can still be queued behind others (a flood of bad states delayed the real
+    one by seconds, and its transition came first). At most HOLD are held; past that the one
+    farthest ahead is refused, so a flood of far-future ids cannot push a real one out."""
+
+    HOLD = 16
 
     def __init__(self):
         self.scene: SceneRef | None = None
         self.state_id: int | None = None
         self.max_force = 0.0
         self.last_id: int | None = None  # interaction id of the last transition taken
+        self.held: dict[int, list] = {}  # interaction id -> transitions waiting for their state
 
     def on_state(self, scene: SceneRef, interaction_id: int, max_force: float) -> bool:
         restarted = not scene.same(self.scene) or (self.state_id is not None and interaction_id < self.state_id)
@@ -121,29 +135,59 @@ class TransitionGate:
         self.scene, self.state_id, self.max_force = scene, interaction_id, max_force
         return restarted
 
-    def check(self, msg, arrays) -> tuple[Problem, dict | None, dict | None]:
+    def _malformed(self, msg, arrays):
+        """What is wrong with a transition whatever the timing, and its arrays."""
         c = msg.command
-        if self.scene is None:
-            return ("no scene yet", "no scene_state came yet"), None, None
         if c.interaction_id != msg.interaction_id:
             return ("bad field", f"command.interaction_id {c.interaction_id} != interaction_id "
                                  f"{msg.interaction_id}"), None, None
-        if self.last_id is not None and msg.interaction_id <= self.last_id:
-            return ("stale interaction_id", f"interaction {msg.interaction_id} is not after the last one taken, "
-                                            f"{self.last_id}"), None, None
-        # Transition k comes between scene_state k and k+1, in either order with the latter.
-        if not self.state_id - 1 <= msg.interaction_id <= self.state_id:
-            return ("not running", f"interaction {msg.interaction_id} is not the one the simulator runs "
-                                   f"(its state expects {self.state_id})"), None, None
         b, a = arrays(msg.before), arrays(msg.after)
         force = np.array((c.force.x, c.force.y, c.force.z), dtype=np.float64)
-        problem = (check_objects(b, [o.id for o in msg.before], self.scene, "before")
-                   or check_objects(a, [o.id for o in msg.after], self.scene, "after")
-                   or check_choice(c.focus, c.relation, self.scene.num_objects)
-                   or check_force(force, self.max_force))
+        return (check_objects(b, [o.id for o in msg.before], self.scene, "before")
+                or check_objects(a, [o.id for o in msg.after], self.scene, "after")
+                or check_choice(c.focus, c.relation, self.scene.num_objects)
+                or check_force(force, self.max_force)), b, a
+
+    def _take(self, msg, arrays) -> tuple:
+        problem, b, a = self._malformed(msg, arrays)
+        k = msg.interaction_id
+        if problem is None and self.last_id is not None and k <= self.last_id:
+            problem = "stale interaction_id", f"interaction {k} is not after the last one taken, {self.last_id}"
+        # Transition k comes between scene_state k and k+1, in either order with the latter.
+        if problem is None and k < self.state_id - 1:
+            problem = "not running", f"interaction {k} is older than the one the simulator runs ({self.state_id})"
         if problem is None:
-            self.last_id = msg.interaction_id
-        return problem, b, a
+            self.last_id = k
+        return (msg, problem, b, a) if problem is None else (msg, problem, None, None)
+
+    def _hold(self, msg) -> list:
+        self.held.setdefault(msg.interaction_id, []).append(msg)
+        if sum(map(len, self.held.values())) <= self.HOLD:
+            return []
+        far = max(self.held)
+        out = self.held[far].pop()
+        if not self.held[far]:
+            del self.held[far]
+        return [(out, ("not running", f"interaction {out.interaction_id} is ahead of every state of the simulator "
+                                      f"(it expects {self.state_id})"), None, None)]
+
+    def offer(self, msg, arrays) -> list:
+        if self.scene is None:
+            return self._hold(msg)
+        if msg.interaction_id > self.state_id:
+            problem, _, _ = self._malformed(msg, arrays)
+            return [(msg, problem, None, None)] if problem else self._hold(msg)
+        return [self._take(msg, arrays)]
+
+    def release(self, arrays) -> list:
+        if self.scene is None:
+            return []
+        ready = sorted(k for k in self.held if k <= self.state_id)
+        return [self._take(m, arrays) for k in ready for m in self.held.pop(k)]
+
+    @property
+    def holding(self) -> int:
+        return sum(map(len, self.held.values()))
 
 
 def check_interaction_id(got: int, expected: int) -> Problem:
