@@ -214,3 +214,15 @@ def test_ten_thousand_malformed_messages_crash_stall_and_reset_nothing(ros, tmp_
         node.destroy_node()
         for name in ("actor", "motivator", "predictor", "simulator", "recorder"):
             procs[name].stop()
+    # What the actor learned from holds only real rewards (a NaN or 2.0 taken would be in its buffer
+    # and its Q): its checkpoint, written on the way out.
+    import numpy as np
+    import torch
+
+    from intuphys_agent.core.roles import ActorRole
+
+    actor = ActorRole.load(tmp_path / "ckpt" / "actor.pt")
+    buf = actor.buffer
+    rewards = np.concatenate([buf.reward[o, :buf.sizes[o]] for o in range(len(buf.sizes))])
+    assert len(rewards) == CAP and np.all(np.isfinite(rewards)) and rewards.min() >= 0 and rewards.max() <= 1
+    assert all(torch.isfinite(p).all() for p in actor.learner.net.parameters())
