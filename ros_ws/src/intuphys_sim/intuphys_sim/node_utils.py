@@ -35,6 +35,12 @@ def run_nodes(factories, name: str, args=None, errors: tuple = ()) -> None:
     from rclpy.exceptions import ParameterException
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
+    # rclpy's handlers (installed by init) shut the context down, which wakes the executor, and then
+    # call the handler that was there before. A no-op here: Python's default SIGINT handler would
+    # also raise KeyboardInterrupt at whatever line a callback was on, which can leave the shutdown
+    # half done (the likely cause of a motivator that did not stop within 15 s of SIGINT, seen once).
+    signal.signal(signal.SIGINT, lambda *_: None)
+    signal.signal(signal.SIGTERM, lambda *_: None)
     rclpy.init(args=args)
     executor = SingleThreadedExecutor()
     nodes = []
