@@ -9,6 +9,7 @@ import pytest
 import yaml
 
 rclpy = pytest.importorskip("rclpy")
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from intuphys_msgs.msg import ForceCommand, SceneState, Transition  # noqa: E402
 from mcap.records import Message  # noqa: E402
 from mcap.stream_reader import StreamReader  # noqa: E402
@@ -53,6 +54,8 @@ class Client:
         self.node.create_subscription(SceneState, "scene_state", self.states.append, LATCHED)
         self.node.create_subscription(Transition, "transition", self.transitions.append, 100)
         self.pub = self.node.create_publisher(ForceCommand, "force_command", 10)
+        self.recorded = set()  # topics the recorder's /diagnostics say it has recorded
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, 10)
 
     def wait_ready(self, rec):
         n = self.node
@@ -62,7 +65,17 @@ class Client:
                    20, "the simulator and the recorder's subscriptions")
         spin_until(n, lambda: "recording /clock" in rec.output() and "recording /force_command" in rec.output(),
                    10, "the recorder's log of its subscriptions")
-        time.sleep(0.3)  # let the simulator's publishers match the recorder's subscriptions too
+        # The simulator's latched state is depth 1: driving before its publisher has matched the
+        # recorder would replace the first state before the recorder got it (a sleep of 0.3 s was
+        # not always enough). The recorder's /diagnostics say when it has it.
+        spin_until(n, lambda: {"/scene_state", "/markers"} <= self.recorded, 20,
+                   "the recorder's /diagnostics: the latched first state recorded")
+
+    def on_diagnostics(self, msg):
+        for st in msg.status:
+            if st.name.endswith("/recorder"):
+                self.recorded = {kv.key.split()[1] for kv in st.values
+                                 if kv.key.startswith("recorded ") and int(kv.value) > 0}
 
     def drive(self, count):
         for k in range(count):
