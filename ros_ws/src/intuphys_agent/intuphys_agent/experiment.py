@@ -175,19 +175,59 @@ class Monitor:
         from intuphys_msgs.msg import SceneState, Transition
         from intuphys_sim.qos import LATCHED, STREAM
 
+        from intuphys_sim import validation as v
+
+        self.v = v
         self.node = Node("experiment_monitor")
         self.status = []  # (wall time, AgentStatus)
         self.losses = []  # (interaction_id, loss, position_error, velocity_error)
+        self.rejected = 0  # messages refused (malformed: they must not stop the run or set its ids)
         self.next_interaction = 0  # no id below this one may be used again (a restarted simulator's first)
-        self.node.create_subscription(AgentStatus, "agent_status", lambda m: self.status.append((time.time(), m)), 100)
-        self.node.create_subscription(
-            PredictionLoss, "prediction_loss",
-            lambda m: self.losses.append((m.interaction_id, m.loss, m.position_error, m.velocity_error)), 100)
-        self.node.create_subscription(SceneState, "scene_state", lambda m: self.seen(m.interaction_id), LATCHED)
-        self.node.create_subscription(Transition, "transition", lambda m: self.seen(m.interaction_id + 1), STREAM)
+        # The same gate as the predictor's: a rogue transition with id 10^15 would otherwise become
+        # the first id of a respawned simulator.
+        self.gate = v.TransitionGate()
+        self.node.create_subscription(AgentStatus, "agent_status", self.on_status, 100)
+        self.node.create_subscription(PredictionLoss, "prediction_loss", self.on_loss, 100)
+        self.node.create_subscription(SceneState, "scene_state", self.on_state, LATCHED)
+        self.node.create_subscription(Transition, "transition", self.on_transition, STREAM)
 
-    def seen(self, next_id: int) -> None:
-        self.next_interaction = max(self.next_interaction, next_id)
+    def on_status(self, m) -> None:
+        v = self.v
+        if (v.check_unit(coverage=m.action_coverage, triples=m.triples_tried, mean_reward=m.mean_reward,
+                         last_reward=m.last_reward) or v.check_nonnegative(mean_loss=m.mean_loss)
+                or m.full_coverage_at > m.interactions or not 2 <= m.num_objects <= v.MAX_OBJECTS):
+            self.rejected += 1
+            return
+        self.status.append((time.time(), m))
+
+    def on_loss(self, m) -> None:
+        if self.v.check_nonnegative(loss=m.loss, position_error=m.position_error, velocity_error=m.velocity_error):
+            self.rejected += 1
+            return
+        self.losses.append((m.interaction_id, m.loss, m.position_error, m.velocity_error))
+
+    def on_state(self, m) -> None:
+        from intuphys_sim.conversions import arrays
+
+        problem, scene, _ = self.v.read_scene_state(m, arrays)
+        if problem:
+            self.rejected += 1
+            return
+        self.gate.on_state(scene, m.interaction_id, m.max_force)
+        self.next_interaction = max(self.next_interaction, m.interaction_id)
+        self.on_verdicts(self.gate.release(arrays))
+
+    def on_transition(self, m) -> None:
+        from intuphys_sim.conversions import arrays
+
+        self.on_verdicts(self.gate.offer(m, arrays))
+
+    def on_verdicts(self, verdicts) -> None:
+        for msg, problem, _, _ in verdicts:
+            if problem:
+                self.rejected += 1
+            else:
+                self.next_interaction = max(self.next_interaction, msg.interaction_id + 1)
 
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -393,10 +433,14 @@ def main(argv=None):
     t_start = time.time()
     outcome = "stopped"
 
-    def on_term(signum, frame):
+    signalled = []
+
+    def on_signal(signum, frame):
+        signalled.append(signum)
         raise KeyboardInterrupt
 
-    signal.signal(signal.SIGTERM, on_term)
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
     try:
         n0, t0 = None, None
         while True:
@@ -431,6 +475,12 @@ def main(argv=None):
                 outcome = f"wall-clock limit {args.timeout} s"
                 break
     except (KeyboardInterrupt, ExternalShutdownException):
+        outcome = "interrupted"
+    except Exception:
+        # A KeyboardInterrupt raised inside rclpy's wait can surface as another error on its way
+        # out; after a signal it is still the interruption that was asked for.
+        if not signalled:
+            raise
         outcome = "interrupted"
     finally:
         print(flush=True)

@@ -55,6 +55,11 @@ def run_nodes(factories, name: str, args=None, errors: tuple = ()) -> None:
         sys.exit(2)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception:
+        if rclpy.ok():
+            raise
+        # rclpy's handler shut the context down while a callback ran, and the callback's next
+        # publish raised: that is the shutdown that was asked for, not a failure (exit 0).
     finally:
         signal.signal(signal.SIGTERM, signal.SIG_IGN)  # one clean shutdown, even if signalled twice
         signal.signal(signal.SIGINT, signal.SIG_IGN)
