@@ -61,15 +61,17 @@ def test_an_idle_node_stops_on_sigterm_as_on_sigint(ros, tmp_path, pkg, name):
     ckpt = tmp_path / "ckpt"
     p = Proc(pkg, name, "-p", f"checkpoint_dir:={ckpt}" if name != "simulator" else "frame_id:=world",
              log_dir=tmp_path)
-    spin_until_log(p, "waiting" if name == "simulator" else None, 30)
-    t0 = time.monotonic()
-    p.popen.send_signal(signal.SIGTERM)
-    p.popen.wait(5)
-    assert p.popen.returncode == 0 and time.monotonic() - t0 < 5
-    if name == "motivator":
-        assert (ckpt / "motivator.pt").is_file(), "its last checkpoint was written on the way out"
-    assert "Failed to publish log message to rosout" not in p.output()
-    p.stop()
+    try:
+        spin_until_log(p, "waiting" if name == "simulator" else None, 30)
+        t0 = time.monotonic()
+        p.popen.send_signal(signal.SIGTERM)
+        p.popen.wait(5)
+        assert p.popen.returncode == 0 and time.monotonic() - t0 < 5
+        if name == "motivator":
+            assert (ckpt / "motivator.pt").is_file(), "its last checkpoint was written on the way out"
+        assert "Failed to publish log message to rosout" not in p.output()
+    finally:
+        p.stop()  # SIGINT, then SIGKILL: no node outlives a failed test
 
 
 def spin_until_log(proc, text, timeout):
