@@ -18,7 +18,7 @@ from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
 from intuphys_agent.mcap_log import (
     CUSTOM_GAP, CUSTOM_IDS, CUSTOM_RECOVERED, SEPARATOR, DefinitionNotFound, IdSet, McapError, McapWriter,
-    TruncatedMcapWarning, bag_files, interaction_id, message_definition, new_bag_directory, qos_profile,
+    TruncatedMcapWarning, interaction_id, message_definition, new_bag_directory, qos_profile,
     qos_profiles_yaml, read_messages, topic_counts)
 
 pytestmark = pytest.mark.skipif(
@@ -305,7 +305,7 @@ def test_a_killed_bag_is_continued_in_the_next_file_and_the_gap_is_named(ts, tmp
     size = first.stat().st_size
     w = McapWriter.create_bag(bag, chunk_size=1024)
     assert w.path == bag / "bag_1.mcap"
-    assert w.recovered == [f"bag_0.mcap: closed after 40 messages (12 bytes of an unfinished record dropped)"]
+    assert w.recovered == ["bag_0.mcap: closed after 40 messages (12 bytes of an unfinished record dropped)"]
     assert first.stat().st_size == size - 12 + 13 + 37  # cut, then DataEnd, Footer and magic appended
     w.add_topic("/transition", TRANSITION, [STREAM])
     for k in range(26, 30):

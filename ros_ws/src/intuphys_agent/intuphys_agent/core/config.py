@@ -7,7 +7,6 @@ with a message that names the field, the value and what is accepted.
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
 from intuphys_sim.params import OneOf, Range
