@@ -73,17 +73,20 @@ def K_of(scene: str, actions: str) -> int:
     return n * (n - 1) * NUM_ACTIONS[actions]
 
 
-# Profiles. agent_caps / eps_caps / ablation_caps: interaction cap per (scene, actions) (never above
-# 75000, the paper's); run_budget_s: wall-clock guard of one run (a run it stops is reported as such).
-# The full profile runs the agent to the paper's cap; the baselines that run the learning loop
-# (epsilon-greedy, the ablation) get caps sized for a 2-vCPU machine, and their cells say so.
+# Profiles. *_caps: interaction cap per (scene, actions) (never above 75000, the paper's); *_seeds: seeds
+# per (scene, actions) (a list: the same for every configuration); run_budget_s: wall-clock guard of one
+# run (a run it stops is reported as such, with the coverage it had). The full profile runs our agent and
+# the paper's method to the paper's cap where a 2-vCPU machine allows; the other loop runs get caps sized
+# for it, and their cells say so.
+THREE = [("three_objects", "27"), ("three_objects", "75")]
 PROFILES = {
     "tiny": dict(
         seeds=[0], agent_caps={c: 12 for c in CONFIGS}, eps_seeds=[0], eps_caps={c: 8 for c in CONFIGS},
-        ablation_seeds=[0], ablation_caps={c: 8 for c in CONFIGS},
+        paper_seeds=[0], paper_caps={c: 8 for c in CONFIGS}, paper_own_seeds=[0], paper_own_caps={c: 8 for c in THREE},
+        ablation_seeds=[0], ablation_caps={c: 8 for c in THREE[:1]},
         baseline_seeds=[0, 1], baseline_cap=75000, run_budget_s=60, gen_count=10, gen_seed=1234,
-        ns_interactions=20, ns_cases=4, ns_seed=4321, ns_scene="three_objects", graph=0, offline_epochs=2,
-        workers=2, expected_min=1),
+        ns_interactions=20, ns_cases=4, ns_seed=4321, ns_scene="three_objects", ns_cov_seeds=[0], ns_cov_cap=10,
+        graph=0, offline_epochs=2, workers=2, expected_min=1),
     "quick": dict(
         seeds=[0, 1, 2],
         agent_caps={("three_objects", "27"): 75000, ("three_objects", "75"): 400, ("six_objects", "27"): 400,
@@ -91,25 +94,34 @@ PROFILES = {
         quick_single_seed=True, eps_seeds=[0],
         eps_caps={("three_objects", "27"): 600, ("three_objects", "75"): 200, ("six_objects", "27"): 150,
                   ("six_objects", "75"): 100, ("eight_objects", "27"): 80, ("eight_objects", "75"): 60},
-        ablation_seeds=[0], ablation_caps={c: 60 for c in CONFIGS},
+        paper_seeds=[0], paper_caps={**{c: 300 for c in CONFIGS}, ("three_objects", "27"): 3000},
+        paper_own_seeds=[0], paper_own_caps={("three_objects", "27"): 3000},
+        ablation_seeds=[0], ablation_caps={("three_objects", "27"): 600},
         baseline_seeds=[0, 1, 2, 3, 4], baseline_cap=75000, run_budget_s=150, gen_count=100, gen_seed=1234,
-        ns_interactions=400, ns_cases=51, ns_seed=4321, ns_scene="three_objects", graph=300, offline_epochs=20,
-        workers=2, expected_min=6),
+        ns_interactions=400, ns_cases=51, ns_seed=4321, ns_scene="three_objects", ns_cov_seeds=[0, 1], ns_cov_cap=1000,
+        graph=300, offline_epochs=20, workers=2, expected_min=8),
     "full": dict(
-        seeds=[0, 1, 2],
+        seeds=[0, 1, 2, 3, 4],
         agent_caps={c: 75000 for c in CONFIGS},
         eps_seeds=[0],
         eps_caps={("three_objects", "27"): 1500, ("three_objects", "75"): 1500, ("six_objects", "27"): 1000,
                   ("six_objects", "75"): 1000, ("eight_objects", "27"): 600, ("eight_objects", "75"): 600},
-        ablation_seeds=[0, 1, 2], ablation_caps={c: 2 * K_of(*c) for c in CONFIGS},
-        baseline_seeds=[0, 1, 2, 3, 4], baseline_cap=75000, run_budget_s=2700, gen_count=100, gen_seed=1234,
-        ns_interactions=1500, ns_cases=51, ns_seed=4321, ns_scene="three_objects", graph=300, offline_epochs=30,
-        workers=2, expected_min=45),
+        # The paper's method: 5 seeds to the paper's cap on 3 objects; 2 seeds, capped, on 6 and 8
+        # (it runs about 2.5x faster per interaction than ours, but needs ~10x the interactions).
+        paper_seeds={**{c: [0, 1, 2, 3, 4] for c in THREE}, **{c: [0, 1] for c in CONFIGS if c not in THREE}},
+        paper_caps={**{c: 75000 for c in THREE}, ("six_objects", "27"): 10000, ("six_objects", "75"): 10000,
+                    ("eight_objects", "27"): 6000, ("eight_objects", "75"): 6000},
+        paper_own_seeds=[0, 1, 2, 3, 4], paper_own_caps={c: 75000 for c in THREE},
+        ablation_seeds=[0, 1, 2], ablation_caps={("three_objects", "27"): 2500, ("three_objects", "75"): 4000},
+        baseline_seeds=[0, 1, 2, 3, 4], baseline_cap=75000, run_budget_s=1800, gen_count=100, gen_seed=1234,
+        ns_interactions=1500, ns_cases=51, ns_seed=4321, ns_scene="three_objects", ns_cov_seeds=[0, 1, 2, 3, 4],
+        ns_cov_cap=1500, graph=300, offline_epochs=30, workers=2, expected_min=75),
 }
-# Interactions per second measured here (2 vCPUs, two runs side by side, 2026-12-14: 3-object 27-action
-# 65/s, 6-object 27-action 35/s, 8-object 75-action 17/s), for the run-time estimate.
-SPEED = {"three_objects": 50.0, "six_objects": 28.0, "eight_objects": 17.0}
-
+# Interactions per second measured here (2 vCPUs, two runs side by side: 2026-12-14, AMD EPYC, 3-object
+# 27-action 65/s, 6-object 35/s, 8-object 75-action 17/s; 2026-12-15, Intel Xeon, the paper's method
+# ~125/s on 3 objects and ~43/s on 6 and 8), for the run-time estimate.
+SPEED = {"three_objects": 50.0, "six_objects": 25.0, "eight_objects": 16.0}
+PAPER_SPEEDUP = 2.5  # the paper's method: one DQN update per interaction instead of five
 
 # ----------------------------------------------------------------------------- workers (separate processes)
 class _Stop(Exception):
@@ -211,7 +223,7 @@ def run_job(job):
     except Exception as err:  # noqa: BLE001 - reported, never hidden
         import traceback
 
-        return {**{k: job[k] for k in ("selector", "scene", "actions", "seed")}, "kind": job["selector"],
+        return {**{k: job[k] for k in ("selector", "scene", "actions", "seed")}, "kind": job.get("kind", job["selector"]),
                 "error": f"{type(err).__name__}: {err}", "traceback": traceback.format_exc()}
 
 
@@ -373,12 +385,39 @@ ROLLOUT_COLUMNS = ["frames", "position error [m]", "sd over cases [m]", "focus o
                    "predicted frames interpenetrating", "ground truth interpenetrating"]
 
 
-# The agent without its two guards against a stuck softmax (DQNConfig.logit_penalty, .activation):
-# a plain ReLU network trained by the paper's rule alone.
-ABLATION = "agent_relu_no_penalty"
-ABLATION_OVERRIDES = {"dqn.logit_penalty": 0.0, "dqn.activation": "relu"}
-TABLE_KINDS = ("agent", ABLATION, "epsilon_greedy", "random", "ucb1", "sweep")
-LOOP_KINDS = ("agent", ABLATION, "epsilon_greedy")  # the kinds that run the full learning loop
+# What runs beside our agent. The paper's method is the `paper` preset (core/presets.py); the graph can
+# only run it with the DQN's own encoder, which is the second paper column. Each ablation is our agent
+# with exactly one change (one idea: two fields where one idea needs both), named by its label.
+PAPER_KIND = "paper_method"
+PAPER_OWN_KIND = "paper_method_own_encoder"
+ABLATION = "agent_relu_no_penalty"  # the name older reports used for the same ablation
+ABLATIONS = {
+    "abl_softmax": ("the paper's softmax: over each (i, r)'s |A| actions, no factor n",
+                    {"dqn.normalize": "action", "dqn.scale_by_count": False}),
+    "abl_fixed_u": ("U fixed at 100 instead of the running max", {"motivator.upper_bound": "fixed",
+                                                                  "motivator.fixed_value": 100.0}),
+    "abl_one_update": ("1 DQN update per interaction instead of 5", {"dqn.updates_per_step": 1}),
+    "abl_uniform": ("uniform batches: no newest sample in every batch",
+                    {"dqn.include_latest": False, "predictor.include_latest": False}),
+    ABLATION: ("ReLU and no logit penalty (the two guards against a stuck softmax off)",
+               {"dqn.logit_penalty": 0.0, "dqn.activation": "relu"}),
+    "abl_init": ("Q head initialised at PyTorch's default (std 1 x) instead of zero", {"dqn.init_logit_std": 1.0}),
+    "abl_encoder": ("the DQN on the predictor's relation encoder (the paper's)", {"dqn.encoder": "predictor"}),
+    "abl_train_loss": ("predictor trained on the paper's loss in physical units", {"predictor.train_loss": "paper"}),
+}
+ABLATION_OVERRIDES = ABLATIONS[ABLATION][1]
+NS_KINDS = {"ns_saturating": ("ours: saturating target", {}),
+            "ns_clipped": ("the paper's clipped target min(1, R + gamma max Q')", {"dqn.ns_target": "clipped"})}
+TABLE_KINDS = ("agent", PAPER_KIND, PAPER_OWN_KIND, "epsilon_greedy", "random", "ucb1", "sweep", *ABLATIONS)
+LOOP_KINDS = ("agent", PAPER_KIND, PAPER_OWN_KIND, "epsilon_greedy", *ABLATIONS, *NS_KINDS)  # full learning loop
+
+
+def paper_overrides(graph: bool = False) -> dict:
+    from intuphys_agent.core.presets import preset_overrides
+
+    out = preset_overrides("paper", graph=graph)
+    out.pop("buffers.prediction_capacity")  # the runs' buffer size below (memory), never reached
+    return out
 
 
 def aggregate(results: dict) -> None:
@@ -587,7 +626,7 @@ def write_report(results: dict, out: pathlib.Path, figs: list[str]) -> None:
 
 
 def _caps(caps: dict) -> str:
-    return ", ".join(f"{SCENE_LABEL[s]}/{a}: {caps[f'{s}/{a}']}" for s, a in CONFIGS)
+    return ", ".join(f"{SCENE_LABEL[s]}/{a}: {caps[f'{s}/{a}']}" for s, a in CONFIGS if f"{s}/{a}" in caps)
 
 
 def machine() -> dict:
@@ -613,39 +652,65 @@ def git_info() -> dict:
             "core_dirty": bool(dirty), "core_status": dirty}
 
 
+def _seeds(spec, key) -> list:
+    return spec[key] if isinstance(spec, dict) else spec
+
+
 def jobs_of(prof: dict) -> list[dict]:
     jobs = []
+    budget = prof["run_budget_s"]
+
+    def loop(kind, key, seed, cap, overrides=None, **extra):
+        jobs.append({"selector": "agent", "kind": kind, "overrides": overrides or {}, "scene": key[0],
+                     "actions": key[1], "seed": seed, "cap": min(75000, cap), "budget_s": budget, **extra})
+
     for key in CONFIGS:
         seeds = prof["seeds"][:1] if prof.get("quick_single_seed") and key != ("three_objects", "27") else prof["seeds"]
         for seed in seeds:
-            jobs.append({"selector": "agent", "scene": key[0], "actions": key[1], "seed": seed,
-                         "cap": min(75000, prof["agent_caps"][key]), "budget_s": prof["run_budget_s"],
-                         "evaluate": key[1] == "27", "gen_count": prof["gen_count"], "gen_seed": prof["gen_seed"]})
-        for seed in prof["ablation_seeds"]:
-            jobs.append({"selector": "agent", "kind": ABLATION, "overrides": ABLATION_OVERRIDES,
-                         "scene": key[0], "actions": key[1], "seed": seed,
-                         "cap": min(75000, prof["ablation_caps"][key]), "budget_s": prof["run_budget_s"]})
+            loop("agent", key, seed, prof["agent_caps"][key], evaluate=key[1] == "27", gen_count=prof["gen_count"],
+                 gen_seed=prof["gen_seed"])
+        if key in prof["paper_caps"]:
+            for seed in _seeds(prof["paper_seeds"], key):
+                loop(PAPER_KIND, key, seed, prof["paper_caps"][key], paper_overrides())
+        if key in prof["paper_own_caps"]:
+            for seed in _seeds(prof["paper_own_seeds"], key):
+                loop(PAPER_OWN_KIND, key, seed, prof["paper_own_caps"][key], paper_overrides(graph=True))
+        if key in prof["ablation_caps"]:
+            for kind, (_, overrides) in ABLATIONS.items():
+                for seed in _seeds(prof["ablation_seeds"], key):
+                    loop(kind, key, seed, prof["ablation_caps"][key], overrides)
         for seed in prof["eps_seeds"]:
             jobs.append({"selector": "epsilon_greedy", "scene": key[0], "actions": key[1], "seed": seed,
-                         "cap": min(75000, prof["eps_caps"][key]), "budget_s": prof["run_budget_s"]})
+                         "cap": min(75000, prof["eps_caps"][key]), "budget_s": budget})
         for sel in ("random", "ucb1", "sweep"):
             for seed in prof["baseline_seeds"]:
                 jobs.append({"selector": sel, "scene": key[0], "actions": key[1], "seed": seed,
-                             "cap": prof["baseline_cap"], "budget_s": prof["run_budget_s"]})
-    jobs.append({"selector": "agent", "scene": prof["ns_scene"], "actions": "9", "seed": 0, "mode": "non_stationary",
-                 "cap": prof["ns_interactions"], "budget_s": max(prof["run_budget_s"], 60), "stop_at_full": False,
-                 "nonstationary": True, "ns_cases": prof["ns_cases"], "ns_seed": prof["ns_seed"]})
+                             "cap": prof["baseline_cap"], "budget_s": budget})
+    jobs.append({"selector": "agent", "kind": "nonstationary", "scene": prof["ns_scene"], "actions": "9", "seed": 0,
+                 "mode": "non_stationary", "cap": prof["ns_interactions"], "budget_s": max(budget, 60),
+                 "stop_at_full": False, "nonstationary": True, "ns_cases": prof["ns_cases"], "ns_seed": prof["ns_seed"]})
+    # Coverage in the non-stationary problem, our target against the paper's (DQNConfig.ns_target).
+    for kind, (_, overrides) in NS_KINDS.items():
+        for seed in prof["ns_cov_seeds"]:
+            jobs.append({"selector": "agent", "kind": kind, "overrides": overrides, "scene": prof["ns_scene"],
+                         "actions": "9", "seed": seed, "mode": "non_stationary", "cap": prof["ns_cov_cap"],
+                         "budget_s": budget})
     return jobs
 
 
 def job_seconds(j: dict) -> float:
-    """Guessed wall time of one job: the agent covers in about 1.2-1.5 K; the loop baselines
-    (epsilon-greedy, the ablation) mostly run to their caps; the count-based ones take no time."""
+    """Guessed wall time of one job: our agent covers in about 1.2-1.5 K; the other loop runs mostly
+    run to their caps (the paper's method faster per interaction); the count-based ones take no time."""
     if j["selector"] not in ("agent", "epsilon_greedy"):
         return 0.0
-    main_agent = j["selector"] == "agent" and "kind" not in j and j.get("mode", "stationary") == "stationary"
-    n = min(j["cap"], 1.5 * K_of(j["scene"], j["actions"])) if main_agent else j["cap"]
-    return min(j["budget_s"], n / SPEED[j["scene"]]) + 5
+    kind = j.get("kind", j["selector"])
+    if j.get("mode", "stationary") != "stationary":
+        return min(j["budget_s"], j["cap"] / 40) + 5
+    # Coverage stops a run: ours at about 1.5 K, the paper's method at 5-11 K (3 objects, 2026-12-15).
+    k = K_of(j["scene"], j["actions"])
+    n = min(j["cap"], 1.5 * k if kind == "agent" else 12 * k if kind.startswith("paper") else j["cap"])
+    speed = SPEED[j["scene"]] * (PAPER_SPEEDUP if kind.startswith("paper") else 1)
+    return min(j["budget_s"], n / speed) + 5
 
 
 def expected_seconds(prof: dict, jobs: list[dict]) -> float:
@@ -653,15 +718,42 @@ def expected_seconds(prof: dict, jobs: list[dict]) -> float:
     return work / prof["workers"] + (60 if prof["graph"] else 0) + 20
 
 
+def render(results: dict, out: pathlib.Path) -> None:
+    """Aggregate the raw runs of results and write every derived file: table1.csv, the figures,
+    results.json (with the aggregates) and REPORT.md. `--render DIR` reruns it on a committed report."""
+    aggregate(results)
+    figs = figures(results, out)
+    results["figures"] = figs
+    with open(out / "table1.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(TABLE1_COLUMNS)
+        w.writerows(table1_rows(results))
+    (out / "results.json").write_text(json.dumps(results, indent=1, default=_jsonable))
+    write_report(results, out, figs)
+
+
+def _settings(prof: dict) -> dict:
+    def keyed(v):
+        return {f"{s}/{a}": x for (s, a), x in v.items()} if isinstance(v, dict) else v
+    return {k: keyed(v) for k, v in prof.items()}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     g = ap.add_mutually_exclusive_group()
     g.add_argument("--quick", action="store_true", help="the quick profile (minutes)")
     g.add_argument("--tiny", action="store_true", help="the test profile (under a minute, numbers meaningless)")
+    g.add_argument("--render", type=pathlib.Path, metavar="DIR",
+                   help="rerun no experiment: re-aggregate DIR/results.json and rewrite DIR's report and figures")
     ap.add_argument("--out", type=pathlib.Path, help="output folder [reports/<date>]")
     ap.add_argument("--workers", type=int, help="parallel processes [2]")
     ap.add_argument("--no-graph", action="store_true", help="skip the real ROS graph check")
     args = ap.parse_args(argv)
+    if args.render:
+        results = json.loads((args.render / "results.json").read_text())
+        render(results, args.render)
+        print(f"reproduce: rendered {args.render / 'REPORT.md'} from its results.json", flush=True)
+        return 0
     name = "tiny" if args.tiny else "quick" if args.quick else "full"
     prof = dict(PROFILES[name])
     if args.workers:
@@ -682,24 +774,29 @@ def main(argv=None) -> int:
     order = sorted(jobs, key=lambda j: -job_seconds(j))
     runs = []
     ctx = mp.get_context("spawn")
+    # Each run as it ends: a run that breaks the pipeline later loses nothing already computed.
+    partial = open(out / "runs.partial.jsonl", "w")
     with ctx.Pool(prof["workers"]) as pool:
         for r in pool.imap_unordered(run_job, order):
             runs.append(r)
+            partial.write(json.dumps(r, default=_jsonable) + "\n")
+            partial.flush()
             if r["kind"] in LOOP_KINDS or "error" in r:
                 what = r.get("error") or (f"{r['stopped']} at {r['interactions']} interactions, coverage "
                                           f"{r['coverage']:.3f}, {r['seconds']:.0f} s")
                 print(f"  [{time.perf_counter() - t0:6.0f} s] {r['kind']} {r['scene']}/{r['actions']} "
                       f"seed {r['seed']}: {what}", flush=True)
+    partial.close()
     runs.sort(key=lambda r: (r["kind"], r["scene"], r["actions"], r["seed"], r.get("mode", "")))
-    ns_runs = [r for r in runs if r.get("mode") == "non_stationary"]
-    table_runs = [r for r in runs if r.get("mode") != "non_stationary"]
+    ns_runs = [r for r in runs if r["kind"] == "nonstationary"]
+    table_runs = [r for r in runs if r["kind"] != "nonstationary"]
     results = {"profile": name, "command": " ".join(["scripts/reproduce.py", *(argv if argv is not None
                                                                                else sys.argv[1:])]),
-               "started": started.isoformat(timespec="seconds"), "machine": machine(), "git": git_start, "git_end": git_info(),
-               "settings": {**{k: v for k, v in prof.items() if not k.endswith("_caps")},
-                            "agent_caps": {f"{s}/{a}": v for (s, a), v in prof["agent_caps"].items()},
-                            "eps_caps": {f"{s}/{a}": v for (s, a), v in prof["eps_caps"].items()},
-                            "ablation_caps": {f"{s}/{a}": v for (s, a), v in prof["ablation_caps"].items()}},
+               "started": started.isoformat(timespec="seconds"), "machine": machine(), "git": git_start,
+               "git_end": git_info(), "settings": _settings(prof),
+               "variants": {"paper_preset": paper_overrides(), "paper_preset_graph": paper_overrides(graph=True),
+                            "ablations": {k: {"label": v[0], "overrides": v[1]} for k, v in ABLATIONS.items()},
+                            "ns": {k: {"label": v[0], "overrides": v[1]} for k, v in NS_KINDS.items()}},
                "paper": {"source": PAPER_SOURCE, "table1": {f"{s}/{a}": v for (s, a), v in PAPER_TABLE1.items()},
                          "prediction_error": PAPER_PRED, "nonstationary": PAPER_NS},
                "runs": table_runs}
@@ -711,18 +808,11 @@ def main(argv=None) -> int:
     if prof["graph"]:
         print("  graph check: the real ROS graph and train_offline", flush=True)
         results["graph"] = graph_check(prof["graph"], out, prof["offline_epochs"])
-    aggregate(results)
     results["finished"] = datetime.datetime.now().isoformat(timespec="seconds")
     results["wall_s"] = time.perf_counter() - t0
-    results["settings"]["workers"] = prof["workers"]
-    figs = figures(results, out)
-    results["figures"] = figs
-    with open(out / "table1.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(TABLE1_COLUMNS)
-        w.writerows(table1_rows(results))
-    (out / "results.json").write_text(json.dumps(results, indent=1, default=_jsonable))
-    write_report(results, out, figs)
+    (out / "results.json").write_text(json.dumps(results, indent=1, default=_jsonable))  # raw, before rendering
+    (out / "runs.partial.jsonl").unlink()
+    render(results, out)
     print(f"reproduce: done in {results['wall_s'] / 60:.1f} min; report {out / 'REPORT.md'}", flush=True)
     print(markdown_table(TABLE1_COLUMNS, table1_rows(results)), flush=True)
     return 0

@@ -103,7 +103,7 @@ def test_q_loss_is_the_mse_of_the_sampled_normalized_entries():
 
 def test_non_stationary_target_uses_next_state_q():
     fz = Featurizer(np.zeros((3, 3)), np.full(3, 0.05), np.ones(3))
-    learner = DQNLearner(fz, 4, DQNConfig(gamma=0.5), stationary=False)
+    learner = DQNLearner(fz, 4, DQNConfig(gamma=0.5, ns_target="clipped"), stationary=False)
     b = _batch(3, 2, 0, 1, 0, 0.3, reset=np.array([True, False]))
     np.testing.assert_allclose(learner.targets(b), [0.3, min(1.0, 0.3 + 0.5 * 1.0)], atol=1e-6)
 

@@ -73,6 +73,12 @@ class ActorNode(Node):
     def __init__(self):
         super().__init__(self.NODE_NAME)
         self.config = declare_agent_config(self, skip_prefixes=("predictor.", "motivator."))
+        if self.config.dqn.encoder == "predictor":
+            # The paper's shared encoder lives in the predictor node's process; the graph has no way
+            # to share its weights every step, so the no-ROS loop is the one place it runs.
+            raise ValueError("parameter dqn.encoder: 'predictor' (the paper's shared relation encoder) runs only "
+                             "in the no-ROS loop, where the predictor is in the same process; the ROS graph "
+                             "accepts 'own'")
         # One dict: the live parameters are updated in it on `ros2 param set`.
         self.params = declare(self, {**COMMON, **PARAMETERS}, on_change=self.on_param)
         self.ckpt = checkpoint_path(self.params, self.NODE_NAME)

@@ -50,7 +50,8 @@ class Agent:
         shared = dict(rng=self.rng, featurizer=self.featurizer)
         self.predictor_role = PredictorRole(config, initial_position, radii, masses, **shared)
         self.motivator = Motivator(config.motivator)
-        self.actor_role = ActorRole(config, initial_position, radii, masses, **shared)
+        encoder = self.predictor_role.predictor.net.encoder if config.dqn.encoder == "predictor" else None
+        self.actor_role = ActorRole(config, initial_position, radii, masses, encoder=encoder, **shared)
         self.num_objects = self.actor_role.num_objects
         self.actions = self.actor_role.actions  # [A, 3] N
         self.num_actions = self.actor_role.num_actions

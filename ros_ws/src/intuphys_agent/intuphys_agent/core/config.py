@@ -116,9 +116,14 @@ class PredictorConfig(_Config):
     so the model learns what it has just seen before the next reward is computed."""
     grad_clip: float = 10.0
     """Max global gradient norm (0: no clipping)."""
+    train_loss: str = "scaled"
+    """Training objective over focus and relation: 'scaled' = ||dpos error|| / position_scale +
+    ||dvel error|| / velocity_scale (ours: both terms of order 1), 'paper' = the paper's loss formula
+    in physical units, ||.|| [m] + ||.|| [m/s] (velocity dominates), 'mse' = squared errors in
+    physical units (the paper's words, "sum of mean squared errors"). The reward always uses 'paper'."""
 
     CONSTRAINTS = {**{name: COUNT for name in ("relation_dim", "hidden", "layers", "batch_size", "updates_per_step")},
-                   "lr": POSITIVE, "grad_clip": NON_NEGATIVE}
+                   "lr": POSITIVE, "grad_clip": NON_NEGATIVE, "train_loss": OneOf(("scaled", "paper", "mse"))}
 
 
 @dataclasses.dataclass
@@ -126,7 +131,12 @@ class DQNConfig(_Config):
     """The object-oriented deep Q network (paper Sec. "Deep Q Network") and its training."""
 
     relation_dim: int = 32
-    """Size of the DQN's own relations r_ij (its encoder is separate from the predictor's)."""
+    """Size of the DQN's own relations r_ij (encoder 'own'; unused with 'predictor')."""
+    encoder: str = "own"
+    """Where the DQN's s_i and r_ij come from: 'own' = its own relation encoder, trained by the DQN
+    loss; 'predictor' = the predictor's relation encoder (paper Sec. "Deep Q Network": the DQN takes
+    R_obj_i and s_obj_i), read without gradient, so only the physics loss shapes it. 'predictor'
+    needs the predictor in the same process: the no-ROS loop, not the ROS graph."""
     hidden: int = 128
     """Hidden units of every MLP of the DQN."""
     layers: int = 2
@@ -146,7 +156,13 @@ class DQNConfig(_Config):
     """Multiply the softmax by its size n, so an untried choice starts at 1 and R in [0, 1] is on the
     same scale; False is the paper's literal softmax in [0, 1] (every entry ~1/n, far below R)."""
     gamma: float = 0.9
-    """Discount of the non-stationary target min(1, R + gamma max Q(s'))."""
+    """Discount of the non-stationary target (see ns_target)."""
+    ns_target: str = "saturating"
+    """Non-stationary target when no reset follows, with V' = max over the focus object's next-state
+    normalized Q: 'clipped' = min(1, R + gamma V') (paper Eq. dqn), 'saturating' = 1 - (1 - R)(1 -
+    gamma min(1, V')), which stays below 1 while R < 1. With the n-scaled softmax V' >= ~1 until every
+    choice is tried, so 'clipped' sets 93-98% of the targets to exactly 1 and R barely reaches the
+    DQN (benchmarks/bench_ns_target.py)."""
     include_latest: bool = True
     """Put the newest experience into every batch (combined experience replay)."""
     refresh_reward: bool = False
@@ -169,6 +185,7 @@ class DQNConfig(_Config):
 
     CONSTRAINTS = {**{name: COUNT for name in ("relation_dim", "hidden", "layers", "batch_size", "updates_per_step")},
                    "lr": POSITIVE, "normalize": OneOf(("all", "action", "none")),
+                   "encoder": OneOf(("own", "predictor")), "ns_target": OneOf(("clipped", "saturating")),
                    "activation": OneOf(("relu", "leaky_relu", "silu", "elu")), "gamma": UNIT, "epsilon": UNIT,
                    **{name: NON_NEGATIVE for name in ("init_logit_std", "logit_penalty", "grad_clip")}}
 

@@ -83,10 +83,23 @@ def stationary_target(reward) -> np.ndarray:
     return np.asarray(reward, np.float64)
 
 
-def td_target(reward, reset, next_max, gamma: float) -> np.ndarray:
-    """Paper Eq. dqn: y = R if a reset follows, else min(1, R + gamma * max_a' Q(s_{t+1}))."""
+def td_target(reward, reset, next_max, gamma: float, form: str = "clipped") -> np.ndarray:
+    """y = R if a reset follows, else (form 'clipped', paper Eq. dqn) min(1, R + gamma * max_a' Q(s_{t+1}))
+    or (form 'saturating') 1 - (1 - R)(1 - gamma * min(1, max_a' Q(s_{t+1}))).
+
+    Both lie in [0, 1] for R in [0, 1]. The saturating form is R + gamma V' (1 - R): the paper's sum
+    while R and V' are small, increasing in R everywhere, and 1 only when R is. It exists because our
+    n-scaled normalized Q has max >= ~1 while untried choices remain (DQNConfig.ns_target).
+    """
     reward = np.asarray(reward, np.float64)
-    return np.where(np.asarray(reset, bool), reward, np.minimum(1.0, reward + gamma * np.asarray(next_max, np.float64)))
+    next_max = np.asarray(next_max, np.float64)
+    if form == "clipped":
+        boot = np.minimum(1.0, reward + gamma * next_max)
+    elif form == "saturating":
+        boot = 1.0 - (1.0 - reward) * (1.0 - gamma * np.minimum(1.0, next_max))
+    else:
+        raise ValueError(f"ns_target must be 'clipped' or 'saturating', got {form!r}")
+    return np.where(np.asarray(reset, bool), reward, boot)
 
 
 class DQNLearner:
@@ -97,7 +110,7 @@ class DQNLearner:
     """
 
     def __init__(self, featurizer: Featurizer, num_actions: int, config: DQNConfig | None = None,
-                 stationary: bool = True, rng: np.random.Generator | None = None):
+                 stationary: bool = True, rng: np.random.Generator | None = None, encoder=None):
         self.config = config or DQNConfig()
         self.config.validate()
         c = self.config
@@ -106,8 +119,14 @@ class DQNLearner:
         self.num_actions = int(num_actions)
         self.stationary = stationary
         self.pairs = PairIndex(self.num_objects)
+        if c.encoder == "predictor" and encoder is None:
+            raise ValueError("DQNConfig.encoder = 'predictor' needs the predictor's relation encoder in this "
+                             "process (the no-ROS loop, core.Agent); in the ROS graph the actor and the predictor "
+                             "are separate processes: use encoder 'own' there")
         self.net = ObjectQNetwork(self.num_objects, self.num_actions, c.relation_dim, c.hidden, c.layers,
-                                  c.init_logit_std, c.activation)
+                                  c.init_logit_std, c.activation, encoder if c.encoder == "predictor" else None)
+        self.clipped_targets = 0  # non-stationary targets that reached exactly 1 while R < 1
+        self.bootstrapped_targets = 0  # non-stationary targets with no reset (the ones that bootstrap)
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=c.lr, fused=True)  # one kernel: 2.7x faster here
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.updates = 0
@@ -162,7 +181,11 @@ class DQNLearner:
             return stationary_target(reward)
         nq = self.normalized_q(batch.next_pos, batch.next_vel)  # [B, N, N-1, A]
         next_max = nq[np.arange(len(batch.focus)), batch.focus].reshape(len(batch.focus), -1).max(1)
-        return td_target(reward, batch.reset, next_max, self.config.gamma)
+        y = td_target(reward, batch.reset, next_max, self.config.gamma, self.config.ns_target)
+        boot = ~np.asarray(batch.reset, bool)
+        self.bootstrapped_targets += int(boot.sum())
+        self.clipped_targets += int((boot & (y >= 1.0) & (np.asarray(reward) < 1.0)).sum())
+        return y
 
     def train_step(self, batch: ActorBatch, reward=None) -> float:
         """One Adam step: normalized Q of the sampled (i, r, a) toward y (paper: Q trained toward R),

@@ -145,16 +145,24 @@ class ObjectQNetwork(nn.Module):
     """Object-oriented DQN: for every object i, from s_i and R_i = [r_i1 ... r_iN], an (N-1) x |A| block.
 
     Q[i, k, a] = h([s_i, r_ij]) with j the k-th partner of i, so Q is [N, N-1, |A|]
-    (paper Sec. "Deep Q Network"). The DQN has its own relation encoder: training it
-    does not disturb the predictor's.
+    (paper Sec. "Deep Q Network"). By default the DQN has its own relation encoder, so training
+    it does not disturb the predictor's; given `shared_encoder` (the predictor's, as in the paper)
+    it reads s_i and r_ij from that one without gradient and learns only its head.
     """
 
     def __init__(self, num_objects: int, num_actions: int, relation_dim: int = 32, hidden: int = 128,
-                 layers: int = 2, init_logit_std: float = 0.0, activation: str = "relu"):
+                 layers: int = 2, init_logit_std: float = 0.0, activation: str = "relu",
+                 shared_encoder: RelationEncoder | None = None):
         super().__init__()
         self.pairs = PairIndex(num_objects)
         self.num_actions = num_actions
-        self.encoder = RelationEncoder(self.pairs, relation_dim, hidden, layers, activation)
+        if shared_encoder is None:
+            self.encoder = RelationEncoder(self.pairs, relation_dim, hidden, layers, activation)
+        else:
+            # A tuple, so the module is not registered: not in this network's parameters, optimiser
+            # or state_dict (the predictor owns and saves it).
+            self._shared = (shared_encoder,)
+            relation_dim = shared_encoder.relation_dim
         self.head = MLP(FEATURE_DIM + 2 * relation_dim, hidden, num_actions, layers, activation)
         last = self.head.rest[-1]
         with torch.no_grad():
@@ -165,6 +173,10 @@ class ObjectQNetwork(nn.Module):
 
     def forward(self, d: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
         """d [U, N, 8], p [U, N, 3] -> Q [U, N, N-1, |A|]."""
-        s, r = self.encoder(d, p)  # s: [U, N, S], r: [U, N, N-1, D_r]
+        if hasattr(self, "_shared"):
+            with torch.no_grad():
+                s, r = self._shared[0](d, p)  # s: [U, N, S], r: [U, N, N-1, D_r]
+        else:
+            s, r = self.encoder(d, p)  # s: [U, N, S], r: [U, N, N-1, D_r]
         x = torch.cat([s.unsqueeze(2).expand(-1, -1, r.shape[2], -1), r], dim=-1)  # x: [U, N, N-1, S+D_r]
         return self.head(x)  # q: [U, N, N-1, A]

@@ -124,10 +124,15 @@ class Predictor:
                         scaled=(ep + ev).sum(1))
 
     def train_step(self, batch: PredictionBatch) -> float:
-        """One Adam step on the batch mean of the scaled loss; returns that mean."""
+        """One Adam step on the batch mean of the training loss (PredictorConfig.train_loss); returns it."""
         self.net.train()
-        ep, ev = self._errors(batch)
-        loss = (ep + ev).sum(1).mean()
+        ep, ev = self._errors(batch)  # ep, ev: [B, 2], scaled
+        if self.config.train_loss == "scaled":
+            loss = (ep + ev).sum(1).mean()
+        else:
+            c = self.featurizer.config
+            ep, ev = ep * c.position_scale, ev * c.velocity_scale  # [m], [m/s]
+            loss = (ep + ev).sum(1).mean() if self.config.train_loss == "paper" else (ep ** 2 + ev ** 2).sum(1).mean()
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         if self.config.grad_clip > 0:

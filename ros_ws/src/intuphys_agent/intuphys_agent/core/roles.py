@@ -143,7 +143,9 @@ class PredictorRole(_Role):
 class ActorRole(_Role):
     """The actor node's core: greedy choice, experience store, DQN training, coverage."""
 
-    def __init__(self, config: AgentConfig, initial_position, radii, masses, rng=None, featurizer=None):
+    def __init__(self, config: AgentConfig, initial_position, radii, masses, rng=None, featurizer=None,
+                 encoder=None):
+        """`encoder`: the predictor's relation encoder, for DQNConfig.encoder = 'predictor' (in-process only)."""
         super().__init__(config, initial_position, radii, masses, rng, featurizer)
         self.actions = action_set(config.action_set, config.max_force)  # [A, 3] N
         self.num_actions = len(self.actions)
@@ -155,7 +157,7 @@ class ActorRole(_Role):
                 dqn_cfg = type(dqn_cfg).from_dict({**dqn_cfg.to_dict(), "normalize": "none",
                                                    "epsilon": dqn_cfg.epsilon or 0.1})
             self.learner = DQNLearner(self.featurizer, self.num_actions, dqn_cfg, config.mode == "stationary",
-                                      self.rng)
+                                      self.rng, encoder)
         self.selector = make_selector(config, self.learner, self.num_objects, self.num_actions, self.rng)
         self.buffer = (ActorBuffer(config.buffers.actor_capacity, self.num_objects, config.buffers.stratified)
                        if self.learner else None)

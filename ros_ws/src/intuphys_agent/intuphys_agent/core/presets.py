@@ -1,0 +1,75 @@
+"""Named AgentConfig presets: the paper's method as Choi & Yoon (2019) write it.
+
+A preset is a flat dict of dotted AgentConfig fields ("dqn.normalize": "action"); every
+field not named keeps our default. Each entry of PAPER carries its basis: what the
+paper says (with its section), or how a contradiction or a silence of the paper was
+resolved. `experiment --preset paper`, the launch file (`preset:=paper`) and the
+reproduction's "paper's method" column all apply it through `preset_overrides`.
+"""
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+
+class Setting(NamedTuple):
+    value: Any
+    basis: str  # "paper: ...", "contradiction: ...", or "silence: ..."
+
+
+PAPER: dict[str, Setting] = {
+    "dqn.normalize": Setting("action", 'paper: Eq. normQ, a softmax over the |A| actions ("Intrinsic Reward '
+                             'Normalization")'),
+    "dqn.scale_by_count": Setting(False, "paper: the normalized Q lies in [0, 1] (Eq. normQ), no factor n"),
+    "motivator.phi": Setting("identity", 'paper: "phi to be an identity function" (Experiment Setup)'),
+    "motivator.upper_bound": Setting("fixed", "contradiction: U is 'infinity' (Experiment Setup), which makes "
+                                     "every R = loss / U zero; R must lie in [0, 1] (Eq. normR): U fixed and large"),
+    "motivator.fixed_value": Setting(100.0, "contradiction (as above): 100, above every loss of a 400 N push "
+                                     "(about 7 m/s + 0.03 m per object), so R stays in [0, 1] unclipped"),
+    "motivator.outlier_ratio": Setting(0.0, "paper: no outlier guard (unused with a fixed U)"),
+    "dqn.activation": Setting("relu", "silence: no activation is named; ReLU, the default of the DQN papers "
+                              "it cites"),
+    "dqn.logit_penalty": Setting(0.0, "paper: no penalty on the Q logits"),
+    "dqn.updates_per_step": Setting(1, "silence: updates per interaction are not given; one"),
+    "predictor.updates_per_step": Setting(1, "silence: as for the DQN, one"),
+    "dqn.include_latest": Setting(False, 'paper: "past experiences are sampled uniformly" (Replay Buffers)'),
+    "predictor.include_latest": Setting(False, "paper: as above, uniform sampling"),
+    "dqn.init_logit_std": Setting(1.0, "silence: no initialisation is given; the framework default (PyTorch's "
+                                  "Linear init, std 1 x default)"),
+    "dqn.grad_clip": Setting(0.0, "silence: no gradient clipping is mentioned; none"),
+    "predictor.grad_clip": Setting(0.0, "silence: as above, none"),
+    "dqn.encoder": Setting("predictor", 'paper: the DQN "takes R_obj_i and s_obj_i as input" from the relation '
+                           'encoder (Deep Q Network); read without gradient (silence: whether the DQN loss trains '
+                           'the encoder); no-ROS loop only'),
+    "predictor.train_loss": Setting("paper", 'contradiction: "sum of mean squared errors" against a formula of '
+                                    "unsquared L2 norms (Position & Velocity Decoders): the formula, in physical "
+                                    "units, the loss the reward uses too"),
+    "dqn.ns_target": Setting("clipped", "paper: Eq. dqn, min(1, R + gamma max Q')"),
+    "dqn.batch_size": Setting(1024, 'paper: "a sampling batch size of 1024" (Stationary State)'),
+    "predictor.batch_size": Setting(1024, "silence: the predictor's batch is not given; the actor's 1024"),
+    "buffers.prediction_capacity": Setting(2_500_000, "paper: the prediction replay buffer holds 2.5e6 (Fig. "
+                                           "'Prediction replay buffer')"),
+    "buffers.stratified": Setting(True, 'paper: "the actor replay buffer samples experiences of every object" '
+                                  "(Deep Q Network)"),
+    "dqn.refresh_reward": Setting(False, "paper: rewards are stored, not recomputed"),
+    "dqn.epsilon": Setting(0.0, "paper: greedy argmax (Eq. argmaxa)"),
+    "max_force": Setting(400.0, "paper: max force 400 N (Normalized Action Space)"),
+}
+
+PRESETS: dict[str, dict[str, Setting]] = {"paper": PAPER}
+
+# The ROS graph runs the actor and the predictor in separate processes, so it cannot read the
+# predictor's encoder at every step: there, the preset keeps the DQN's own encoder.
+GRAPH_EXCEPTIONS: dict[str, dict[str, Any]] = {"paper": {"dqn.encoder": "own"}}
+
+
+def preset_overrides(name: str, graph: bool = False) -> dict[str, Any]:
+    """The dotted AgentConfig overrides of preset `name` ('' or 'none': no overrides); with `graph`,
+    the values the ROS graph can run (GRAPH_EXCEPTIONS)."""
+    if name in ("", "none"):
+        return {}
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; known: none, {', '.join(PRESETS)}")
+    out = {key: s.value for key, s in PRESETS[name].items()}
+    if graph:
+        out.update(GRAPH_EXCEPTIONS.get(name, {}))
+    return out
