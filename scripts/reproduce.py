@@ -107,12 +107,12 @@ PROFILES = {
         eps_caps={("three_objects", "27"): 1500, ("three_objects", "75"): 1500, ("six_objects", "27"): 1000,
                   ("six_objects", "75"): 1000, ("eight_objects", "27"): 600, ("eight_objects", "75"): 600},
         # The paper's method: 5 seeds to the paper's cap on 3 objects; 2 seeds, capped, on 6 and 8
-        # (it runs about 2.5x faster per interaction than ours, but needs ~10x the interactions).
-        paper_seeds={**{c: [0, 1, 2, 3, 4] for c in THREE}, **{c: [0, 1] for c in CONFIGS if c not in THREE}},
+        # (it runs about 2.5x faster per interaction than ours, but needs ~10x the interactions). 3 seeds there.
+        paper_seeds={**{c: [0, 1, 2, 3, 4] for c in THREE}, **{c: [0, 1, 2] for c in CONFIGS if c not in THREE}},
         paper_caps={**{c: 75000 for c in THREE}, ("six_objects", "27"): 10000, ("six_objects", "75"): 10000,
                     ("eight_objects", "27"): 6000, ("eight_objects", "75"): 6000},
         paper_own_seeds=[0, 1, 2, 3, 4], paper_own_caps={c: 75000 for c in THREE},
-        ablation_seeds=[0, 1, 2], ablation_caps={("three_objects", "27"): 2500, ("three_objects", "75"): 4000},
+        ablation_seeds=[0, 1, 2, 3, 4], ablation_caps={("three_objects", "27"): 2500, ("three_objects", "75"): 4000},
         baseline_seeds=[0, 1, 2, 3, 4], baseline_cap=75000, run_budget_s=1800, gen_count=100, gen_seed=1234,
         ns_interactions=1500, ns_cases=51, ns_seed=4321, ns_scene="three_objects", ns_cov_seeds=[0, 1, 2, 3, 4],
         ns_cov_cap=1500, graph=300, offline_epochs=30, workers=2, expected_min=75),
