@@ -235,3 +235,52 @@ def test_every_table_cell_comes_from_the_run(tiny_report):
     for key, p in rp.PAPER_TABLE1.items():
         assert rp.paper_cell(key) in report
     assert re.search(r"wall time [0-9.]+ min", report)
+
+
+# ------------------------------------------------------------------------------ what each column runs
+def _flat(cfg) -> dict:
+    out = {}
+
+    def walk(d, prefix=""):
+        for k, v in d.items():
+            walk(v, f"{prefix}{k}.") if isinstance(v, dict) else out.__setitem__(prefix + k, v)
+    walk(cfg.to_dict())
+    return out
+
+
+@pytest.mark.parametrize("kind", sorted(rp.ABLATIONS))
+def test_each_ablation_differs_from_ours_in_exactly_the_fields_it_names(kind):
+    from intuphys_agent.core import AgentConfig
+
+    label, overrides = rp.ABLATIONS[kind]
+    ours, abl = _flat(AgentConfig()), _flat(AgentConfig.from_dict(overrides))
+    assert {k for k in ours if ours[k] != abl[k]} == set(overrides), label
+    # the label names each changed field's idea (no silent extra change hides behind a label)
+    words = {"dqn.normalize": "softmax", "dqn.scale_by_count": "factor n", "motivator.upper_bound": "U fixed",
+             "motivator.fixed_value": "100", "dqn.updates_per_step": "1 DQN update", "dqn.include_latest": "newest",
+             "predictor.include_latest": "newest", "dqn.logit_penalty": "logit penalty", "dqn.activation": "ReLU",
+             "dqn.init_logit_std": "default", "dqn.encoder": "encoder", "predictor.train_loss": "paper's loss"}
+    for key in overrides:
+        assert words[key] in label, (key, label)
+    # the jobs of the full profile run exactly these overrides
+    jobs = [j for j in rp.jobs_of(rp.PROFILES["full"]) if j.get("kind") == kind]
+    assert jobs and all(j["overrides"] == overrides for j in jobs)
+    assert sorted({j["seed"] for j in jobs}) == [0, 1, 2, 3, 4]
+
+
+def test_the_paper_columns_run_the_preset():
+    from intuphys_agent.core.presets import preset_overrides
+
+    jobs = rp.jobs_of(rp.PROFILES["full"])
+    paper = [j for j in jobs if j.get("kind") == rp.PAPER_KIND]
+    own = [j for j in jobs if j.get("kind") == rp.PAPER_OWN_KIND]
+    want = preset_overrides("paper")
+    want.pop("buffers.prediction_capacity")
+    assert paper and all(j["overrides"] == want for j in paper)
+    assert {(j["scene"], j["actions"]) for j in paper} == set(rp.CONFIGS)  # all six configurations
+    assert own and all(j["overrides"] == {**want, "dqn.encoder": "own"} for j in own)
+    # five seeds of our agent in every configuration, to the paper's cap
+    agent = [j for j in jobs if j.get("kind") == "agent"]
+    for key in rp.CONFIGS:
+        mine = [j for j in agent if (j["scene"], j["actions"]) == key]
+        assert sorted(j["seed"] for j in mine) == [0, 1, 2, 3, 4] and all(j["cap"] == 75000 for j in mine)

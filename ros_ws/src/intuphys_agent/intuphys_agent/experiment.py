@@ -30,6 +30,8 @@ import time
 
 import yaml
 
+from .ros_params import preset_params
+
 NODES = [("intuphys_agent", "recorder"), ("intuphys_sim", "simulator"), ("intuphys_agent", "predictor"),
          ("intuphys_agent", "motivator"), ("intuphys_agent", "actor")]
 
@@ -42,6 +44,9 @@ def parse_args(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--max-interactions", type=int, default=20000, help="interaction cap [20000]")
     ap.add_argument("--no-stop-at-full-coverage", action="store_true", help="run to the cap")
+    ap.add_argument("--preset", default="none", choices=["none", "paper"],
+                    help="none | paper: the paper's method (core/presets.py; the graph keeps the DQN's own "
+                         "encoder), applied before --params [none]")
     ap.add_argument("--params", type=pathlib.Path, help="extra ROS parameter file (node: ros__parameters: ...)")
     ap.add_argument("--runs-dir", type=pathlib.Path, default=pathlib.Path("runs"))
     ap.add_argument("--resume", type=pathlib.Path, metavar="RUN_DIR", help="continue a run from its checkpoints")
@@ -72,6 +77,8 @@ def node_params(args, run_dir: pathlib.Path, recording: pathlib.Path) -> dict:
     }
     # The actor's own writer: dqn/loss is on no topic the runner could read.
     params["actor"]["tensorboard_dir"] = str(run_dir / "tensorboard" / "actor")
+    for node, section in preset_params(args.preset).items() if args.preset != "none" else ():
+        params[node].update(section)
     if args.params:
         extra = yaml.safe_load(args.params.read_text()) or {}
         for node, section in extra.items():
@@ -310,6 +317,7 @@ def write_outputs(run_dir: pathlib.Path, args, monitor: Monitor, wall: float, ou
         "final_mean_loss": float(last.get("mean_loss", 0) or 0), "wall_seconds_this_session": round(wall, 1),
         "interactions_per_second": rate(monitor.status),
         "composed": args.composed,
+        "preset": args.preset,
         "restarts": restarts,
     }
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))

@@ -70,3 +70,63 @@ def declare_config(node, config, skip=(), prefix: str = "") -> object:
 
     wanted = {name: spec for name, spec in specs(config).items() if name not in skip}
     return type(config).from_dict(declare(node, wanted, prefix=prefix))
+
+
+# The AgentConfig fields each agent node declares (the same skip lists as the nodes).
+NODE_SKIPS = {"actor": ("predictor.", "motivator."), "predictor": ("dqn.", "motivator.", "ucb_c", "selector")}
+
+
+def preset_params(name: str) -> dict[str, dict]:
+    """A core preset (core.presets) as ROS parameters, {node: {parameter: value}}, with the values
+    the graph can run (the preset's GRAPH_EXCEPTIONS): each field goes to every node that declares it."""
+    from .core import AgentConfig
+    from .core.presets import preset_overrides
+
+    overrides = preset_overrides(name, graph=True)
+    declared = {node: {k for k in flatten(AgentConfig()) if not k.startswith(skip)} for node, skip in NODE_SKIPS.items()}
+    declared["motivator"] = {f"motivator.{k}" for k in flatten(AgentConfig().motivator)}
+    out: dict[str, dict] = {}
+    for key, value in overrides.items():
+        nodes = [node for node, names in declared.items() if key in names]
+        if not nodes:
+            raise ValueError(f"preset {name!r}: no node declares {key!r}")
+        for node in nodes:
+            out.setdefault(node, {})[key] = value
+    return out
+
+
+def preset_file_text(name: str) -> str:
+    """The ROS parameter file of a preset (config/presets/<name>.yaml, installed; the launch file's
+    `preset:=<name>`). Generated: `python -m intuphys_agent.ros_params --write-presets`."""
+    import yaml
+
+    from .core.presets import GRAPH_EXCEPTIONS, PRESETS
+
+    head = [f"# Preset {name!r} as ROS parameters: generated from intuphys_agent/core/presets.py by",
+            "# `python -m intuphys_agent.ros_params --write-presets`; do not edit (a test compares them).",
+            "# The launch file applies it on top of params_file: `preset:=" + name + "`."]
+    for key, value in GRAPH_EXCEPTIONS.get(name, {}).items():
+        head.append(f"# Graph exception: {key} = {value!r} (the preset's {PRESETS[name][key].value!r} needs the "
+                    "no-ROS loop).")
+    if name == "none":
+        # A parameter file must set something: checkpoint_dir, which the launch file sets after it anyway.
+        head.append("# No overrides: each section sets checkpoint_dir, which the launch file overrides in turn.")
+        body = {node: {"ros__parameters": {"checkpoint_dir": ""}} for node in ("actor", "motivator", "predictor")}
+    else:
+        body = {node: {"ros__parameters": params} for node, params in preset_params(name).items()}
+    return "\n".join(head) + "\n" + yaml.safe_dump(body, sort_keys=True)
+
+
+if __name__ == "__main__":
+    import pathlib
+    import sys
+
+    from .core.presets import PRESETS
+
+    if sys.argv[1:] != ["--write-presets"]:
+        sys.exit("usage: python -m intuphys_agent.ros_params --write-presets")
+    folder = pathlib.Path(__file__).resolve().parents[1] / "config" / "presets"
+    folder.mkdir(exist_ok=True)
+    for preset in ("none", *PRESETS):
+        (folder / f"{preset}.yaml").write_text(preset_file_text(preset))
+        print(folder / f"{preset}.yaml")

@@ -5,10 +5,13 @@
     ros2 launch intuphys_agent intuphys.launch.py params_file:=/path/to/my_params.yaml
     ros2 launch intuphys_agent intuphys.launch.py respawn:=true
     ros2 launch intuphys_agent intuphys.launch.py foxglove:=true
+    ros2 launch intuphys_agent intuphys.launch.py preset:=paper
 
 Every node reads the same ROS parameter file (sections keyed by node name; the
 default is share/intuphys_agent/config/intuphys.yaml); the launch arguments
-override scene, mode, action set and seed on top of it. The launch ends when
+override scene, mode, action set and seed on top of it. preset:=paper applies
+config/presets/paper.yaml (the paper's method, core/presets.py, with the DQN's own
+encoder: the graph cannot share the predictor's) on top of params_file. The launch ends when
 the actor is done (its interaction cap or full coverage): the actor exits and
 the whole launch shuts down. With respawn true, launch restarts any other node
 that dies (1 s later). With foxglove true, the foxglove node serves every topic
@@ -37,11 +40,13 @@ def text(argument):
 
 def generate_launch_description():
     params_file = LaunchConfiguration("params_file")
+    preset = PathJoinSubstitution([FindPackageShare("intuphys_agent"), "config", "presets",
+                                   [LaunchConfiguration("preset"), ".yaml"]])
     seed = LaunchConfiguration("seed")  # an int parameter: YAML is what it wants
     # The actor has none: once it is done (or dead) the run is over, see the handler below.
     respawn = {"respawn": LaunchConfiguration("respawn"), "respawn_delay": 1.0}
     actor = Node(package="intuphys_agent", executable="actor", name="actor", output="screen",
-                 parameters=[params_file, {"seed": seed, "checkpoint_dir": text("checkpoint_dir"),
+                 parameters=[params_file, preset, {"seed": seed, "checkpoint_dir": text("checkpoint_dir"),
                                            "action_set": text("actions"), "mode": text("mode"),
                                            "exit_when_done": True}])
     return LaunchDescription([
@@ -59,6 +64,8 @@ def generate_launch_description():
                               description="restart a node other than the actor 1 s after it dies"),
         DeclareLaunchArgument("foxglove", default_value="false",
                               description="serve the topics live to Foxglove at ws://127.0.0.1:8765"),
+        DeclareLaunchArgument("preset", default_value="none",
+                              description="none | paper: a preset of core/presets.py, applied on top of params_file"),
         DeclareLaunchArgument(
             "params_file",
             default_value=PathJoinSubstitution([FindPackageShare("intuphys_agent"), "config", "intuphys.yaml"]),
@@ -66,10 +73,10 @@ def generate_launch_description():
         Node(package="intuphys_sim", executable="simulator", name="simulator", output="screen",
              parameters=[params_file, {"scene": text("scene"), "mode": text("mode")}], **respawn),
         Node(package="intuphys_agent", executable="predictor", name="predictor", output="screen",
-             parameters=[params_file, {"seed": seed, "checkpoint_dir": text("checkpoint_dir")}], **respawn),
+             parameters=[params_file, preset, {"seed": seed, "checkpoint_dir": text("checkpoint_dir")}], **respawn),
         # The motivator declares no seed (it draws no random numbers).
         Node(package="intuphys_agent", executable="motivator", name="motivator", output="screen",
-             parameters=[params_file, {"checkpoint_dir": text("checkpoint_dir")}], **respawn),
+             parameters=[params_file, preset, {"checkpoint_dir": text("checkpoint_dir")}], **respawn),
         actor,
         Node(package="intuphys_agent", executable="recorder", name="recorder", output="screen",
              parameters=[params_file, {"output": text("output")}],

@@ -23,7 +23,7 @@ PAPER: dict[str, Setting] = {
     "motivator.phi": Setting("identity", 'paper: "phi to be an identity function" (Experiment Setup)'),
     "motivator.upper_bound": Setting("fixed", "contradiction: U is 'infinity' (Experiment Setup), which makes "
                                      "every R = loss / U zero; R must lie in [0, 1] (Eq. normR): U fixed and large"),
-    "motivator.fixed_value": Setting(100.0, "contradiction (as above): 100, above every loss of a 400 N push "
+    "motivator.fixed_value": Setting(100.0, "contradiction: as above; 100, above every loss of a 400 N push "
                                      "(about 7 m/s + 0.03 m per object), so R stays in [0, 1] unclipped"),
     "motivator.outlier_ratio": Setting(0.0, "paper: no outlier guard (unused with a fixed U)"),
     "dqn.activation": Setting("relu", "silence: no activation is named; ReLU, the default of the DQN papers "

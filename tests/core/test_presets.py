@@ -1,0 +1,161 @@
+"""Issue 12: the paper's method as a preset, field by field; the non-stationary target fix."""
+import pathlib
+
+import numpy as np
+import pytest
+
+from intuphys_agent.core import Agent, AgentConfig
+from intuphys_agent.core.presets import GRAPH_EXCEPTIONS, PAPER, preset_overrides
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+
+# The paper's values, transcribed here a second time from Choi & Yoon (2019), independently of
+# core/presets.py: a change to any value there (or a field added or dropped) fails.
+PAPER_AS_WRITTEN = {
+    "dqn.normalize": "action",  # Eq. normQ: softmax over the |A| actions
+    "dqn.scale_by_count": False,  # normalized Q in [0, 1]
+    "motivator.phi": "identity",  # Experiment Setup
+    "motivator.upper_bound": "fixed",  # U "infinity": fixed and large
+    "motivator.fixed_value": 100.0,
+    "motivator.outlier_ratio": 0.0,
+    "dqn.activation": "relu",  # silence
+    "dqn.logit_penalty": 0.0,
+    "dqn.updates_per_step": 1,  # silence
+    "predictor.updates_per_step": 1,
+    "dqn.include_latest": False,  # uniform sampling (Replay Buffers)
+    "predictor.include_latest": False,
+    "dqn.init_logit_std": 1.0,  # silence: framework default
+    "dqn.grad_clip": 0.0,
+    "predictor.grad_clip": 0.0,
+    "dqn.encoder": "predictor",  # the DQN takes R_obj and s_obj (Deep Q Network)
+    "predictor.train_loss": "paper",  # the norm formula
+    "dqn.ns_target": "clipped",  # Eq. dqn
+    "dqn.batch_size": 1024,
+    "predictor.batch_size": 1024,
+    "buffers.prediction_capacity": 2_500_000,
+    "buffers.stratified": True,
+    "dqn.refresh_reward": False,
+    "dqn.epsilon": 0.0,
+    "max_force": 400.0,
+}
+
+
+def flat(cfg) -> dict:
+    out = {}
+
+    def walk(d, prefix=""):
+        for k, v in d.items():
+            if isinstance(v, dict):
+                walk(v, f"{prefix}{k}.")
+            else:
+                out[prefix + k] = v
+    walk(cfg.to_dict())
+    return out
+
+
+def test_the_paper_preset_is_the_paper_field_by_field():
+    got = preset_overrides("paper")
+    assert got == PAPER_AS_WRITTEN
+    assert {k: type(v) for k, v in got.items()} == {k: type(v) for k, v in PAPER_AS_WRITTEN.items()}
+    cfg = flat(AgentConfig.from_dict(got))
+    for key, value in PAPER_AS_WRITTEN.items():
+        assert cfg[key] == value, key
+    # every entry says where it comes from
+    assert all(s.basis.split(":")[0] in ("paper", "contradiction", "silence") for s in PAPER.values())
+
+
+@pytest.mark.parametrize("key", sorted(PAPER_AS_WRITTEN))
+def test_a_changed_preset_value_is_caught(key, monkeypatch):
+    """The comparison above fails for any one value changed (checked here for each)."""
+    from intuphys_agent.core import presets
+
+    old = presets.PAPER[key]
+    new = {str: lambda v: v + "x", bool: lambda v: not v, int: lambda v: v + 1,
+           float: lambda v: v + 0.5}[type(old.value)](old.value)
+    monkeypatch.setitem(presets.PAPER, key, presets.Setting(new, old.basis))
+    assert preset_overrides("paper") != PAPER_AS_WRITTEN
+
+
+def test_the_graph_variant_differs_only_in_its_named_exceptions():
+    graph = preset_overrides("paper", graph=True)
+    full = preset_overrides("paper")
+    assert {k for k in full if graph[k] != full[k]} == set(GRAPH_EXCEPTIONS["paper"]) == {"dqn.encoder"}
+    assert preset_overrides("none") == {}
+    with pytest.raises(ValueError, match="unknown preset 'papr'; known: none, paper"):
+        preset_overrides("papr")
+
+
+def test_the_committed_preset_files_are_generated_from_the_core():
+    from intuphys_agent.ros_params import preset_file_text
+
+    folder = ROOT / "ros_ws" / "src" / "intuphys_agent" / "config" / "presets"
+    for name in ("none", "paper"):
+        assert (folder / f"{name}.yaml").read_text() == preset_file_text(name), name
+
+
+def test_the_paper_preset_runs_in_process_and_its_dqn_reads_the_predictors_encoder():
+    from intuphys_sim.scenes import load_scene
+    from intuphys_sim.world import World, WorldConfig
+    from intuphys_agent.core import run_loop
+
+    cfg = AgentConfig.from_dict({**preset_overrides("paper"), "buffers.prediction_capacity": 5000, "seed": 1})
+    world = World(load_scene("three_objects"), WorldConfig())
+    try:
+        agent = Agent(cfg, world.initial_position, world.radii, world.masses)
+        net = agent.learner.net
+        assert not hasattr(net, "encoder") and net._shared[0] is agent.predictor.net.encoder
+        own = {id(p) for p in net.parameters()}
+        assert not own & {id(p) for p in agent.predictor.net.encoder.parameters()}  # the DQN does not train it
+        before = [p.detach().clone() for p in agent.predictor.net.encoder.parameters()]
+        head = [p.detach().clone() for p in net.head.parameters()]
+        run_loop(world, agent, 5)
+        # the predictor trained its encoder, the DQN its head
+        assert any(not np.array_equal(a, b.detach()) for a, b in zip(before, agent.predictor.net.encoder.parameters()))
+        assert any(not np.array_equal(a, b.detach()) for a, b in zip(head, net.head.parameters()))
+    finally:
+        world.close()
+
+
+def test_the_shared_encoder_is_refused_without_a_predictor():
+    from intuphys_agent.core.roles import ActorRole
+
+    cfg = AgentConfig.from_dict({"dqn.encoder": "predictor"})
+    with pytest.raises(ValueError, match="needs the predictor's relation encoder in this process"):
+        ActorRole(cfg, np.zeros((3, 3)), np.full(3, 0.05), np.ones(3))
+
+
+def _ns_clipped_fraction(ns_target: str) -> tuple[int, int]:
+    from intuphys_sim.scenes import load_scene
+    from intuphys_sim.world import World, WorldConfig
+    from intuphys_agent.core import run_loop
+
+    cfg = AgentConfig.from_dict({"mode": "non_stationary", "action_set": "9", "seed": 0, "dqn.ns_target": ns_target,
+                                 "buffers.prediction_capacity": 5000})
+    world = World(load_scene("three_objects"), WorldConfig(mode="non_stationary"))
+    try:
+        agent = Agent(cfg, world.initial_position, world.radii, world.masses)
+        run_loop(world, agent, 40, stop_at_full_coverage=False)
+        return agent.learner.clipped_targets, agent.learner.bootstrapped_targets
+    finally:
+        world.close()
+
+
+def test_non_stationary_targets_are_not_clipped_to_one():
+    """The fix's promise: no bootstrapped target is set to exactly 1 while R < 1 (the paper's min(1, .)
+    set 93-98% of them to 1 in full runs, so R barely reached the DQN)."""
+    clipped, boot = _ns_clipped_fraction("saturating")
+    assert boot > 1000 and clipped == 0
+    clipped, boot = _ns_clipped_fraction("clipped")
+    assert boot > 1000 and clipped / boot > 0.5
+
+
+def test_saturating_target_is_increasing_in_reward_and_below_one():
+    from intuphys_agent.core.dqn import td_target
+
+    r = np.linspace(0, 0.99, 50)
+    for v in (0.0, 0.5, 1.0, 1.3):
+        y = td_target(r, np.zeros(50, bool), np.full(50, v), 0.9, "saturating")
+        assert np.all(np.diff(y) > 0) and np.all(y < 1) and np.all(y >= r - 1e-12)
+    # small R and V': the paper's sum, to first order
+    assert td_target([0.01], [False], [0.02], 0.9, "saturating")[0] == pytest.approx(0.01 + 0.9 * 0.02, abs=2e-4)
+    assert td_target([0.3], [True], [1.0], 0.9, "saturating")[0] == 0.3  # a reset: R alone
