@@ -301,62 +301,117 @@ def fmt(x, digits=None) -> str:
 
 
 def summarize(runs: list[dict], K: int) -> dict:
-    """Mean +- sd of interactions to full coverage over the runs that reached it, and what the others did."""
-    ok = [r for r in runs if "error" not in r]
+    """Interactions to full coverage over the runs that reached it (mean +- sample sd), and, on the
+    paper's metric, where each run that did not reach it stopped. Aggregates of the failures are
+    over the failed seeds only."""
+    ok = sorted((r for r in runs if "error" not in r), key=lambda r: r["seed"])
     reached = [r["full_at"] for r in ok if r["full_at"] is not None]
+    failed = [r for r in ok if r["full_at"] is None]
     s = {"seeds": [r["seed"] for r in ok], "n": len(ok), "reached": len(reached), "full_at": reached,
          "coverage": [r["coverage"] for r in ok], "triple_fraction": [r["triple_fraction"] for r in ok],
          "stopped_at": [r["interactions"] for r in ok], "stopped": [r["stopped"] for r in ok],
+         "failed": [{"seed": r["seed"], "interactions": r["interactions"], "coverage": r["coverage"],
+                     "triple_fraction": r["triple_fraction"], "stopped": r["stopped"]} for r in failed],
          "errors": [r["error"] for r in runs if "error" in r]}
     s["mean"] = float(np.mean(reached)) if reached else None
     s["sd"] = float(np.std(reached, ddof=1)) if len(reached) > 1 else (0.0 if reached else None)
     s["ratio"] = s["mean"] / K if reached else None
     s["coverage_mean"] = float(np.mean(s["coverage"])) if ok else None
-    s["coverage_sd"] = float(np.std(s["coverage"])) if ok else None
+    s["coverage_sd"] = float(np.std(s["coverage"], ddof=1)) if len(ok) > 1 else (0.0 if ok else None)
     s["triples_mean"] = float(np.mean(s["triple_fraction"])) if ok else None
+    s["failed_coverage_mean"] = float(np.mean([f["coverage"] for f in s["failed"]])) if failed else None
+    s["failed_triples_mean"] = float(np.mean([f["triple_fraction"] for f in s["failed"]])) if failed else None
     return s
 
 
+def _failure(f: dict) -> str:
+    why = " (wall budget)" if f["stopped"] == "wall budget" else ""
+    return f"seed {f['seed']}: {fmt(f['coverage'], 3)} / {fmt(f['triple_fraction'], 3)} at {f['interactions']}{why}"
+
+
 def cell(s: dict) -> str:
-    """Table cell of a summary; every number in it comes from s."""
+    """Table cell of a summary, every number from s: the runs that reached full coverage (mean +- sd,
+    ratio to K, count), then each run that did not, on the paper's metric: 'seed s: action coverage /
+    triples tried at <interactions>'."""
     if s["n"] == 0:
         return "error" if s["errors"] else "-"
     if s["reached"] == s["n"]:
-        sd = f" +- {fmt(s['sd'])}" if s["n"] > 1 else ""
-        return f"{fmt(s['mean'])}{sd} ({fmt(s['ratio'], 2)} K; n={s['n']})"
-    stop = fmt(max(s["stopped_at"]))
-    tail = f"coverage {fmt(s['coverage_mean'], 3)}, triples {fmt(s['triples_mean'], 3)}"
+        sd = f" ± {fmt(s['sd'])}" if s["n"] > 1 else ""
+        return f"{fmt(s['mean'])}{sd} ({fmt(s['ratio'], 2)} K; {s['n']}/{s['n']})"
+    fails = "; ".join(_failure(f) for f in s["failed"])
     if s["reached"]:
-        return (f"{fmt(s['mean'])} ({fmt(s['ratio'], 2)} K) in {s['reached']}/{s['n']}; others not by "
-                f"{stop} ({tail})")
-    return f"not reached in {s['n']}/{s['n']} by {stop} ({tail})"
+        sd = f" ± {fmt(s['sd'])}" if s["reached"] > 1 else ""
+        return f"{fmt(s['mean'])}{sd} ({fmt(s['ratio'], 2)} K) in {s['reached']}/{s['n']}; not reached: {fails}"
+    return f"0/{s['n']}: {fails}"
 
 
 def paper_cell(key) -> str:
     p = PAPER_TABLE1[key]
     if p["sd"] is None:
-        return f"{fmt(p['interactions'])} (cap; coverage {p['coverage']})"
-    return f"{p['interactions']} +- {p['sd']} ({fmt(p['interactions'] / K_of(*key), 2)} K)"
+        return f"not reached by {fmt(p['interactions'])} (the cap): coverage {p['coverage'].replace('+-', '±')}"
+    return f"{p['interactions']} ± {p['sd']} ({fmt(p['interactions'] / K_of(*key), 2)} K)"
 
 
-TABLE1_COLUMNS = ["Scene", "|A|", "K = N(N-1)|A|", "Paper (Table 1)", "Agent (ours)", "Agent coverage at stop",
-                  "Ablation: agent with ReLU, no logit penalty", "epsilon-greedy", "Uniform random", "UCB1",
-                  "Tabular sweep"]
+TABLE1_COLUMNS = ["Scene", "|A|", "K = N(N-1)|A|", "Paper (Table 1)", "Paper's method (preset `paper`)",
+                  "Paper's method, DQN's own encoder (as in the graph)", "Agent (ours)",
+                  "Agent: action coverage at stop, mean ± sd over seeds", "epsilon-greedy", "Uniform random",
+                  "UCB1 / tabular sweep (= K by construction)"]
 
 
 def table1_rows(results: dict) -> list[list[str]]:
     rows = []
     for key in CONFIGS:
         t = results["table1"][f"{key[0]}/{key[1]}"]
-        rows.append([SCENE_LABEL[key[0]], key[1], str(t["K"]), paper_cell(key), cell(t["agent"]),
-                     f"{fmt(t['agent']['coverage_mean'], 3)} +- {fmt(t['agent']['coverage_sd'], 3)}",
-                     cell(t[ABLATION]), cell(t["epsilon_greedy"]), cell(t["random"]), cell(t["ucb1"]), cell(t["sweep"])])
+        ucb, sweep = t["ucb1"], t["sweep"]
+        rows.append([SCENE_LABEL[key[0]], key[1], str(t["K"]), paper_cell(key), cell(t[PAPER_KIND]),
+                     cell(t[PAPER_OWN_KIND]), cell(t["agent"]),
+                     f"{fmt(t['agent']['coverage_mean'], 3)} ± {fmt(t['agent']['coverage_sd'], 3)}",
+                     cell(t["epsilon_greedy"]), cell(t["random"]),
+                     f"{fmt(ucb['mean'])} / {fmt(sweep['mean'])}" if ucb["reached"] and sweep["reached"]
+                     else f"{cell(ucb)} / {cell(sweep)}"])
+    return rows
+
+
+ABLATION_COLUMNS = ["Variant", "Changed from ours", "3-object / 27", "/ ours", "3-object / 75", "/ ours"]
+
+
+def _vs_ours(s: dict, ours: dict) -> str:
+    if not s["n"] or not ours["n"]:
+        return "-"
+    if s["reached"] < s["n"]:
+        return f"{s['n'] - s['reached']}/{s['n']} failed"
+    if ours["reached"] < ours["n"]:
+        return f"ours failed in {ours['n'] - ours['reached']}/{ours['n']}"
+    return f"{fmt(s['mean'] / ours['mean'], 2)}x"
+
+
+def ablation_rows(results: dict) -> list[list[str]]:
+    """Each one-change ablation, and the paper's method, against ours on the 3-object configurations
+    (interactions to full coverage, and the ratio of the means to ours where every seed reached it)."""
+    variants = [("agent", "Agent (ours)", "-")]
+    variants += [(k, v["label"], ", ".join(f"`{f} = {x}`" for f, x in v["overrides"].items()))
+                 for k, v in results.get("variants", {}).get("ablations", {}).items()]
+    variants += [(PAPER_KIND, "The paper's method (preset `paper`)", "every field of the preset"),
+                 (PAPER_OWN_KIND, "The paper's method with the DQN's own encoder", "the preset, `dqn.encoder = own`")]
+    rows = []
+    for kind, label, changed in variants:
+        row = [label, changed]
+        for key in THREE:
+            t = results["table1"][f"{key[0]}/{key[1]}"]
+            if kind not in t:
+                row += ["-", "-"]
+                continue
+            row += [cell(t[kind]), _vs_ours(t[kind], t["agent"]) if kind != "agent" else "1x"]
+        rows.append(row)
     return rows
 
 
 def markdown_table(header, rows) -> str:
-    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    out += ["| " + " | ".join(r) + " |" for r in rows]
+    """A markdown table; a '|' inside a cell (|A|, ||x||) is escaped so it does not split the cell."""
+    def line(cells):
+        return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
+    out = [line(header), "|" + "---|" * len(header)]
+    out += [line(r) for r in rows]
     return "\n".join(out)
 
 
@@ -430,6 +485,8 @@ def aggregate(results: dict) -> None:
                                        **{kind: summarize(sel(kind), K)
                                           for kind in TABLE_KINDS}}
     results["table1"] = table
+    results["ns_coverage"] = {kind: summarize([r for r in runs if r.get("kind") == kind], K_of("three_objects", "9"))
+                              for kind in NS_KINDS}
     pe = {}
     for scene in SCENES:
         gens = [r["generalization"] for r in runs if r.get("kind") == "agent" and r["scene"] == scene
@@ -455,8 +512,9 @@ def figures(results: dict, out: pathlib.Path) -> list[str]:
     import matplotlib.pyplot as plt
 
     names = []
-    colors = {"agent": "C0", ABLATION: "C5", "epsilon_greedy": "C1", "random": "C2", "ucb1": "C3", "sweep": "C4"}
-    labels = {"agent": "agent (normalized-Q DQN)", ABLATION: "ablation: ReLU, no logit penalty",
+    colors = {"agent": "C0", PAPER_KIND: "C5", PAPER_OWN_KIND: "C6", "epsilon_greedy": "C1", "random": "C2",
+              "ucb1": "C3", "sweep": "C4"}
+    labels = {"agent": "agent (ours)", PAPER_KIND: "the paper's method", PAPER_OWN_KIND: "paper's method, own encoder",
               "epsilon_greedy": "epsilon-greedy DQN", "random": "uniform random", "ucb1": "UCB1",
               "sweep": "tabular sweep"}
     for scene in SCENES:
@@ -529,6 +587,87 @@ def figures(results: dict, out: pathlib.Path) -> list[str]:
     return names
 
 
+# Every deviation of ours from the paper: (what the paper says, what we do, the ablation kind that
+# measures it or None, why not measured). The measured effect is read from the run (deviation_rows).
+DEVIATIONS = [
+    ("Normalized Q: a softmax over each (i, r)'s |A| actions, in [0, 1] (Eq. normQ)",
+     "a softmax over all N(N-1)|A| choices, times n: an untried choice sits at 1", "abl_softmax", None),
+    ("U = infinity (Experiment Setup), which makes every R zero; R in [0, 1] (Eq. normR)",
+     "U = the running max of the loss, capped at 10x the second largest (`motivator.outlier_ratio`)",
+     "abl_fixed_u", None),
+    ("updates per interaction: not given", "5 DQN updates per interaction (1 for the predictor)", "abl_one_update",
+     None),
+    ("past experiences sampled uniformly (Replay Buffers)", "the newest sample in every batch of both networks "
+     "(combined experience replay)", "abl_uniform", None),
+    ("no activation named; no penalty", "SiLU units and a penalty 0.01 x the spread of the Q logits",
+     ABLATION, None),
+    ("initialisation: not given", "the Q head's last layer at zero (every choice starts equal; ties go to the "
+     "first index)", "abl_init", None),
+    ("the DQN takes R_obj_i and s_obj_i from the relation encoder (Deep Q Network)",
+     "the DQN has its own relation encoder (32-d), trained by the DQN loss", "abl_encoder", None),
+    ("the predictor is trained on the loss formula, in physical units (the text says 'MSE')",
+     "trained on ||dpos error|| / 0.05 m + ||dvel error|| / 3 m/s (position weighted 60:1 against the "
+     "physical loss); the reward uses the paper's loss", "abl_train_loss", None),
+    ("non-stationary target min(1, R + gamma max Q') (Eq. dqn)",
+     "1 - (1 - R)(1 - gamma min(1, max Q')): never 1 while R < 1", "ns", None),
+    ("gradient clipping: not mentioned", "the predictor's gradient norm clipped at 10", None,
+     "not measured by this report"),
+    ("decoder input: s_i and r_ij (the action input is left implicit)",
+     "also the force on i and on the partner j; the encoder also gets the displacement p_j - p_i", None,
+     "architecture: without them the relation object's motion cannot be predicted (README)"),
+    ("floor friction and restitution: not given", "friction 0.5, restitution 0 (intuphys_sim scenes)", None,
+     "not measured (every method here runs the same simulator)"),
+]
+
+
+def deviation_rows(results: dict) -> list[list[str]]:
+    rows = []
+    for paper, ours, kind, why in DEVIATIONS:
+        if kind == "ns":
+            ns = results.get("ns_coverage", {})
+            a, b = ns.get("ns_saturating"), ns.get("ns_clipped")
+            effect = (f"non-stationary, 3 objects / 9 actions: the paper's target {cell(b)} vs ours {cell(a)}"
+                      if a and b and a["n"] and b["n"] else "not run")
+        elif kind:
+            parts = []
+            for key in THREE:
+                t = results["table1"][f"{key[0]}/{key[1]}"]
+                if t.get(kind, {}).get("n"):
+                    parts.append(f"{SCENE_LABEL[key[0]]} / {key[1]}: {_vs_ours(t[kind], t['agent'])}")
+            effect = ("undoing it: " + "; ".join(parts) + " (interactions to full coverage, relative to ours)"
+                      if parts else "not run")
+        else:
+            effect = why
+        rows.append([paper, ours, effect])
+    return rows
+
+
+DEVIATION_COLUMNS = ["The paper", "Ours", "Measured effect (this run)"]
+
+
+def ns_rows(results: dict) -> list[list[str]]:
+    ns = results.get("ns_coverage", {})
+    return [[NS_KINDS[k][0], cell(s), ", ".join(f"{x}" for x in s["full_at"]) or "-"]
+            for k, s in ns.items() if s["n"]]
+
+
+def _core_changes(results: dict) -> str:
+    a, b = results["git"], results["git_end"]
+    if a["core_commit"] == b["core_commit"] and a["core_dirty"] == b["core_dirty"]:
+        return ""
+    changed = ""
+    try:
+        names = subprocess.run(["git", "diff", "--name-only", a["core_commit"], b["core_commit"], "--",
+                                "ros_ws/src/intuphys_agent/intuphys_agent/core"], cwd=ROOT, capture_output=True,
+                               text=True, timeout=20).stdout.split()
+        if names:
+            changed = " (changed: " + ", ".join(pathlib.Path(n).name for n in names) + ")"
+    except Exception:  # noqa: BLE001
+        pass
+    return (f"; the core changed during the run, core {b['core_commit']} at the end{changed}: the workers had "
+            "imported it at the start, and the graph check ran the executables installed before the run")
+
+
 def write_report(results: dict, out: pathlib.Path, figs: list[str]) -> None:
     prof = results["settings"]
     m = results["machine"]
@@ -537,55 +676,69 @@ def write_report(results: dict, out: pathlib.Path, figs: list[str]) -> None:
          f"{m['cpu']} ({m['nproc']} CPUs), {m['platform']}; torch {m['torch']}, pybullet {m['pybullet']}; "
          f"git {results['git']['commit']} (core {results['git']['core_commit']}"
          f"{', working tree differs in core/' if results['git']['core_dirty'] else ''}) at the start"
-         + (f"; the core changed during the run (core {results['git_end']['core_commit']} at the end: the graph "
-            "check, run last, used it)" if results['git_end']['core_commit'] != results['git']['core_commit']
-            or results['git_end']['core_dirty'] != results['git']['core_dirty'] else "") + ".",
+         + _core_changes(results) + ".",
          f"Command: `{results['command']}`. Every number below was produced by this run (results.json); "
          "the paper's numbers are labelled as such, with their source.", "",
          "Method: the many-seed runs use the no-ROS loop (`core.agent.run_loop` driving the pybullet `World`), "
          "the same library the ROS nodes run; the graph check below runs the real ROS graph once. "
-         "Uniform random, UCB1 and the tabular sweep are run on the coverage matrix alone (their choices do not "
-         "depend on the physics or the predictor before full coverage: UCB1 tries every untried triple first); "
-         "epsilon-greedy (raw Q, epsilon 0.1) runs the full DQN + predictor loop. The ablation is the agent "
-         f"with {', '.join(f'{k} = {v}' for k, v in ABLATION_OVERRIDES.items())}: without the two guards "
-         "against a stuck softmax that the agent adds to the paper's rule (README, the learning core).", "",
+         "**The paper's method** is the `paper` preset (`core/presets.py`: every field as the paper writes it, "
+         "each contradiction and silence named there), run in two forms: with the DQN on the predictor's relation "
+         "encoder, as the paper describes, and with the DQN's own encoder, which is what the ROS graph can run "
+         "(`preset:=paper`). Uniform random, UCB1 and the tabular sweep run on the coverage matrix alone, with "
+         "reward 0: their choices do not depend on the physics or the predictor before full coverage (UCB1 tries "
+         "every untried triple first), so UCB1 and the sweep take exactly K by construction. Epsilon-greedy (raw "
+         "Q, epsilon 0.1) runs the full DQN + predictor loop.", "",
          "## Table 1: interactions to full action coverage (stationary)", "",
-         f"Agent seeds: {prof['seeds']} (see per-config n); ablation seeds {prof['ablation_seeds']}; "
-         f"epsilon-greedy seeds {prof['eps_seeds']}; "
-         f"random/UCB1/sweep seeds {prof['baseline_seeds']} (cap {prof['baseline_cap']}). "
-         f"Cells: mean +- sd (sample sd) of the interaction count at which coverage first reached 1, its ratio to "
-         f"K, and n seeds. Interaction caps here (the paper's is 75000; lower caps are this profile's CPU budget): "
-         f"agent {_caps(prof['agent_caps'])}; ablation {_caps(prof['ablation_caps'])}; epsilon-greedy "
-         f"{_caps(prof['eps_caps'])}; every run also stops after "
-         f"{prof['run_budget_s']} s of wall time (reported as 'wall budget' in results.json).", "",
+         f"Seeds: ours {prof['seeds']}; the paper's method {_seed_text(prof['paper_seeds'])}; with its own "
+         f"encoder {_seed_text(prof['paper_own_seeds'])}; epsilon-greedy {prof['eps_seeds']}; "
+         f"random/UCB1/sweep {prof['baseline_seeds']} (cap {prof['baseline_cap']}). "
+         "Cells: mean ± sample sd of the interaction count at which action coverage first reached 1 (the paper's "
+         "metric: an action counts once every (focus, relation) pair has done it), over the seeds that reached it, "
+         "its ratio to K, and how many seeds reached it. Each seed that did not is listed on its own, as "
+         "'seed s: action coverage / fraction of (focus, relation, action) triples tried, at the interaction "
+         "count where it stopped'. Interaction caps (the paper's is 75000; lower caps are this profile's CPU "
+         f"budget): ours {_caps(prof['agent_caps'])}; the paper's method {_caps(prof['paper_caps'])}; with its "
+         f"own encoder {_caps(prof['paper_own_caps'])}; epsilon-greedy {_caps(prof['eps_caps'])}. Every run also "
+         f"stops after {prof['run_budget_s']} s of wall time ('wall budget').", "",
          f"Paper column: {PAPER_SOURCE}.", "",
          markdown_table(TABLE1_COLUMNS, table1_rows(results)), ""]
-    stops = [f"{r['kind']} {r['scene']}/{r['actions']} seed {r['seed']}: {r['stopped']} at {r['interactions']}"
-             for r in results["runs"] if r.get("stopped") == "wall budget"]
-    if stops:
-        L += ["Runs stopped by the wall budget: " + "; ".join(stops) + ".", ""]
     errs = [f"{r['kind']} {r['scene']}/{r['actions']} seed {r['seed']}: {r['error']}" for r in results["runs"]
             if "error" in r]
     if errs:
         L += ["Runs that failed: " + "; ".join(errs) + ".", ""]
+    L += ["## What each change from the paper does (3-object scene)", "",
+          f"Each row is our agent with one change (one idea; two fields where the idea needs both), seeds "
+          f"{_seed_text(prof['ablation_seeds'])}, caps {_caps(prof['ablation_caps'])}; the last rows are the paper's "
+          "method. '/ ours': the ratio of the mean interactions to full coverage to ours, where every seed of both "
+          "reached it.", "", markdown_table(ABLATION_COLUMNS, ablation_rows(results)), "",
+          "Every deviation from the paper, with its measured effect where this run measures it:", "",
+          markdown_table(DEVIATION_COLUMNS, deviation_rows(results)), ""]
+    if ns_rows(results):
+        L += ["### Non-stationary coverage: the paper's target against ours", "",
+              f"3-object scene, 9 xy actions (K = {K_of('three_objects', '9')}), non-stationary mode, seeds "
+              f"{prof['ns_cov_seeds']}, cap {prof['ns_cov_cap']}: interactions to full action coverage.", "",
+              markdown_table(["Target", "Interactions to full coverage", "per seed"], ns_rows(results)), ""]
     L += ["Coverage curves (coverage vs interactions, log axis; dotted: K; dashed: the paper's mean):", ""]
     L += [f"![{f}]({f})" for f in figs if f.startswith("coverage_")] + [""]
-    L += ["## Prediction error vs focus objects pushed at once (generalization test)", "",
-          f"Evaluation set generated by the simulator (never from the agent's experience): from the initial state, k "
-          f"random distinct focus objects each pushed with a random one of the 27 actions in the same frame, "
-          f"{prof['gen_count']} experiments per k (seed {prof['gen_seed']}). Error: L2 norm of predicted minus "
-          "pybullet's position/velocity after one frame, mean over all objects and experiments, then mean (sd) over "
-          "the predictors the agent trained with one focus object (the 27-action Table 1 runs of each scene, at "
-          "their stopping point).", "", f"Paper: {PAPER_PRED}.", "",
+    L += ["## Prediction error vs focus objects pushed at once", "",
+          "What this measures: fit on the training pushes, not transfer. The set is generated by the simulator "
+          "from the resting start state with the 27 actions of the action set: k random distinct focus objects, "
+          f"each pushed with a random one of the 27 actions in the same frame, {prof['gen_count']} experiments per "
+          f"k (seed {prof['gen_seed']}). The simulator is deterministic, so after full coverage every k = 1 push "
+          "in it is one the agent trained on; k > 1 (several objects pushed at once) it never did. Error: L2 norm "
+          "of predicted minus pybullet's position / velocity after one frame, mean over all objects (most of which "
+          "were not pushed) and experiments, and separately over the pushed objects alone, then mean (sd) over the "
+          "predictors our agent trained with one focus object (the 27-action Table 1 runs of each scene, at their "
+          "stopping point).", "", f"Paper: {PAPER_PRED}.", "",
           markdown_table(GEN_COLUMNS, generalization_rows(results)), ""]
     if "prediction_error.png" in figs:
         L += ["![prediction error](prediction_error.png)", ""]
     ns = results.get("nonstationary")
     if ns and "rollout" in ns:
         r = ns["rollout"]
-        L += ["## Non-stationary problem", "",
-              f"Agent trained in the non-stationary mode ({SCENE_LABEL[ns['scene']]} scene, 9 xy actions, 3 m x 3 m "
-              f"bounds, reset only when an object leaves them) for {ns['interactions']} interactions "
+        L += ["## Non-stationary problem: rollouts", "",
+              f"Our agent trained in the non-stationary mode ({SCENE_LABEL[ns['scene']]} scene, 9 xy actions, 3 m x "
+              f"3 m bounds, reset only when an object leaves them) for {ns['interactions']} interactions "
               f"(seed {ns['seed']}, {fmt(ns['seconds'])} s). Test: {r['cases']} simulator-generated cases (seed "
               f"{prof['ns_seed']}; {r['candidates']} candidate pushes tried) in which the push makes two spheres "
               "collide within its frame; the predictor rolls out from the case's state (push in frame 1) and is "
@@ -609,7 +762,7 @@ def write_report(results: dict, out: pathlib.Path, figs: list[str]) -> None:
                   "wall (including start-up). The no-ROS "
                   f"loop with the same seed and cap: {c['interactions']} interactions, coverage {fmt(c['coverage'], 3)}"
                   f", triples tried {fmt(c['triple_fraction'], 3)}, full coverage at {fmt(c['full_at'])} "
-                  "(the nodes draw their random numbers in separate processes, so the runs agree in behaviour, not "
+                  "(the nodes draw their random numbers in separate processes, so the two agree in behaviour, not "
                   "choice by choice).", ""]
             o = g["offline"]
             if "error" in o:
@@ -620,9 +773,20 @@ def write_report(results: dict, out: pathlib.Path, figs: list[str]) -> None:
                       f"relation objects) untrained {fmt(o['before']['pos_err_m'], 5)} m / "
                       f"{fmt(o['before']['vel_err_ms'], 4)} m/s, trained {fmt(o['after']['pos_err_m'], 5)} m / "
                       f"{fmt(o['after']['vel_err_ms'], 4)} m/s.", ""]
-    L += ["## Files", "", "results.json (every number, per-run configs `config` = AgentConfig.to_dict(), seeds, curves), "
+    L += ["## Files", "", "results.json (every number, per-run configs `config` = AgentConfig.to_dict(), seeds, curves; "
+          "`python scripts/reproduce.py --render <this folder>` re-renders this report from it), "
           "table1.csv, " + ", ".join(figs) + ".", ""]
     (out / "REPORT.md").write_text("\n".join(L))
+
+
+def _seed_text(spec) -> str:
+    if isinstance(spec, dict):
+        groups: dict = {}
+        for key, seeds in spec.items():
+            groups.setdefault(tuple(seeds), []).append(key)
+        return "; ".join(f"{list(seeds)} on " + ", ".join(k.replace("_objects", "") for k in keys)
+                         for seeds, keys in groups.items())
+    return str(list(spec))
 
 
 def _caps(caps: dict) -> str:
