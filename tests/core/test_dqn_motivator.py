@@ -101,11 +101,49 @@ def test_q_loss_is_the_mse_of_the_sampled_normalized_entries():
     assert torch.isclose(pen, want + 0.5 * logit_spread(q, "all"))
 
 
+def _states_batch(pos, next_pos, focus, relation, action, reward, reset):
+    """ActorBatch of B experiences: state pos [B, N, 3] -> next_pos [B, N, 3], velocities 0."""
+    pos, next_pos = np.asarray(pos, float), np.asarray(next_pos, float)
+    return ActorBatch(pos, np.zeros_like(pos), np.asarray(focus), np.asarray(relation), np.asarray(action),
+                      np.asarray(reward, float), next_pos, np.zeros_like(next_pos), np.asarray(reset, bool))
+
+
 def test_non_stationary_target_uses_next_state_q():
-    fz = Featurizer(np.zeros((3, 3)), np.full(3, 0.05), np.ones(3))
-    learner = DQNLearner(fz, 4, DQNConfig(gamma=0.5), stationary=False)
-    b = _batch(3, 2, 0, 1, 0, 0.3, reset=np.array([True, False]))
-    np.testing.assert_allclose(learner.targets(b), [0.3, min(1.0, 0.3 + 0.5 * 1.0)], atol=1e-6)
+    # At init every normalized Q is exactly 1, so a target built from the current state's Q (or the
+    # constant 1) would equal one built from the next state's. Train focus 0 of one state ("moved")
+    # toward R = 0 first: its Q there falls far below its Q in the start state, and the targets can
+    # only match the next state's values.
+    torch.manual_seed(0)
+    start = np.c_[np.eye(3)[:, :2] * 0.2, np.full(3, 0.05)]
+    moved = start.copy()
+    moved[0, :2] += [0.15, -0.1]  # object 0 pushed aside
+    fz = Featurizer(start, np.full(3, 0.05), np.ones(3))
+    gamma = 0.5
+    learner = DQNLearner(fz, 4, DQNConfig(hidden=16, relation_dim=8, gamma=gamma, lr=1e-2), stationary=False)
+    focus, relation, action = np.zeros(8, int), np.repeat([1, 2], 4), np.tile(np.arange(4), 2)
+    for _ in range(20):  # reset after each: the target is R alone
+        learner.train_step(_states_batch([moved] * 8, [moved] * 8, focus, relation, action, np.zeros(8),
+                                         np.ones(8, bool)))
+    z = np.zeros((3, 3))
+    max_start, max_moved = (float(learner.normalized_q(s, z)[0].max()) for s in (start, moved))
+    assert max_moved < 1.0 and max_start < 1.0 and max_start - max_moved > 0.1, (max_start, max_moved)
+
+    # start -> moved, moved -> start, and a reset; all on focus 0.
+    pos, next_pos = [start, moved, start], [moved, start, moved]
+    reward, reset = np.array([0.3, 0.3, 0.3]), np.array([False, False, True])
+    batch = _states_batch(pos, next_pos, [0, 0, 0], [1, 2, 1], [0, 3, 2], reward, reset)
+    y = learner.targets(batch)
+
+    def next_max_of(states):  # max over the focus object's (relation, action) block, per sample
+        nq = learner.normalized_q(np.asarray(states), np.zeros((len(states), 3, 3)))
+        return nq[np.arange(len(states)), batch.focus].reshape(len(states), -1).max(1)
+
+    want = td_target(reward, reset, next_max_of(next_pos), gamma)
+    np.testing.assert_allclose(y, want, rtol=1e-6, atol=1e-6)
+    # The construction can tell the two apart: the current state's Q (or the init value 1) gives
+    # other targets for both non-reset experiences.
+    for wrong in (td_target(reward, reset, next_max_of(pos), gamma), td_target(reward, reset, np.ones(3), gamma)):
+        assert np.all(np.abs(y[:2] - wrong[:2]) > 0.05), (y, wrong)
 
 
 def test_motivator_range_and_upper_bounds():
