@@ -172,16 +172,50 @@ def test_dqn_activation_is_configurable_and_checked():
         DQNConfig(activation="tanh").validate()
 
 
+@pytest.mark.parametrize("optimizer", ["adam", "sgd"])
 @pytest.mark.parametrize("clip", [0.0, 1e-3])
-def test_dqn_grad_clip_bounds_the_step_gradient(clip):
+def test_dqn_grad_clip_bounds_the_step_gradient(clip, optimizer):
+    """The step must use the clipped gradient when grad_clip > 0 and the raw one when it is 0.
+
+    Hooks record each parameter's raw gradient as backward computes it (before any clipping), so
+    the test knows both and checks what the step did with them: SGD's update is -lr g exactly,
+    and Adam's first-moment state after one step is (1 - beta1) g. Clipping after the step, or
+    clipping that is always on, gives another update.
+    """
+    torch.manual_seed(0)
     fz = Featurizer(np.c_[np.eye(3)[:, :2], np.full(3, 0.05)], np.full(3, 0.05), np.ones(3))
     learner = DQNLearner(fz, 5, DQNConfig(hidden=16, relation_dim=8, init_logit_std=1.0, grad_clip=clip))
+    params = list(learner.net.parameters())
+    if optimizer == "sgd":
+        learner.optimizer = torch.optim.SGD(params, lr=0.1)
+    raw = [None] * len(params)
+    for k, p in enumerate(params):
+        p.register_hook(lambda g, k=k: raw.__setitem__(k, g.detach().clone()))
+    before = [p.detach().clone() for p in params]
     learner.train_step(_batch(3, 8, 1, 2, 4, 0.1))
-    norm = torch.nn.utils.get_total_norm([p.grad for p in learner.net.parameters() if p.grad is not None])
-    if clip:
-        assert norm <= clip * (1 + 1e-4)
-    else:
-        assert norm > 1e-2  # the unclipped gradient of this step is far larger
+
+    raw = [torch.zeros_like(p) if g is None else g for p, g in zip(params, raw)]
+    norm = float(torch.nn.utils.get_total_norm(raw))
+    assert norm > 1e-2  # far above the clip: the clipped step differs from the raw one
+    coef = min(1.0, clip / (norm + 1e-6)) if clip else 1.0  # torch.nn.utils.clip_grad_norm_
+    used = [g * coef for g in raw]
+    for p, g in zip(params, used):  # what is left in .grad after the step is what the step used
+        torch.testing.assert_close(torch.zeros_like(p) if p.grad is None else p.grad, g)
+
+    if optimizer == "sgd":
+        for p, p0, g in zip(params, before, used):
+            torch.testing.assert_close(p.detach() - p0, -0.1 * g)
+        return
+    beta1 = learner.optimizer.param_groups[0]["betas"][0]
+    for p, g in zip(params, used):
+        torch.testing.assert_close(learner.optimizer.state[p]["exp_avg"], (1 - beta1) * g)
+    # The same Adam step on a copy of the old weights with the gradient it should have used.
+    copies = [p0.clone().requires_grad_(True) for p0 in before]
+    for c, g in zip(copies, used):
+        c.grad = g.clone()
+    torch.optim.Adam(copies, lr=learner.config.lr).step()
+    for p, c in zip(params, copies):
+        torch.testing.assert_close(p.detach(), c.detach())
 
 
 def test_one_outlier_loss_cannot_own_the_upper_bound():
