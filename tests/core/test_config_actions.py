@@ -1,9 +1,13 @@
 """Config dataclasses, seeding and action sets."""
+import ast
+import dataclasses
+import inspect
+
 import numpy as np
 import pytest
 import torch
 
-from intuphys_agent.core import AgentConfig, DQNConfig, ExperimentConfig, MotivatorConfig, action_set, seed_everything
+from intuphys_agent.core import AgentConfig, ExperimentConfig, action_set, seed_everything
 from intuphys_agent.core.actions import normalized_actions
 
 
@@ -24,14 +28,50 @@ def test_validate_names_the_field(bad, word):
         AgentConfig.from_dict(bad)
 
 
+def _field_docstrings(tree):
+    """{class name: {field: docstring or None}} of every class in an ast Module: a field is an
+    annotated assignment of the class body, its docstring the string expression right after it."""
+    out = {}
+    for node in tree.body:
+        if isinstance(node, ast.ClassDef):
+            body, fields = node.body, {}
+            for k, stmt in enumerate(body):
+                if isinstance(stmt, ast.AnnAssign) and isinstance(stmt.target, ast.Name):
+                    nxt = body[k + 1] if k + 1 < len(body) else None
+                    doc = (nxt.value.value if isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant)
+                           and isinstance(nxt.value.value, str) else None)
+                    fields[stmt.target.id] = doc
+            out[node.name] = fields
+    return out
+
+
 def test_every_field_has_a_docstring():
-    import inspect
+    """Each config dataclass's own fields, read per class from the source, each with its docstring."""
     import intuphys_agent.core.config as c
-    src = inspect.getsource(c)
-    for cls in (AgentConfig, DQNConfig, MotivatorConfig):
-        for name in cls.__dataclass_fields__:
-            after = src.split(f"    {name}:", 1)[1].split("\n", 2)[1]
-            assert after.strip().startswith('"""'), f"{cls.__name__}.{name} has no docstring"
+    docs = _field_docstrings(ast.parse(inspect.getsource(c)))
+    classes = [cls for _, cls in inspect.getmembers(c, inspect.isclass)
+               if dataclasses.is_dataclass(cls) and cls.__module__ == c.__name__]
+    assert len(classes) >= 7, [cls.__name__ for cls in classes]  # Feature, Predictor, DQN, ... Experiment
+    for cls in classes:
+        assert cls.__name__ in docs, f"{cls.__name__} is not defined at the top level of config.py"
+        fields = [f.name for f in dataclasses.fields(cls)]
+        assert list(docs[cls.__name__]) == fields, f"{cls.__name__}: source fields differ from the dataclass's"
+        for name in fields:
+            doc = docs[cls.__name__][name]
+            assert doc and doc.strip(), f"{cls.__name__}.{name} has no docstring"
+
+
+def test_field_docstring_check_reads_each_class_on_its_own():
+    tree = ast.parse('''
+class A:
+    x: int = 1
+    """A's x."""
+class B:
+    x: int = 1
+    y: int = 2
+    """B's y."""
+''')
+    assert _field_docstrings(tree) == {"A": {"x": "A's x."}, "B": {"x": None, "y": "B's y."}}
 
 
 def test_seed_everything_repeats_numpy_and_torch():
