@@ -138,6 +138,19 @@ def test_role_checkpoints_of_the_nodes_restore_the_dqn_and_buffers(world, tmp_pa
     assert actor.act(pos, vel) == agent.actor_role.act(pos, vel)
 
 
+@pytest.mark.parametrize("selector", ["agent", "ucb1"])
+def test_a_checkpoint_written_before_the_first_interaction_loads(world, tmp_path, selector):
+    """The actor node saves its role on shutdown once it has the scene, maybe before any reward came:
+    an empty actor buffer used to be saved as None (an empty buffer is falsy), and loading it failed."""
+    agent = make(world, seed=4, selector=selector)
+    agent.actor_role.save(tmp_path / "actor.pt")
+    actor = ActorRole.load(tmp_path / "actor.pt")
+    assert actor.interactions == 0 and (actor.buffer is None) == (selector != "agent")
+    assert_same(actor.state_dict(), agent.actor_role.state_dict())
+    resumed, _ = checkpoint.load(checkpoint.save(agent, tmp_path / "agent.pt"))
+    assert choices(world, resumed, 5) == choices(world, agent, 5)
+
+
 def test_loop_reports_loss_reward_and_coverage(world):
     agent = make(world, seed=0)
     infos = []

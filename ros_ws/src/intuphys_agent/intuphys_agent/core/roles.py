@@ -201,14 +201,16 @@ class ActorRole(_Role):
         return self.last_train_loss
 
     def state_dict(self) -> dict:
-        return {"learner": self.learner.state_dict() if self.learner else None,
-                "buffer": self.buffer.state_dict() if self.buffer else None,
+        # `is not None`: an empty ActorBuffer is falsy (len 0), and was saved as None.
+        return {"learner": self.learner.state_dict() if self.learner is not None else None,
+                "buffer": self.buffer.state_dict() if self.buffer is not None else None,
                 "coverage": self.coverage.state_dict(), "selector": self.selector.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
-        if self.learner:
+        if self.learner is not None:
             self.learner.load_state_dict(state["learner"])
-            self.buffer.load_state_dict(state["buffer"])
+            if state["buffer"] is not None:  # None: an empty buffer, as checkpoints before the fix above saved it
+                self.buffer.load_state_dict(state["buffer"])
         self.coverage.load_state_dict(state["coverage"])
         self.selector.load_state_dict(state["selector"])
 
