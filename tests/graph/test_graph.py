@@ -120,10 +120,28 @@ def test_one_time_base_and_no_status_outside_its_range(run300):
     assert all(0.0 <= s.last_reward <= 1.0 and 0.0 <= s.mean_reward <= 1.0 for s in status)
 
 
+def _first_command_and_its_state(recording):
+    """(first force_command, the scene_state it answered) of a recording, as message objects."""
+    from intuphys_msgs.msg import ForceCommand, SceneState
+    from rclpy.serialization import deserialize_message
+
+    cmd = deserialize_message(next(read_messages(recording, topics=["/force_command"])).data, ForceCommand)
+    states = [deserialize_message(m.data, SceneState) for m in read_messages(recording, topics=["/scene_state"])]
+    return cmd, next(s for s in states if s.interaction_id == cmd.interaction_id)
+
+
 def test_resume_continues_without_repeating_coverage(tmp_path):
+    import torch
+    from intuphys_agent.core import AgentConfig
+    from intuphys_agent.core.roles import ActorRole
+    from intuphys_sim import validation
+    from intuphys_sim.conversions import arrays
+
     # Both sessions run to the cap: the agent may cover 3 x 27 in under 200 interactions.
     run_dir, _ = experiment(tmp_path, "--max-interactions", "120", "--no-stop-at-full-coverage")
     first = csv_rows(run_dir / "metrics.csv")
+    ckpt = run_dir / "checkpoints"
+    before = {n: torch.load(ckpt / f"{n}.pt", weights_only=False) for n in ("actor", "predictor")}
     run_dir2, _ = experiment(tmp_path, "--resume", str(run_dir), "--max-interactions", "200",
                              "--no-stop-at-full-coverage")
     assert run_dir2 == run_dir
@@ -133,6 +151,36 @@ def test_resume_continues_without_repeating_coverage(tmp_path):
     assert float(after[0]["triples_tried"]) >= float(first[-1]["triples_tried"])
     assert int(rows[-1]["interactions"]) == 200
     assert "resumed from" in (run_dir / "logs" / "actor.log").read_text()
+
+    # The counters alone would continue with a fresh Q network or empty buffers. The resumed actor's
+    # first command is what the checkpoint's DQN picks in that state (a fresh network picks another) ...
+    cmd, state = _first_command_and_its_state(run_dir / "recording_1")
+    problem, _, objects = validation.read_scene_state(state, arrays)
+    assert problem is None
+    # The reference sets the checkpoint's weights with torch itself, not with the loading code under test.
+    scene = before["actor"]["scene"]
+    fresh, restored = (ActorRole(AgentConfig.from_dict(before["actor"]["config"]), scene["initial_position"],
+                                 scene["radii"], scene["masses"]) for _ in range(2))
+    restored.learner.net.load_state_dict(before["actor"]["learner"]["net"])
+    want = tuple(restored.act(objects["position"], objects["velocity"]))
+    assert tuple(fresh.act(objects["position"], objects["velocity"])) != want, "the test cannot tell them apart"
+    assert (cmd.focus, cmd.relation, cmd.action) == want, "the resumed actor did not act with its checkpoint's DQN"
+    # ... and both nodes' checkpoints after the resume still hold every experience and transition of
+    # the first session, with the DQN's step counts going on from the first session's.
+    now = {n: torch.load(ckpt / f"{n}.pt", weights_only=False) for n in ("actor", "predictor")}
+    a0, a1 = before["actor"]["buffer"], now["actor"]["buffer"]
+    assert (a0["total"], a1["total"]) == (120, 200)
+    for o, n in enumerate(a0["sizes"]):
+        for k in ("pos_", "vel_", "next_pos", "next_vel", "relation", "action", "reward", "reset"):
+            np.testing.assert_array_equal(a1[k][o, :n], a0[k][o, :n], err_msg=f"actor buffer {k}, object {o}")
+    p0, p1 = before["predictor"]["buffer"], now["predictor"]["buffer"]
+    assert (p0["total"], p1["total"]) == (120, 200)
+    for k in ("before_pos", "after_pos", "after_vel", "focus", "relation", "force"):
+        np.testing.assert_array_equal(p1[k][:120], p0[k][:120], err_msg=f"prediction buffer {k}")
+    per_step = before["actor"]["config"]["dqn"]["updates_per_step"]
+    updates = now["actor"]["learner"]["updates"]
+    assert updates == before["actor"]["learner"]["updates"] + per_step * 80 == per_step * 200
+    assert {float(s["step"]) for s in now["actor"]["learner"]["optimizer"]["state"].values()} == {updates}
 
 
 class LiveGraph:
