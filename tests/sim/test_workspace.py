@@ -51,20 +51,68 @@ def test_interfaces_import_and_round_trip(name):
     assert deserialize_message(serialize_message(msg), cls) == msg
 
 
-FIELD = re.compile(r"^\s*([A-Za-z0-9_/]+(?:\[\])?)\s+([a-z_][a-z0-9_]*)\s*(?:#.*)?$")
+FIELD = re.compile(r"^\s*([A-Za-z0-9_/]+(?:\[\d*\]|\[<=\d+\])?)\s+([a-z_][a-z0-9_]*)\s*(?:#(.*))?$")
+CONSTANT = re.compile(r"^\s*([A-Za-z0-9_/]+)\s+([A-Z][A-Z0-9_]*)\s*=\s*[^#]*(?:#(.*))?$")
+# Fields that carry a physical quantity or a fraction: their comment names the unit in brackets.
+WITH_UNITS = re.compile(r"^(?:float32|float64|geometry_msgs/[A-Za-z0-9]+)(?:\[.*\])?$")
+
+
+def field_comments(text):
+    """[(line number, type, name, comment)] of a .msg text. A field's comment is the run of '#'
+    lines right above it (no blank line between) plus a trailing '# ...' on its own line (both
+    styles of sensor_msgs/Range.msg); '' if it has neither. A line that is neither a comment nor a
+    field nor a constant raises ValueError, so no field escapes the check."""
+    lines = text.splitlines()
+    out = []
+    for k, line in enumerate(lines):
+        if not line.strip() or line.lstrip().startswith("#"):
+            continue
+        m = FIELD.match(line) or CONSTANT.match(line)
+        if not m:
+            raise ValueError(f"line {k + 1} is neither a comment nor a field: {line!r}")
+        above, j = [], k - 1
+        while j >= 0 and lines[j].lstrip().startswith("#"):
+            above.insert(0, lines[j].strip().lstrip("#").strip())
+            j -= 1
+        comment = " ".join(c for c in above + [(m.group(3) or "").strip()] if c)
+        out.append((k + 1, m.group(1), m.group(2), comment))
+    return out
+
+
+def test_field_comment_check_on_hand_made_messages():
+    text = """# A message.
+
+# Meaning of a [m].
+float64 a
+float64 b
+float64 c  # meaning of c, no unit
+
+# Meaning of d.
+uint32 d
+geometry_msgs/Vector3 e  # meaning of e [N]
+"""
+    got = {name: (typ, comment) for _, typ, name, comment in field_comments(text)}
+    assert got == {"a": ("float64", "Meaning of a [m]."), "b": ("float64", ""),
+                   "c": ("float64", "meaning of c, no unit"), "d": ("uint32", "Meaning of d."),
+                   "e": ("geometry_msgs/Vector3", "meaning of e [N]")}
+    assert not WITH_UNITS.match("uint32") and WITH_UNITS.match("float64[]") and WITH_UNITS.match("geometry_msgs/Point")
+    with pytest.raises(ValueError, match="neither a comment nor a field"):
+        field_comments("# A message.\nfloat64 a b c\n")
 
 
 @pytest.mark.parametrize("name", MESSAGES)
 def test_interfaces_are_documented_like_sensor_msgs_range(name):
-    """Meaning on top, header first, a comment above every field."""
-    lines = (SRC / "intuphys_msgs" / "msg" / f"{name}.msg").read_text().splitlines()
-    assert lines[0].startswith("# "), "a description of the message on top"
-    fields = [(k, m.group(1), m.group(2)) for k, l in enumerate(lines) if (m := FIELD.match(l))]
+    """Meaning on top, header first, a comment of its own for every field (above it or after it
+    on its line), and the unit in brackets for every quantity (floats, geometry_msgs types)."""
+    text = (SRC / "intuphys_msgs" / "msg" / f"{name}.msg").read_text()
+    assert text.startswith("# "), "a description of the message on top"
+    fields = field_comments(text)
     if name != "ObjectState":
-        assert fields[0][1:] == ("std_msgs/Header", "header"), "header first"
-    for k, _, field in fields:
-        above = lines[k - 1].strip()
-        assert above.startswith("#") or FIELD.match(lines[k - 1]), f"{name}.{field} has no comment"
+        assert fields[0][1:3] == ("std_msgs/Header", "header"), "header first"
+    for line, typ, field, comment in fields:
+        assert comment, f"{name}.{field} (line {line}) has no comment of its own"
+        if WITH_UNITS.match(typ):
+            assert re.search(r"\[[^\]]+\]", comment), f"{name}.{field} ({typ}, line {line}): no [unit] in its comment"
 
 
 def test_the_contract_field_names():

@@ -25,6 +25,8 @@ float64 mean_reward
 # Last reward received [0..1].
 float64 last_reward
 
-# Number of objects and size of the action set.
+# Number of objects in the scene.
 uint32 num_objects
+
+# Size |A| of the agent's action set.
 uint32 num_actions

@@ -9,9 +9,13 @@ std_msgs/Header header
 # The id of the interaction the loss is about.
 uint64 interaction_id
 
-# Indices echoed from the ForceCommand.
+# Index of the focus object, echoed from the ForceCommand.
 uint32 focus
+
+# Index of the relation object, echoed from the ForceCommand.
 uint32 relation
+
+# Index of the action in the agent's action set, echoed from the ForceCommand.
 uint32 action
 
 # True if the scene was reset after this interaction (copied from Transition).
