@@ -294,28 +294,60 @@ def write_outputs(run_dir: pathlib.Path, args, monitor: Monitor, wall: float, ou
         if mode == "w":
             w.writerow(["interaction_id", "loss", "position_error", "velocity_error"])
         w.writerows(monitor.losses)
-    all_rows = list(csv.DictReader(open(run_dir / "metrics.csv"))) if (run_dir / "metrics.csv").exists() else []
+    all_rows = []
+    if (run_dir / "metrics.csv").exists():
+        with open(run_dir / "metrics.csv", newline="") as f:
+            all_rows = list(csv.DictReader(f))
     last = all_rows[-1] if all_rows else {}
-    n_obj = monitor.status[-1][1].num_objects if monitor.status else 0
-    n_act = monitor.status[-1][1].num_actions if monitor.status else int(args.actions)
-    K = n_obj * (n_obj - 1) * n_act
-    full_at = int(last.get("full_coverage_at", 0) or 0)
+    # What no agent_status told is unknown, not 0: null in summary.json, with a "<key>_reason".
+    reasons = {}
+    no_status = "no agent_status arrived in any session of this run (metrics.csv has no row)"
+
+    def measured(key, column, cast):
+        value = last.get(column, "")
+        if value in ("", None):
+            reasons[f"{key}_reason"] = no_status
+            return None
+        return cast(value)
+
+    K = lower_bound_K(args, monitor, reasons)
+    full_at = measured("full_coverage_at", "full_coverage_at", int)  # 0: the run has not reached it
     summary = {
         "scene": args.scene, "actions": args.actions, "mode": args.mode, "seed": args.seed,
-        "outcome": outcome, "interactions": int(last.get("interactions", 0) or 0),
-        "action_coverage": float(last.get("action_coverage", 0) or 0),
-        "triples_tried": float(last.get("triples_tried", 0) or 0),
+        "outcome": outcome, "interactions": measured("interactions", "interactions", int),
+        "action_coverage": measured("action_coverage", "action_coverage", float),
+        "triples_tried": measured("triples_tried", "triples_tried", float),
         "full_coverage_at": full_at, "lower_bound_K": K,
         "ratio_to_K": (full_at / K) if (full_at and K) else None,
-        "final_mean_loss": float(last.get("mean_loss", 0) or 0), "wall_seconds_this_session": round(wall, 1),
+        "final_mean_loss": measured("final_mean_loss", "mean_loss", float),
+        "wall_seconds_this_session": round(wall, 1),
         "interactions_per_second": rate(monitor.status),
         "composed": args.composed,
         "restarts": restarts,
     }
+    if summary["interactions_per_second"] is None:
+        reasons["interactions_per_second_reason"] = (f"{len(monitor.status)} agent_status in this session "
+                                                     "(a rate needs two)")
+    summary.update(reasons)
     (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     plots(run_dir, all_rows)
     report(run_dir, summary)
     return summary
+
+
+def lower_bound_K(args, monitor: Monitor, reasons: dict) -> int | None:
+    """K = N (N-1) |A| of the scene the actor reported, else of the scene and action set asked for."""
+    if monitor.status:
+        s = monitor.status[-1][1]
+        return s.num_objects * (s.num_objects - 1) * s.num_actions
+    from intuphys_sim.scenes import SceneError, load_scene
+
+    try:
+        n = load_scene(args.scene).num_objects
+    except SceneError as err:
+        reasons["lower_bound_K_reason"] = f"no agent_status in this session and {err}"
+        return None
+    return n * (n - 1) * int(args.actions)
 
 
 def rate(status) -> float | None:
@@ -354,19 +386,23 @@ def plots(run_dir: pathlib.Path, rows) -> None:
 
 
 def report(run_dir: pathlib.Path, s: dict) -> None:
+    def num(key, spec):  # a number, or what summary.json says about its absence
+        return "n/a (" + s.get(f"{key}_reason", "unknown") + ")" if s[key] is None else format(s[key], spec)
+
     ratio = f"{s['ratio_to_K']:.2f} x K" if s["ratio_to_K"] else "-"
     restarts = "; ".join(f"{r['node']} at {r['seconds']} s ({r['time']}, exit {r['exit_code']}, "
                          f"{r['interactions']} interactions)" for r in s.get("restarts", [])) or "none"
     reached = (f"full action coverage after **{s['full_coverage_at']}** interactions ({ratio}, "
                f"lower bound K = N(N-1)|A| = {s['lower_bound_K']})" if s["full_coverage_at"]
-               else f"action coverage {s['action_coverage']:.1%} (not full) after {s['interactions']} interactions")
+               else f"action coverage {num('action_coverage', '.1%')} (not full) after "
+                    f"{num('interactions', 'd')} interactions")
     text = f"""# Run {run_dir.name}
 
 - scene `{s['scene']}`, {s['actions']} actions, {s['mode']}, seed {s['seed']}{', composed' if s['composed'] else ''}
 - outcome: {s['outcome']}
 - reached: {reached}
-- triples (focus, relation, action) tried: {s['triples_tried']:.1%}
-- final mean prediction loss (last window): {s['final_mean_loss']:.5f}
+- triples (focus, relation, action) tried: {num('triples_tried', '.1%')}
+- final mean prediction loss (last window): {num('final_mean_loss', '.5f')}
 - wall time of this session: {s['wall_seconds_this_session']} s
 - nodes restarted (--respawn): {restarts}
 
@@ -493,7 +529,9 @@ def main(argv=None):
         summary = write_outputs(run_dir, args, monitor, time.time() - t_start, outcome, graph.restarts)
         monitor.node.destroy_node()
         rclpy.shutdown()
-    print(f"experiment: {outcome}; {summary['interactions']} interactions, coverage {summary['action_coverage']:.1%}"
+    done = "unknown" if summary["interactions"] is None else summary["interactions"]
+    coverage = "unknown" if summary["action_coverage"] is None else f"{summary['action_coverage']:.1%}"
+    print(f"experiment: {outcome}; {done} interactions, coverage {coverage}"
           + (f", full at {summary['full_coverage_at']} ({summary['ratio_to_K']:.2f} x K)" if summary["ratio_to_K"] else "")
           + (f"; {len(graph.restarts)} restart(s)" if graph.restarts else "")
           + f"\nreport: {run_dir / 'report.md'}")
