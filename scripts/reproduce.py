@@ -756,7 +756,7 @@ def write_report(results: dict, out: pathlib.Path, figs: list[str]) -> None:
         else:
             s, c = g["summary"], g["core"]
             L += [f"`experiment --max-interactions {results['settings']['graph']} --seed 0` (three_objects, 27 "
-                  f"actions, the five node processes): {s.get('interactions')} interactions, coverage "
+                  f"actions, the five node processes): {fmt(s.get('interactions'))} interactions, coverage "
                   f"{fmt(s.get('action_coverage'), 3)}, triples tried {fmt(s.get('triples_tried'), 3)}, full coverage "
                   f"at {fmt(s.get('full_coverage_at') or None)}, outcome '{s.get('outcome')}', {fmt(g['wall_s'])} s "
                   "wall (including start-up). The no-ROS "
