@@ -33,7 +33,7 @@ sys.path[:0] = [str(ROOT / "ros_ws" / "src" / "intuphys_agent"), str(ROOT / "ben
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from common import machine  # noqa: E402
+from common import machine, write_json  # noqa: E402
 from intuphys_agent.core import (ActorBatch, DQNConfig, DQNLearner, Featurizer, PredictionBatch,  # noqa: E402
                                  Predictor, PredictorConfig, action_set, normalize_q)
 
@@ -110,7 +110,10 @@ def main(argv=None):
     ap.add_argument("--batch", type=int, default=1024)
     ap.add_argument("--hidden", type=int, default=128)
     ap.add_argument("--repeats", type=int, default=None)
+    ap.add_argument("--json", default=str(pathlib.Path(__file__).resolve().parents[1] / "docs" / "bench" / "core.json"),
+                    help="raw measurements to this file [docs/bench/core.json]; '' for none")
     args = ap.parse_args(argv)
+    measured = []
     reps = args.repeats or (3 if args.quick else 7)
     naive_reps = max(2, reps // 2)
     ns, acts, threads = ((3, 8), ("27",), (1,)) if args.quick else ((3, 6, 8), ("27", "75"), (1, 2))
@@ -144,10 +147,14 @@ def main(argv=None):
                 sel = timeit(lambda: learner.select(p0, v0), reps * 20)
                 rows.append(("select", sel, sel, sel))
                 for what, fs, fd, nv in rows:
+                    measured.append({"threads": th, "N": n, "A": len(actions), "what": what, "stationary_ms": fs,
+                                     "distinct_ms": fd, "naive_ms": nv})
                     ratio = statistics.median(nv) / statistics.median(fs)
                     cols = (fmt(fs), fmt(fd), fmt(nv)) if what != "select" else (fmt(fs), "", "")
                     print(f"{th:>3} {n:>2} {len(actions):>3} | {what:<10} | {cols[0]:>24} | {cols[1]:>24} | "
                           f"{cols[2]:>24} | {'' if what == 'select' else f'{ratio:5.1f}x'}", flush=True)
+    if args.json:
+        write_json(args.json, "bench_core", args, {"batch": args.batch, "hidden": args.hidden, "rows": measured})
 
 
 if __name__ == "__main__":

@@ -26,7 +26,7 @@ sys.path[:0] = [str(ROOT / "ros_ws" / "src" / "intuphys_sim"), str(ROOT / "ros_w
                 str(ROOT / "benchmarks"), str(ROOT / "tests")]
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-from common import machine, summary  # noqa: E402
+from common import machine, summary, write_json  # noqa: E402
 
 SCENES = ["three_objects", "six_objects", "eight_objects"]
 
@@ -75,6 +75,8 @@ def main():
     ap.add_argument("--interactions", type=int, default=300)
     ap.add_argument("--scenes", default=",".join(SCENES))
     ap.add_argument("--noros-child", nargs=2, metavar=("SCENE", "N"), help=argparse.SUPPRESS)
+    ap.add_argument("--json", default=str(pathlib.Path(__file__).resolve().parents[1] / "docs" / "bench" / "graph.json"),
+                    help="raw measurements to this file [docs/bench/graph.json]; '' for none")
     args, _ = ap.parse_known_args()
     if args.noros_child:
         print(noros_child(args.noros_child[0], int(args.noros_child[1])))
@@ -82,6 +84,7 @@ def main():
     print(f"machine: {machine()}")
     print(f"closed loop, {args.interactions} interactions, interactions/s median (min..max) of {args.repeats}")
     print(f"  {'scene':14s} {'process graph':>26s} {'composed':>26s} {'no ROS':>26s}   graph/noROS")
+    data = {"interactions_per_s": {}}
     with tempfile.TemporaryDirectory() as tmp:
         for scene in args.scenes.split(","):
             g, c, r = [], [], []
@@ -89,9 +92,12 @@ def main():
                 g.append(graph_rate(scene, args.interactions, False, tmp))
                 c.append(graph_rate(scene, args.interactions, True, tmp))
                 r.append(noros_rate(scene, args.interactions))
+            data["interactions_per_s"][scene] = {"process_graph": g, "composed": c, "no_ros": r}
             ratio = sorted(x / y for x, y in zip(g, r))
             print(f"  {scene:14s} {summary(g):>26s} {summary(c):>26s} {summary(r):>26s}   "
                   f"{ratio[len(ratio) // 2]:.2f} ({ratio[0]:.2f}..{ratio[-1]:.2f})", flush=True)
+    if args.json:
+        write_json(args.json, "bench_graph", args, data)
 
 
 if __name__ == "__main__":

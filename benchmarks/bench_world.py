@@ -21,7 +21,7 @@ sys.path[:0] = [str(ROOT / "ros_ws" / "src" / "intuphys_sim"), str(ROOT / "tests
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("ROS_DOMAIN_ID", str(101 - os.getpid() % 50))
 
-from common import machine, summary  # noqa: E402
+from common import machine, summary, write_json  # noqa: E402
 from intuphys_sim.scenes import load_scene  # noqa: E402
 from intuphys_sim.world import World  # noqa: E402
 
@@ -82,12 +82,18 @@ def main():
     ap.add_argument("--frames", type=int, default=2000, help="pushes per world-only measurement")
     ap.add_argument("--interactions", type=int, default=500, help="interactions per node measurement")
     ap.add_argument("--no-node", action="store_true", help="skip the node measurement (no rclpy needed)")
+    ap.add_argument("--json", default=str(pathlib.Path(__file__).resolve().parents[1] / "docs" / "bench" / "world.json"),
+                    help="raw measurements to this file [docs/bench/world.json]; '' for none")
     args = ap.parse_args()
+    data = {"world_fps": {}, "node_interactions_per_s": {}}
     print(f"machine: {machine()}")
     print(f"world module alone: frames/s (one push + 8 steps + reading all spheres), median (min..max) of {args.repeats}")
     for scene in SCENES:
-        print(f"  {scene:14s} {summary([world_fps(scene, args.frames) for _ in range(args.repeats)])}")
+        data["world_fps"][scene] = [world_fps(scene, args.frames) for _ in range(args.repeats)]
+        print(f"  {scene:14s} {summary(data['world_fps'][scene])}")
     if args.no_node:
+        if args.json:
+            write_json(args.json, "bench_world", args, data)
         return
     import rclpy
 
@@ -97,9 +103,12 @@ def main():
             print(f"simulator node, client in another process: interactions/s, median (min..max) of {args.repeats}")
             for scene in SCENES:
                 values = [node_ips(scene, args.interactions, pathlib.Path(tmp)) for _ in range(args.repeats)]
+                data["node_interactions_per_s"][scene] = values
                 print(f"  {scene:14s} {summary(values)}")
     finally:
         rclpy.shutdown()
+    if args.json:
+        write_json(args.json, "bench_world", args, data)
 
 
 if __name__ == "__main__":

@@ -24,3 +24,28 @@ def summary(values) -> str:
     """Median and spread (min..max) of repeated measurements."""
     v = sorted(values)
     return f"{statistics.median(v):10.1f}  ({v[0]:.1f}..{v[-1]:.1f})"
+
+
+def git_commit() -> str:
+    import subprocess
+
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=10,
+                              cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip()
+    except Exception:  # noqa: BLE001
+        return ""
+
+
+def write_json(path, benchmark: str, args, data: dict) -> None:
+    """The artefact behind a benchmark's README figures: the raw measurements, the machine, the
+    date, the commit and the arguments (README figures are generated from it: scripts/readme_figures.py)."""
+    import datetime
+    import json
+    import pathlib
+
+    out = {"benchmark": benchmark, "date": datetime.datetime.now().isoformat(timespec="seconds"),
+           "machine": machine(), "commit": git_commit(), "args": {k: str(v) for k, v in vars(args).items()}, **data}
+    p = pathlib.Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(json.dumps(out, indent=1))
+    print(f"wrote {p}")
