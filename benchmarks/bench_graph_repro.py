@@ -31,7 +31,17 @@ def experiment_exe() -> str:
     return str(pathlib.Path(get_package_prefix("intuphys_agent")) / "lib" / "intuphys_agent" / "experiment")
 
 
-def one(args, runs_dir: pathlib.Path) -> dict:
+def keep(run_dir: pathlib.Path, dest: pathlib.Path) -> None:
+    """The run folder's summary, report and plots into dest (docs/make_run: the README's example run)."""
+    import shutil
+
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in ("summary.json", "report.md", "coverage.png", "loss.png"):
+        shutil.copy2(run_dir / name, dest / name)
+    (dest / "machine.json").write_text(json.dumps({"machine": machine(), "run_folder": run_dir.name}, indent=1))
+
+
+def one(args, runs_dir: pathlib.Path, keep_to=None) -> dict:
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env["ROS_DOMAIN_ID"] = str(150 + os.getpid() % 50)
@@ -41,6 +51,8 @@ def one(args, runs_dir: pathlib.Path) -> dict:
     if p.returncode != 0:
         raise SystemExit(f"experiment exited {p.returncode}: {p.stderr[-2000:]}")
     (run_dir,) = [d for d in runs_dir.iterdir() if d.is_dir()]
+    if keep_to:
+        keep(run_dir, keep_to)
     s = json.loads((run_dir / "summary.json").read_text())
     rows = list(csv.DictReader(open(run_dir / "metrics.csv")))
     return {"interactions": s["interactions"], "full_coverage_at": s["full_coverage_at"],
@@ -54,11 +66,13 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--max-interactions", type=int, default=20000)
     ap.add_argument("--json", default=str(ROOT / "docs" / "bench" / "graph_repro.json"), help="'' for none")
+    ap.add_argument("--keep-run", type=pathlib.Path, metavar="DIR",
+                    help="copy the first run's summary, report and plots to DIR (docs/make_run)")
     args = ap.parse_args(argv)
     runs = []
-    for _ in range(args.runs):
+    for i in range(args.runs):
         with tempfile.TemporaryDirectory() as tmp:
-            runs.append(one(args, pathlib.Path(tmp)))
+            runs.append(one(args, pathlib.Path(tmp), args.keep_run if i == 0 else None))
     first = runs[0]
     same_count = all(r["interactions"] == first["interactions"] and r["full_coverage_at"] == first["full_coverage_at"]
                      for r in runs)
