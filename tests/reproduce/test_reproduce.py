@@ -172,7 +172,45 @@ def test_evaluation_sets_come_from_the_simulator():
     assert e["pos_err_m"] > 0 and e["vel_err_ms"] > 0
     r = ev.rollout_errors(pred, cases)
     assert r["horizons"] == [1, 2, 4, 10, 15, 30, 45] and len(r["pos_err_m"]) == 7
-    assert 0 <= r["interpenetration_pred_all_frames"] <= 1
+
+    # The error functions measure what they say: an oracle that returns pybullet's next state scores
+    # exactly 0, and "no change" scores exactly the mean motion (pushed objects: their own motion).
+    s = sets[0]
+
+    class Oracle:
+        def predict(self, pos, vel, forces, frames=1):
+            assert np.array_equal(pos, s.before_pos) and np.array_equal(forces, s.forces)
+            return s.after_pos, s.after_vel
+
+    class Still:
+        def predict(self, pos, vel, forces, frames=1):
+            return pos, vel
+
+    zero = ev.one_frame_errors(Oracle(), s)
+    assert zero["pos_err_m"] == 0 and zero["vel_err_ms"] == 0 and zero["pos_err_pushed_m"] == 0
+    still = ev.one_frame_errors(Still(), s)
+    moved = np.linalg.norm(s.after_pos - s.before_pos, axis=-1)
+    pushed = np.any(s.forces != 0, axis=-1)
+    assert still["pos_err_m"] == pytest.approx(moved.mean()) and still["pos_err_pushed_m"] == pytest.approx(
+        moved[pushed].mean())
+    assert still["pos_err_pushed_m"] > 2 * still["pos_err_m"]  # most objects are not pushed
+
+    class Replay:  # pybullet's own rollout: zero error at every horizon, its own interpenetration
+        t = 0
+
+        def predict(self, pos, vel, forces, frames=1):
+            self.t += 1
+            return cases.true_pos[:, self.t - 1], cases.true_vel[:, self.t - 1]
+
+    rr = ev.rollout_errors(Replay(), cases)
+    assert rr["pos_err_m"] == [0.0] * 7 and rr["interpenetration_pred"] == rr["interpenetration_true"]
+
+    class Collapse:  # every sphere at the origin: every frame interpenetrates
+        def predict(self, pos, vel, forces, frames=1):
+            return np.zeros_like(pos), vel
+
+    rc = ev.rollout_errors(Collapse(), cases)
+    assert rc["interpenetration_pred_all_frames"] == 1.0 and rc["cases_with_pred_interpenetration"] == 1.0
     # two touching 5 cm spheres 5 cm apart overlap by 5 cm: interpenetrating
     assert ev.interpenetrating(np.array([[[0, 0, 0.05], [0.05, 0, 0.05]]]), np.array([0.05, 0.05]), 0.005)[0]
 
@@ -201,40 +239,63 @@ def test_tiny_reproduction_writes_everything(tiny_report):
 
 
 def test_every_table_cell_comes_from_the_run(tiny_report):
+    import csv
+    import statistics
+
     out, _ = tiny_report
     res = json.loads((out / "results.json").read_text())
     report = (out / "REPORT.md").read_text()
-    # the aggregates are those of the per-seed runs in the same file
+    n_obj = {"three_objects": 3, "six_objects": 6, "eight_objects": 8}
+    # The aggregates, recomputed here from the per-seed runs without the pipeline's code.
     for key in rp.CONFIGS:
         t = res["table1"][f"{key[0]}/{key[1]}"]
-        assert t["K"] == rp.K_of(*key)
+        K = n_obj[key[0]] * (n_obj[key[0]] - 1) * int(key[1])
+        assert t["K"] == K
         for kind in rp.TABLE_KINDS:
             runs = [r for r in res["runs"] if r["kind"] == kind and (r["scene"], r["actions"]) == key]
-            again = rp.summarize(runs, t["K"])
-            assert again == t[kind]
-            assert again["n"] == len(runs) > 0
+            full = [r["full_at"] for r in runs if r["full_at"] is not None]
+            s = t[kind]
+            assert (s["n"], s["reached"]) == (len(runs), len(full)), (kind, key)
+            assert s["mean"] == (statistics.mean(full) if full else None)
+            assert s["sd"] == (statistics.stdev(full) if len(full) > 1 else 0.0 if full else None)
+            failed = sorted((r for r in runs if r["full_at"] is None), key=lambda r: r["seed"])
+            assert [f["seed"] for f in s["failed"]] == [r["seed"] for r in failed]
+            if failed:
+                assert s["failed_coverage_mean"] == pytest.approx(statistics.mean(r["coverage"] for r in failed))
+            if runs and not full:  # every failed seed on the paper's metric, in its cell
+                assert rp.cell(s) == f"0/{len(runs)}: " + "; ".join(
+                    f"seed {r['seed']}: {r['coverage']:.3f} / {r['triple_fraction']:.3f} at {r['interactions']}"
+                    + (" (wall budget)" if r["stopped"] == "wall budget" else "") for r in failed)
     # the rendered tables are exactly what REPORT.md and table1.csv show
     rows = rp.table1_rows(res)
     assert rp.markdown_table(rp.TABLE1_COLUMNS, rows) in report
+    assert rp.markdown_table(rp.ABLATION_COLUMNS, rp.ablation_rows(res)) in report
+    assert rp.markdown_table(rp.DEVIATION_COLUMNS, rp.deviation_rows(res)) in report
     assert rp.markdown_table(rp.GEN_COLUMNS, rp.generalization_rows(res)) in report
     assert rp.markdown_table(rp.ROLLOUT_COLUMNS, rp.rollout_rows(res["nonstationary"])) in report
-    import csv
-
     assert list(csv.reader(open(out / "table1.csv")))[1:] == rows
-    # sweep and UCB1 cover in exactly K; a number in a cell is one of the run's numbers
+    # sweep and UCB1 cover in exactly K (by construction); random's mean is in the report
     for key in rp.CONFIGS:
         t = res["table1"][f"{key[0]}/{key[1]}"]
         assert t["sweep"]["mean"] == t["K"] == t["ucb1"]["mean"]
-        assert rp.fmt(t["random"]["mean"]) in report
+        assert rp.fmt(statistics.mean(r["full_at"] for r in res["runs"] if r["kind"] == "random"
+                                      and (r["scene"], r["actions"]) == key)) in report
     # the generalization numbers are those of the runs' predictors
     g = res["prediction_error"]["three_objects"]
     per_run = [r["generalization"] for r in res["runs"] if r["kind"] == "agent" and r["scene"] == "three_objects"
                and r["actions"] == "27"]
     assert g["pos_err_m"][0] == pytest.approx(np.mean([p[0]["pos_err_m"] for p in per_run]))
-    # nothing numeric in the paper column that is not the paper's
-    for key, p in rp.PAPER_TABLE1.items():
-        assert rp.paper_cell(key) in report
+    # the paper column: the paper's numbers (typed again here), nothing else
+    for key, mean in {("three_objects", "27"): "770.38 ± 187.914", ("six_objects", "75"): "25958.67 ± 3609.25",
+                      ("eight_objects", "27"): "22836.0 ± 2225.0"}.items():
+        assert rp.paper_cell(key).startswith(mean) and rp.paper_cell(key) in report.replace("\\|", "|")
     assert re.search(r"wall time [0-9.]+ min", report)
+    # --render rebuilds the same report from results.json alone
+    again = out.parent / "rendered"
+    shutil.copytree(out, again)
+    (again / "REPORT.md").unlink()
+    assert rp.main(["--render", str(again)]) == 0
+    assert (again / "REPORT.md").read_text() == report
 
 
 # ------------------------------------------------------------------------------ what each column runs
