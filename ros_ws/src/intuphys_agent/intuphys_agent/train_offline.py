@@ -1,16 +1,32 @@
 """Offline training of the predictor from recorded `transition` messages (MCAP / rosbag2 runs).
 
-    ros2 run intuphys_agent train_offline --bag runs/three_objects__27__0__20261214-210000 --epochs 20
+    ros2 run intuphys_agent train_offline --bag runs/three_objects__27__0__20261214-210000
     make train-offline ARGS="--bag runs/<run> --bag other.mcap --out predictor.pt"
 
 Reads every /transition of the given bags (a run folder, its recording/ folder or a
 .mcap file), splits them at random into train and validation sets (`--val-fraction`,
 seeded), trains the predictor (the core's graph physics network, the paper's loss)
-for `--epochs` passes over the training set in minibatches, and saves a
-PredictorRole checkpoint: the format the predictor node loads with its
-`initial_checkpoint` parameter. It prints the 1-frame validation position [m] and
-velocity [m/s] errors of the initial (untrained, or `--init`) predictor and of the
-trained one.
+in minibatches until it converges, and saves a PredictorRole checkpoint: the format
+the predictor node loads with its `initial_checkpoint` parameter. It prints the
+1-frame validation position [m] and velocity [m/s] errors of the initial (untrained,
+or `--init`) predictor and of the trained one, and which epoch it kept.
+
+Convergence (`train`): after every epoch the validation loss (the training objective,
+the paper's loss in scaled units, on the validation split) is taken. Training stops
+after `--patience` epochs (150) without progress (a validation loss `--min-delta`,
+0.1 %, below the one of the last progress) or at `--epochs` (at most 3000), and the
+checkpoint holds the epoch with the lowest validation loss (epoch 0, the initial
+predictor, included), not the last. On a plateau of `--lr-patience` epochs (50) the
+learning rate is halved (`--lr-factor`); the checkpoint keeps the learning rate the
+training began with. `--patience 0` is the fixed-epoch training: every `--epochs`
+runs, the last is kept, the learning rate stays constant. Seeded and deterministic.
+Measured on a 2000-interaction recording of the graph (3 objects, 27 actions, seed 0),
+on its validation split: pushed sphere 0.20 mm / 0.011 m/s (kept epoch 1487 of 1488, 56 s
+on 2 busy cores), against 0.77 mm / 0.036 m/s for the online predictor of the same run
+and 3.6 mm for 30 fixed epochs; early stopping at a constant learning rate ends at 0.62 mm.
+In the stationary problem the validation split holds the same pushes as the training set
+(the action set), so it cannot see how pushes off the action set fare: there the offline
+and online predictors are within 10 % of each other (about 3 mm on 3 objects).
 
 Bad inputs: a missing, empty, corrupt or foreign (not ros2/cdr MCAP) file, or a bag
 without transitions, stops with an error that names the file; a truncated file
@@ -23,11 +39,13 @@ ROS-free (`load_transitions` returns numpy, `train` takes a PredictionBatch).
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import pathlib
 import sys
 import time
 import warnings
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -146,35 +164,122 @@ def split(batch: PredictionBatch, val_fraction: float, seed: int) -> tuple[Predi
     return subset(batch, np.sort(perm[n_val:])), subset(batch, np.sort(perm[:n_val]))
 
 
+class TrainResult(NamedTuple):
+    """What `train` did. Epochs are counted from 1; epoch 0 is the predictor as it came in."""
+
+    train_loss: list[float]  # [epochs_run] mean scaled training loss of each epoch
+    val_loss: list[float]  # [epochs_run + 1] validation loss before training (index 0) and after each epoch
+    best_epoch: int  # the epoch of the lowest validation loss (0: none beat the initial weights)
+    kept_epoch: int  # the epoch whose weights the predictor holds now (best_epoch, or the last without early stopping)
+    epochs_run: int
+    stopped: str  # STOP_PATIENCE | STOP_MAX_EPOCHS
+    lr: list[float]  # [epochs_run] learning rate of each epoch
+
+
+STOP_PATIENCE = "patience"
+STOP_MAX_EPOCHS = "max epochs"
+
+
+def validation_loss(predictor, val_set: PredictionBatch) -> float:
+    """The training objective on the validation split: the batch mean of the paper's loss over the
+    focus and relation objects in scaled units (position and velocity terms of order 1), one forward
+    pass without gradient."""
+    return float(predictor.loss(val_set).scaled.mean())
+
+
 def train(predictor, train_set: PredictionBatch, epochs: int, batch_size: int, seed: int,
-          progress: bool = True, desc: str = "train") -> list[float]:
-    """`epochs` shuffled passes of minibatch Adam steps (Predictor.train_step); returns the mean
-    scaled training loss of each epoch."""
+          progress: bool = True, desc: str = "train", val_set: PredictionBatch | None = None,
+          patience: int = 0, lr_patience: int = 0, lr_factor: float = 0.5, min_delta: float = 0.0,
+          val_loss_fn: Callable[[], float] | None = None) -> TrainResult:
+    """Up to `epochs` shuffled passes of minibatch Adam steps (Predictor.train_step).
+
+    With `patience` > 0 (early stopping) the validation loss (`val_loss_fn`, by default
+    `validation_loss` on `val_set`) is taken before training and after every epoch; training
+    stops after `patience` epochs without progress, and the predictor is put back to the
+    weights (and optimiser state) of the epoch with the lowest validation loss, epoch 0
+    included, so the result is never worse on the validation split than what came in.
+    Progress is a validation loss below (1 - `min_delta`) times the one of the last progress
+    (0: any new lowest value), so the many tiny gains at a small learning rate do not keep it
+    going; the lowest value is kept whether it was progress or not. With `patience` 0 every
+    epoch runs and the last is kept (the fixed-epoch training). `lr_patience` > 0 also
+    multiplies the learning rate by `lr_factor` after that many epochs without progress
+    (reduce on plateau). Deterministic for a given seed and thread count.
+    """
     from tqdm import tqdm
 
+    if patience < 0 or lr_patience < 0 or not 0.0 < lr_factor <= 1.0 or not 0.0 <= min_delta < 1.0:
+        raise ValueError("need patience >= 0, lr_patience >= 0, 0 < lr_factor <= 1 and 0 <= min_delta < 1")
+    if val_loss_fn is None and val_set is not None:
+        val_loss_fn = (lambda: validation_loss(predictor, val_set))
+    if (patience or lr_patience) and val_loss_fn is None:
+        raise ValueError("early stopping and the learning-rate schedule need a validation set")
     rng = np.random.default_rng(seed)
     t = len(train_set.focus)
     steps = max(1, -(-t // batch_size))
-    history = []
+    history, lrs = [], []
+    val = [val_loss_fn()] if val_loss_fn else []
+    best = ref = val[0] if val and np.isfinite(val[0]) else float("inf")  # lowest so far; at the last progress
+    best_epoch, since_progress, since_lr = 0, 0, 0
+    best_state = copy.deepcopy(predictor.state_dict()) if patience else None
+    stopped = STOP_MAX_EPOCHS
     bar = tqdm(total=epochs * steps, desc=desc, unit="step", disable=not progress, file=sys.stderr)
-    for _ in range(epochs):
+    for epoch in range(1, epochs + 1):
         perm = rng.permutation(t)
         losses = []
+        lrs.append(float(predictor.optimizer.param_groups[0]["lr"]))
         for s in range(steps):
             idx = perm[s * batch_size:(s + 1) * batch_size]
             losses.append(predictor.train_step(subset(train_set, idx)))
             bar.update(1)
         history.append(float(np.mean(losses)))
-        bar.set_postfix(loss=f"{history[-1]:.4f}")
+        if val_loss_fn is None:
+            bar.set_postfix(loss=f"{history[-1]:.4f}")
+            continue
+        val.append(float(val_loss_fn()))
+        if val[-1] < best:  # a NaN never counts as better
+            best, best_epoch = val[-1], epoch
+            if patience:
+                best_state = copy.deepcopy(predictor.state_dict())
+        if np.isfinite(val[-1]) and (val[-1] < ref * (1.0 - min_delta) or not np.isfinite(ref)):
+            ref, since_progress, since_lr = val[-1], 0, 0
+        else:
+            since_progress += 1
+            since_lr += 1
+        bar.set_postfix(loss=f"{history[-1]:.4f}", val=f"{val[-1]:.4f}", best=best_epoch)
+        if lr_patience and since_lr >= lr_patience:
+            for group in predictor.optimizer.param_groups:
+                group["lr"] *= lr_factor
+            since_lr = 0
+        if patience and since_progress >= patience:
+            stopped = STOP_PATIENCE
+            bar.total = epoch * steps
+            bar.refresh()
+            break
     bar.close()
-    return history
+    epochs_run = len(history)
+    kept = epochs_run
+    if patience:
+        predictor.load_state_dict(best_state)
+        kept = best_epoch
+    return TrainResult(history, val, best_epoch, kept, epochs_run, stopped, lrs)
 
 
 def parse_args(argv=None):
     ap = argparse.ArgumentParser(prog="train_offline", description=__doc__.splitlines()[0])
     ap.add_argument("--bag", action="append", required=True, type=pathlib.Path, metavar="RUN_DIR_OR_MCAP",
                     help="a run folder, rosbag2 folder or .mcap file (repeatable)")
-    ap.add_argument("--epochs", type=int, default=20, help="passes over the training set [20]")
+    ap.add_argument("--epochs", type=int, default=3000,
+                    help="most passes over the training set; early stopping usually ends sooner [3000]")
+    ap.add_argument("--patience", type=int, default=150,
+                    help="stop after this many epochs without progress of the validation loss and keep the "
+                         "epoch of the lowest one; 0: run every --epochs, keep the last, constant learning rate "
+                         "(the fixed-epoch training) [150]")
+    ap.add_argument("--lr-patience", type=int, default=None,
+                    help="multiply the learning rate by --lr-factor after this many epochs without progress "
+                         "(0: constant) [50; 0 with --patience 0]")
+    ap.add_argument("--lr-factor", type=float, default=0.5, help="learning-rate reduction on a plateau [0.5]")
+    ap.add_argument("--min-delta", type=float, default=1e-3,
+                    help="progress: a validation loss this fraction below the one of the last progress [0.001]")
     ap.add_argument("--val-fraction", type=float, default=0.2, help="share kept for validation [0.2]")
     ap.add_argument("--batch-size", type=int, default=256, help="transitions per Adam step [256]")
     ap.add_argument("--lr", type=float, default=None, help="Adam learning rate [the config's, 1e-3]")
@@ -190,6 +295,10 @@ def parse_args(argv=None):
     args = ap.parse_args(argv)
     if args.epochs < 0 or args.batch_size < 1 or not 0.0 < args.val_fraction < 1.0 or args.buffer_capacity < 1:
         ap.error("need --epochs >= 0, --batch-size >= 1, --buffer-capacity >= 1 and 0 < --val-fraction < 1")
+    if args.lr_patience is None:
+        args.lr_patience = 50 if args.patience else 0
+    if args.patience < 0 or args.lr_patience < 0 or not 0.0 < args.lr_factor <= 1.0 or not 0.0 <= args.min_delta < 1:
+        ap.error("need --patience >= 0, --lr-patience >= 0, 0 < --lr-factor <= 1 and 0 <= --min-delta < 1")
     return args
 
 
@@ -217,27 +326,53 @@ def run(args) -> dict:
         role = PredictorRole(AgentConfig.from_dict(data), scene["initial_position"], scene["radii"], scene["masses"])
     set_torch_threads(role.config.train_threads)
     before = batch_errors(role.predictor, val_set)
-    history = train(role.predictor, train_set, args.epochs, args.batch_size, args.seed, not args.no_progress)
+    lr0 = [g["lr"] for g in role.predictor.optimizer.param_groups]
+    result = train(role.predictor, train_set, args.epochs, args.batch_size, args.seed, not args.no_progress,
+                   val_set=val_set, patience=args.patience, lr_patience=args.lr_patience, lr_factor=args.lr_factor,
+                   min_delta=args.min_delta)
+    # The schedule belongs to this run: the node that continues from the checkpoint trains at the rate it began with.
+    for group, lr in zip(role.predictor.optimizer.param_groups, lr0):
+        group["lr"] = lr
     after = batch_errors(role.predictor, val_set)
     # The checkpoint holds what was learned from: the training transitions go into the role's buffer.
     for k in range(len(train_set.focus)):
         role.store(*(a[k] for a in train_set))
     role.save(args.out)
     out = {"bags": infos, "transitions": len(batch.focus), "train": len(train_set.focus), "val": len(val_set.focus),
-           "epochs": args.epochs, "batch_size": args.batch_size, "seed": args.seed, "init": str(args.init or ""),
-           "before": before, "after": after, "train_loss": history, "out": str(args.out),
+           "epochs": args.epochs, "patience": args.patience, "lr_patience": args.lr_patience,
+           "lr_factor": args.lr_factor, "min_delta": args.min_delta, "batch_size": args.batch_size, "seed": args.seed,
+           "init": str(args.init or ""), "best_epoch": result.best_epoch, "kept_epoch": result.kept_epoch,
+           "epochs_run": result.epochs_run, "stopped": result.stopped, "before": before, "after": after,
+           "train_loss": result.train_loss, "val_loss": result.val_loss, "lr": result.lr, "out": str(args.out),
            "seconds": time.perf_counter() - t0}
     print(f"{out['transitions']} transitions from {len(infos)} bag(s): {out['train']} train, {out['val']} validation")
     label = "initial (--init)" if args.init else "untrained"
     print(f"validation 1-frame error, {label}: position {before['pos_err_m']:.5f} m, "
           f"velocity {before['vel_err_ms']:.4f} m/s")
-    print(f"validation 1-frame error, after {args.epochs} epochs: position {after['pos_err_m']:.5f} m, "
+    print(f"{describe(result, args.patience, args.epochs)}; validation loss {result.val_loss[0]:.4f} -> "
+          f"{result.val_loss[result.kept_epoch]:.4f}")
+    print(f"validation 1-frame error, epoch {result.kept_epoch}: position {after['pos_err_m']:.5f} m, "
           f"velocity {after['vel_err_ms']:.4f} m/s")
     print(f"checkpoint: {args.out} (predictor node: -p initial_checkpoint:={args.out})")
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(out, indent=1))
     return out
+
+
+def describe(result: TrainResult, patience: int, epochs: int) -> str:
+    """One line: how many epochs ran, why they stopped, which epoch was kept."""
+    if result.stopped == STOP_PATIENCE:
+        why = f"stopped by patience ({patience} epochs without progress of the validation loss)"
+    else:
+        why = f"stopped at max epochs (--epochs {epochs})"
+    if not patience:
+        kept = f"the last (--patience 0; the lowest validation loss was at epoch {result.best_epoch})"
+    elif result.kept_epoch == 0:
+        kept = "the initial predictor (no epoch had a lower validation loss)"
+    else:
+        kept = "the lowest validation loss"
+    return f"{result.epochs_run} epochs run, {why}; kept epoch {result.kept_epoch}: {kept}"
 
 
 def main(argv=None) -> int:

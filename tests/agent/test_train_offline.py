@@ -1,0 +1,195 @@
+"""Issue 10, part 3: train_offline converges by default. Early stopping on the validation split
+keeps the best epoch (weights and optimiser state), patience ends the training, the learning rate
+falls on a plateau, and the JSON and stdout name the kept epoch. Synthetic arrays, no ROS: the
+recorded graph run is tested in tests/reproduce/test_reproduce.py."""
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from intuphys_agent import train_offline as tr
+from intuphys_agent.core import Featurizer, PredictionBatch, Predictor, PredictorConfig, seed_everything
+
+INIT = np.array([[0.0, 0.0, 0.1], [0.5, 0.0, 0.1], [0.0, 0.5, 0.1]])  # [N, 3] m, far apart
+RADII = np.full(3, 0.1)
+MASSES = np.array([1.0, 2.0, 3.0])
+
+
+def transitions(n: int, seed: int, sign: float = 1.0) -> PredictionBatch:
+    """`n` horizontal pushes from the resting layout: the pushed sphere moves by impulse / mass for
+    one frame (`sign` -1: the wrong way, targets no physics gives)."""
+    rng = np.random.default_rng(seed)
+    focus = rng.integers(0, 3, n)
+    relation = (focus + rng.integers(1, 3, n)) % 3
+    force = np.zeros((n, 3))
+    force[:, :2] = rng.choice([-1000.0, 0.0, 1000.0], (n, 2))
+    before = np.repeat(INIT[None], n, 0)
+    after_p, after_v = before.copy(), np.zeros_like(before)
+    v = sign * force * (1 / 240) / MASSES[focus][:, None]  # [n, 3] m/s
+    after_v[np.arange(n), focus] = v
+    after_p[np.arange(n), focus] += v / 30
+    return PredictionBatch(before, np.zeros_like(before), after_p, after_v, focus, relation, force)
+
+
+def predictor(seed: int = 0) -> Predictor:
+    seed_everything(seed)
+    return Predictor(Featurizer(INIT, RADII, MASSES), PredictorConfig(hidden=32, relation_dim=16))
+
+
+def weights(p: Predictor) -> list[torch.Tensor]:
+    return [t.detach().clone() for t in p.net.state_dict().values()]
+
+
+def same(a, b) -> bool:
+    return all(torch.equal(x, y) for x, y in zip(a, b))
+
+
+class Scripted:
+    """A validation-loss seam: returns the given values in turn (then the last again) and copies the
+    weights and the optimiser's step count at each call (call k is after epoch k; call 0 is before
+    training)."""
+
+    def __init__(self, p: Predictor, values):
+        self.p, self.values, self.seen, self.updates = p, list(values), [], []
+
+    def __call__(self) -> float:
+        self.seen.append(weights(self.p))
+        self.updates.append(self.p.updates)
+        return self.values[min(len(self.seen), len(self.values)) - 1]  # then the last one again
+
+
+def test_early_stopping_keeps_the_best_epoch_weights():
+    p = predictor()
+    # falls to its lowest after epoch 3, then rises: patience 4 stops after epoch 7, epoch 3 is kept
+    seam = Scripted(p, [5.0, 4.0, 3.0, 2.0, 2.5, 3.0, 3.5, 4.0, 1.0, 1.0])
+    r = tr.train(p, transitions(64, 1), epochs=50, batch_size=16, seed=0, progress=False, patience=4,
+                 val_loss_fn=seam)
+    assert r.stopped == tr.STOP_PATIENCE and r.epochs_run == 7 and len(r.train_loss) == 7
+    assert r.best_epoch == 3 and r.kept_epoch == 3
+    assert r.val_loss == [5.0, 4.0, 3.0, 2.0, 2.5, 3.0, 3.5, 4.0]
+    assert not same(seam.seen[3], seam.seen[7]), "training did not change the weights after epoch 3"
+    assert same(weights(p), seam.seen[3]), "the predictor does not hold the weights of the best epoch"
+    assert p.updates == seam.updates[3]  # the optimiser state of that epoch too (4 steps per epoch)
+
+
+def test_no_epoch_better_than_the_start_keeps_the_initial_weights():
+    """Real validation loss, no seam: a predictor trained on the pushes (as from --init) is trained
+    further on the same pushes with every sphere moving the wrong way, so each epoch makes the
+    validation loss worse and the predictor that came in is kept."""
+    p = predictor()
+    val = transitions(32, 2)
+    tr.train(p, val, epochs=30, batch_size=8, seed=0, progress=False)
+    start = weights(p)
+    r = tr.train(p, transitions(32, 2, sign=-1.0), epochs=40, batch_size=8, seed=0, progress=False, val_set=val,
+                 patience=5)
+    assert r.stopped == tr.STOP_PATIENCE and r.epochs_run == 5
+    assert r.best_epoch == r.kept_epoch == 0
+    assert min(r.val_loss[1:]) > r.val_loss[0]
+    assert same(weights(p), start)
+    assert tr.validation_loss(p, val) == pytest.approx(r.val_loss[0], rel=1e-6)
+
+
+def test_the_kept_weights_have_the_lowest_validation_loss():
+    p = predictor()
+    val = transitions(40, 4)
+    r = tr.train(p, transitions(80, 3), epochs=60, batch_size=16, seed=0, progress=False, val_set=val, patience=8)
+    assert 0 < r.kept_epoch <= r.epochs_run <= 60
+    assert r.val_loss[r.kept_epoch] == min(r.val_loss)
+    assert tr.validation_loss(p, val) == pytest.approx(min(r.val_loss), rel=1e-6)
+
+
+def test_patience_zero_is_the_fixed_epoch_training():
+    p = predictor()
+    seam = Scripted(p, [5.0, 1.0] + [3.0] * 10)
+    r = tr.train(p, transitions(64, 1), epochs=10, batch_size=16, seed=0, progress=False, patience=0,
+                 val_loss_fn=seam)
+    assert r.stopped == tr.STOP_MAX_EPOCHS and r.epochs_run == 10
+    assert r.best_epoch == 1 and r.kept_epoch == 10
+    assert same(weights(p), seam.seen[10])
+    assert r.lr == [1e-3] * 10
+
+
+def test_progress_needs_min_delta_and_the_lowest_is_kept():
+    """Each epoch a little lower, by less than min_delta: no progress, so patience stops it, and
+    the (last, lowest) epoch is kept all the same."""
+    p = predictor()
+    seam = Scripted(p, [1.0, 0.9, 0.8999, 0.8998, 0.8997, 0.8996])
+    r = tr.train(p, transitions(32, 1), epochs=50, batch_size=16, seed=0, progress=False, patience=4,
+                 min_delta=0.01, val_loss_fn=seam)
+    assert r.stopped == tr.STOP_PATIENCE and r.epochs_run == 5
+    assert r.best_epoch == r.kept_epoch == 5
+    assert same(weights(p), seam.seen[5])
+
+
+def test_the_learning_rate_falls_on_a_plateau():
+    p = predictor()
+    seam = Scripted(p, [1.0, 0.5] + [0.6] * 9)
+    r = tr.train(p, transitions(32, 1), epochs=10, batch_size=16, seed=0, progress=False, patience=0,
+                 lr_patience=3, lr_factor=0.5, val_loss_fn=seam)
+    # epoch 1 is progress; after epochs 4 and 7 (3 without progress each) the rate halves
+    assert r.lr == pytest.approx([1e-3] * 4 + [5e-4] * 3 + [2.5e-4] * 3)
+
+
+def test_seeded_training_is_deterministic():
+    runs = []
+    for _ in range(2):
+        p = predictor(seed=5)
+        r = tr.train(p, transitions(48, 6), epochs=12, batch_size=16, seed=5, progress=False,
+                     val_set=transitions(16, 7), patience=3, lr_patience=2)
+        runs.append((r, weights(p)))
+    (a, wa), (b, wb) = runs
+    assert a == b and same(wa, wb)
+
+
+def test_bad_settings_are_refused():
+    p = predictor()
+    with pytest.raises(ValueError, match="validation set"):
+        tr.train(p, transitions(8, 1), 2, 4, 0, progress=False, patience=3)
+    with pytest.raises(ValueError, match="patience"):
+        tr.train(p, transitions(8, 1), 2, 4, 0, progress=False, val_set=transitions(4, 2), patience=-1)
+
+
+def test_run_names_the_kept_epoch_in_stdout_json_and_checkpoint(tmp_path, monkeypatch, capsys):
+    """run() end to end on synthetic transitions (load_transitions replaced: no bag, no ROS)."""
+    from intuphys_agent.core.roles import PredictorRole
+
+    data = transitions(60, 8)
+    scene = {"initial_position": INIT, "radii": RADII, "masses": MASSES}
+    info = [{"path": "synthetic", "transitions": 60, "truncated": False, "scene_name": "three_objects"}]
+    monkeypatch.setattr(tr, "load_transitions", lambda paths, warn=None: (data, scene, info))
+    out, js = tmp_path / "pred.pt", tmp_path / "off.json"
+    args = tr.parse_args(["--bag", "x", "--epochs", "80", "--patience", "6", "--lr-patience", "2", "--batch-size",
+                          "16", "--out", str(out), "--json", str(js), "--no-progress"])
+    r = tr.run(args)
+    stdout = capsys.readouterr().out
+    saved = json.loads(js.read_text())
+    assert saved == json.loads(json.dumps(r))
+    assert saved["kept_epoch"] == saved["best_epoch"] and saved["stopped"] in (tr.STOP_PATIENCE, tr.STOP_MAX_EPOCHS)
+    assert len(saved["val_loss"]) == saved["epochs_run"] + 1 and len(saved["lr"]) == saved["epochs_run"]
+    assert f"{saved['epochs_run']} epochs run" in stdout
+    assert f"kept epoch {saved['kept_epoch']}: the lowest validation loss" in stdout
+    assert f"{saved['after']['pos_err_m']:.5f} m" in stdout
+    # the checkpoint is the kept epoch, at the learning rate the training began with
+    role = PredictorRole.load(out)
+    val = tr.split(data, args.val_fraction, args.seed)[1]
+    assert tr.validation_loss(role.predictor, val) == pytest.approx(saved["val_loss"][saved["kept_epoch"]], rel=1e-6)
+    assert role.predictor.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)
+    assert min(saved["lr"]) < 1e-3, "the plateau schedule never lowered the rate (test too easy)"
+
+
+def test_defaults_converge():
+    args = tr.parse_args(["--bag", "x"])
+    assert (args.epochs, args.patience, args.lr_patience, args.lr_factor, args.min_delta) == (3000, 150, 50, 0.5, 1e-3)
+    fixed = tr.parse_args(["--bag", "x", "--epochs", "30", "--patience", "0"])
+    assert (fixed.epochs, fixed.patience, fixed.lr_patience) == (30, 0, 0)
+    with pytest.raises(SystemExit):
+        tr.parse_args(["--bag", "x", "--patience", "-1"])
+
+
+def test_progress_bar_is_fine_with_an_early_stop(capsys):
+    p = predictor()
+    tr.train(p, transitions(16, 1), epochs=100, batch_size=8, seed=0, progress=True,
+             val_loss_fn=Scripted(p, [1.0] * 101), patience=2)
+    assert "4/4" in capsys.readouterr().err  # 2 epochs of 2 steps, not 100 of them
+
