@@ -45,13 +45,21 @@ def test_offline_training_beats_untrained(recorded_run, tmp_path):
     from intuphys_agent.core.roles import PredictorRole
 
     out, js = tmp_path / "pred.pt", tmp_path / "off.json"
-    p = train_offline("--bag", recorded_run, "--epochs", "25", "--batch-size", "64", "--out", out, "--json", js)
+    # --epochs is a maximum: early stopping (patience 5 here, 150 by default) keeps the best epoch
+    p = train_offline("--bag", recorded_run, "--epochs", "25", "--patience", "5", "--batch-size", "64", "--out", out,
+                      "--json", js)
     assert p.returncode == 0, p.stdout + p.stderr
     r = json.loads(js.read_text())
     assert r["transitions"] == 150 and r["train"] + r["val"] == 150 and r["val"] == 30
     assert r["after"]["pos_err_m"] < r["before"]["pos_err_m"]
     assert r["after"]["vel_err_ms"] < r["before"]["vel_err_ms"]
     assert f"{r['before']['pos_err_m']:.5f} m" in p.stdout and f"{r['after']['pos_err_m']:.5f} m" in p.stdout
+    # the output names the kept epoch: the one of the lowest validation loss, never worse than the start
+    assert r["epochs"] == 25 and 1 <= r["epochs_run"] <= 25 and r["stopped"] in ("patience", "max epochs")
+    assert len(r["val_loss"]) == r["epochs_run"] + 1 and len(r["train_loss"]) == r["epochs_run"]
+    assert r["kept_epoch"] == r["best_epoch"] == int(np.argmin(r["val_loss"]))
+    assert f"{r['epochs_run']} epochs run" in p.stdout and f"kept epoch {r['kept_epoch']}:" in p.stdout
+    assert f"{r['val_loss'][r['kept_epoch']]:.4f}" in p.stdout
     # the predictor node's initial_checkpoint format, for this scene, holding the training transitions
     role = PredictorRole.load(out)
     assert role.interactions == r["train"] and len(role.buffer) == r["train"]
@@ -63,6 +71,15 @@ def test_offline_training_beats_untrained(recorded_run, tmp_path):
     assert p.returncode == 0, p.stderr
     r2 = json.loads(js2.read_text())
     assert r2["before"]["pos_err_m"] == pytest.approx(r["after"]["pos_err_m"], rel=1e-6)
+    assert r2["val_loss"][0] == pytest.approx(r["val_loss"][r["kept_epoch"]], rel=1e-6)
+    # --patience 0: the fixed-epoch training of before, every epoch run and the last kept
+    js3 = tmp_path / "off3.json"
+    p = train_offline("--bag", recorded_run, "--epochs", "3", "--patience", "0", "--out", tmp_path / "f.pt",
+                      "--json", js3)
+    assert p.returncode == 0, p.stderr
+    r3 = json.loads(js3.read_text())
+    assert (r3["epochs_run"], r3["kept_epoch"], r3["stopped"], r3["lr_patience"]) == (3, 3, "max epochs", 0)
+    assert "kept epoch 3: the last" in p.stdout
 
 
 def train_in_process(capsys, *args):
