@@ -115,7 +115,7 @@ PROFILES = {
         ablation_seeds=[0, 1, 2, 3, 4], ablation_caps={("three_objects", "27"): 2500, ("three_objects", "75"): 4000},
         baseline_seeds=[0, 1, 2, 3, 4], baseline_cap=75000, run_budget_s=1800, gen_count=100, gen_seed=1234,
         ns_interactions=1500, ns_cases=51, ns_seed=4321, ns_scene="three_objects", ns_cov_seeds=[0, 1, 2, 3, 4],
-        ns_cov_cap=1500, graph=300, offline_epochs=30, workers=2, expected_min=75),
+        ns_cov_cap=1500, graph=300, offline_epochs=3000, workers=2, expected_min=75),
 }
 # Interactions per second measured here (2 vCPUs, two runs side by side: 2026-12-14, AMD EPYC, 3-object
 # 27-action 65/s, 6-object 35/s, 8-object 75-action 17/s; 2026-12-15, Intel Xeon, the paper's method
