@@ -329,9 +329,24 @@ def block_flood() -> str:
             "lines.\n\n" + source(rel))
 
 
+def block_offline() -> str:
+    rel = "docs/bench/offline.json"
+    d = load(rel)
+
+    def one(k):
+        e = d[k]
+        return f"{fmt(e['pushed_pos_m'] * 1000, 3)} mm / {fmt(e['pushed_vel_ms'], 4)} m/s"
+    o = d["offline_default"]
+    return (f"`benchmarks/bench_offline.py` ({d['machine']}, {d['date'][:10]}): a {d['interactions']}-interaction "
+            f"recording of the graph (3 objects, 27 actions, seed 0); pushed sphere, 1-frame error on the validation "
+            f"split: online predictor {one('online')}; train_offline's defaults {one('offline_default')} (kept epoch "
+            f"{o['kept_epoch']} of {o['epochs_run']}, stopped by {o['stopped']}, {fmt(o['wall_s'])} s); 30 fixed epochs "
+            f"{one('offline_30_fixed')}.\n\n" + source(rel))
+
+
 BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1": block_table1,
           "ablations": block_ablations, "machines": block_machines, "prediction": block_prediction, "ns_target": block_ns_target,
-          "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
+          "offline": block_offline, "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
           "flood": block_flood}
 PATTERN = re.compile(r"(<!-- generated:(\w+) -->\n)(.*?)(<!-- /generated:\2 -->)", re.S)
 

@@ -20,13 +20,10 @@ predictor, included), not the last. On a plateau of `--lr-patience` epochs (50) 
 learning rate is halved (`--lr-factor`); the checkpoint keeps the learning rate the
 training began with. `--patience 0` is the fixed-epoch training: every `--epochs`
 runs, the last is kept, the learning rate stays constant. Seeded and deterministic.
-Measured on a 2000-interaction recording of the graph (3 objects, 27 actions, seed 0),
-on its validation split: pushed sphere 0.20 mm / 0.011 m/s (kept epoch 1487 of 1488, 56 s
-on 2 busy cores), against 0.77 mm / 0.036 m/s for the online predictor of the same run
-and 3.6 mm for 30 fixed epochs; early stopping at a constant learning rate ends at 0.62 mm.
-In the stationary problem the validation split holds the same pushes as the training set
-(the action set), so it cannot see how pushes off the action set fare: there the offline
-and online predictors are within 10 % of each other (about 3 mm on 3 objects).
+`benchmarks/bench_offline.py` measures the defaults against the online predictor of the
+same run (docs/bench/offline.json). In the stationary problem the validation split holds
+the same pushes as the training set (the action set), so it cannot see how pushes off the
+action set fare.
 
 Bad inputs: a missing, empty, corrupt or foreign (not ros2/cdr MCAP) file, or a bag
 without transitions, stops with an error that names the file; a truncated file
