@@ -108,7 +108,7 @@ class PredictorConfig(_Config):
     lr: float = 1e-3
     """Adam learning rate."""
     batch_size: int = 1024
-    """Transitions per training step (paper: 1024)."""
+    """Transitions per training step (the paper gives 1024 for the actor buffer's batch, none for this one)."""
     updates_per_step: int = 1
     """Training steps per interaction."""
     include_latest: bool = True
@@ -146,9 +146,9 @@ class DQNConfig(_Config):
     batch_size: int = 1024
     """Experiences per training step (paper: 1024)."""
     updates_per_step: int = 5
-    """Training steps per interaction. Cheap in the stationary problem (one state, encoded once), and
-    the exploration depends on it: each tried choice must fall below the untried ones before the next
-    greedy pick (3 -> 1.63 K, 5 -> 1.34 K mean to full coverage, 3 objects / 27 actions, 4 seeds)."""
+    """Training steps per interaction (the paper gives none). Cheap in the stationary problem (one state,
+    encoded once), and the exploration depends on it: each tried choice must fall below the untried ones
+    before the next greedy pick (the reproduction's ablation abl_one_update measures 1 against 5)."""
     normalize: str = "all"
     """Softmax set of the normalized Q (paper Eq. normQ): 'all' = over every (i, r, a) the agent can
     choose, 'action' = over the action set of each (i, r), 'none' = raw Q (the epsilon-greedy baseline)."""
@@ -161,8 +161,8 @@ class DQNConfig(_Config):
     """Non-stationary target when no reset follows, with V' = max over the focus object's next-state
     normalized Q: 'clipped' = min(1, R + gamma V') (paper Eq. dqn), 'saturating' = 1 - (1 - R)(1 -
     gamma min(1, V')), which stays below 1 while R < 1. With the n-scaled softmax V' >= ~1 until every
-    choice is tried, so 'clipped' sets 93-98% of the targets to exactly 1 and R barely reaches the
-    DQN (benchmarks/bench_ns_target.py)."""
+    choice is tried, so 'clipped' sets most of the targets to exactly 1 and R barely reaches the
+    DQN (benchmarks/bench_ns_target.py measures both)."""
     include_latest: bool = True
     """Put the newest experience into every batch (combined experience replay)."""
     refresh_reward: bool = False
@@ -173,11 +173,11 @@ class DQNConfig(_Config):
     """Scale of the Q head's final layer at init (0: zero init, every choice starts equal)."""
     activation: str = "silu"
     """Hidden-layer activation of the DQN: 'silu' (default), 'relu', 'leaky_relu' (slope 0.1) or 'elu'.
-    With ReLU the Q head's units died near the end of 8-object/75-action exploration (alive 0.38 ->
-    0.02 of them at 95% of triples tried), Q went flat and the agent repeated itself; SiLU has no dead units."""
+    With ReLU the Q head's units died near the end of 8-object/75-action exploration, Q went flat and
+    the agent repeated itself; SiLU has no dead units."""
     grad_clip: float = 0.0
-    """Max global gradient norm of a DQN step (0: no clipping). Off by default until a full
-    reproduction has run with it: 10 kept 8-object/75-action seed 2 from saturating (README)."""
+    """Max global gradient norm of a DQN step (0: no clipping). Off by default: no full reproduction
+    has run with it."""
     logit_penalty: float = 0.01
     """Weight of an L2 penalty on the raw Q logits' deviation from their mean over the softmax set
     (not in the paper). It keeps the softmax from saturating: without it one entry of the
@@ -240,7 +240,8 @@ class AgentConfig(_Config):
     action_set: str = "27"
     """Action set: '27', '75' or '9' (paper Sec. "Experiment Setup")."""
     max_force: float = 400.0
-    """Actions are unit vectors times this [N] (paper: 400 N)."""
+    """Each action's components (x, y in {-1, 0, 1} or {-1, -0.5, 0, 0.5, 1}, z in {0, 0.75, 1}) times
+    this [N] (paper: 400 N); component-wise, as the paper's text says, so not unit vectors."""
     mode: str = "stationary"
     """'stationary' (target y = R) or 'non_stationary' (y = min(1, R + gamma max Q'))."""
     selector: str = "agent"
