@@ -66,7 +66,8 @@ def node_ips(scene, interactions, log_dir):
         focus, force = pushes(interactions, n, np.random.default_rng(0))
         t = time.perf_counter()
         for k in range(interactions):
-            cmd = ForceCommand(interaction_id=k, focus=int(focus[k]))
+            # relation: any object but the focus (the simulator refuses a command naming the focus itself)
+            cmd = ForceCommand(interaction_id=k, focus=int(focus[k]), relation=int((focus[k] + 1) % n))
             cmd.force.x, cmd.force.y, cmd.force.z = (float(f) for f in force[k])
             pub.publish(cmd)
             spin_until(node, lambda: last["state"] == k + 1 and last["transition"] == k, 10, f"interaction {k}")
