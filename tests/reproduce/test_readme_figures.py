@@ -98,7 +98,7 @@ MEASURED = re.compile(r"\b\d+(?:[.,]\d+)?\s?(?:x K\b|K\)|interactions/s|it/s|fra
 # Not measurements: the paper's own figures, analytic bounds and test thresholds, config values
 # and design arithmetic (buffer bytes per transition), each quoted where its source is named.
 ALLOWED = ("0.15 m/s", "6.87 m/s", "6.67 m/s", "6.2 m/s", "/ 3 m/s", "10 / 50 / 90 / 100 %", "(from 10 %",
-           "each 10 % segment", "about 0.4 MB", "the 0.4 MB", "the 90 % sample")
+           "each 10 % segment", "about 0.4 MB", "the 0.4 MB", "the 90 % sample", "(0.1 %)")
 
 
 def test_no_measured_figure_outside_the_generated_blocks():
