@@ -1,0 +1,222 @@
+"""Issue 10: the transfer benchmark's sets come from the simulator, never from a training buffer; the
+simulator's ground truth turns and moves with the scene; a predictor runs on another object count and
+moves with a translated scene; benchmarks/bench_transfer.py --tiny runs end to end in seconds."""
+import json
+import pathlib
+import sys
+import time
+
+import numpy as np
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from intuphys_agent import evaluation as ev  # noqa: E402
+from intuphys_agent.core import action_set  # noqa: E402
+from intuphys_sim.scenes import load_scene  # noqa: E402
+from intuphys_sim.world import World, WorldConfig  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def force_sets():
+    return ev.force_sets("three_objects", count=40, seed=7)
+
+
+def test_off_set_forces_are_not_actions_and_lie_where_their_set_says(force_sets):
+    acts = action_set("27")
+    for kind in ("box", "down", "magnitude", "cube"):
+        (s,) = force_sets[kind]
+        f = s.forces[np.arange(len(s)), s.focus]  # [B, 3]: the pushed sphere's force
+        assert len(s) == 40 and np.all(np.count_nonzero(np.any(s.forces != 0, -1), axis=1) == 1)
+        assert ev.distance_to_action_set(f).min() > 1.0, kind  # none of them is (near) an action
+        assert np.all(np.abs(f) <= 400.0)
+        if kind == "box":
+            assert np.all(f[:, 2] >= 0)
+        if kind == "down":
+            assert np.all(f[:, 2] < 0)
+        if kind == "magnitude":
+            assert np.all((np.linalg.norm(f, axis=1) >= 20.0) & (np.linalg.norm(f, axis=1) <= 400.0))
+    (s,) = force_sets["action_set"]
+    f = s.forces[np.arange(len(s)), s.focus]
+    assert len(s) == 3 * 27 and ev.distance_to_action_set(f).max() == 0.0
+    assert {tuple(x) for x in f} == {tuple(a) for a in acts}
+
+
+def test_every_case_is_what_a_fresh_world_does(force_sets):
+    """Each push's before/after is World.push from the scene's resting state, bit for bit."""
+    scene = load_scene("three_objects")
+    with World(scene, WorldConfig()) as w:
+        for kind, (s,) in force_sets.items():
+            assert np.array_equal(s.initial_position, w.initial_position)
+            for b in range(0, len(s), 7):
+                r = w.push(int(s.focus[b]), s.forces[b, s.focus[b]])
+                assert np.array_equal(r.before_position, s.before_pos[b]), kind
+                assert np.array_equal(r.after_position, s.after_pos[b]) and np.array_equal(r.after_velocity,
+                                                                                          s.after_vel[b]), kind
+
+
+@pytest.mark.parametrize("angle,mirror,shift", [(0.0, False, (0.37, -0.21)), (90.0, False, (0.0, 0.0)),
+                                                (30.0, False, (0.0, 0.0)), (135.0, True, (1.0, 2.0))])
+def test_turned_and_moved_scene_gives_turned_and_moved_ground_truth(angle, mirror, shift):
+    scene = load_scene("three_objects")
+    focus, force = ev.force_samples("action_set", 3, 0, None)
+    base = ev.push_set(scene, focus, force)
+    rot = ev.rotation_z(angle, mirror)
+    moved = ev.push_set(ev.rotated_scene(scene, angle, mirror, shift), focus, force @ rot.T, max_force=600.0)
+    c = np.r_[base.initial_position[:, :2].mean(0), 0.0]
+    t = np.r_[shift, 0.0]
+    assert np.allclose(moved.initial_position, (base.initial_position - c) @ rot.T + c + t, atol=1e-12)
+    tol = (1e-12, 1e-12) if angle == 0 and not mirror else (1e-5, 1e-3)  # turns: pybullet's rounding only
+    assert np.abs(moved.after_pos - ((base.after_pos - c) @ rot.T + c + t)).max() < tol[0]
+    assert np.abs(moved.after_vel - base.after_vel @ rot.T).max() < tol[1]
+
+
+def test_layouts_are_new_and_valid():
+    sets = ev.layout_sets("three_objects", layouts=2, seed=3, jitters=(0.03,), angles=(30.0,),
+                          mirrors=((True, 0.0),))
+    scene = load_scene("three_objects")
+    xy0 = np.array([o.position for o in scene.objects])
+    for s in sets["jitter_3cm"]:
+        d = s.initial_position[:, :2] - xy0
+        assert 0 < np.abs(d).max() <= 0.03 + 1e-3
+    for s in sets["masses_radii"]:
+        assert set(s.masses) <= set(ev.PAPER_MASSES) and set(s.radii) <= set(ev.PAPER_RADII)
+        assert (list(s.masses), list(s.radii)) != ([1.0, 0.75, 0.5], [0.075, 0.05, 0.075])
+        assert np.allclose(s.initial_position[:, 2], s.radii, atol=2e-3)  # resting on the floor
+    assert sets["rotated"][0].transform == {"angle_deg": 30.0, "mirror": False, "shift_m": [0.0, 0.0]}
+
+
+def _predictor(scene="three_objects", seed=0):
+    import torch
+
+    from intuphys_agent.core import Featurizer, Predictor
+
+    torch.manual_seed(seed)
+    with World(load_scene(scene), WorldConfig()) as w:
+        return Predictor(Featurizer(w.initial_position, w.radii, w.masses))
+
+
+def test_predictor_runs_on_other_counts_with_the_same_weights():
+    p3 = _predictor()
+    for scene, n in (("six_objects", 6), ("eight_objects", 8)):
+        (s,) = ev.force_sets(scene, count=4, seed=1, kinds=("box",))["box"]
+        p = ev.model_for_set(p3, s)
+        assert p.num_objects == n
+        for (k, a), b in zip(p3.net.state_dict().items(), p.net.state_dict().values()):
+            assert torch_equal(a, b), k
+        pos, vel = p.predict(s.before_pos, s.before_vel, s.forces)
+        assert pos.shape == (4, n, 3) and np.all(np.isfinite(pos)) and np.all(np.isfinite(vel))
+        e = ev.transfer_errors(p3, [s])
+        assert e["pushes"] == 4 and np.isfinite(e["pos_pushed_m"])
+    # the trained origin keeps the predictor's own featurizer, which needs its own count
+    with pytest.raises(ValueError):
+        ev.model_for_set(p3, s, origin="trained")
+
+
+def torch_equal(a, b):
+    import torch
+
+    return torch.equal(a, b)
+
+
+def test_predictor_moves_with_a_translated_scene():
+    """With the Featurizer of the scene it predicts (origin 'scene'), a translated scene gets the
+    translated prediction: features are relative to each sphere's resting position and pairwise."""
+    p = _predictor(seed=3)
+    scene = load_scene("three_objects")
+    focus, force = ev.force_samples("box", 3, 10, np.random.default_rng(0))
+    base = ev.push_set(scene, focus, force)
+    moved = ev.push_set(ev.rotated_scene(scene, 0.0, False, (0.4, -0.3)), focus, force)
+    pb, vb = ev.model_for_set(p, base).predict(base.before_pos, base.before_vel, base.forces)
+    pm, vm = ev.model_for_set(p, moved).predict(moved.before_pos, moved.before_vel, moved.forces)
+    assert np.abs(pm - (pb + [0.4, -0.3, 0.0])).max() < 1e-5
+    assert np.abs(vm - vb).max() < 1e-5
+
+
+def test_reference_models():
+    (s,) = ev.force_sets("three_objects", count=30, seed=2, kinds=("box",))["box"]
+    e0 = ev.transfer_errors(ev.NoChange(), [s])
+    assert e0["pos_pushed_rel"] == pytest.approx(1.0) and e0["vel_all_rel"] == pytest.approx(1.0)
+    ef = ev.transfer_errors(ev.FreeFlight(), [s])
+    assert ef["pos_pushed_m"] < 0.1 * e0["pos_pushed_m"]  # impulse / mass explains most of a push
+
+
+class Tripwire:
+    """Stands in for the training buffer while the benchmark evaluates: any use fails the test."""
+
+    def __getattr__(self, name):
+        raise AssertionError(f"the benchmark touched the training buffer ({name}) while evaluating")
+
+    def __len__(self):
+        raise AssertionError("the benchmark touched the training buffer (len) while evaluating")
+
+
+@pytest.fixture(scope="module")
+def tiny_sets():
+    import bench_transfer as bt
+
+    return bt.make_sets(bt.PROFILES["tiny"])
+
+
+def test_evaluating_never_touches_the_training_buffer(tiny_sets, monkeypatch):
+    import bench_transfer as bt
+
+    seen = {}
+    real = bt.run_loop
+
+    def guarded(world, agent, cap, stop, callback):
+        def cb(info):
+            seen["buffer"] = buf = agent.predictor_role.buffer
+            snapshot = buf.before_pos[:len(buf)].copy(), buf.force[:len(buf)].copy()
+            agent.predictor_role.buffer = Tripwire()
+            try:
+                callback(info)
+            finally:
+                agent.predictor_role.buffer = buf
+            assert np.array_equal(buf.before_pos[:len(buf)], snapshot[0])
+            assert np.array_equal(buf.force[:len(buf)], snapshot[1])
+        return real(world, agent, cap, stop, cb)
+
+    monkeypatch.setattr(bt, "run_loop", guarded)
+    bt._init(tiny_sets)
+    prof = bt.PROFILES["tiny"]
+    job = {"scene": "three_objects", "actions": "27", "mode": "stationary", "selector": "agent", "seed": 0,
+           "budgets": prof["budgets"], "overrides": prof["overrides"]}
+    r = bt.run_job(job)
+    assert "error" not in r, r.get("traceback")
+    assert [e["budget"] for e in r["evals"]] == prof["budgets"]
+    buf = seen["buffer"]
+    # the box set's pushes are none of the agent's: its forces are all actions
+    trained = {tuple(f) for f in buf.force[:len(buf)].astype(np.float64)}
+    assert trained <= {tuple(a) for a in action_set("27")}
+    (box,) = tiny_sets["groups"]["three_objects/box"]
+    assert not {tuple(f) for f in box.forces[np.arange(len(box)), box.focus]} & trained
+    # what was evaluated is what a fresh generation gives (nothing put in from training)
+    fresh = bt.make_sets(prof)
+    for name, group in fresh["groups"].items():
+        for a, b in zip(group, bt._SETS["groups"][name]):
+            assert np.array_equal(a.after_pos, b.after_pos) and np.array_equal(a.forces, b.forces), name
+    assert np.array_equal(fresh["cases"].true_pos, bt._SETS["cases"].true_pos)
+
+
+def test_bench_tiny_runs_end_to_end(tmp_path):
+    import bench_transfer as bt
+
+    out = tmp_path / "transfer.json"
+    t0 = time.perf_counter()
+    assert bt.main(["--tiny", "--out", str(out)]) == 0
+    assert time.perf_counter() - t0 < 60
+    r = json.loads(out.read_text())
+    assert r["setting"] == "tiny" and r["git"]["commit"] and r["machine"]["cpu"]
+    keys = {run["key"] for run in r["runs"]}
+    assert {f"three_objects/stationary/27/{s}" for s in ("agent", "random", "sweep")} <= keys
+    assert "three_objects/non_stationary/9/agent" in keys and "six_objects/stationary/27/agent" in keys
+    for run in r["runs"]:
+        assert run["config"]["buffers"]["prediction_capacity"] == 200_000 and run["config"]["seed"] == run["seed"]
+    a = r["aggregate"]["three_objects/stationary/27/agent"]["16"]
+    assert a["scene"]["three_objects/box"]["pos_pushed_m"]["n"] == 1
+    assert len(a["rollout"]["pos_err_m"]) == len(ev.HORIZONS)
+    assert set(r["references"]) == {"no change", "free flight"}
+    assert r["references"]["no change"]["scene"]["three_objects/box"]["pos_pushed_rel"] == pytest.approx(1.0)
+    assert "box_pushed_mm" in r["targets"] and "random_over_agent" in r["targets"]
