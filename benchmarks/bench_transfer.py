@@ -197,7 +197,7 @@ def job_key(job: dict) -> str:
 def jobs_of(prof: dict) -> list[dict]:
     base = {"overrides": prof["overrides"]}
     jobs = [{**base, "scene": "three_objects", "actions": "27", "mode": "stationary", "selector": sel, "seed": s,
-             "budgets": prof["budgets"]} for sel in SELECTORS for s in prof["seeds"]]
+             "budgets": prof["budgets"]} for sel in prof.get("selectors", SELECTORS) for s in prof["seeds"]]
     jobs += [{**base, "scene": sc, "actions": "27", "mode": "stationary", "selector": "agent", "seed": s,
               "budgets": [prof["count_budget"]]} for sc in prof["count_scenes"] for s in prof["count_seeds"]]
     jobs += [{**base, "scene": "three_objects", "actions": "9", "mode": "non_stationary", "selector": "agent",
@@ -474,6 +474,10 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, help="worker processes (0: in this process) [2]")
     ap.add_argument("--seeds", type=int, nargs="+", help="seeds of the 3-object runs")
     ap.add_argument("--budgets", type=int, nargs="+", help="interaction budgets of the 3-object runs")
+    ap.add_argument("--selectors", nargs="+", choices=SELECTORS, help="exploration policies of the 3-object runs "
+                                                                      "[agent random sweep]")
+    ap.add_argument("--skip", nargs="+", choices=("counts", "ns"), default=[],
+                    help="leave out the 6/8-object runs ('counts') or the non-stationary runs ('ns')")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a core config override for every trained predictor (dotted key, YAML value), e.g. "
                          "predictor.hidden=256; repeatable")
@@ -486,6 +490,12 @@ def main(argv=None) -> int:
         prof["seeds"] = args.seeds
     if args.budgets:
         prof["budgets"] = args.budgets
+    if args.selectors:
+        prof["selectors"] = args.selectors
+    if "counts" in args.skip:
+        prof["count_seeds"] = []
+    if "ns" in args.skip:
+        prof["ns_seeds"] = []
     if args.set:
         import yaml
 

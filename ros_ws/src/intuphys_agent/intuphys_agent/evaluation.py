@@ -46,6 +46,7 @@ import pybullet
 from intuphys_sim.scenes import load_scene
 from intuphys_sim.world import NON_STATIONARY, STATIONARY, World, WorldConfig
 
+from .core import physics
 from .core.actions import action_set
 
 HORIZONS = (1, 2, 4, 10, 15, 30, 45)  # frames (paper Sec. "Non-stationary State")
@@ -612,49 +613,16 @@ class NoChange:
 
 
 class FreeFlight:
-    """Reference: impulse / mass and the floor, no sphere-sphere contacts (each sphere alone on the plane).
+    """Reference: impulse / mass and the floor, no sphere-sphere contacts (core.physics.free_flight: each
+    sphere alone on the plane, pybullet's order of a step, Coulomb floor friction towards rolling)."""
 
-    Per physics step, as pybullet orders it: v += (g + F / m) dt (the push in the first step of the first
-    frame only); on the floor (z <= r + contact_margin) a downward vz is cancelled (no bounce) and the
-    normal impulse m (-vz) bounds the Coulomb friction, which drives the slip of a solid sphere (v_xy plus
-    spin, slip mass 2 m / 7) towards rolling; then x += v dt. Spheres start rolling (no slip). With the
-    scene's lateral friction and no rolling friction, a rolling sphere keeps its speed."""
-
-    def __init__(self, radii=None, masses=None, friction: float = 0.5, gravity: float = -9.81,
-                 time_step: float = 1.0 / 240.0, steps_per_frame: int = 8, contact_margin: float = 1e-3):
+    def __init__(self, radii=None, masses=None, friction: float = physics.FRICTION):
         self.radii = None if radii is None else np.asarray(radii, np.float64)
         self.masses = None if masses is None else np.asarray(masses, np.float64)
-        self.friction, self.gravity = float(friction), float(gravity)
-        self.time_step, self.steps_per_frame = float(time_step), int(steps_per_frame)
-        self.contact_margin = float(contact_margin)
+        self.friction = float(friction)
 
     def for_scene(self, initial_position, radii, masses) -> "FreeFlight":
-        return FreeFlight(radii, masses, self.friction, self.gravity, self.time_step, self.steps_per_frame,
-                          self.contact_margin)
+        return FreeFlight(radii, masses, self.friction)
 
     def predict(self, pos, vel, forces, frames: int = 1):
-        pos = np.array(pos, np.float64)
-        one = pos.ndim == 2
-        pos = pos[None] if one else pos
-        vel = np.array(vel, np.float64)
-        vel = vel[None] if one else vel
-        f = np.broadcast_to(np.asarray(forces, np.float64), pos.shape)
-        r, m, dt = self.radii, self.masses[:, None], self.time_step
-        slip = np.zeros_like(vel[..., :2])  # rolling start: contact-point velocity 0
-        for step in range(frames * self.steps_per_frame):
-            vel[..., 2] += self.gravity * dt
-            if step == 0:
-                vel += f / m * dt
-            floor = pos[..., 2] <= r + self.contact_margin  # [B, N]
-            down = floor & (vel[..., 2] < 0)
-            jn = np.where(down, -vel[..., 2], 0.0)  # normal impulse / m [m/s]
-            vel[..., 2] = np.where(down, 0.0, vel[..., 2])
-            if step == 0:
-                slip = slip + f[..., :2] / m * dt  # the push acts at the centre: v changes, spin does not
-            s = np.linalg.norm(slip, axis=-1)  # [B, N]
-            dv = np.minimum(self.friction * jn, s / 3.5)  # friction's change of v_xy; slip falls 3.5x as fast
-            unit = np.divide(slip, s[..., None], out=np.zeros_like(slip), where=s[..., None] > 0)
-            vel[..., :2] -= (dv * floor)[..., None] * unit
-            slip = slip - (3.5 * dv * floor)[..., None] * unit
-            pos = pos + vel * dt
-        return (pos[0], vel[0]) if one else (pos, vel)
+        return physics.free_flight(pos, vel, forces, self.radii, self.masses, frames, self.friction)

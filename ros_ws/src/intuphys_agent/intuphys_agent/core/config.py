@@ -122,8 +122,18 @@ class PredictorConfig(_Config):
     in physical units, ||.|| [m] + ||.|| [m/s] (velocity dominates), 'mse' = squared errors in
     physical units (the paper's words, "sum of mean squared errors"). The reward always uses 'paper'."""
 
+    prior: str = "none"
+    """What the decoders' outputs are added to: 'none' (they predict the whole change, the paper's) or
+    'free_flight' (the change core.physics.free_flight predicts: impulse / mass, gravity, floor friction,
+    no sphere-sphere contacts), so they learn only the residual: contacts and the model's own errors."""
+    augment: str = "none"
+    """Training batches turned about the gravity axis (not in the paper): 'none'; 'rotate' = each batch by
+    one random angle, states, forces, targets and the object-centric origin alike; 'rotate_mirror' = and
+    mirrored (y -> -y) with probability 1/2. One angle per batch keeps a stationary batch's one state."""
+
     CONSTRAINTS = {**{name: COUNT for name in ("relation_dim", "hidden", "layers", "batch_size", "updates_per_step")},
-                   "lr": POSITIVE, "grad_clip": NON_NEGATIVE, "train_loss": OneOf(("scaled", "paper", "mse"))}
+                   "lr": POSITIVE, "grad_clip": NON_NEGATIVE, "train_loss": OneOf(("scaled", "paper", "mse")),
+                   "prior": OneOf(("none", "free_flight")), "augment": OneOf(("none", "rotate", "rotate_mirror"))}
 
 
 @dataclasses.dataclass

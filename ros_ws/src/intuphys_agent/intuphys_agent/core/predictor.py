@@ -9,6 +9,7 @@ import torch
 from .config import PredictorConfig
 from .features import Featurizer, unique_states
 from .networks import GraphPhysicsNetwork
+from .physics import free_flight
 
 
 class PredictionBatch(NamedTuple):
@@ -80,7 +81,25 @@ class Predictor:
         self.updates = 0
 
     # -- core computation -------------------------------------------------------------
-    def _errors(self, batch: PredictionBatch):
+    def _augmentation(self) -> torch.Tensor:
+        """[3, 3] a random turn about the gravity axis (PredictorConfig.augment), from torch's generator."""
+        a = float(torch.rand(())) * 2.0 * np.pi
+        rot = torch.tensor([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]],
+                           dtype=torch.float32)
+        if self.config.augment == "rotate_mirror" and float(torch.rand(())) < 0.5:
+            rot = rot * torch.tensor([1.0, -1.0, 1.0])  # rot @ diag(1, -1, 1): mirror y, then turn
+        return rot
+
+    def _prior(self, pos, vel, forces, objects=None) -> tuple[np.ndarray, np.ndarray]:
+        """The prior's change (dpos, dvel) [m, m/s] of the objects given ([..., K, 3] states and forces;
+        `objects` [..., K] their indices, for radii and masses; None: all N, in order)."""
+        fz = self.featurizer
+        radii = fz.radii if objects is None else fz.radii[objects]
+        masses = fz.masses if objects is None else fz.masses[objects]
+        p1, v1 = free_flight(pos, vel, forces, radii, masses)
+        return p1 - pos, v1 - vel
+
+    def _errors(self, batch: PredictionBatch, augment: bool = False):
         """Scaled errors of focus and relation: (pos [B, 2], vel [B, 2]).
 
         The network's rows are computed once per distinct (state, pushed object, force,
@@ -92,6 +111,10 @@ class Predictor:
         fz = self.featurizer
         first, inverse = unique_states(batch.before_pos, batch.before_vel)
         d, p = fz(batch.before_pos[first], batch.before_vel[first])  # d: [U, N, 8], p: [U, N, 3]
+        rot = self._augmentation() if augment else None
+        if rot is not None:  # the scene turned with its origin: object-centric positions and velocities too
+            d = torch.cat([d[..., 0:3] @ rot.T, d[..., 3:6] @ rot.T, d[..., 6:]], dim=-1)  # d: [U, N, 8]
+            p = p @ rot.T  # p: [U, N, 3]
         b = len(batch.focus)
         objects = np.stack([batch.focus, batch.relation], axis=1)  # [B, 2]
         key = np.concatenate([np.repeat(np.stack([inverse, batch.focus], 1)[:, None], 2, 1), objects[..., None],
@@ -100,6 +123,8 @@ class Predictor:
         r = len(rows)
         forces = torch.zeros(r, self.num_objects, 3)  # [R, N, 3]
         forces[torch.arange(r), torch.as_tensor(rows[:, 1].astype(np.int64))] = fz.scale_force(rows[:, 3:])
+        if rot is not None:
+            forces = forces @ rot.T  # [R, N, 3]
         dpos, dvel = self.net.forward_objects(
             d, p, torch.as_tensor(rows[:, 0].astype(np.int64)),
             torch.as_tensor(rows[:, 2:3].astype(np.int64)), forces)  # [R, 1, 3] each
@@ -107,8 +132,15 @@ class Predictor:
         dpos = dpos[gather, 0].view(b, 2, 3)  # [B, 2, 3]
         dvel = dvel[gather, 0].view(b, 2, 3)  # [B, 2, 3]
         idx = np.arange(b)[:, None]
-        tpos, tvel = fz.scale_delta(batch.after_pos[idx, objects] - batch.before_pos[idx, objects],
-                                    batch.after_vel[idx, objects] - batch.before_vel[idx, objects])  # [B, 2, 3] each
+        true_dpos = batch.after_pos[idx, objects] - batch.before_pos[idx, objects]  # [B, 2, 3] m
+        true_dvel = batch.after_vel[idx, objects] - batch.before_vel[idx, objects]  # [B, 2, 3] m/s
+        if self.config.prior != "none":  # the decoders learn the residual over the prior
+            f = np.where((objects == batch.focus[:, None])[..., None], batch.force[:, None], 0.0)  # [B, 2, 3]
+            ppos, pvel = self._prior(batch.before_pos[idx, objects], batch.before_vel[idx, objects], f, objects)
+            true_dpos, true_dvel = true_dpos - ppos, true_dvel - pvel
+        tpos, tvel = fz.scale_delta(true_dpos, true_dvel)  # [B, 2, 3] each
+        if rot is not None:
+            tpos, tvel = tpos @ rot.T, tvel @ rot.T
         return _norm(dpos - tpos), _norm(dvel - tvel)  # [B, 2] each
 
     def loss(self, batch: PredictionBatch) -> LossInfo:
@@ -126,7 +158,7 @@ class Predictor:
     def train_step(self, batch: PredictionBatch) -> float:
         """One Adam step on the batch mean of the training loss (PredictorConfig.train_loss); returns it."""
         self.net.train()
-        ep, ev = self._errors(batch)  # ep, ev: [B, 2], scaled
+        ep, ev = self._errors(batch, augment=self.config.augment != "none")  # ep, ev: [B, 2], scaled
         if self.config.train_loss == "scaled":
             loss = (ep + ev).sum(1).mean()
         else:
@@ -164,6 +196,9 @@ class Predictor:
                 d, p = fz(pos[first], vel[first])
                 f = fz.scale_force(forces) if t == 0 else torch.zeros(b, n, 3)
                 dpos, dvel = self.net.forward_objects(d, p, torch.as_tensor(inverse), objects, f)  # [B, N, 3]
+                if self.config.prior != "none":
+                    ppos, pvel = self._prior(pos, vel, forces if t == 0 else np.zeros_like(pos))
+                    pos, vel = pos + ppos, vel + pvel
                 pos = pos + dpos.double().numpy() * fz.config.position_scale
                 vel = vel + dvel.double().numpy() * fz.config.velocity_scale
         return (pos[0], vel[0]) if one else (pos, vel)

@@ -1,0 +1,52 @@
+"""An analytic free-flight model of the simulator's spheres (numpy, no learning).
+
+Each sphere alone on the floor plane: no sphere-sphere contacts. Used as a reference row by the
+transfer benchmark (evaluation.FreeFlight) and, opt-in, as the prior the predictor learns a residual
+over (PredictorConfig.prior = 'free_flight'). Its constants are the simulator's defaults
+(intuphys_sim.world.WorldConfig and the scene files): time step 1/240 s, 8 steps per frame, gravity
+-9.81 m/s^2, lateral friction 0.5, no rolling friction, no restitution.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+TIME_STEP = 1.0 / 240.0  # s
+STEPS_PER_FRAME = 8
+GRAVITY = -9.81  # m/s^2
+FRICTION = 0.5
+CONTACT_MARGIN = 1e-3  # m: a sphere whose centre is within radius + this of the floor touches it
+
+
+def free_flight(pos, vel, forces, radii, masses, frames: int = 1, friction: float = FRICTION,
+                gravity: float = GRAVITY, time_step: float = TIME_STEP, steps_per_frame: int = STEPS_PER_FRAME,
+                contact_margin: float = CONTACT_MARGIN) -> tuple[np.ndarray, np.ndarray]:
+    """(pos, vel) after `frames` frames; pos, vel, forces [..., N, 3] (m, m/s, N), radii, masses [..., N].
+
+    Per physics step, as pybullet orders it: v += (g + F / m) dt (the push in the first step of the first
+    frame only); on the floor (z <= r + contact_margin) a downward vz is cancelled (no bounce) and the
+    normal impulse m (-vz) bounds the Coulomb friction, which drives the slip of a solid sphere (v_xy plus
+    spin; effective slip mass 2 m / 7) towards rolling; then x += v dt. Spheres start rolling (no slip),
+    and a rolling sphere keeps its speed (no rolling friction)."""
+    pos = np.array(pos, np.float64)
+    vel = np.array(vel, np.float64)
+    f = np.broadcast_to(np.asarray(forces, np.float64), pos.shape)
+    r = np.asarray(radii, np.float64)
+    m = np.asarray(masses, np.float64)[..., None]
+    dt = float(time_step)
+    slip = np.zeros_like(vel[..., :2])  # contact-point velocity; rolling start
+    for step in range(int(frames) * int(steps_per_frame)):
+        vel[..., 2] += gravity * dt
+        if step == 0:
+            vel += f / m * dt
+            slip = slip + f[..., :2] / m * dt  # the push acts at the centre: v changes, the spin does not
+        floor = pos[..., 2] <= r + contact_margin  # [..., N]
+        down = floor & (vel[..., 2] < 0)
+        jn = np.where(down, -vel[..., 2], 0.0)  # normal impulse / m [m/s]
+        vel[..., 2] = np.where(down, 0.0, vel[..., 2])
+        s = np.linalg.norm(slip, axis=-1)
+        dv = np.minimum(friction * jn, s / 3.5) * floor  # friction's change of v_xy; the slip falls 3.5x as fast
+        unit = np.divide(slip, s[..., None], out=np.zeros_like(slip), where=s[..., None] > 0)
+        vel[..., :2] -= dv[..., None] * unit
+        slip = slip - 3.5 * dv[..., None] * unit
+        pos = pos + vel * dt
+    return pos, vel

@@ -1,0 +1,90 @@
+"""Issue 10, part 2: the opt-in predictor options (PredictorConfig.prior, .augment) do what their
+docstrings say, and their defaults leave the predictor as it was."""
+import numpy as np
+import pytest
+import torch
+
+from intuphys_agent import evaluation as ev
+from intuphys_agent.core import AgentConfig, Featurizer, Predictor, PredictorConfig, as_batch
+from intuphys_agent.core.physics import free_flight
+from intuphys_sim.scenes import load_scene
+
+
+def _set(scene, kind="box", count=12, seed=0):
+    return ev.force_sets(scene, count=count, seed=seed, kinds=(kind,))[kind][0]
+
+
+def _predictor(s, **cfg):
+    torch.manual_seed(0)
+    return Predictor(Featurizer(s.initial_position, s.radii, s.masses), PredictorConfig(**cfg))
+
+
+def _batch(s, relation_offset=1):
+    n = len(s.radii)
+    return as_batch(s.before_pos, s.before_vel, s.after_pos, s.after_vel, s.focus, (s.focus + relation_offset) % n,
+                    s.forces[np.arange(len(s)), s.focus])
+
+
+def test_defaults_are_off():
+    c = AgentConfig().predictor
+    assert c.prior == "none" and c.augment == "none"
+    for bad in ({"prior": "newton"}, {"augment": "flip"}):
+        with pytest.raises(ValueError):
+            PredictorConfig(**bad).validate()
+
+
+def test_free_flight_prior_with_a_silent_network_is_the_free_flight_model():
+    s = _set("three_objects", "magnitude", 20)
+    p = _predictor(s, prior="free_flight")
+    for dec in (p.net.pos_decoder, p.net.vel_decoder):  # outputs exactly 0
+        torch.nn.init.zeros_(dec.g.rest[-1].weight)
+        torch.nn.init.zeros_(dec.g.rest[-1].bias)
+    pos, vel = p.predict(s.before_pos, s.before_vel, s.forces, frames=3)
+    fpos, fvel = free_flight(s.before_pos, s.before_vel, s.forces, s.radii, s.masses, frames=1)
+    for _ in range(2):
+        fpos, fvel = free_flight(fpos, fvel, 0.0, s.radii, s.masses, frames=1)
+    assert np.allclose(pos, fpos, atol=1e-12) and np.allclose(vel, fvel, atol=1e-12)
+    # and its loss is the free-flight model's error (the residual it would learn)
+    info = p.loss(_batch(s))
+    b = _batch(s)
+    idx = np.arange(len(s))
+    pp, pv = free_flight(s.before_pos, s.before_vel, s.forces, s.radii, s.masses)
+    want = (np.linalg.norm(pp[idx, b.focus] - s.after_pos[idx, b.focus], axis=-1)
+            + np.linalg.norm(pp[idx, b.relation] - s.after_pos[idx, b.relation], axis=-1)) / 2
+    assert np.allclose(info.pos_err, want, atol=1e-6)
+
+
+@pytest.mark.parametrize("mirror", [False, True])
+def test_augmentation_is_the_turned_scene(mirror, monkeypatch):
+    """A batch turned by augmentation gives exactly the errors of the same weights on the turned scene
+    (with its own Featurizer): the augmentation is a rotated (and mirrored) copy of the experience."""
+    angle = 70.0
+    scene = load_scene("three_objects")
+    s = _set("three_objects", "action_set")
+    rot = ev.rotation_z(angle, mirror)
+    focus = s.focus
+    force = s.forces[np.arange(len(s)), focus]
+    t = ev.push_set(ev.rotated_scene(scene, angle, mirror), focus, force @ rot.T, max_force=600.0)
+    # the turned scene's ground truth, computed by turning the original (pybullet agrees to 1e-6 m)
+    c = np.r_[s.initial_position[:, :2].mean(0), 0.0]
+    turn = lambda x, about=c: (x - about) @ rot.T + about  # noqa: E731
+    p = _predictor(s, augment="rotate_mirror", prior="free_flight")
+    q = ev.predictor_for_scene(p, turn(s.initial_position), s.radii, s.masses)
+    tb = as_batch(turn(s.before_pos), s.before_vel @ rot.T, turn(s.after_pos), s.after_vel @ rot.T, focus,
+                  (focus + 1) % 3, force @ rot.T)
+    monkeypatch.setattr(p, "_augmentation", lambda: torch.as_tensor(rot, dtype=torch.float32))
+    ep, ev_ = p._errors(_batch(s), augment=True)
+    eq, evq = q._errors(tb)
+    assert torch.allclose(ep, eq, atol=2e-4) and torch.allclose(ev_, evq, atol=2e-4)
+    assert np.abs(t.after_pos - turn(s.after_pos)).max() < 1e-5
+
+
+def test_augmentation_draws_turns_and_mirrors():
+    s = _set("three_objects")
+    p = _predictor(s, augment="rotate_mirror")
+    rots = [p._augmentation().numpy() for _ in range(64)]
+    dets = {round(float(np.linalg.det(r))) for r in rots}
+    assert dets == {-1, 1}
+    for r in rots:
+        assert np.allclose(r @ r.T, np.eye(3), atol=1e-6) and r[2, 2] == 1.0
+    p.train_step(_batch(s))  # trains
