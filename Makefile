@@ -7,12 +7,13 @@ ENV := . scripts/env.sh &&
 # Extra options, e.g. make run ARGS="--scene six_objects --actions 75 --seed 3"
 ARGS ?=
 
-.PHONY: help setup run test bench soak clean reproduce train-offline
+.PHONY: help setup run test bench soak bench-transfer clean reproduce train-offline
 help:
 	@echo "make run    - the main job (see README)"
 	@echo "make test   - every test (unit, node, end to end)"
 	@echo "make bench  - benchmark scripts (print figures; slow: several minutes each)"
 	@echo "make soak [ARGS=...] - 20,000-interaction graph run, RSS of every node sampled (docs/bench/soak.json)"
+	@echo "make bench-transfer [ARGS=--quick] - generalization benchmark of the predictor (docs/bench/transfer.json)"
 	@echo "make reproduce [ARGS=--quick] - the paper's tables and figures into reports/<date>/"
 	@echo "make train-offline ARGS=\"--bag runs/<run>/recording --out predictor.pt\" - predictor from MCAP"
 	@echo "make setup  - only bring the environment up"
@@ -35,6 +36,10 @@ bench: setup
 # Not part of bench: half an hour or so on 2 vCPUs (ARGS="--max-interactions 300" for a quick look).
 soak: setup
 	@$(ENV) python benchmarks/bench_soak.py $(ARGS)
+
+# Not part of bench either: about 25 minutes on 2 vCPUs (ARGS=--quick: a few minutes).
+bench-transfer: setup
+	@$(ENV) python benchmarks/bench_transfer.py $(ARGS)
 
 reproduce: setup
 	@$(ENV) python scripts/reproduce.py $(ARGS)

@@ -57,7 +57,8 @@ LAYOUT_GROUPS = ("jitter_1cm", "jitter_3cm", "jitter_5cm", "rotated", "mirrored"
 COUNT_FORCES = ("action_set", "box")  # the sets every object count gets
 
 PROFILES = {
-    # budgets: interactions at which every 3-object stationary run is evaluated (it runs to the largest);
+    # budgets: interactions at which every 3-object stationary run is evaluated (it runs to the largest),
+    # agent_budgets: further ones for the agent's runs only;
     # count_budget / ns_budgets: the 6- and 8-object agents, the non-stationary agent (3 objects, 9 actions).
     "tiny": dict(budgets=[8, 16], seeds=[0], count_scenes=["six_objects"], count_budget=8, count_seeds=[0],
                  ns_budgets=[8], ns_seeds=[0], push_count=6, layouts=1, jitters=[0.01], angles=[90.0],
@@ -67,8 +68,9 @@ PROFILES = {
                   count_seeds=[0], ns_budgets=[300], ns_seeds=[0], push_count=100, layouts=2,
                   jitters=[0.01, 0.03, 0.05], angles=[30.0, 90.0, 135.0], mirrors=[[True, 0.0]], ns_cases=51,
                   workers=2, overrides={}),
-    "full": dict(budgets=[1000, 3000], seeds=[0, 1, 2], count_scenes=["six_objects", "eight_objects"],
-                 count_budget=1000, count_seeds=[0, 1], ns_budgets=[1000, 3000], ns_seeds=[0, 1], push_count=300,
+    "full": dict(budgets=[1000, 3000], agent_budgets=[10000], seeds=[0, 1, 2],
+                 count_scenes=["six_objects", "eight_objects"], count_budget=3000, count_seeds=[0, 1],
+                 ns_budgets=[1500, 3000], ns_seeds=[0, 1], push_count=300,
                  layouts=6, jitters=[0.01, 0.03, 0.05], angles=[30.0, 90.0, 135.0, 180.0, 225.0, 300.0],
                  mirrors=[[True, 0.0], [True, 90.0]], ns_cases=51, workers=2, overrides={}),
 }
@@ -197,7 +199,8 @@ def job_key(job: dict) -> str:
 def jobs_of(prof: dict) -> list[dict]:
     base = {"overrides": prof["overrides"]}
     jobs = [{**base, "scene": "three_objects", "actions": "27", "mode": "stationary", "selector": sel, "seed": s,
-             "budgets": prof["budgets"]} for sel in prof.get("selectors", SELECTORS) for s in prof["seeds"]]
+             "budgets": sorted({*prof["budgets"], *(prof.get("agent_budgets", []) if sel == "agent" else [])})}
+            for sel in prof.get("selectors", SELECTORS) for s in prof["seeds"]]
     jobs += [{**base, "scene": sc, "actions": "27", "mode": "stationary", "selector": "agent", "seed": s,
               "budgets": [prof["count_budget"]]} for sc in prof["count_scenes"] for s in prof["count_seeds"]]
     jobs += [{**base, "scene": "three_objects", "actions": "9", "mode": "non_stationary", "selector": "agent",
@@ -207,8 +210,8 @@ def jobs_of(prof: dict) -> list[dict]:
 
 # Interactions/s of one worker (2 side by side) measured here, for ordering and the estimate.
 SPEED = {("three_objects", "stationary", "agent"): 45.0, ("three_objects", "stationary", "random"): 70.0,
-         ("three_objects", "stationary", "sweep"): 70.0, ("six_objects", "stationary", "agent"): 20.0,
-         ("eight_objects", "stationary", "agent"): 12.0, ("three_objects", "non_stationary", "agent"): 15.0}
+         ("three_objects", "stationary", "sweep"): 70.0, ("six_objects", "stationary", "agent"): 40.0,
+         ("eight_objects", "stationary", "agent"): 30.0, ("three_objects", "non_stationary", "agent"): 7.0}
 
 
 def job_seconds(job: dict) -> float:
@@ -481,7 +484,12 @@ def main(argv=None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a core config override for every trained predictor (dotted key, YAML value), e.g. "
                          "predictor.hidden=256; repeatable")
+    ap.add_argument("--render", type=pathlib.Path, metavar="JSON",
+                    help="run nothing: print the tables of a JSON artefact this script wrote")
     args = ap.parse_args(argv)
+    if args.render:
+        print(report(json.loads(args.render.read_text())))
+        return 0
     name = "tiny" if args.tiny else "quick" if args.quick else "full"
     prof = json.loads(json.dumps(PROFILES[name]))
     if args.workers is not None:
@@ -489,7 +497,7 @@ def main(argv=None) -> int:
     if args.seeds:
         prof["seeds"] = args.seeds
     if args.budgets:
-        prof["budgets"] = args.budgets
+        prof["budgets"], prof["agent_budgets"] = args.budgets, []
     if args.selectors:
         prof["selectors"] = args.selectors
     if "counts" in args.skip:

@@ -4,7 +4,9 @@ Each sphere alone on the floor plane: no sphere-sphere contacts. Used as a refer
 transfer benchmark (evaluation.FreeFlight) and, opt-in, as the prior the predictor learns a residual
 over (PredictorConfig.prior = 'free_flight'). Its constants are the simulator's defaults
 (intuphys_sim.world.WorldConfig and the scene files): time step 1/240 s, 8 steps per frame, gravity
--9.81 m/s^2, lateral friction 0.5, no rolling friction, no restitution.
+-9.81 m/s^2, lateral friction 0.5 on the spheres and on the plane, no rolling friction, no restitution.
+Bullet combines the two bodies' frictions as their product, so the friction between a sphere and the
+floor is 0.25 (measured: a 400 N push along x loses 0.0109 m/s per step, 0.25 g dt).
 """
 from __future__ import annotations
 
@@ -13,7 +15,7 @@ import numpy as np
 TIME_STEP = 1.0 / 240.0  # s
 STEPS_PER_FRAME = 8
 GRAVITY = -9.81  # m/s^2
-FRICTION = 0.5
+FRICTION = 0.5 * 0.5  # sphere x plane: Bullet's combined friction is the product
 CONTACT_MARGIN = 1e-3  # m: a sphere whose centre is within radius + this of the floor touches it
 
 
