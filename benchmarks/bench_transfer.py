@@ -64,12 +64,12 @@ PROFILES = {
                  ns_budgets=[8], ns_seeds=[0], push_count=6, layouts=1, jitters=[0.01], angles=[90.0],
                  mirrors=[[True, 0.0]], ns_cases=2, workers=0, overrides={"predictor.batch_size": 16,
                                                                           "dqn.batch_size": 16}),
-    "quick": dict(budgets=[300, 1000], seeds=[0], count_scenes=["six_objects", "eight_objects"], count_budget=300,
-                  count_seeds=[0], ns_budgets=[300], ns_seeds=[0], push_count=100, layouts=2,
+    "quick": dict(budgets=[300, 1000, 3000], seeds=[0], count_scenes=["six_objects", "eight_objects"],
+                  count_budget=1000, count_seeds=[0], ns_budgets=[1000], ns_seeds=[0], push_count=100, layouts=2,
                   jitters=[0.01, 0.03, 0.05], angles=[30.0, 90.0, 135.0], mirrors=[[True, 0.0]], ns_cases=51,
                   workers=2, overrides={}),
     "full": dict(budgets=[1000, 3000], agent_budgets=[10000], seeds=[0, 1, 2],
-                 count_scenes=["six_objects", "eight_objects"], count_budget=3000, count_seeds=[0, 1],
+                 count_scenes=["six_objects", "eight_objects"], count_budget=3000, count_seeds=[0, 1, 2],
                  ns_budgets=[1500, 3000], ns_seeds=[0, 1], push_count=300,
                  layouts=6, jitters=[0.01, 0.03, 0.05], angles=[30.0, 90.0, 135.0, 180.0, 225.0, 300.0],
                  mirrors=[[True, 0.0], [True, 90.0]], ns_cases=51, workers=2, overrides={}),
@@ -209,9 +209,9 @@ def jobs_of(prof: dict) -> list[dict]:
 
 
 # Interactions/s of one worker (2 side by side) measured here, for ordering and the estimate.
-SPEED = {("three_objects", "stationary", "agent"): 45.0, ("three_objects", "stationary", "random"): 70.0,
-         ("three_objects", "stationary", "sweep"): 70.0, ("six_objects", "stationary", "agent"): 40.0,
-         ("eight_objects", "stationary", "agent"): 30.0, ("three_objects", "non_stationary", "agent"): 7.0}
+SPEED = {("three_objects", "stationary", "agent"): 60.0, ("three_objects", "stationary", "random"): 150.0,
+         ("three_objects", "stationary", "sweep"): 150.0, ("six_objects", "stationary", "agent"): 45.0,
+         ("eight_objects", "stationary", "agent"): 35.0, ("three_objects", "non_stationary", "agent"): 8.0}
 
 
 def job_seconds(job: dict) -> float:
@@ -436,6 +436,44 @@ def report(results: dict) -> str:
     return "\n".join(lines)
 
 
+def compact(results: dict, budget: str | None = None) -> str:
+    """The README's tables: medians over seeds at one budget (default: the largest every policy has),
+    'position mm / velocity m/s' of the pushed sphere, and the spread of the position in brackets."""
+    agg, refs = results["aggregate"], results["references"]
+    three = lambda sel: f"three_objects/stationary/27/{sel}"  # noqa: E731
+    common = set.intersection(*[set(agg.get(three(s), {})) for s in SELECTORS if three(s) in agg])
+    b = budget or max(common, key=int)
+
+    def cell(stats):
+        p, v = stats.get("pos_pushed_m"), stats.get("vel_pushed_ms")
+        if not p or not p.get("n"):
+            return "n/a"
+        sp = f" ({1000 * p['min']:.2f}..{1000 * p['max']:.2f})" if p["n"] > 1 else ""
+        return f"{1000 * p['median']:.2f}{sp} / {v['median']:.3f}"
+
+    def ref(name, g):
+        e = refs[name]["scene"].get(g)
+        return "n/a" if e is None else f"{1000 * e['pos_pushed_m']:.2f} / {e['vel_pushed_ms']:.3f}"
+
+    out = []
+    for title, groups in (("forces", FORCE_GROUPS), ("layouts", LAYOUT_GROUPS)):
+        gs = [f"three_objects/{g}" for g in groups if f"three_objects/{g}" in results["sets"]]
+        rows = []
+        for sel in SELECTORS:
+            for bb in sorted(agg.get(three(sel), {}), key=int):
+                if bb == b or (sel == "agent"):
+                    rows.append([f"{sel}, {bb}", *[cell(agg[three(sel)][bb]["scene"][g]) for g in gs]])
+        rows += [[name, *[ref(name, g) for g in gs]] for name in refs]
+        out += [f"\n{title}: pushed sphere, position [mm] (min..max over seeds) / velocity [m/s], medians",
+                table(["data, interactions", *[g.split("/", 1)[1] for g in gs]], rows)]
+        rel = [[f"{sel}, {b}", *[f"{100 * agg[three(sel)][b]['scene'][g]['pos_pushed_rel']['median']:.1f} / "
+                                 f"{100 * agg[three(sel)][b]['scene'][g]['pos_all_rel']['median']:.1f}" for g in gs]]
+               for sel in SELECTORS if b in agg.get(three(sel), {})]
+        out += [f"{title}: position error relative to the motion [%], pushed sphere / all spheres, at {b}",
+                table(["data, interactions", *[g.split("/", 1)[1] for g in gs]], rel)]
+    return "\n".join(out)
+
+
 # ----------------------------------------------------------------------------- main
 def machine() -> dict:
     from importlib.metadata import version
@@ -488,7 +526,9 @@ def main(argv=None) -> int:
                     help="run nothing: print the tables of a JSON artefact this script wrote")
     args = ap.parse_args(argv)
     if args.render:
-        print(report(json.loads(args.render.read_text())))
+        r = json.loads(args.render.read_text())
+        print(report(r))
+        print(compact(r))
         return 0
     name = "tiny" if args.tiny else "quick" if args.quick else "full"
     prof = json.loads(json.dumps(PROFILES[name]))
