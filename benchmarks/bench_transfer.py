@@ -70,7 +70,7 @@ PROFILES = {
                   workers=2, overrides={}),
     "full": dict(budgets=[1000, 3000], agent_budgets=[10000], seeds=[0, 1, 2],
                  count_scenes=["six_objects", "eight_objects"], count_budget=3000, count_seeds=[0, 1, 2],
-                 ns_budgets=[1500, 3000], ns_seeds=[0, 1], push_count=300,
+                 ns_budgets=[1500], ns_seeds=[0, 1], push_count=300,
                  layouts=6, jitters=[0.01, 0.03, 0.05], angles=[30.0, 90.0, 135.0, 180.0, 225.0, 300.0],
                  mirrors=[[True, 0.0], [True, 90.0]], ns_cases=51, workers=2, overrides={}),
 }
@@ -211,7 +211,7 @@ def jobs_of(prof: dict) -> list[dict]:
 # Interactions/s of one worker (2 side by side) measured here, for ordering and the estimate.
 SPEED = {("three_objects", "stationary", "agent"): 60.0, ("three_objects", "stationary", "random"): 150.0,
          ("three_objects", "stationary", "sweep"): 150.0, ("six_objects", "stationary", "agent"): 45.0,
-         ("eight_objects", "stationary", "agent"): 35.0, ("three_objects", "non_stationary", "agent"): 8.0}
+         ("eight_objects", "stationary", "agent"): 35.0, ("three_objects", "non_stationary", "agent"): 6.0}
 
 
 def job_seconds(job: dict) -> float:
@@ -515,6 +515,8 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, help="worker processes (0: in this process) [2]")
     ap.add_argument("--seeds", type=int, nargs="+", help="seeds of the 3-object runs")
     ap.add_argument("--budgets", type=int, nargs="+", help="interaction budgets of the 3-object runs")
+    ap.add_argument("--ns-budgets", type=int, nargs="+", help="interaction budgets of the non-stationary runs")
+    ap.add_argument("--count-seeds", type=int, nargs="+", help="seeds of the 6- and 8-object runs")
     ap.add_argument("--selectors", nargs="+", choices=SELECTORS, help="exploration policies of the 3-object runs "
                                                                       "[agent random sweep]")
     ap.add_argument("--skip", nargs="+", choices=("counts", "ns"), default=[],
@@ -540,6 +542,10 @@ def main(argv=None) -> int:
         prof["budgets"], prof["agent_budgets"] = args.budgets, []
     if args.selectors:
         prof["selectors"] = args.selectors
+    if args.ns_budgets:
+        prof["ns_budgets"] = args.ns_budgets
+    if args.count_seeds:
+        prof["count_seeds"] = args.count_seeds
     if "counts" in args.skip:
         prof["count_seeds"] = []
     if "ns" in args.skip:
