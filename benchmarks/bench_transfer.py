@@ -476,33 +476,24 @@ def compact(results: dict, budget: str | None = None) -> str:
 
 # ----------------------------------------------------------------------------- main
 def machine() -> dict:
-    from importlib.metadata import version
+    from common import machine_info
 
-    import torch
-
-    return {"cpu": cpu_model(), "nproc": os.cpu_count(), "platform": platform.platform(),
-            "python": platform.python_version(), "torch": torch.__version__, "pybullet": version("pybullet"),
-            "numpy": np.__version__}
+    return machine_info()
 
 
 def git_info() -> dict:
+    from common import git
+
     def g(*a):
-        try:
-            return subprocess.run(["git", *a], cwd=ROOT, capture_output=True, text=True, timeout=20).stdout.strip()
-        except Exception:  # noqa: BLE001
-            return ""
+        return git(*a, cwd=ROOT)
     return {"commit": g("rev-parse", "--short", "HEAD"), "branch": g("rev-parse", "--abbrev-ref", "HEAD"),
             "dirty": g("status", "--porcelain", "--", "benchmarks", "ros_ws/src")}
 
 
 def _jsonable(o):
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.floating):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o))
+    from common import jsonable
+
+    return jsonable(o)
 
 
 def main(argv=None) -> int:

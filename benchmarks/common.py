@@ -26,6 +26,29 @@ def summary(values) -> str:
     return f"{statistics.median(v):10.1f}  ({v[0]:.1f}..{v[-1]:.1f})"
 
 
+def machine_info() -> dict:
+    """The machine and library versions as a dict (the reports' and the JSON artefacts' "machine")."""
+    from importlib.metadata import version
+
+    import numpy as np
+    import torch
+
+    return {"cpu": cpu_model(), "nproc": os.cpu_count(), "platform": platform.platform(),
+            "python": platform.python_version(), "torch": torch.__version__, "pybullet": version("pybullet"),
+            "numpy": np.__version__}
+
+
+def git(*args, cwd=None) -> str:
+    """Output of a git command in the repository ('' where git is missing or fails)."""
+    import subprocess
+
+    try:
+        return subprocess.run(["git", *args], cwd=cwd or os.path.dirname(os.path.abspath(__file__)),
+                              capture_output=True, text=True, timeout=20).stdout.strip()
+    except Exception:  # noqa: BLE001
+        return ""
+
+
 def git_commit() -> str:
     import subprocess
 
@@ -49,3 +72,16 @@ def write_json(path, benchmark: str, args, data: dict) -> None:
     p.parent.mkdir(parents=True, exist_ok=True)
     p.write_text(json.dumps(out, indent=1))
     print(f"wrote {p}")
+
+
+def jsonable(o):
+    """json.dumps's default= for numpy scalars and arrays."""
+    import numpy as np
+
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.floating):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(type(o))

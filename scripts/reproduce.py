@@ -794,22 +794,16 @@ def _caps(caps: dict) -> str:
 
 
 def machine() -> dict:
-    from importlib.metadata import version
+    from common import machine_info
 
-    import torch
-    from common import cpu_model
-
-    return {"cpu": cpu_model(), "nproc": os.cpu_count(), "platform": platform.platform(),
-            "python": platform.python_version(), "torch": torch.__version__, "pybullet": version("pybullet"),
-            "numpy": np.__version__}
+    return machine_info()
 
 
 def git_info() -> dict:
+    from common import git
+
     def g(*a):
-        try:
-            return subprocess.run(["git", *a], cwd=ROOT, capture_output=True, text=True, timeout=20).stdout.strip()
-        except Exception:  # noqa: BLE001
-            return ""
+        return git(*a, cwd=ROOT)
     core = "ros_ws/src/intuphys_agent/intuphys_agent/core"
     dirty = g("status", "--porcelain", "--", core)
     return {"commit": g("rev-parse", "--short", "HEAD"), "core_commit": g("log", "-1", "--format=%h", "--", core),
@@ -983,13 +977,9 @@ def main(argv=None) -> int:
 
 
 def _jsonable(o):
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.floating):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o))
+    from common import jsonable
+
+    return jsonable(o)
 
 
 if __name__ == "__main__":
