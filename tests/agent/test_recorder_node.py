@@ -156,9 +156,18 @@ def test_sigkill_leaves_a_prefix_readable_up_to_the_last_flushed_chunk(graph):
 
 
 def _counts(path):
+    """Message counts per topic of a file that may still be being written: {} while not even its
+    header is complete (a poll can come between the file's creation and its first write)."""
+    from intuphys_agent.mcap_log import McapError
+
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncatedMcapWarning)  # a file still being written
-        return topic_counts(path)
+        try:
+            return topic_counts(path)
+        except McapError as err:
+            if "header" in str(err) or "empty file" in str(err):
+                return {}
+            raise
 
 
 def _deserialize(msgs, topic):
