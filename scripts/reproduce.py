@@ -106,8 +106,8 @@ PROFILES = {
         eps_seeds=[0],
         eps_caps={("three_objects", "27"): 1500, ("three_objects", "75"): 1500, ("six_objects", "27"): 1000,
                   ("six_objects", "75"): 1000, ("eight_objects", "27"): 600, ("eight_objects", "75"): 600},
-        # The paper's method: 5 seeds to the paper's cap on 3 objects; 2 seeds, capped, on 6 and 8
-        # (it runs about 2.5x faster per interaction than ours, but needs ~10x the interactions). 3 seeds there.
+        # The paper's method: 5 seeds to the paper's cap on 3 objects; 3 seeds, capped, on 6 and 8
+        # (it runs faster per interaction than ours, but needs many times the interactions).
         paper_seeds={**{c: [0, 1, 2, 3, 4] for c in THREE}, **{c: [0, 1, 2] for c in CONFIGS if c not in THREE}},
         paper_caps={**{c: 75000 for c in THREE}, ("six_objects", "27"): 10000, ("six_objects", "75"): 10000,
                     ("eight_objects", "27"): 6000, ("eight_objects", "75"): 6000},
@@ -115,7 +115,7 @@ PROFILES = {
         ablation_seeds=[0, 1, 2, 3, 4], ablation_caps={("three_objects", "27"): 2500, ("three_objects", "75"): 4000},
         baseline_seeds=[0, 1, 2, 3, 4], baseline_cap=75000, run_budget_s=1800, gen_count=100, gen_seed=1234,
         ns_interactions=1500, ns_cases=51, ns_seed=4321, ns_scene="three_objects", ns_cov_seeds=[0, 1, 2, 3, 4],
-        ns_cov_cap=1500, graph=300, offline_epochs=3000, workers=2, expected_min=75),
+        ns_cov_cap=1500, graph=300, offline_epochs=3000, workers=2, expected_min=90),  # 87 min, 2026-12-15b
 }
 # Interactions per second measured here (2 vCPUs, two runs side by side: 2026-12-14, AMD EPYC, 3-object
 # 27-action 65/s, 6-object 35/s, 8-object 75-action 17/s; 2026-12-15, Intel Xeon, the paper's method
@@ -460,7 +460,6 @@ ABLATIONS = {
     "abl_encoder": ("the DQN on the predictor's relation encoder (the paper's)", {"dqn.encoder": "predictor"}),
     "abl_train_loss": ("predictor trained on the paper's loss in physical units", {"predictor.train_loss": "paper"}),
 }
-ABLATION_OVERRIDES = ABLATIONS[ABLATION][1]
 NS_KINDS = {"ns_saturating": ("ours: saturating target", {}),
             "ns_clipped": ("the paper's clipped target min(1, R + gamma max Q')", {"dqn.ns_target": "clipped"})}
 TABLE_KINDS = ("agent", PAPER_KIND, PAPER_OWN_KIND, "epsilon_greedy", "random", "ucb1", "sweep", *ABLATIONS)
