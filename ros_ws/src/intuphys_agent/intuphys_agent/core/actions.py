@@ -45,3 +45,14 @@ class Choice(tuple):
 
     def __repr__(self) -> str:
         return f"Choice(focus={self[0]}, relation={self[1]}, action={self[2]})"
+
+
+def distinct_argmax(scores: np.ndarray) -> list[int]:
+    """Row e's argmax (first index on ties) among the flat indices rows 0..e-1 did not take:
+    scores [E, F] -> E distinct indices (E <= F). For E = 1 it is np.argmax."""
+    scores = np.array(scores, np.float64)  # a copy: taken entries are masked in place
+    taken = []
+    for row in scores:
+        row[taken] = -np.inf
+        taken.append(int(np.argmax(row)))
+    return taken

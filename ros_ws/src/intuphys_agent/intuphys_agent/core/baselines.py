@@ -2,12 +2,16 @@
 
 Every selector has `select(pos, vel) -> Choice` and `update(choice, reward)`; the
 count-based ones learn in `update`, the DQN ones from the actor buffer (Agent).
+`select_many(pos, vel)` chooses for E environments that wait at once (issue 14): one
+scoring pass, and the choices of one call distinct, since in the stationary problem
+every environment waits in the same state and a plain greedy batch would repeat one
+choice E times.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .actions import Choice
+from .actions import Choice, distinct_argmax
 from .dqn import DQNLearner
 from .features import PairIndex
 
@@ -19,6 +23,11 @@ class Selector:
 
     def select(self, pos=None, vel=None) -> Choice:
         raise NotImplementedError
+
+    def select_many(self, pos, vel) -> list[Choice]:
+        """Choices for E waiting states pos, vel [E, N, 3], distinct within the call where the
+        selector ranks its choices; select_many of one state is select of it."""
+        return [self.select(p, v) for p, v in zip(pos, vel)]
 
     def update(self, choice: Choice, reward: float) -> None:
         pass
@@ -40,12 +49,26 @@ class _Triples(Selector):
         i, k, a = np.unravel_index(int(flat), self.shape)
         return Choice(i, int(self.pairs.relation(i, k)), a)
 
+    def scores(self) -> np.ndarray:
+        """The flat scores [F] that select takes the argmax of (count-based: state-free)."""
+        raise NotImplementedError
+
+    def select(self, pos=None, vel=None) -> Choice:
+        return self._choice(np.argmax(self.scores()))
+
+    def select_many(self, pos, vel) -> list[Choice]:
+        s = self.scores()
+        return [self._choice(f) for f in distinct_argmax(np.broadcast_to(s, (len(pos), s.size)))]
+
 
 class RandomSelector(_Triples):
     """Uniform random (i, r, a): K H_K interactions to full coverage on average (coupon collector)."""
 
     def select(self, pos=None, vel=None) -> Choice:
         return self._choice(self.rng.integers(np.prod(self.shape)))
+
+    def select_many(self, pos, vel) -> list[Choice]:
+        return [self.select() for _ in range(len(pos))]  # independent draws, as E single selects
 
 
 class SweepSelector(_Triples):
@@ -55,8 +78,8 @@ class SweepSelector(_Triples):
         super().__init__(num_objects, num_actions, rng)
         self.counts = np.zeros(int(np.prod(self.shape)), np.int64)
 
-    def select(self, pos=None, vel=None) -> Choice:
-        return self._choice(np.argmin(self.counts))
+    def scores(self) -> np.ndarray:
+        return -self.counts.astype(np.float64)  # argmax: the least tried, first index on ties
 
     def update(self, choice: Choice, reward: float) -> None:
         i, j, a = choice
@@ -78,13 +101,12 @@ class UCB1Selector(SweepSelector):
         self.c = c
         self.sums = np.zeros_like(self.counts, dtype=np.float64)
 
-    def select(self, pos=None, vel=None) -> Choice:
+    def scores(self) -> np.ndarray:
         untried = self.counts == 0
         if untried.any():
-            return self._choice(np.argmax(untried))
+            return untried.astype(np.float64)  # the first untried triple
         t = self.counts.sum()
-        score = self.sums / self.counts + self.c * np.sqrt(np.log(t) / self.counts)
-        return self._choice(np.argmax(score))
+        return self.sums / self.counts + self.c * np.sqrt(np.log(t) / self.counts)
 
     def update(self, choice: Choice, reward: float) -> None:
         i, j, a = choice
@@ -110,3 +132,6 @@ class DQNSelector(Selector):
 
     def select(self, pos=None, vel=None) -> Choice:
         return self.learner.select(pos, vel)
+
+    def select_many(self, pos, vel) -> list[Choice]:
+        return self.learner.select_many(pos, vel)

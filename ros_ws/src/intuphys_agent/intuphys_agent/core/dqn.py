@@ -7,7 +7,7 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
-from .actions import Choice
+from .actions import Choice, distinct_argmax
 from .config import DQNConfig
 from .features import Featurizer, PairIndex, unique_states
 from .networks import ObjectQNetwork
@@ -173,6 +173,26 @@ class DQNLearner:
             i = int(self.rng.integers(n))
             return Choice(i, int(self.pairs.relation(i, self.rng.integers(n1))), int(self.rng.integers(a)))
         return self.greedy(self.normalized_q(pos, vel))
+
+    def select_many(self, pos, vel) -> list[Choice]:
+        """Choices for E states pos, vel [E, N, 3] from one forward pass, distinct within the call
+        (baselines.distinct_argmax); each is uniform random with probability epsilon, drawn in the
+        order select draws it, so E = 1 gives select's choice and random stream."""
+        pos, vel = np.asarray(pos, np.float64), np.asarray(vel, np.float64)
+        n, n1, a = self.shape
+        explore = [self.config.epsilon > 0 and self.rng.random() < self.config.epsilon for _ in range(len(pos))]
+        greedy = [e for e in range(len(pos)) if not explore[e]]
+        flats = iter(distinct_argmax(self.normalized_q(pos[greedy], vel[greedy]).reshape(len(greedy), -1))
+                     if greedy else [])  # normalized_q: [E', N, N-1, A], one forward pass
+        out = []
+        for e in range(len(pos)):
+            if explore[e]:
+                i = int(self.rng.integers(n))
+                out.append(Choice(i, int(self.pairs.relation(i, self.rng.integers(n1))), int(self.rng.integers(a))))
+            else:
+                i, k, act = np.unravel_index(next(flats), self.shape)
+                out.append(Choice(i, int(self.pairs.relation(i, k)), act))
+        return out
 
     def targets(self, batch: ActorBatch, reward=None) -> np.ndarray:
         """Training targets y [B]: R (stationary) or the clipped TD target (non-stationary)."""

@@ -167,6 +167,11 @@ class ActorRole(_Role):
         set_torch_threads(self.config.act_threads)
         return self.selector.select(pos, vel)
 
+    def act_many(self, pos, vel) -> list[Choice]:
+        """Choices for E waiting environments' states [E, N, 3], distinct within the call (Selector.select_many)."""
+        set_torch_threads(self.config.act_threads)
+        return self.selector.select_many(pos, vel)
+
     def force(self, choice: Choice) -> np.ndarray:
         return self.actions[choice[2]].copy()
 
