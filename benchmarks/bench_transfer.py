@@ -474,6 +474,49 @@ def compact(results: dict, budget: str | None = None) -> str:
     return "\n".join(out)
 
 
+LEVER_SETS = (("action set", "action_set"), ("inside the box", "box"), ("downward", "down"),
+              ("20-400 N, any direction", "magnitude"), ("jitter 3 cm", "jitter_3cm"), ("rotated", "rotated"),
+              ("mirrored", "mirrored"), ("other masses, radii", "masses_radii"))
+
+
+def levers(variants: list[tuple[str, dict]], budget: str = "3000", ns_budget: str = "1500") -> str:
+    """The lever comparison: one column per artefact (label, results), the agent's 3-object predictor at
+    `budget` (medians over seeds), its zero-shot counts, and the non-stationary agent's rollouts at
+    `ns_budget` (the budget every artefact has)."""
+    three = "three_objects/stationary/27/agent"
+    cols = []
+    for label, res in variants:
+        agg = res["aggregate"]
+        cell = agg[three][budget]["scene"]
+        c = {}
+        for name, g in LEVER_SETS:
+            st = cell.get(f"three_objects/{g}")
+            c[name] = "n/a" if st is None else (f"{1000 * st['pos_pushed_m']['median']:.2f} / "
+                                                f"{st['vel_pushed_ms']['median']:.3f}")
+        for n in ("six", "eight"):
+            st = cell.get(f"{n}_objects/box")
+            c[f"3 -> {COUNTS[n + '_objects']} objects, box [mm]"] = ("n/a" if st is None else
+                                                                   f"{1000 * st['pos_pushed_m']['median']:.2f}")
+        t = targets(agg)
+        zs = t.get("zero_shot_over_in_distribution")
+        c["worst zero-shot / in-distribution"] = f"{zs['value']:.2f}" if zs else "n/a"
+        ro = agg["three_objects/non_stationary/9/agent"][ns_budget]["rollout"]
+        hs = ro["horizons"]
+        c[f"rollout at {ns_budget}, 10 / 45 frames [m]"] = (f"{ro['pos_err_m'][hs.index(10)]['median']:.3f} / "
+                                                           f"{ro['pos_err_m'][hs.index(45)]['median']:.3f}")
+        c[f"interpenetrating frames at {ns_budget}"] = f"{100 * ro['interpenetration_pred_all_frames']['median']:.1f} %"
+        ra = t.get("random_over_agent")
+        c["random / agent error, geometric mean"] = f"{ra['value']:.2f}" if ra else "n/a"
+        full = sorted((r["seed"], e["full_at"]) for r in res["runs"] if r["key"] == three
+                      for e in r["evals"] if str(e["budget"]) == budget)
+        c["full coverage at (seeds)"] = ", ".join(str(f) for _, f in full)
+        cols.append(c)
+    rows = [[k, *[c[k] for c in cols]] for k in cols[0]]
+    head = ("agent, 3 objects, 3000 interactions: pushed sphere position [mm] / velocity [m/s] unless a row says "
+            "otherwise; medians over seeds")
+    return head + "\n\n" + table(["set", *[label for label, _ in variants]], rows)
+
+
 # ----------------------------------------------------------------------------- main
 def machine() -> dict:
     from common import machine_info

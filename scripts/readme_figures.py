@@ -352,9 +352,19 @@ def block_transfer() -> str:
     return bench_transfer.compact(load(rel)).rstrip() + "\n\n" + source(rel)
 
 
+def block_transfer_levers() -> str:
+    rels = [("default", "docs/bench/transfer.json"), ("prior", "docs/bench/transfer_prior.json"),
+            ("prior + augment", "docs/bench/transfer_prior_augment.json")]
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import bench_transfer
+
+    return (bench_transfer.levers([(label, load(rel)) for label, rel in rels]).rstrip() + "\n\n"
+            + source(*(rel for _, rel in rels)))
+
+
 BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1": block_table1,
           "ablations": block_ablations, "machines": block_machines, "prediction": block_prediction, "ns_target": block_ns_target,
-          "offline": block_offline, "transfer": block_transfer, "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
+          "offline": block_offline, "transfer": block_transfer, "transfer_levers": block_transfer_levers, "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
           "flood": block_flood}
 PATTERN = re.compile(r"(<!-- generated:(\w+) -->\n)(.*?)(<!-- /generated:\2 -->)", re.S)
 
