@@ -6,8 +6,8 @@ committed reproduction's runs of the same seeds.
         [--seeds 0,1,2,3,4] [--configs all] [--check-seeds 0,1] [--json docs/bench/default_prior.json]
 
 Issue 10's rule for any new default: interactions to full coverage stay within 10 % of today's,
-per configuration. The runs are `scripts/reproduce.py`'s agent job (no-ROS loop, one torch thread,
-cap 75000), so the committed report's agent runs (`--report`) are the baseline for the same seeds.
+per configuration. The runs are the reproduction's agent job (intuphys_agent.reproduction.jobs: no-ROS
+loop, one torch thread, cap 75000), so the committed report's agent runs (`--report`) are the baseline for the same seeds.
 Coverage counts depend on the machine (README, "Across machines") but not on the load, so the
 baseline is valid only on the report's CPU model: the script refuses another one, and reruns
 `--check-seeds` of the 3-object baseline here to show the counts are the report's.
@@ -23,10 +23,11 @@ import sys
 import time
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "scripts"))
+for _pkg in ("intuphys_sim", "intuphys_agent"):
+    sys.path.insert(0, str(ROOT / "ros_ws" / "src" / _pkg))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-import reproduce  # noqa: E402
+from intuphys_agent import reproduction as reproduce  # noqa: E402
 from common import cpu_model, write_json  # noqa: E402
 
 

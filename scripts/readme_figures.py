@@ -19,11 +19,10 @@ import statistics
 import sys
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "scripts"))
 for _pkg in ("intuphys_sim", "intuphys_agent"):
     sys.path.insert(0, str(ROOT / "ros_ws" / "src" / _pkg))
 
-import reproduce as rp  # noqa: E402
+from intuphys_agent import reproduction as rp  # noqa: E402
 
 REPORT = "reports/2026-12-15b"  # the latest full reproduction: the README's Table 1 and what follows it
 fmt = rp.fmt
@@ -116,7 +115,7 @@ def block_table1() -> str:
             f"processes), torch {m['torch']}, pybullet {m['pybullet']}, commit {r['git']['commit']}. The no-ROS loop "
             f"(`core.agent.run_loop` with the pybullet World, the library the nodes run). Ours: seeds {prof['seeds']}, "
             f"capped at the paper's 75000 interactions and {prof['run_budget_s']} s of wall time per run. The paper's "
-            f"method: seeds {rp._seed_text(prof['paper_seeds'])}, caps {rp._caps(prof['paper_caps'])}. Uniform random, "
+            f"method: seeds {rp.seed_text(prof['paper_seeds'])}, caps {rp.caps_text(prof['paper_caps'])}. Uniform random, "
             f"UCB1 and the sweep: seeds {prof['baseline_seeds']}. Cells: interactions to full action coverage (the "
             "paper's metric), mean ± sample sd over the seeds that reached it, / K, and how many did; each seed that "
             "did not is listed as 'seed s: action coverage / triples tried at the interaction count where it stopped'.",
@@ -140,8 +139,8 @@ def block_ablations() -> str:
     r = load(rel)
     rp.aggregate(r)
     prof = r["settings"]
-    text = [f"Each row is our agent with one change (seeds {rp._seed_text(prof['ablation_seeds'])}, caps "
-            f"{rp._caps(prof['ablation_caps'])}), then the paper's method in its two forms. '/ ours': the ratio of "
+    text = [f"Each row is our agent with one change (seeds {rp.seed_text(prof['ablation_seeds'])}, caps "
+            f"{rp.caps_text(prof['ablation_caps'])}), then the paper's method in its two forms. '/ ours': the ratio of "
             "the mean interactions to full coverage to ours, where every seed of both reached it.", "",
             rp.markdown_table(rp.ABLATION_COLUMNS, rp.ablation_rows(r)), "",
             "Every deviation from the paper, with its measured effect where the run measures it:", "",

@@ -15,8 +15,9 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "scripts"))
-import readme_figures as rf  # noqa: E402
-import reproduce as rp  # noqa: E402
+import readme_figures as rf  # noqa: E402 (it puts the workspace's packages on sys.path)
+from intuphys_agent import reproduction as rp  # noqa: E402
+from intuphys_agent.reproduction import aggregation  # noqa: E402
 
 README = (ROOT / "README.md").read_text()
 
@@ -122,14 +123,14 @@ def test_the_independent_check_catches_a_broken_generator(broken, monkeypatch):
     """A wrong aggregate (the mean over all seeds) or a wrong paper constant makes the block differ
     from the README, and the independent recomputation above would fail on it."""
     if broken == "aggregate":
-        orig = rp.summarize
+        orig = aggregation.summarize
 
         def wrong(runs, K):
             s = orig(runs, K)
             if s["reached"]:
                 s["mean"] = s["mean"] + 1
             return s
-        monkeypatch.setattr(rp, "summarize", wrong)
+        monkeypatch.setattr(aggregation, "summarize", wrong)  # where aggregate() looks it up
     else:
         monkeypatch.setitem(rp.PAPER_TABLE1, ("three_objects", "27"),
                             {**rp.PAPER_TABLE1[("three_objects", "27")], "interactions": 771.0})

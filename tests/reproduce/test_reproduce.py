@@ -13,9 +13,7 @@ import pytest
 pytest.importorskip("rclpy")
 from rosutil import executable  # noqa: E402
 
-ROOT_SCRIPTS = pathlib.Path(__file__).resolve().parents[2] / "scripts"
-sys.path.insert(0, str(ROOT_SCRIPTS))
-import reproduce as rp  # noqa: E402
+from intuphys_agent import reproduction as rp  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
