@@ -102,25 +102,47 @@ def _check_reachable(address: str) -> None:
                             f"--ray-address / RAY_ADDRESS takes the {RAY_ADDRESS_FORMS}") from None
 
 
+def _is_loopback(address: str) -> bool:
+    target = address[len("ray://"):] if address.startswith("ray://") else address
+    host = target.rpartition(":")[0].strip("[]")
+    return host in ("localhost", "::1") or host.startswith("127.")
+
+
 class RayExecutor:
     kind = "ray"
 
     def __init__(self, address: str, local_cpus: int | None = None):
         try:
             import ray
+            from ray._private import ray_constants
         except ImportError:
             raise ExecutorError(f"a Ray address was given ({address!r}, from --ray-address or RAY_ADDRESS) but ray is "
                                 "not installed in this Python (requirements.txt pins it: scripts/setup.sh "
                                 "installs it); without an address the runs go to a local process pool") from None
         self.ray, self.address = ray, address
+        self._restore = (ray_constants, ray_constants.ENABLE_RAY_CLUSTER,
+                         os.environ.get("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"))
+        if address == "local" or _is_loopback(address):
+            # A cluster of this host only. Ray would take this host's network address as the node's (and
+            # turn 127.0.0.1 into it, then fail to find the head there); as on macOS, the loopback address
+            # instead: a private instance ('local') binds every Ray server to 127.0.0.1, and a driver reaches
+            # a head on 127.0.0.1 (one started with the same variable, or a plain `ray start --head`). The
+            # variable for the processes Ray starts, the constant for this one (ray reads it at import).
+            os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = "0"
+            ray_constants.ENABLE_RAY_CLUSTER = False
+        if address == "local":
+            os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
         if address not in ("auto", "local"):
-            _check_reachable(address)
-        kw = {}
-        if address == "local":  # a private instance of this run, on this host only
-            kw = {"num_cpus": local_cpus, "include_dashboard": False, "_node_ip_address": "127.0.0.1"}
+            try:
+                _check_reachable(address)
+            except ExecutorError:
+                self._undo()
+                raise
+        kw = {"num_cpus": local_cpus, "include_dashboard": False} if address == "local" else {}
         try:
             ray.init(address=address, runtime_env=runtime_env(), log_to_driver=False, logging_level="ERROR", **kw)
         except Exception as err:  # noqa: BLE001 - one line, whatever ray raised
+            self._undo()
             first = str(err).strip().splitlines()[0] if str(err).strip() else ""
             raise ExecutorError(f"ray.init(address={address!r}) failed ({type(err).__name__}: {first}); "
                                 f"--ray-address / RAY_ADDRESS takes the {RAY_ADDRESS_FORMS}") from None
@@ -148,6 +170,15 @@ class RayExecutor:
 
     def close(self) -> None:
         self.ray.shutdown()
+        self._undo()
+
+    def _undo(self) -> None:
+        constants, enabled, env = self._restore  # this process as it was (the tests go on in it)
+        constants.ENABLE_RAY_CLUSTER = enabled
+        if env is None:
+            os.environ.pop("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", None)
+        else:
+            os.environ["RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"] = env
 
 
 def make_executor(ray_address: str | None, workers: int, local_cpus: int | None = None):
