@@ -28,7 +28,7 @@ RUN apt-get update && rosdep update --rosdistro jazzy \
 # PyTorch's CPU wheel index for a smaller image.)
 RUN pip3 install --no-cache-dir torch==2.13.0 \
     && pip3 install --no-cache-dir pybullet==3.2.7 mcap==1.6.0 mcap-ros2-support==0.6.0 rosbags==0.11.9 tqdm \
-       foxglove-sdk==0.30.3 tensorboard==2.21.0
+       foxglove-sdk==0.30.3 tensorboard==2.21.0 ray==2.61.0
 RUN source /opt/ros/jazzy/setup.bash && colcon build --symlink-install
 RUN echo "source /ws/install/setup.bash" >> /root/.bashrc
 CMD ["bash", "-lc", "source /ws/install/setup.bash && ros2 launch intuphys_agent intuphys.launch.py"]
