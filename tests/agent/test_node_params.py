@@ -41,15 +41,20 @@ def stop(node):
 def every_key_declared(params_file, tmp_path):
     from intuphys_sim.node_utils import warn_unknown_parameters
 
+    from intuphys_agent.ros_params import read_sections
+
     data = yaml.safe_load(pathlib.Path(params_file).read_text())
+    # Every section is keyed /**/<node> (any namespace); a bare key would miss /env0/simulator.
+    assert all(str(k).startswith("/") for k in data), f"{params_file}: a bare node key {list(data)}"
+    data = read_sections(data)
     for name, cls in node_classes().items():
         if name not in data:
             continue
-        section = data[name]["ros__parameters"]
+        section = data[name]
         if name == "recorder":
             section = {**section, "output": str(tmp_path / f"bag-{len(list(tmp_path.iterdir()))}")}
         f = tmp_path / f"{name}.yaml"
-        f.write_text(yaml.safe_dump({name: {"ros__parameters": section}}))
+        f.write_text(yaml.safe_dump({f"/**/{name}": {"ros__parameters": section}}))
         node = start(cls, f)
         try:
             assert warn_unknown_parameters(node) == [], f"{params_file}: {name} does not declare them"

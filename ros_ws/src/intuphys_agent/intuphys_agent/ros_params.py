@@ -72,6 +72,35 @@ def declare_config(node, config, skip=(), prefix: str = "") -> object:
     return type(config).from_dict(declare(node, wanted, prefix=prefix))
 
 
+# Parameter files are keyed `/**/<node>`, not `<node>`: rcl applies a bare key only to a node in the
+# root namespace, so under `-r __ns:=/env0` (one simulator per environment) a `simulator:` section
+# is silently ignored and every parameter falls back to its default. `/**/simulator` matches a node
+# named simulator in any namespace. Measured with rclpy 7.1 (tests/graph/test_envs.py): a bare key
+# still applies without a namespace (old user files keep working there); when a file has both a
+# `/**/simulator` and a `/env0/simulator` section, the later one in the file wins for that node.
+ANY_NAMESPACE = "/**/"
+
+
+def section_key(node: str) -> str:
+    """The key of `node`'s section in a parameter file: `/**/<node>` (any namespace)."""
+    return ANY_NAMESPACE + node
+
+
+def node_of_key(key: str) -> str:
+    """The node name a section key is for: `/**/actor` and `actor` are `actor`; a full name
+    (`/env0/simulator`) stays as it is."""
+    return key[len(ANY_NAMESPACE):] if key.startswith(ANY_NAMESPACE) else key
+
+
+def read_sections(data: dict | None) -> dict[str, dict]:
+    """{node: ros__parameters} of a parsed parameter file, `/**/node` and `node` alike (in file order,
+    the later section updating the earlier)."""
+    out: dict[str, dict] = {}
+    for key, section in (data or {}).items():
+        out.setdefault(node_of_key(str(key)), {}).update((section or {}).get("ros__parameters", {}) or {})
+    return out
+
+
 # The AgentConfig fields each agent node declares (the same skip lists as the nodes).
 NODE_SKIPS = {"actor": ("predictor.", "motivator."), "predictor": ("dqn.", "motivator.", "ucb_c", "selector")}
 
@@ -104,16 +133,18 @@ def preset_file_text(name: str) -> str:
 
     head = [f"# Preset {name!r} as ROS parameters: generated from intuphys_agent/core/presets.py by",
             "# `python -m intuphys_agent.ros_params --write-presets`; do not edit (a test compares them).",
-            "# The launch file applies it on top of params_file: `preset:=" + name + "`."]
+            "# The launch file applies it on top of params_file: `preset:=" + name + "`.",
+            "# Sections are keyed /**/<node>, so they apply in any namespace."]
     for key, value in GRAPH_EXCEPTIONS.get(name, {}).items():
         head.append(f"# Graph exception: {key} = {value!r} (the preset's {PRESETS[name][key].value!r} needs the "
                     "no-ROS loop).")
     if name == "none":
         # A parameter file must set something: checkpoint_dir, which the launch file sets after it anyway.
         head.append("# No overrides: each section sets checkpoint_dir, which the launch file overrides in turn.")
-        body = {node: {"ros__parameters": {"checkpoint_dir": ""}} for node in ("actor", "motivator", "predictor")}
+        body = {section_key(node): {"ros__parameters": {"checkpoint_dir": ""}}
+                for node in ("actor", "motivator", "predictor")}
     else:
-        body = {node: {"ros__parameters": params} for node, params in preset_params(name).items()}
+        body = {section_key(node): {"ros__parameters": params} for node, params in preset_params(name).items()}
     return "\n".join(head) + "\n" + yaml.safe_dump(body, sort_keys=True)
 
 

@@ -69,7 +69,10 @@ def _scene_name(path: pathlib.Path) -> str | None:
             try:
                 import yaml
 
-                return yaml.safe_load(params.read_text())["simulator"]["ros__parameters"]["scene"]
+                from .ros_params import read_sections
+
+                # /**/simulator (any namespace) or a bare simulator: key, as older run folders have it.
+                return read_sections(yaml.safe_load(params.read_text()))["simulator"]["scene"]
             except Exception:  # noqa: BLE001 - the name is only a label
                 return None
     return None

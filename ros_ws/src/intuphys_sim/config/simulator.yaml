@@ -1,6 +1,7 @@
 # ROS parameters of the intuphys simulator (ROS parameter-file format).
 # `ros2 run intuphys_sim simulator --ros-args --params-file this.yaml`
-simulator:
+# Keyed /**/simulator: it applies in any namespace (`-r __ns:=/env0` too).
+/**/simulator:
   ros__parameters:
     scene: three_objects     # scene file name, or a path to a scene .yaml
     mode: stationary         # stationary | non_stationary

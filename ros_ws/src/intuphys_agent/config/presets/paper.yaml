@@ -1,8 +1,9 @@
 # Preset 'paper' as ROS parameters: generated from intuphys_agent/core/presets.py by
 # `python -m intuphys_agent.ros_params --write-presets`; do not edit (a test compares them).
 # The launch file applies it on top of params_file: `preset:=paper`.
+# Sections are keyed /**/<node>, so they apply in any namespace.
 # Graph exception: dqn.encoder = 'own' (the preset's 'predictor' needs the no-ROS loop).
-actor:
+/**/actor:
   ros__parameters:
     buffers.prediction_capacity: 2500000
     buffers.stratified: true
@@ -20,13 +21,13 @@ actor:
     dqn.scale_by_count: false
     dqn.updates_per_step: 1
     max_force: 400.0
-motivator:
+/**/motivator:
   ros__parameters:
     motivator.fixed_value: 100.0
     motivator.outlier_ratio: 0.0
     motivator.phi: identity
     motivator.upper_bound: fixed
-predictor:
+/**/predictor:
   ros__parameters:
     buffers.prediction_capacity: 2500000
     buffers.stratified: true
