@@ -66,7 +66,8 @@ def launched_params(process) -> dict:
     merged = {}
     for f in process.params_files:
         for key, section in (yaml.safe_load(pathlib.Path(f).read_text()) or {}).items():
-            if key in ("/**", process.node_name, process.node_name.lstrip("/")):
+            if key in ("/**", process.node_name, f"/**/{process.node_name.rsplit('/', 1)[-1]}") or (
+                    key == process.node_name.lstrip("/") and process.node_name.count("/") == 1):
                 merged.update(section["ros__parameters"])
     return merged
 
@@ -76,7 +77,8 @@ def own_params(process) -> dict:
     merged = {}
     for f in process.params_files:
         if pathlib.Path(f).name.startswith("launch_params_"):
-            merged.update(yaml.safe_load(pathlib.Path(f).read_text())["/**"]["ros__parameters"])
+            (section,) = yaml.safe_load(pathlib.Path(f).read_text()).values()  # /** or the node's full name
+            merged.update(section["ros__parameters"])
     return merged
 
 
@@ -176,7 +178,8 @@ def argument_of(value):
 def argument_targets(path) -> dict:
     """{launch argument: [(node, parameter), ...]} as the launch file wires them."""
     out = {}
-    for entity in launchshim.load(path).entities:
+    # The Nodes as launch executes them: an OpaqueFunction's (the simulators) included.
+    for entity in (p.action for p in launchshim.evaluate(path).processes):
         if isinstance(entity, Node):
             for params in entity.parameters:
                 if isinstance(params, dict):
@@ -281,7 +284,7 @@ def test_each_node_starts_from_its_launch_command_line(path, args):
     for process in launch.processes:
         n = construct(process.executable, ros_args(process))
         try:
-            assert n.get_name() == process.node_name.lstrip("/")
+            assert n.get_fully_qualified_name() == process.node_name
             for key, value in own_params(process).items():
                 if n.has_parameter(key):
                     assert n.get_parameter(key).value == value, (process.executable, key)

@@ -55,7 +55,7 @@ def test_run_folder_is_complete(run300):
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["interactions"] == 300 and summary["outcome"] == "interaction cap"
     params = yaml.safe_load((run_dir / "params.yaml").read_text())
-    assert params["actor"]["ros__parameters"]["seed"] == 1
+    assert params["/**/actor"]["ros__parameters"]["seed"] == 1
     assert "report:" in stdout
 
 

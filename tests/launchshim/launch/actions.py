@@ -1,4 +1,4 @@
-"""launch/actions/: Action, DeclareLaunchArgument, RegisterEventHandler, EmitEvent."""
+"""launch/actions/: Action, DeclareLaunchArgument, RegisterEventHandler, EmitEvent, OpaqueFunction."""
 from __future__ import annotations
 
 from .utilities import normalize_to_list_of_substitutions, perform_substitutions
@@ -85,3 +85,19 @@ class EmitEvent(Action):
 
     def execute(self, context):
         raise NotImplementedError("launchshim runs no event loop: EmitEvent is only described")
+
+
+class OpaqueFunction(Action):
+    """opaque_function.py: on execution, `function(context, *args, **kwargs)` is called; what it
+    returns (None or a list of launch entities) is visited next, in order."""
+
+    def __init__(self, *, function, args=None, kwargs=None, **kw):
+        super().__init__(**kw)
+        if not callable(function):
+            raise TypeError(f"OpaqueFunction expected a callable for 'function', got '{type(function)}'")
+        self.__function = function
+        self.__args = list(args or [])
+        self.__kwargs = dict(kwargs or {})
+
+    def execute(self, context):
+        return self.__function(context, *self.__args, **self.__kwargs)

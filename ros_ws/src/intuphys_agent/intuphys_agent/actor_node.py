@@ -16,6 +16,20 @@ interaction id, focus, relation and action), finite and in [0, 1]. A refused one
 is counted and reported on /diagnostics. The scene it acts in changes only when
 the simulator's scene_state names another scene; the role of the scene it left is
 kept (core.roles.RoleCache).
+
+With `envs` E > 1 one actor acts for E simulators in namespaces env0 .. env<E-1>
+(intuphys_sim.envs), in rounds: it waits until every environment it sent a command
+has its reward and next state in, learns from them, then selects for every
+environment that waits with ONE batched call (ActorRole.act_many: one forward
+pass, distinct choices, so E environments in the same state do not all push the
+same way). Coverage is the agent's, counted once over all environments. A
+simulator that takes no command for `reward_timeout` seconds (dead, say) drops out
+of the rounds; the others go on, and it rejoins with its next scene_state (a
+restarted simulator). With the AgentConfig field `parallel_updates` = 'per_round'
+the DQN trains once per round, its batch holding the round's transitions
+(`train(latest=n)`), instead of once per transition. All environments serve one
+scene: a scene_state of another scene than the actor's is refused (with E = 1 the
+actor follows the simulator to another scene, as before).
 """
 from __future__ import annotations
 
@@ -29,6 +43,7 @@ from intuphys_msgs.msg import AgentStatus, ForceCommand, IntrinsicReward, SceneS
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
+from intuphys_sim import envs as environments
 from intuphys_sim import validation as v
 from intuphys_sim.conversions import arrays, vector3
 from intuphys_sim.health import NodeHealth
@@ -67,6 +82,29 @@ class Pending:
         self.reward: IntrinsicReward | None = None
 
 
+class Env:
+    """One environment as the actor sees it: the state its simulator waits on, the interaction
+    sent to it and not yet learned from."""
+
+    def __init__(self, k: int, num_envs: int):
+        self.k = k
+        self.label = environments.label(num_envs, k)  # 'env1: ' in log lines, '' with one environment
+        self.state: SceneState | None = None  # the latest state the simulator waits on
+        self.next_states: dict[int, dict] = {}  # interaction id -> arrays of that state
+        self.pending: Pending | None = None
+        self.last_sent = -1  # interaction id of the last command sent: act once per state
+        # E > 1: its simulator took no command for reward_timeout s (dead?): rounds go on without it.
+        self.silent = False
+        self.cmd_pub = None
+
+    def reset(self) -> None:
+        self.pending, self.next_states, self.last_sent, self.silent = None, {}, -1, False
+
+    def waiting(self) -> bool:
+        """The simulator waits on a state this actor has not acted on, and nothing is in flight."""
+        return self.state is not None and self.pending is None and self.state.interaction_id > self.last_sent
+
+
 class ActorNode(Node):
     NODE_NAME = "actor"
 
@@ -94,23 +132,29 @@ class ActorNode(Node):
             self.get_logger().info(f"resumed from {self.ckpt}: {self.role.interactions} interactions, "
                                    f"coverage {cov.action_coverage():.1%}")
         self.scene: v.SceneRef | None = None
-        self.state: SceneState | None = None  # the latest state the simulator waits on
-        self.next_states: dict[int, dict] = {}  # interaction id -> arrays of that state
-        self.pending: Pending | None = None
-        self.last_sent = -1  # interaction id of the last command sent: act once per state
+        self.num_envs = declare(self, {"envs": environments.ENVS})["envs"]
+        self.parallel = getattr(self.config, "parallel_updates", "per_transition")
+        self.unlearned = 0  # transitions stored since the DQN last trained (per_round)
+        self.envs = [Env(k, self.num_envs) for k in range(self.num_envs)]
         self.window = collections.deque(maxlen=self.params["status_window"])
         self.done = False
         self.done_at: float | None = None
         self.health = NodeHealth(self, self.status)
-        self.cmd_pub = self.create_publisher(ForceCommand, "force_command", COMMANDS)
         self.status_pub = self.create_publisher(AgentStatus, "agent_status", STREAM)
-        self.create_subscription(SceneState, "scene_state", self.on_state, LATCHED_INBOX)
-        self.create_subscription(IntrinsicReward, "intrinsic_reward", self.on_reward, INBOX)
+        for env in self.envs:
+            env.cmd_pub = self.create_publisher(ForceCommand, self.topic(env, "force_command"), COMMANDS)
+            self.create_subscription(SceneState, self.topic(env, "scene_state"), lambda m, e=env: self.on_state(e, m),
+                                     LATCHED_INBOX)
+            self.create_subscription(IntrinsicReward, self.topic(env, "intrinsic_reward"),
+                                     lambda m, e=env: self.on_reward(e, m), INBOX)
         self.create_timer(0.5, self.watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.waiting_logged = False
         self.peers_seen: float | None = None  # when all peers were first seen
         self.peers_with_scene: set[str] = set()
         self.diag_sub = self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, 10)
+
+    def topic(self, env: Env, name: str) -> str:
+        return environments.topic(self.num_envs, env.k, name)
 
     def on_diagnostics(self, msg: DiagnosticArray) -> None:
         """Which peers have the simulator's scene: only then has the simulator matched them, so the
@@ -130,34 +174,51 @@ class ActorNode(Node):
     def status(self):
         if self.role is None:
             return "OK", "waiting for the simulator's scene_state", {}
-        state = ("done" if self.done else f"waiting for interaction {self.pending.id}" if self.pending
+        pending = [e for e in self.envs if e.pending is not None]
+        state = ("done" if self.done else
+                 f"waiting for interaction {', '.join(e.label + str(e.pending.id) for e in pending)}" if pending
                  else "waiting for the simulator, predictor and motivator" if self.peers_seen is None else "acting")
         cov = self.role.coverage
-        return "OK", state, {"interactions": self.role.interactions, "action coverage": cov.action_coverage(),
-                             "triples tried": cov.triple_fraction(), "scene": self.scene.name if self.scene else ""}
+        values = {"interactions": self.role.interactions, "action coverage": cov.action_coverage(),
+                  "triples tried": cov.triple_fraction(), "scene": self.scene.name if self.scene else ""}
+        if self.num_envs > 1:
+            values["environments acting"] = sum(e.state is not None and not e.silent for e in self.envs)
+            values["environments silent"] = ", ".join(f"env{e.k}" for e in self.envs if e.silent)
+        return "OK", state, values
 
     # -- callbacks ------------------------------------------------------------------------
-    def on_state(self, msg: SceneState) -> None:
+    def on_state(self, env: Env, msg: SceneState) -> None:
         problem, scene, objects = v.read_scene_state(msg, arrays)
         if problem:
-            return self.health.reject("scene_state", *problem)
+            return self.health.reject(self.topic(env, "scene_state"), *problem)
         if not scene.same(self.scene):
+            if self.scene is not None and self.num_envs > 1:
+                # One agent, one scene: an environment of another scene (a rogue state, or a simulator
+                # started with another scene) must not switch the agent under the others.
+                return self.health.reject(self.topic(env, "scene_state"), "other scene",
+                                          f"scene {msg.scene!r} ({len(msg.objects)} spheres) is not the scene "
+                                          f"{self.scene.name!r} the other environments serve")
             if self.scene is not None:
                 self.get_logger().warning(f"the simulator now serves scene {msg.scene!r}; following it")
             self.scene, self.role = scene, None  # act() takes the role of this scene
-            self.pending, self.next_states, self.last_sent = None, {}, -1
+            for e in self.envs:
+                e.reset()
             if msg.mode != self.config.mode:
                 self.get_logger().warning(f"the simulator runs mode {msg.mode!r} but this actor's targets are for "
                                           f"{self.config.mode!r}; set the actor's `mode` parameter to match")
-        elif self.state is not None and msg.interaction_id < self.state.interaction_id:
-            self.get_logger().warning(f"the simulator restarted (expects interaction {msg.interaction_id}); following it")
-            self.pending, self.next_states, self.last_sent = None, {}, -1
-        self.state = msg
-        self.next_states[msg.interaction_id] = objects
+        elif env.state is not None and msg.interaction_id < env.state.interaction_id:
+            self.get_logger().warning(f"{env.label}the simulator restarted (expects interaction {msg.interaction_id}); "
+                                      "following it")
+            env.reset()
+        if env.silent and (env.state is None or msg.interaction_id != env.state.interaction_id):
+            env.silent = False  # it moves again
+            self.get_logger().info(f"{env.label}the simulator answers again; it rejoins the rounds")
+        env.state = msg
+        env.next_states[msg.interaction_id] = objects
         self.step()
 
-    def check_reward(self, msg: IntrinsicReward) -> v.Problem:
-        p = self.pending
+    def check_reward(self, env: Env, msg: IntrinsicReward) -> v.Problem:
+        p = env.pending
         if p is None or msg.interaction_id != p.id or p.reward is not None:
             return "unasked", (f"reward for interaction {msg.interaction_id} arrived late, twice or unasked "
                                f"(waiting for {p.id if p and p.reward is None else 'none'})")
@@ -171,55 +232,82 @@ class ActorNode(Node):
             return "out of range", f"upper_bound {msg.upper_bound!r} must be finite and > 0"
         return None
 
-    def on_reward(self, msg: IntrinsicReward) -> None:
-        problem = self.check_reward(msg)
+    def on_reward(self, env: Env, msg: IntrinsicReward) -> None:
+        problem = self.check_reward(env, msg)
         if problem:
-            return self.health.reject("intrinsic_reward", *problem)
-        self.pending.reward = msg
+            return self.health.reject(self.topic(env, "intrinsic_reward"), *problem)
+        env.pending.reward = msg
         self.step()
 
     def watchdog(self) -> None:
         now = time.monotonic()
         if self.done_at is not None and now - self.done_at > EXIT_LINGER:
             raise SystemExit(0)  # exit_when_done: run_nodes' finally checkpoints and shuts down
-        p = self.pending
-        if p is None:
+        if all(e.pending is None for e in self.envs):
             if not self.done:
                 self.step()  # e.g. waiting for peers to appear
             return
-        still_waits = self.state is not None and self.state.interaction_id == p.id
+        for env in self.envs:
+            self.watch(env, now)
+        self.step()
+
+    def watch(self, env: Env, now: float) -> None:
+        p = env.pending
+        if p is None:
+            return
+        still_waits = env.state is not None and env.state.interaction_id == p.id
         if still_waits and now - p.resent > self.params["command_timeout"]:
             # The simulator never took the command (lost, or pushed out of its queue by a flood). A
             # reward that came meanwhile cannot be for it: drop it and wait for the real one.
-            self.get_logger().warning(f"the simulator still waits on interaction {p.id} after "
+            self.get_logger().warning(f"{env.label}the simulator still waits on interaction {p.id} after "
                                       f"{now - p.resent:.1f} s: command lost? sending it again",
                                       throttle_duration_sec=5.0)
             p.reward = None
-            self.cmd_pub.publish(p.command)
+            env.cmd_pub.publish(p.command)
             p.resent = now
+        if still_waits and self.num_envs > 1 and not env.silent and now - p.sent > self.params["reward_timeout"]:
+            # It took no command for reward_timeout s (its simulator died?): the other environments
+            # must not wait on it. Its command stays in flight (and is resent) until it answers.
+            env.silent = True
+            self.get_logger().warning(f"{env.label}the simulator has not taken interaction {p.id} for "
+                                      f"{now - p.sent:.1f} s (dead?); the other environments go on without it")
         elif not still_waits and now - p.sent > self.params["reward_timeout"]:
             what = "reward" if p.reward is None else "next state"
-            self.get_logger().warning(f"no {what} for interaction {p.id} after {self.params['reward_timeout']} s "
-                                      "(predictor or motivator restarted?); going on without it")
-            self.pending = None
-            self.step()
+            self.get_logger().warning(f"{env.label}no {what} for interaction {p.id} after "
+                                      f"{self.params['reward_timeout']} s (predictor or motivator restarted?); "
+                                      "going on without it")
+            env.pending = None
 
     # -- the loop -------------------------------------------------------------------------
     def step(self) -> None:
-        """Learn from the pending interaction if its reward (and next state) are in, then act."""
-        p = self.pending
-        if p is not None:
-            nxt = self.next_states.get(p.id + 1)
+        """Learn from each pending interaction whose reward (and next state) are in; once none is in
+        flight (but those of silent environments), train (per_round) and act for every waiting one."""
+        for env in self.envs:
+            p = env.pending
+            if p is None:
+                continue
+            nxt = env.next_states.get(p.id + 1)
             if p.reward is None or (nxt is None and not p.reward.reset):
-                return
+                continue
             nxt = nxt or {"position": p.pos, "velocity": p.vel}
-            self.learn(p, nxt)
-            self.pending = None
+            self.learn(env, p, nxt)
+            env.pending = None
+        if any(e.pending is not None and not e.silent for e in self.envs):
+            return  # the round is not over
+        if self.unlearned:
+            # per_round: one training step for the round, its batch holding the round's transitions.
+            self.role.train(latest=self.unlearned)
+            self.unlearned = 0
         self.act()
 
-    def learn(self, p: Pending, nxt: dict) -> None:
+    def learn(self, env: Env, p: Pending, nxt: dict) -> None:
         r = p.reward
-        self.role.observe(p.choice, p.pos, p.vel, r.reward, nxt["position"], nxt["velocity"], r.reset)
+        args = (p.choice, p.pos, p.vel, r.reward, nxt["position"], nxt["velocity"], r.reset)
+        if self.parallel == "per_round":
+            self.role.store(*args)
+            self.unlearned += 1
+        else:
+            self.role.observe(*args)
         self.window.append((r.loss, r.reward))
         if self.tb:
             tensorboard_log.add(self.tb, "dqn/loss", self.role.last_train_loss, self.role.interactions)
@@ -228,21 +316,23 @@ class ActorNode(Node):
         if cov.full_at == self.role.interactions:
             self.get_logger().info(f"full action coverage after {cov.full_at} interactions "
                                    f"({cov.full_at / cov.K:.2f} x K, K = {cov.K})")
-        self.publish_status(r.reward)
+        self.publish_status(env, r.reward)
         if self.ckpt and self.role.interactions % self.params["checkpoint_every"] == 0:
             self.role.save(self.ckpt)
-        for k in [k for k in self.next_states if k <= p.id]:
-            del self.next_states[k]
+        for k in [k for k in env.next_states if k <= p.id]:
+            del env.next_states[k]
 
     def ready(self) -> bool:
         """True once the simulator, predictor and motivator are all up (graph queries only until then:
         they are not needed on the per-interaction path; a peer that goes away later is the watchdog's)."""
         if self.peers_seen is None:
             # The predictor's and the motivator's subscriptions too, not only their publishers:
-            # the first transition must not be sent before anyone listens for it.
-            up = (self.cmd_pub.get_subscription_count() > 0
-                  and self.count_subscribers("transition") > 0 and self.count_publishers("prediction_loss") > 0
-                  and self.count_subscribers("prediction_loss") > 0 and self.count_publishers("intrinsic_reward") > 0)
+            # the first transition must not be sent before anyone listens for it. Every environment's.
+            up = all(e.cmd_pub.get_subscription_count() > 0
+                     and self.count_subscribers(self.topic(e, "transition")) > 0
+                     and self.count_publishers(self.topic(e, "prediction_loss")) > 0
+                     and self.count_subscribers(self.topic(e, "prediction_loss")) > 0
+                     and self.count_publishers(self.topic(e, "intrinsic_reward")) > 0 for e in self.envs)
             if up:
                 self.peers_seen = time.monotonic()
             elif not self.waiting_logged:
@@ -260,31 +350,41 @@ class ActorNode(Node):
         return False
 
     def act(self) -> None:
-        s = self.state
-        if s is None or self.done or s.interaction_id <= self.last_sent or not self.ready():
+        """One batched selection (ActorRole.act_many) for every environment that waits."""
+        waiting = [e for e in self.envs if e.waiting()]
+        if not waiting or self.done or not self.ready():
             return
-        objects = self.next_states[s.interaction_id]
+        objects = waiting[0].next_states[waiting[0].state.interaction_id]
         if self.role is None:
             self.role, new = self.roles.get(objects["initial_position"], objects["radius"], objects["mass"])
             self.get_logger().info(f"{'actor' if new else 'back to the actor'} for {self.role.num_objects} spheres, "
                                    f"{self.role.num_actions} actions ({self.config.selector}), K = {self.role.coverage.K}")
         if self.finished():
             return
-        choice = self.role.act(objects["position"], objects["velocity"])
-        force = self.role.force(choice)
-        if np.any(np.abs(force) > s.max_force):
-            self.get_logger().error(f"action {choice.action} needs {force.tolist()} N, beyond the simulator's "
-                                    f"max_force {s.max_force} N; set max_force of both to the same value")
-            self.done = True
+        # Never past the cap: the commands still in flight (silent environments') count.
+        room = self.params["max_interactions"] - self.role.interactions - sum(e.pending is not None for e in self.envs)
+        waiting = waiting[:max(0, room)]
+        if not waiting:
             return
-        cmd = ForceCommand(interaction_id=s.interaction_id, focus=int(choice.focus), relation=int(choice.relation),
-                           action=int(choice.action), force=vector3(force))
-        # Sim time, like every stamp of the graph: the state it answers (the simulation waits meanwhile).
-        cmd.header.stamp = s.header.stamp
-        cmd.header.frame_id = s.header.frame_id
-        self.pending = Pending(s.interaction_id, choice, objects["position"], objects["velocity"], cmd)
-        self.last_sent = s.interaction_id
-        self.cmd_pub.publish(cmd)
+        states = [e.next_states[e.state.interaction_id] for e in waiting]
+        choices = self.role.act_many(np.stack([o["position"] for o in states]),
+                                     np.stack([o["velocity"] for o in states]))
+        for env, choice, objects in zip(waiting, choices, states):
+            s = env.state
+            force = self.role.force(choice)
+            if np.any(np.abs(force) > s.max_force):
+                self.get_logger().error(f"action {choice.action} needs {force.tolist()} N, beyond the simulator's "
+                                        f"max_force {s.max_force} N; set max_force of both to the same value")
+                self.done = True
+                return
+            cmd = ForceCommand(interaction_id=s.interaction_id, focus=int(choice.focus),
+                               relation=int(choice.relation), action=int(choice.action), force=vector3(force))
+            # Sim time, like every stamp of the graph: the state it answers (the simulation waits meanwhile).
+            cmd.header.stamp = s.header.stamp
+            cmd.header.frame_id = s.header.frame_id
+            env.pending = Pending(s.interaction_id, choice, objects["position"], objects["velocity"], cmd)
+            env.last_sent = s.interaction_id
+            env.cmd_pub.publish(cmd)
 
     def finished(self) -> bool:
         n, cov = self.role.interactions, self.role.coverage
@@ -299,7 +399,7 @@ class ActorNode(Node):
                 self.done_at = time.monotonic()
         return self.done
 
-    def publish_status(self, last_reward: float) -> None:
+    def publish_status(self, env: Env, last_reward: float) -> None:
         cov = self.role.coverage
         losses, rewards = zip(*self.window)
         msg = AgentStatus(interactions=self.role.interactions, action_coverage=cov.action_coverage(),
@@ -309,8 +409,8 @@ class ActorNode(Node):
                           num_actions=self.role.num_actions)
         # The sim time of the state the simulator now waits on: one time base for every stamp of a
         # recording (the wall clock here used to mix two).
-        msg.header.stamp = self.state.header.stamp
-        msg.header.frame_id = self.state.header.frame_id
+        msg.header.stamp = env.state.header.stamp
+        msg.header.frame_id = env.state.header.frame_id
         self.status_pub.publish(msg)
 
     def destroy_node(self):

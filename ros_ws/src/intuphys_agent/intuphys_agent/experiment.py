@@ -13,6 +13,13 @@ to N times per node, and goes on); and writes `runs/<scene>__<actions>__<seed>__
 params.yaml (the ROS parameters used), checkpoints/, the rosbag2/MCAP recording,
 metrics.csv, coverage.png, loss.png, report.md and tensorboard/ (`tensorboard --logdir runs`).
 With `--foxglove` the foxglove node serves every topic live (the runner prints its address).
+
+With `--envs E` (E > 1) it starts E simulators, each its own process in namespace
+/env0 .. /env{E-1} (intuphys_sim.envs), for one actor, predictor and motivator; only
+env0's simulator publishes /clock. A simulator that dies then does not stop the run:
+the actor goes on with the others (a death is in summary.json's environments_lost),
+and only when every simulator is dead does the run stop. With --respawn a dead one is
+restarted instead, continuing its own interaction ids.
 """
 from __future__ import annotations
 
@@ -30,7 +37,9 @@ import time
 
 import yaml
 
-from .ros_params import preset_params
+from intuphys_sim import envs as environments
+
+from .ros_params import preset_params, read_sections, section_key
 
 NODES = [("intuphys_agent", "recorder"), ("intuphys_sim", "simulator"), ("intuphys_agent", "predictor"),
          ("intuphys_agent", "motivator"), ("intuphys_agent", "actor")]
@@ -47,7 +56,10 @@ def parse_args(argv=None):
     ap.add_argument("--preset", default="none", choices=["none", "paper"],
                     help="none | paper: the paper's method (core/presets.py; the graph keeps the DQN's own "
                          "encoder), applied before --params [none]")
-    ap.add_argument("--params", type=pathlib.Path, help="extra ROS parameter file (node: ros__parameters: ...)")
+    ap.add_argument("--params", type=pathlib.Path,
+                    help="extra ROS parameter file (/**/node: ros__parameters: ...; a bare `node:` key too)")
+    ap.add_argument("--envs", type=int, default=1, metavar="E",
+                    help="parallel environments: E simulators in namespaces /env0 .. /env{E-1}, one learner [1]")
     ap.add_argument("--runs-dir", type=pathlib.Path, default=pathlib.Path("runs"))
     ap.add_argument("--resume", type=pathlib.Path, metavar="RUN_DIR", help="continue a run from its checkpoints")
     ap.add_argument("--composed", action="store_true", help="all nodes in one process on one executor")
@@ -77,13 +89,25 @@ def node_params(args, run_dir: pathlib.Path, recording: pathlib.Path) -> dict:
     }
     # The actor's own writer: dqn/loss is on no topic the runner could read.
     params["actor"]["tensorboard_dir"] = str(run_dir / "tensorboard" / "actor")
+    envs = getattr(args, "envs", 1)
+    if envs > 1:
+        for node in ("predictor", "motivator", "actor", "recorder"):
+            params[node]["envs"] = envs
     for node, section in preset_params(args.preset).items() if args.preset != "none" else ():
         params[node].update(section)
     if args.params:
-        extra = yaml.safe_load(args.params.read_text()) or {}
-        for node, section in extra.items():
-            params.setdefault(node, {}).update((section or {}).get("ros__parameters", {}))
-    return {node: {"ros__parameters": p} for node, p in params.items()}
+        for node, section in read_sections(yaml.safe_load(args.params.read_text())).items():
+            params.setdefault(node, {}).update(section)
+    # Keyed /**/<node>: a section applies in any namespace (a bare `simulator:` would not reach
+    # /env0/simulator). The per-environment sections come after, so they win (rcl: the later
+    # section of a file wins for a node both match).
+    out = {section_key(node) if not node.startswith("/") else node: {"ros__parameters": p}
+           for node, p in params.items()}
+    if envs > 1:
+        for k in range(envs):
+            # One /clock: env0's (the rounds keep the environments' sim times together).
+            out[f"/{environments.namespace(envs, k)}/simulator"] = {"ros__parameters": {"publish_clock": k == 0}}
+    return out
 
 
 def _die_with_parent():
@@ -98,7 +122,7 @@ def _die_with_parent():
 class Graph:
     """The node processes of a run."""
 
-    def __init__(self, run_dir: pathlib.Path, params_file: pathlib.Path, composed: bool, record: bool):
+    def __init__(self, run_dir: pathlib.Path, params_file: pathlib.Path, composed: bool, record: bool, envs: int = 1):
         self.logs = run_dir / "logs"
         self.logs.mkdir(parents=True, exist_ok=True)
         self.procs: dict[str, subprocess.Popen] = {}
@@ -106,13 +130,22 @@ class Graph:
         self.restarts: list[dict] = []  # {node, time, seconds, exit_code, interactions}
         # Given to a restarted simulator, so that it continues the run's interaction count.
         self.respawn_params = params_file.with_name(params_file.stem + "_respawn.yaml")
+        self.envs = envs
+        self.simulators: list[str] = []  # their names here: simulator, or env0/simulator, env1/simulator, ...
         nodes = [n for n in NODES if record or n[1] != "recorder"]
         if composed:
             names = ",".join(name for _, name in nodes)
             self.start("graph", self.exe("intuphys_agent", "graph"), "--nodes", names, params_file)
         else:
             for pkg, name in nodes:
-                self.start(name, self.exe(pkg, name), None, None, params_file)
+                if name != "simulator":
+                    self.start(name, self.exe(pkg, name), None, None, params_file)
+                    continue
+                for k in range(envs):
+                    ns = environments.namespace(envs, k)
+                    self.simulators.append(f"{ns}/simulator" if ns else "simulator")
+                    self.start(self.simulators[-1], self.exe(pkg, name), None, None, params_file,
+                               ros_args=["-r", f"__ns:=/{ns}"] if ns else [])
 
     @staticmethod
     def exe(pkg: str, name: str) -> str:
@@ -120,12 +153,16 @@ class Graph:
 
         return str(pathlib.Path(get_package_prefix(pkg)) / "lib" / pkg / name)
 
-    def start(self, name, exe, flag, value, params_file):
-        self.cmds[name] = [exe] + ([flag, value] if flag else []) + ["--ros-args", "--params-file", str(params_file)]
+    def start(self, name, exe, flag, value, params_file, ros_args=()):
+        self.cmds[name] = ([exe] + ([flag, value] if flag else []) + ["--ros-args", *ros_args,
+                                                                       "--params-file", str(params_file)])
         self.spawn(name, self.cmds[name])
 
+    def log_path(self, name) -> pathlib.Path:
+        return self.logs / f"{name.replace('/', '_')}.log"  # env0/simulator: logs/env0_simulator.log
+
     def spawn(self, name, cmd):
-        with open(self.logs / f"{name}.log", "ab") as log:  # the child keeps its own descriptor
+        with open(self.log_path(name), "ab") as log:  # the child keeps its own descriptor
             self.procs[name] = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
                                                 preexec_fn=_die_with_parent)
 
@@ -140,18 +177,24 @@ class Graph:
         from its checkpoint (actor, predictor, motivator) or continues the bag (recorder); the
         simulator also gets the run's next interaction id, so no id is used twice in a run."""
         cmd = list(self.cmds[name])
-        if name in ("simulator", "graph"):
-            self.respawn_params.write_text(yaml.safe_dump(
-                {"simulator": {"ros__parameters": {"first_interaction": int(next_interaction)}}}))
-            cmd += ["--params-file", str(self.respawn_params)]
+        if name in ("graph", *self.simulators):
+            key = "/" + name if name.startswith("env") else section_key("simulator")
+            path = (self.respawn_params if name in ("simulator", "graph") else
+                    self.respawn_params.with_name(f"{self.respawn_params.stem}_{name.split('/')[0]}.yaml"))
+            path.write_text(yaml.safe_dump({key: {"ros__parameters": {"first_interaction": int(next_interaction)}}}))
+            cmd += ["--params-file", str(path)]
         now = time.time()
-        with open(self.logs / f"{name}.log", "ab") as log:
+        with open(self.log_path(name), "ab") as log:
             log.write(f"\n--- experiment: {name} exited with {exit_code}; restarted "
                       f"{datetime.datetime.fromtimestamp(now).isoformat(timespec='seconds')} ---\n".encode())
         self.spawn(name, cmd)
         self.restarts.append({"node": name, "time": datetime.datetime.fromtimestamp(now).isoformat(timespec="seconds"),
                               "seconds": round(now - t_start, 1), "exit_code": exit_code,
                               "interactions": interactions})
+
+    def forget(self, name: str) -> None:
+        """A dead process the run goes on without (a simulator of several): no longer watched."""
+        self.procs.pop(name)
 
     def stop(self, timeout: float = 15.0) -> None:
         # The actor first (it checkpoints), the recorder last (it records the end).
@@ -173,7 +216,7 @@ class Graph:
 class Monitor:
     """An rclpy node in the runner that follows agent_status and prediction_loss."""
 
-    def __init__(self):
+    def __init__(self, envs: int = 1):
         import rclpy
         from intuphys_msgs.msg import AgentStatus, PredictionLoss
         from rclpy.node import Node
@@ -189,14 +232,26 @@ class Monitor:
         self.status = []  # (wall time, AgentStatus)
         self.losses = []  # (interaction_id, loss, position_error, velocity_error)
         self.rejected = 0  # messages refused (malformed: they must not stop the run or set its ids)
-        self.next_interaction = 0  # no id below this one may be used again (a restarted simulator's first)
-        # The same gate as the predictor's: a rogue transition with id 10^15 would otherwise become
-        # the first id of a respawned simulator.
-        self.gate = v.TransitionGate()
+        self.envs = envs
+        # Per environment (its simulator's ids): no id below this one may be used again (a restarted
+        # simulator's first). The same gate as the predictor's: a rogue transition with id 10^15
+        # would otherwise become the first id of a respawned simulator.
+        self.next_ids = [0] * envs
+        self.gates = [v.TransitionGate() for _ in range(envs)]
+        self.gate = self.gates[0]
         self.node.create_subscription(AgentStatus, "agent_status", self.on_status, 100)
-        self.node.create_subscription(PredictionLoss, "prediction_loss", self.on_loss, 100)
-        self.node.create_subscription(SceneState, "scene_state", self.on_state, LATCHED)
-        self.node.create_subscription(Transition, "transition", self.on_transition, STREAM)
+        for k in range(envs):
+            topic = lambda name, k=k: environments.topic(envs, k, name)  # noqa: E731
+            self.node.create_subscription(PredictionLoss, topic("prediction_loss"),
+                                          lambda m, k=k: self.on_loss(m, k), 100)
+            self.node.create_subscription(SceneState, topic("scene_state"), lambda m, k=k: self.on_state(m, k),
+                                          LATCHED)
+            self.node.create_subscription(Transition, topic("transition"), lambda m, k=k: self.on_transition(m, k),
+                                          STREAM)
+
+    @property
+    def next_interaction(self) -> int:
+        return self.next_ids[0]
 
     def on_status(self, m) -> None:
         v = self.v
@@ -207,34 +262,36 @@ class Monitor:
             return
         self.status.append((time.time(), m))
 
-    def on_loss(self, m) -> None:
+    def on_loss(self, m, k: int = 0) -> None:
         if self.v.check_nonnegative(loss=m.loss, position_error=m.position_error, velocity_error=m.velocity_error):
             self.rejected += 1
             return
-        self.losses.append((m.interaction_id, m.loss, m.position_error, m.velocity_error))
+        # With several environments each row also names its environment (ids are per simulator).
+        self.losses.append((m.interaction_id, m.loss, m.position_error, m.velocity_error)
+                           + ((k,) if self.envs > 1 else ()))
 
-    def on_state(self, m) -> None:
+    def on_state(self, m, k: int = 0) -> None:
         from intuphys_sim.conversions import arrays
 
         problem, scene, _ = self.v.read_scene_state(m, arrays)
         if problem:
             self.rejected += 1
             return
-        self.gate.on_state(scene, m.interaction_id, m.max_force)
-        self.next_interaction = max(self.next_interaction, m.interaction_id)
-        self.on_verdicts(self.gate.release(arrays))
+        self.gates[k].on_state(scene, m.interaction_id, m.max_force)
+        self.next_ids[k] = max(self.next_ids[k], m.interaction_id)
+        self.on_verdicts(self.gates[k].release(arrays), k)
 
-    def on_transition(self, m) -> None:
+    def on_transition(self, m, k: int = 0) -> None:
         from intuphys_sim.conversions import arrays
 
-        self.on_verdicts(self.gate.offer(m, arrays))
+        self.on_verdicts(self.gates[k].offer(m, arrays), k)
 
-    def on_verdicts(self, verdicts) -> None:
+    def on_verdicts(self, verdicts, k: int = 0) -> None:
         for msg, problem, _, _ in verdicts:
             if problem:
                 self.rejected += 1
             else:
-                self.next_interaction = max(self.next_interaction, msg.interaction_id + 1)
+                self.next_ids[k] = max(self.next_ids[k], msg.interaction_id + 1)
 
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -265,11 +322,13 @@ class TensorBoardLog:
             add(self.w, "reward/intrinsic", s.last_reward, n)
             self.rate(self.w, n, t)
         self.seen_status = len(monitor.status)
-        # Interaction ids count from 0: id + 1 is the interaction count agent_status gives.
-        for i, loss, pos, vel in monitor.losses[self.seen_losses:]:
-            add(self.w, "loss/prediction", loss, i + 1)
-            add(self.w, "error/position", pos, i + 1)
-            add(self.w, "error/velocity", vel, i + 1)
+        # Interaction ids count from 0: id + 1 is the interaction count agent_status gives. With
+        # several environments (ids per simulator) the step is the loss's place in the run instead.
+        for n, (i, loss, pos, vel, *env) in enumerate(monitor.losses[self.seen_losses:], self.seen_losses + 1):
+            step = n if env else i + 1
+            add(self.w, "loss/prediction", loss, step)
+            add(self.w, "error/position", pos, step)
+            add(self.w, "error/velocity", vel, step)
         self.seen_losses = len(monitor.losses)
 
     def close(self) -> None:
@@ -284,7 +343,7 @@ def progress_line(status, t0: float, n0: int) -> str:
 
 
 def write_outputs(run_dir: pathlib.Path, args, monitor: Monitor, wall: float, outcome: str,
-                  restarts: list | None = None) -> dict:
+                  restarts: list | None = None, lost: list | None = None) -> dict:
     restarts = list(restarts or [])
     rows = [{"wall_time": t, "interactions": s.interactions, "action_coverage": s.action_coverage,
              "triples_tried": s.triples_tried, "mean_loss": s.mean_loss, "mean_reward": s.mean_reward,
@@ -299,7 +358,8 @@ def write_outputs(run_dir: pathlib.Path, args, monitor: Monitor, wall: float, ou
     with open(run_dir / "losses.csv", mode, newline="") as f:
         w = csv.writer(f)
         if mode == "w":
-            w.writerow(["interaction_id", "loss", "position_error", "velocity_error"])
+            w.writerow(["interaction_id", "loss", "position_error", "velocity_error"]
+                       + (["env"] if getattr(args, "envs", 1) > 1 else []))
         w.writerows(monitor.losses)
     all_rows = []
     if (run_dir / "metrics.csv").exists():
@@ -332,6 +392,8 @@ def write_outputs(run_dir: pathlib.Path, args, monitor: Monitor, wall: float, ou
         "composed": args.composed,
         "preset": args.preset,
         "restarts": restarts,
+        "envs": getattr(args, "envs", 1),
+        "environments_lost": list(lost or []),
     }
     if summary["interactions_per_second"] is None:
         reasons["interactions_per_second_reason"] = (f"{len(monitor.status)} agent_status in this session "
@@ -436,6 +498,7 @@ def main(argv=None):
         saved = json.loads((run_dir / "args.json").read_text())
         for k in ("scene", "actions", "mode", "seed"):
             setattr(args, k, saved[k])
+        args.envs = saved.get("envs", 1)  # the checkpoints' learners serve that many environments
     else:
         from intuphys_sim.scenes import SceneError, load_scene
 
@@ -447,6 +510,10 @@ def main(argv=None):
             sys.exit(f"experiment: --max-interactions must be >= 1, got {args.max_interactions}")
         if args.respawn < 0:
             sys.exit(f"experiment: --respawn must be >= 0, got {args.respawn}")
+        if not 1 <= args.envs <= environments.MAX_ENVS:
+            sys.exit(f"experiment: --envs must be in [1, {environments.MAX_ENVS}], got {args.envs}")
+        if args.envs > 1 and args.composed:
+            sys.exit("experiment: --envs > 1 runs each simulator as its own process; --composed cannot")
         stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
         run_dir = args.runs_dir / f"{args.scene}__{args.actions}__{args.seed}__{stamp}"
         run_dir.mkdir(parents=True, exist_ok=False)
@@ -465,11 +532,12 @@ def main(argv=None):
     # Ctrl-C must reach this loop as KeyboardInterrupt (not shut rclpy down under it), so the
     # runner can stop the nodes in order and still write the run folder.
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    monitor = Monitor()
+    monitor = Monitor(args.envs)
     tensorboard = TensorBoardLog(run_dir / "tensorboard")
     print(f"experiment: {args.scene}, {args.actions} actions, {args.mode}, seed {args.seed}; "
           f"{'composed' if args.composed else 'separate processes'}; run folder {run_dir}", flush=True)
-    graph = Graph(run_dir, params_file, args.composed, not args.no_record)
+    graph = Graph(run_dir, params_file, args.composed, not args.no_record, args.envs)
+    lost: list[dict] = []  # simulators the run went on without (--envs > 1)
     if args.foxglove:
         graph.start("foxglove", graph.exe("intuphys_agent", "foxglove"), None, None, params_file)
         fox = params.get("foxglove", {}).get("ros__parameters", {})
@@ -492,6 +560,20 @@ def main(argv=None):
             tensorboard.update(monitor)
             dead = graph.dead()
             gone = [(n, code) for n, code in dead if graph.restarts_of(n) >= args.respawn]
+            # With several environments a simulator's death is one environment less, not the end,
+            # while another simulator still runs.
+            for n, code in list(gone):
+                alive = [s for s in graph.simulators if s in graph.procs and s != n and graph.procs[s].poll() is None]
+                if args.envs > 1 and n in graph.simulators and alive:
+                    monitor.spin(0.1)
+                    interactions = monitor.status[-1][1].interactions if monitor.status else 0
+                    lost.append({"node": n, "exit_code": code, "seconds": round(time.time() - t_start, 1),
+                                 "interactions": interactions})
+                    graph.forget(n)
+                    gone.remove((n, code))
+                    dead.remove((n, code))
+                    print(f"\nexperiment: {n} exited with {code}; going on with {len(alive)} environment(s)",
+                          flush=True)
             if gone:
                 outcome = (f"node died: {', '.join(f'{n} (exit {code})' for n, code in gone)}"
                            + (f" after {args.respawn} restart(s)" if args.respawn else "")
@@ -500,7 +582,8 @@ def main(argv=None):
             for name, code in dead:
                 monitor.spin(0.2)  # what the dead node sent last, so that no interaction id is used twice
                 n = monitor.status[-1][1].interactions if monitor.status else 0
-                graph.restart(name, code, t_start, monitor.next_interaction, n)
+                k = graph.simulators.index(name) if name in graph.simulators else 0
+                graph.restart(name, code, t_start, monitor.next_ids[k], n)
                 print(f"\nexperiment: {name} exited with {code}; restarted it "
                       f"({graph.restarts_of(name)} of {args.respawn})", flush=True)
             if monitor.status:
@@ -534,7 +617,7 @@ def main(argv=None):
             monitor.spin(0.2)
         tensorboard.update(monitor)
         tensorboard.close()
-        summary = write_outputs(run_dir, args, monitor, time.time() - t_start, outcome, graph.restarts)
+        summary = write_outputs(run_dir, args, monitor, time.time() - t_start, outcome, graph.restarts, lost)
         monitor.node.destroy_node()
         rclpy.shutdown()
     done = "unknown" if summary["interactions"] is None else summary["interactions"]

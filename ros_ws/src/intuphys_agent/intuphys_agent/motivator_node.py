@@ -12,6 +12,11 @@ it has seen there, not yet rewarded, with the same focus, relation and action,
 and be finite and >= 0 (-0.0 included: no loss is negative zero). A loss that
 comes before its transition waits for it (a few at most). Everything else is refused and counted (intuphys_sim.health): one bad
 message can neither crash the node nor set U for good.
+
+With `envs` E > 1 one motivator (one upper bound U) serves every environment
+(intuphys_sim.envs): it follows `env<k>/scene_state`, `env<k>/transition` and
+`env<k>/prediction_loss` for each k, each environment with its own gate, ids and held
+losses, and answers on `env<k>/intrinsic_reward`.
 """
 from __future__ import annotations
 
@@ -21,9 +26,11 @@ import torch
 from intuphys_msgs.msg import IntrinsicReward, PredictionLoss, SceneState, Transition
 from rclpy.node import Node
 
+from intuphys_sim import envs as environments
 from intuphys_sim import validation as v
 from intuphys_sim.conversions import arrays
 from intuphys_sim.health import NodeHealth
+from intuphys_sim.params import declare
 from intuphys_sim.qos import INBOX, LATCHED_INBOX, STREAM
 
 from .core.config import MotivatorConfig
@@ -32,6 +39,18 @@ from .node_common import checkpoint_path, declare_common, run
 from .ros_params import declare_config
 
 RECENT = 16  # transitions remembered (and losses held) for matching; the loop runs one at a time
+
+
+class Env:
+    """What the motivator keeps of one environment: its gate, commands seen, losses held, ids answered."""
+
+    def __init__(self, k: int):
+        self.k = k
+        self.commands: collections.OrderedDict[int, tuple] = collections.OrderedDict()  # id -> (focus, relation, action)
+        self.held: collections.OrderedDict[int, list[PredictionLoss]] = collections.OrderedDict()
+        self.answered: collections.deque = collections.deque(maxlen=RECENT)
+        self.gate = v.TransitionGate()
+        self.pub = None
 
 
 class MotivatorNode(Node):
@@ -50,83 +69,94 @@ class MotivatorNode(Node):
             self.get_logger().info(f"resumed from {self.ckpt} (U = {self.motivator.upper_bound:.4g})")
         else:
             self.count = 0
-        self.commands: collections.OrderedDict[int, tuple] = collections.OrderedDict()  # id -> (focus, relation, action)
-        self.held: collections.OrderedDict[int, list[PredictionLoss]] = collections.OrderedDict()
-        self.answered: collections.deque = collections.deque(maxlen=RECENT)
         self.outliers_logged = self.motivator.outliers
-        self.gate = v.TransitionGate()
+        self.num_envs = declare(self, {"envs": environments.ENVS})["envs"]
+        self.envs = [Env(k) for k in range(self.num_envs)]
+        self.gate = self.envs[0].gate  # environment 0's (the one environment's with envs = 1)
         self.health = NodeHealth(self, self.status)
-        # Subscriptions first: once this node's publisher is visible, it already listens.
-        self.create_subscription(SceneState, "scene_state", self.on_state, LATCHED_INBOX)
-        self.create_subscription(Transition, "transition", self.on_transition, INBOX)
-        self.create_subscription(PredictionLoss, "prediction_loss", self.on_loss, INBOX)
-        self.pub = self.create_publisher(IntrinsicReward, "intrinsic_reward", STREAM)
+        for env in self.envs:
+            topic = lambda name, k=env.k: environments.topic(self.num_envs, k, name)  # noqa: E731
+            # Subscriptions first: once this node's publisher is visible, it already listens.
+            self.create_subscription(SceneState, topic("scene_state"), lambda m, e=env: self.on_state(e, m),
+                                     LATCHED_INBOX)
+            self.create_subscription(Transition, topic("transition"), lambda m, e=env: self.on_transition(e, m),
+                                     INBOX)
+            self.create_subscription(PredictionLoss, topic("prediction_loss"), lambda m, e=env: self.on_loss(e, m),
+                                     INBOX)
+            env.pub = self.create_publisher(IntrinsicReward, topic("intrinsic_reward"), STREAM)
+
+    def topic(self, env: Env, name: str) -> str:
+        return environments.topic(self.num_envs, env.k, name)
 
     def status(self):
         m = self.motivator
-        return "OK", f"{self.count} rewards published", {
-            **({"scene": self.gate.scene.name} if self.gate.scene else {}), "upper bound U": m.upper_bound, "running max of phi(loss)": m.running_max,
-            "outliers capped [count]": m.outliers, "losses held [count]": sum(map(len, self.held.values())),
-            "transitions held [count]": self.gate.holding}
+        scene = next((e.gate.scene.name for e in self.envs if e.gate.scene), None)
+        values = {**({"scene": scene} if scene else {}), "upper bound U": m.upper_bound,
+                  "running max of phi(loss)": m.running_max, "outliers capped [count]": m.outliers,
+                  "losses held [count]": sum(len(x) for e in self.envs for x in e.held.values()),
+                  "transitions held [count]": sum(e.gate.holding for e in self.envs)}
+        if self.num_envs > 1:
+            values["environments served"] = sum(e.gate.scene is not None for e in self.envs)
+        return "OK", f"{self.count} rewards published", values
 
-    def on_state(self, msg: SceneState) -> None:
+    def on_state(self, env: Env, msg: SceneState) -> None:
         problem, scene, objects = v.read_scene_state(msg, arrays)
         if problem:
-            return self.health.reject("scene_state", *problem)
-        if self.gate.on_state(scene, msg.interaction_id, msg.max_force):
+            return self.health.reject(self.topic(env, "scene_state"), *problem)
+        if env.gate.on_state(scene, msg.interaction_id, msg.max_force):
             # Another scene or a restarted simulator: its ids start again, the old ones mean nothing.
-            for old_id, losses in self.held.items():
+            for old_id, losses in env.held.items():
                 for _ in losses:
-                    self.health.reject("prediction_loss", "no such interaction",
+                    self.health.reject(self.topic(env, "prediction_loss"), "no such interaction",
                                        f"interaction {old_id} is of the scene or run before")
-            self.commands.clear()
-            self.answered.clear()
-            self.held.clear()
-        for verdict in self.gate.release(arrays):
-            self.take(*verdict)
+            env.commands.clear()
+            env.answered.clear()
+            env.held.clear()
+        for verdict in env.gate.release(arrays):
+            self.take(env, *verdict)
 
-    def on_transition(self, msg: Transition) -> None:
-        for verdict in self.gate.offer(msg, arrays):
-            self.take(*verdict)
+    def on_transition(self, env: Env, msg: Transition) -> None:
+        for verdict in env.gate.offer(msg, arrays):
+            self.take(env, *verdict)
 
-    def take(self, msg: Transition, problem, _before, _after) -> None:
+    def take(self, env: Env, msg: Transition, problem, _before, _after) -> None:
         if problem:
-            return self.health.reject("transition", *problem)
+            return self.health.reject(self.topic(env, "transition"), *problem)
         c = msg.command
-        self.commands[msg.interaction_id] = (c.focus, c.relation, c.action)
-        while len(self.commands) > RECENT:
-            self.commands.popitem(last=False)
-        for loss in self.held.pop(msg.interaction_id, []):
-            self.on_loss(loss)
+        env.commands[msg.interaction_id] = (c.focus, c.relation, c.action)
+        while len(env.commands) > RECENT:
+            env.commands.popitem(last=False)
+        for loss in env.held.pop(msg.interaction_id, []):
+            self.on_loss(env, loss)
 
-    def check(self, msg: PredictionLoss) -> v.Problem:
+    def check(self, env: Env, msg: PredictionLoss) -> v.Problem:
         problem = v.check_nonnegative(loss=msg.loss, position_error=msg.position_error,
                                       velocity_error=msg.velocity_error)
         if problem:
             return problem
-        if msg.interaction_id in self.answered:
+        if msg.interaction_id in env.answered:
             return "repeated interaction_id", f"interaction {msg.interaction_id} was rewarded already"
-        if self.commands[msg.interaction_id] != (msg.focus, msg.relation, msg.action):
+        if env.commands[msg.interaction_id] != (msg.focus, msg.relation, msg.action):
             return "other command", (f"(focus, relation, action) ({msg.focus}, {msg.relation}, {msg.action}) is not "
-                                     f"interaction {msg.interaction_id}'s {self.commands[msg.interaction_id]}")
+                                     f"interaction {msg.interaction_id}'s {env.commands[msg.interaction_id]}")
         return None
 
-    def on_loss(self, msg: PredictionLoss) -> None:
-        if msg.interaction_id not in self.commands and msg.interaction_id not in self.answered:
+    def on_loss(self, env: Env, msg: PredictionLoss) -> None:
+        if msg.interaction_id not in env.commands and msg.interaction_id not in env.answered:
             # Its transition may still be on its way (another topic): hold it, a few ids at most;
             # every loss held for an id is checked when the transition comes (the first good one wins).
-            self.held.setdefault(msg.interaction_id, []).append(msg)
-            if len(self.held) > RECENT:
-                old_id, old = self.held.popitem(last=False)
+            env.held.setdefault(msg.interaction_id, []).append(msg)
+            if len(env.held) > RECENT:
+                old_id, old = env.held.popitem(last=False)
                 for _ in old:
-                    self.health.reject("prediction_loss", "no such interaction",
+                    self.health.reject(self.topic(env, "prediction_loss"), "no such interaction",
                                        f"no transition {old_id} came; the graph is not running it")
             return
-        problem = self.check(msg)
+        problem = self.check(env, msg)
         if problem:
-            return self.health.reject("prediction_loss", *problem)
-        del self.commands[msg.interaction_id]
-        self.answered.append(msg.interaction_id)
+            return self.health.reject(self.topic(env, "prediction_loss"), *problem)
+        del env.commands[msg.interaction_id]
+        env.answered.append(msg.interaction_id)
         reward = float(self.motivator.reward(msg.loss))
         if self.motivator.outliers > self.outliers_logged:
             self.outliers_logged = self.motivator.outliers
@@ -134,7 +164,7 @@ class MotivatorNode(Node):
                 f"interaction {msg.interaction_id}: loss {msg.loss:.4g} is over {self.motivator.config.outlier_ratio:g}"
                 f" x the largest before; U is capped at {self.motivator.upper_bound:.4g} "
                 f"({self.motivator.outliers} such losses so far)", throttle_duration_sec=1.0)
-        self.pub.publish(IntrinsicReward(header=msg.header, interaction_id=msg.interaction_id, focus=msg.focus,
+        env.pub.publish(IntrinsicReward(header=msg.header, interaction_id=msg.interaction_id, focus=msg.focus,
                                          relation=msg.relation, action=msg.action, reward=reward, loss=msg.loss,
                                          upper_bound=float(self.motivator.upper_bound), reset=msg.reset))
         self.health.rates.add("rewards")

@@ -13,6 +13,13 @@ interaction the simulator is running (not older than its state, not a repeat).
 Anything else is refused and counted (intuphys_sim.health), so no message can
 crash the node or make it discard what it learned. A transition ahead of the
 latest scene_state this node has seen waits for it (a few at most).
+
+With `envs` E > 1 it learns from every environment (intuphys_sim.envs): it follows
+`env<k>/scene_state` and `env<k>/transition` for each k, each environment through its
+own gate (its own interaction ids), and answers on `env<k>/prediction_loss`; one
+network and one replay buffer take them all. With the AgentConfig field
+`parallel_updates` = 'per_round' it trains once per E transitions, on a batch that
+holds those E newest ones (`train(latest=E)`), instead of once per transition.
 """
 from __future__ import annotations
 
@@ -21,6 +28,7 @@ import pathlib
 from intuphys_msgs.msg import PredictionLoss, SceneState, Transition
 from rclpy.node import Node
 
+from intuphys_sim import envs as environments
 from intuphys_sim import validation as v
 from intuphys_sim.conversions import arrays, vector_array
 from intuphys_sim.health import NodeHealth
@@ -29,6 +37,13 @@ from intuphys_sim.qos import INBOX, LATCHED_INBOX, STREAM
 
 from .core.roles import PredictorRole, RoleCache
 from .node_common import checkpoint_path, declare_agent_config, declare_common, run
+
+class Env:
+    """What the predictor keeps of one environment: its gate (its interaction ids), its scene's role."""
+
+    def __init__(self, k: int):
+        self.k, self.gate, self.role, self.pub = k, v.TransitionGate(), None, None
+
 
 class PredictorNode(Node):
     NODE_NAME = "predictor"
@@ -49,54 +64,79 @@ class PredictorNode(Node):
                 self.roles.add(self.role)
                 self.get_logger().info(f"resumed from {path} ({self.role.interactions} transitions learned)")
                 break
-        self.gate = v.TransitionGate()
+        self.num_envs = declare(self, {"envs": environments.ENVS})["envs"]
+        self.parallel = getattr(self.config, "parallel_updates", "per_transition")
+        self.untrained = 0  # transitions stored since the last training step (per_round)
+        self.envs = [Env(k) for k in range(self.num_envs)]
+        self.gate = self.envs[0].gate  # environment 0's (the one environment's with envs = 1)
         self.health = NodeHealth(self, self.status)
-        # Subscriptions first: once this node's publisher is visible, it already listens.
-        self.create_subscription(SceneState, "scene_state", self.on_state, LATCHED_INBOX)
-        self.create_subscription(Transition, "transition", self.on_transition, INBOX)
-        self.pub = self.create_publisher(PredictionLoss, "prediction_loss", STREAM)
+        for env in self.envs:
+            topic = lambda name, k=env.k: environments.topic(self.num_envs, k, name)  # noqa: E731
+            # Subscriptions first: once this node's publisher is visible, it already listens.
+            self.create_subscription(SceneState, topic("scene_state"), lambda m, e=env: self.on_state(e, m),
+                                     LATCHED_INBOX)
+            self.create_subscription(Transition, topic("transition"), lambda m, e=env: self.on_transition(e, m),
+                                     INBOX)
+            env.pub = self.create_publisher(PredictionLoss, topic("prediction_loss"), STREAM)
 
     def status(self):
-        if self.gate.scene is None:
+        served = [e for e in self.envs if e.gate.scene is not None]
+        if not served:
             return "OK", "waiting for the simulator's scene_state", {}
-        return "OK", f"learning {self.gate.scene.name!r}", {
-            "scene": self.gate.scene.name, "transitions learned": self.role.interactions, "last interaction_id": self.gate.last_id,
-            "last training loss": self.role.last_train_loss, "transitions held [count]": self.gate.holding}
+        first = served[0]
+        values = {"scene": first.gate.scene.name, "transitions learned": first.role.interactions,
+                  "last interaction_id": first.gate.last_id, "last training loss": first.role.last_train_loss,
+                  "transitions held [count]": sum(e.gate.holding for e in self.envs)}
+        if self.num_envs > 1:
+            values["environments served"] = len(served)
+            values.update({f"env{e.k} last interaction_id": e.gate.last_id for e in served})
+        return "OK", f"learning {first.gate.scene.name!r}", values
 
-    def on_state(self, msg: SceneState) -> None:
+    def on_state(self, env: Env, msg: SceneState) -> None:
         problem, scene, objects = v.read_scene_state(msg, arrays)
         if problem:
-            return self.health.reject("scene_state", *problem)
-        other_scene = not scene.same(self.gate.scene)
-        self.gate.on_state(scene, msg.interaction_id, msg.max_force)
+            return self.health.reject(environments.topic(self.num_envs, env.k, "scene_state"), *problem)
+        other_scene = not scene.same(env.gate.scene)
+        env.gate.on_state(scene, msg.interaction_id, msg.max_force)
         if other_scene:
-            self.role, new = self.roles.get(scene.initial_position, scene.radius, scene.mass)
-            self.get_logger().info(f"{'predictor' if new else 'back to the predictor'} for scene {msg.scene!r} "
-                                   f"({scene.num_objects} spheres, {self.role.interactions} transitions learned)")
-        for verdict in self.gate.release(arrays):
-            self.learn(*verdict)
+            env.role, new = self.roles.get(scene.initial_position, scene.radius, scene.mass)
+            self.role = env.role
+            self.get_logger().info(f"{environments.label(self.num_envs, env.k)}"
+                                   f"{'predictor' if new else 'back to the predictor'} for scene {msg.scene!r} "
+                                   f"({scene.num_objects} spheres, {env.role.interactions} transitions learned)")
+        for verdict in env.gate.release(arrays):
+            self.learn(env, *verdict)
 
-    def on_transition(self, msg: Transition) -> None:
-        for verdict in self.gate.offer(msg, arrays):
-            self.learn(*verdict)
+    def on_transition(self, env: Env, msg: Transition) -> None:
+        for verdict in env.gate.offer(msg, arrays):
+            self.learn(env, *verdict)
 
-    def learn(self, msg: Transition, problem, b, a) -> None:
+    def learn(self, env: Env, msg: Transition, problem, b, a) -> None:
         if problem:
-            return self.health.reject("transition", *problem)
+            return self.health.reject(environments.topic(self.num_envs, env.k, "transition"), *problem)
         c = msg.command
         sample = (b["position"], b["velocity"], a["position"], a["velocity"], c.focus, c.relation,
                   vector_array(c.force))
-        info = self.role.evaluate(*sample)
+        role = env.role
+        info = role.evaluate(*sample)
         out = PredictionLoss(header=msg.header, interaction_id=msg.interaction_id, focus=c.focus,
                              relation=c.relation, action=c.action, reset=msg.reset, loss=float(info.loss[0]),
                              position_error=float(info.pos_err[0]), velocity_error=float(info.vel_err[0]))
         # Publish before training: the motivator and actor work while this process trains.
-        self.pub.publish(out)
+        env.pub.publish(out)
         self.health.rates.add("transitions")
-        self.role.store(*sample)
-        self.role.train()
-        if self.ckpt and self.role.interactions % self.params["checkpoint_every"] == 0:
-            self.role.save(self.ckpt)
+        role.store(*sample)
+        if self.parallel == "per_round":
+            # One training step per round of E transitions (one from each environment, when all are
+            # alive), its batch holding the E newest: the same data as E steps, at 1/E the cost.
+            self.untrained += 1
+            if self.untrained >= self.num_envs:
+                role.train(latest=self.untrained)
+                self.untrained = 0
+        else:
+            role.train()
+        if self.ckpt and role.interactions % self.params["checkpoint_every"] == 0:
+            role.save(self.ckpt)
 
     def destroy_node(self):
         if self.ckpt and self.role is not None:

@@ -13,6 +13,12 @@ Restarted with the `output` of a killed recorder, it continues that bag in the n
 file (`<name>_<k>.mcap`, see mcap_log.McapWriter.create_bag); on close, metadata.yaml
 lists every file, and its custom_data names the transition ids no file holds (the
 gap while no recorder ran). A finished bag is refused unless `append` is true.
+
+With `envs` E > 1 each listed topic of one environment (intuphys_sim.envs.ENV_TOPICS:
+scene_state, transition, ...) is recorded in every namespace, `env0/scene_state` to
+`env<E-1>/scene_state`; agent_status and /clock once. The transition-id summary of
+metadata.yaml (and its gap) is of `/transition`, so of one environment only: with E > 1
+it names none.
 """
 from __future__ import annotations
 
@@ -23,6 +29,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from intuphys_sim import envs as environments
 from intuphys_sim.health import NodeHealth
 from intuphys_sim.node_utils import run_nodes
 from intuphys_sim.params import OneOf, Range, Spec, declare
@@ -48,6 +55,7 @@ PARAMETERS = {
     "discovery_period": Spec(0.5, "look for listed topics not yet recorded every this many seconds [s]",
                              Range(0.0, low_open=True)),
     "compression": Spec("zstd", "chunk compression: zstd, lz4 or none", OneOf(("zstd", "lz4", "none"))),
+    "envs": environments.ENVS,
 }
 
 
@@ -61,7 +69,8 @@ class RecorderNode(Node):
         p = declare(self, PARAMETERS)
         if not p["topics"]:
             raise ValueError("topics must name at least one topic")
-        self.wanted = [self.resolve_topic_name(t) for t in p["topics"]]
+        E = p["envs"]
+        self.wanted = [self.resolve_topic_name(x) for t in p["topics"] for x in environments.expand(E, t)]
         out = pathlib.Path(p["output"]) if p["output"] else new_bag_directory("runs")
         self.writer = McapWriter.create_bag(out, append=p["append"], chunk_size=p["chunk_size"],
                                             compression=p["compression"])
@@ -84,7 +93,7 @@ class RecorderNode(Node):
         # The graph's own topics are subscribed at start, before any publisher exists, so not even the
         # first message of a node that starts right after the recorder is missed (waiting for
         # discovery would race the actor's first command).
-        known = {self.resolve_topic_name(t): v for t, v in graph_topics().items()}
+        known = {self.resolve_topic_name(x): v for t, v in graph_topics().items() for x in environments.expand(E, t)}
         for topic in self.wanted:
             if topic in known:
                 name, offer = known[topic]

@@ -6,9 +6,10 @@
     ros2 launch intuphys_agent intuphys.launch.py respawn:=true
     ros2 launch intuphys_agent intuphys.launch.py foxglove:=true
     ros2 launch intuphys_agent intuphys.launch.py preset:=paper
+    ros2 launch intuphys_agent intuphys.launch.py envs:=2
 
-Every node reads the same ROS parameter file (sections keyed by node name; the
-default is share/intuphys_agent/config/intuphys.yaml); the launch arguments
+Every node reads the same ROS parameter file (sections keyed /**/<node>, so they
+apply in any namespace; the default is share/intuphys_agent/config/intuphys.yaml); the launch arguments
 override scene, mode, action set and seed on top of it. preset:=paper applies
 config/presets/paper.yaml (the paper's method, core/presets.py, with the DQN's own
 encoder: the graph cannot share the predictor's) on top of params_file. The launch ends when
@@ -16,9 +17,15 @@ the actor is done (its interaction cap or full coverage): the actor exits and
 the whole launch shuts down. With respawn true, launch restarts any other node
 that dies (1 s later). With foxglove true, the foxglove node serves every topic
 live at ws://127.0.0.1:8765 (open it in Foxglove, see the README).
+
+envs:=2 (any E > 1) starts E simulators, each its own process, in namespaces /env0 ..
+/env{E-1} (topics /env0/scene_state, ...; frames env0/world, ...); only env0's
+publishes /clock. The actor, predictor, motivator and recorder stay in the root
+namespace and serve every environment (their `envs` parameter). With one environment
+(the default) the graph and its topic names are those of one simulator, no namespace.
 """
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
+from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
 from launch.conditions import IfCondition
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
@@ -38,6 +45,41 @@ def text(argument):
     return ParameterValue(LaunchConfiguration(argument), value_type=str)
 
 
+MAX_ENVS = 64  # intuphys_sim.envs.MAX_ENVS (not imported: a launch file needs only launch and launch_ros)
+
+
+def number_of_envs(context) -> int:
+    """The `envs` launch argument as an int, read by the YAML rule as launch_ros reads a value
+    (`2`, `2.0`); anything else stops the launch with what was given."""
+    import yaml
+
+    text = LaunchConfiguration("envs").perform(context)
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        value = None
+    if isinstance(value, float) and value.is_integer():
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= MAX_ENVS:
+        raise RuntimeError(f"launch argument envs: {text!r} is not an integer in [1, {MAX_ENVS}]")
+    return value
+
+
+def simulators(context, params_file, respawn):
+    """One simulator Node per environment: with envs 1 today's one (no namespace), else /env0 ..
+    /env{E-1}, each its own process; only env0's publishes /clock (one time source)."""
+    envs = number_of_envs(context)
+    nodes = []
+    for k in range(envs):
+        extra = {} if envs == 1 else {"namespace": f"env{k}"}
+        own = {"scene": text("scene"), "mode": text("mode")}
+        if envs > 1:
+            own["publish_clock"] = k == 0
+        nodes.append(Node(package="intuphys_sim", executable="simulator", name="simulator", output="screen",
+                          parameters=[params_file, own], **extra, **respawn))
+    return nodes
+
+
 def generate_launch_description():
     params_file = LaunchConfiguration("params_file")
     preset = PathJoinSubstitution([FindPackageShare("intuphys_agent"), "config", "presets",
@@ -45,10 +87,11 @@ def generate_launch_description():
     seed = LaunchConfiguration("seed")  # an int parameter: YAML is what it wants
     # The actor has none: once it is done (or dead) the run is over, see the handler below.
     respawn = {"respawn": LaunchConfiguration("respawn"), "respawn_delay": 1.0}
+    envs = LaunchConfiguration("envs")  # an int parameter: YAML is what it wants
     actor = Node(package="intuphys_agent", executable="actor", name="actor", output="screen",
                  parameters=[params_file, preset, {"seed": seed, "checkpoint_dir": text("checkpoint_dir"),
                                            "action_set": text("actions"), "mode": text("mode"),
-                                           "exit_when_done": True}])
+                                           "exit_when_done": True, "envs": envs}])
     return LaunchDescription([
         DeclareLaunchArgument("scene", default_value="three_objects",
                               description="three_objects | six_objects | eight_objects | a scene .yaml"),
@@ -70,16 +113,19 @@ def generate_launch_description():
             "params_file",
             default_value=PathJoinSubstitution([FindPackageShare("intuphys_agent"), "config", "intuphys.yaml"]),
             description="ROS parameter file for all nodes"),
-        Node(package="intuphys_sim", executable="simulator", name="simulator", output="screen",
-             parameters=[params_file, {"scene": text("scene"), "mode": text("mode")}], **respawn),
+        DeclareLaunchArgument("envs", default_value="1",
+                              description="parallel environments: simulators in namespaces /env0 .. /env{E-1} "
+                                          "(1: one simulator, no namespace)"),
+        OpaqueFunction(function=simulators, args=[params_file, respawn]),
         Node(package="intuphys_agent", executable="predictor", name="predictor", output="screen",
-             parameters=[params_file, preset, {"seed": seed, "checkpoint_dir": text("checkpoint_dir")}], **respawn),
+             parameters=[params_file, preset, {"seed": seed, "checkpoint_dir": text("checkpoint_dir"),
+                                               "envs": envs}], **respawn),
         # The motivator declares no seed (it draws no random numbers).
         Node(package="intuphys_agent", executable="motivator", name="motivator", output="screen",
-             parameters=[params_file, preset, {"checkpoint_dir": text("checkpoint_dir")}], **respawn),
+             parameters=[params_file, preset, {"checkpoint_dir": text("checkpoint_dir"), "envs": envs}], **respawn),
         actor,
         Node(package="intuphys_agent", executable="recorder", name="recorder", output="screen",
-             parameters=[params_file, {"output": text("output")}],
+             parameters=[params_file, {"output": text("output"), "envs": envs}],
              condition=IfCondition(LaunchConfiguration("record")), **respawn),
         Node(package="intuphys_agent", executable="foxglove", name="foxglove", output="screen",
              parameters=[params_file], condition=IfCondition(LaunchConfiguration("foxglove")), **respawn),

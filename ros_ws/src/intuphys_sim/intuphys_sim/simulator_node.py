@@ -6,7 +6,8 @@ node expects), wait for a `force_command` carrying that id, push, publish
 
 QoS: see intuphys_sim.qos (scene_state and markers are latched, so a late
 subscriber still gets the state the simulator waits on). Topic names are relative, so `--ros-args -r __ns:=/env0` runs several
-simulators side by side.
+simulators side by side (intuphys_sim.envs): each in its own frame (`env0/world`),
+and only one of them (env0's) publishes the absolute /clock.
 
 force_command is an open door: a refused command (stale or future id, bad index,
 non-finite or too large force) costs O(1): it is counted per reason, logged at
@@ -46,10 +47,13 @@ PARAMETERS = {
                  OneOf(MODES)),
     "max_force": Spec(400.0, "largest accepted magnitude of each force component [N]", Range(0.0, low_open=True)),
     "bounds": Spec(3.0, "side of the square objects must stay in, non_stationary mode [m]", Range(0.0, low_open=True)),
-    "frame_id": Spec("world", "frame of every position, velocity and marker"),
+    "frame_id": Spec("", "frame of every position, velocity and marker; '' = 'world' prefixed by the node's "
+                         "namespace: world without one (one environment), env0/world under /env0"),
     "publish_markers": Spec(True, "publish visualization_msgs/MarkerArray on 'markers' with every scene_state",
                             read_only=False),
-    "publish_clock": Spec(True, "publish /clock (sim time) with every scene_state; only one simulator of a graph may"),
+    "publish_clock": Spec(True, "publish /clock (sim time) with every scene_state; only one simulator of a graph "
+                                "may (with several environments, env0's: the launch file and experiment set "
+                                "false for the others)"),
     "gui": Spec(False, "open pybullet's GUI window (needs a display) instead of DIRECT mode"),
     "first_interaction": Spec(0, "interaction id to wait for first (a restarted simulator continues a run's count)",
                               Range(0, integer=True)),
@@ -61,7 +65,9 @@ class SimulatorNode(Node):
     def __init__(self):
         super().__init__("simulator")
         self.params = p = declare(self, PARAMETERS)
-        self.frame_id = p["frame_id"]
+        # Each environment its own frame: markers of env0 and env1 must not be drawn on top of each
+        # other in one `world`. Without a namespace it is today's `world`.
+        self.frame_id = p["frame_id"] or "/".join(x for x in (self.get_namespace().strip("/"), "world") if x)
         self.world = World(load_scene(p["scene"]), WorldConfig(
             mode=p["mode"], max_force=float(p["max_force"]), bounds=float(p["bounds"]), gui=p["gui"]))
         self.expected_id = p["first_interaction"]
