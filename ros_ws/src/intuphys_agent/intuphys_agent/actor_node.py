@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import collections
 import math
+import os
 import time
 
 import numpy as np
@@ -328,11 +329,17 @@ class ActorNode(Node):
         if self.peers_seen is None:
             # The predictor's and the motivator's subscriptions too, not only their publishers:
             # the first transition must not be sent before anyone listens for it. Every environment's.
+            # A client of a Fast DDS Discovery Server learns only of the endpoints on topics it uses
+            # itself (the server relays what matches), so there the actor cannot see who listens to
+            # transition or prediction_loss: it checks its own topics, and the peers' /diagnostics
+            # (below) say that the predictor and motivator have the simulator's state.
+            others = not os.environ.get("ROS_DISCOVERY_SERVER")
             up = all(e.cmd_pub.get_subscription_count() > 0
-                     and self.count_subscribers(self.topic(e, "transition")) > 0
-                     and self.count_publishers(self.topic(e, "prediction_loss")) > 0
-                     and self.count_subscribers(self.topic(e, "prediction_loss")) > 0
-                     and self.count_publishers(self.topic(e, "intrinsic_reward")) > 0 for e in self.envs)
+                     and self.count_publishers(self.topic(e, "intrinsic_reward")) > 0
+                     and (not others or (self.count_subscribers(self.topic(e, "transition")) > 0
+                                         and self.count_publishers(self.topic(e, "prediction_loss")) > 0
+                                         and self.count_subscribers(self.topic(e, "prediction_loss")) > 0))
+                     for e in self.envs)
             if up:
                 self.peers_seen = time.monotonic()
             elif not self.waiting_logged:
@@ -361,8 +368,11 @@ class ActorNode(Node):
                                    f"{self.role.num_actions} actions ({self.config.selector}), K = {self.role.coverage.K}")
         if self.finished():
             return
-        # Never past the cap: the commands still in flight (silent environments') count.
-        room = self.params["max_interactions"] - self.role.interactions - sum(e.pending is not None for e in self.envs)
+        # Not past the cap. A silent environment's command in flight does not count: it may never be
+        # answered (a dead simulator), and the cap must still be reached; if it is answered after all,
+        # the run ends at most E - 1 interactions past the cap.
+        room = self.params["max_interactions"] - self.role.interactions - sum(
+            e.pending is not None and not e.silent for e in self.envs)
         waiting = waiting[:max(0, room)]
         if not waiting:
             return
