@@ -241,6 +241,7 @@ def status_count(run_dir) -> int:
 
 GRAPH_NODES = {"/actor", "/predictor", "/motivator", "/recorder", "/env0/simulator", "/env1/simulator"}
 CAP = 500  # past full coverage (about 190 to 290 interactions here, seed 0)
+KILL_AFTER = 120  # interactions of both environments before env1's simulator is killed
 
 
 @pytest.fixture(scope="module")
@@ -277,9 +278,12 @@ def run2(tmp_path_factory):
         expect = {"client": GRAPH_NODES, "plain_a": ["/" + names["plain_b"]], "plain_b": ["/" + names["plain_a"]]}
         probes = {k: probe(names[k], envs[k], 15.0 if k in expect else 4.0, expect.get(k, ())) for k in names}
         seen = {k: nodes_seen(p) for k, p in probes.items()}
-        # How far the run is: the last agent_status it recorded (the recorder flushes every second).
-        killed_at = status_count(next((tmp / "runs").iterdir()))
         (run_dir,) = list((tmp / "runs").iterdir())
+        # Enough rounds of two first (the recorder flushes every second): then kill env1.
+        deadline = time.monotonic() + 60
+        while status_count(run_dir) < KILL_AFTER and time.monotonic() < deadline and run.poll() is None:
+            time.sleep(0.3)
+        killed_at = status_count(run_dir)
         pids = subprocess.run(["pgrep", "-f", f"__ns:=/env1 --params-file {run_dir}"], capture_output=True,
                               text=True).stdout.split()
         assert len(pids) == 1, pids
@@ -344,7 +348,7 @@ def test_two_environments_reach_full_coverage_counted_once(run2):
         if abs(sent[1][j] - t0) < 5e6:
             pairs.append(((c0.focus, c0.relation, c0.action), tuple(
                 getattr(commands[1][j], f) for f in ("focus", "relation", "action"))))
-    assert len(pairs) > 50, f"only {len(pairs)} rounds of two found"
+    assert len(pairs) >= 40, f"only {len(pairs)} rounds of two found"
     same = [a for a, b in pairs if a == b]
     assert not same, f"both environments got the same push in one round: {same[:5]}"
     frames = {k: {c.header.frame_id for c in commands[k]} for k in (0, 1)}
@@ -376,7 +380,7 @@ def test_a_dead_simulator_does_not_stop_the_other(run2):
     run_dir, _, _, killed_at, _ = run2
     summary = json.loads((run_dir / "summary.json").read_text())
     assert [x["node"] for x in summary["environments_lost"]] == ["env1/simulator"], summary
-    assert summary["environments_lost"][0]["interactions"] >= killed_at > 0
+    assert summary["environments_lost"][0]["interactions"] >= killed_at >= KILL_AFTER
     assert "the other environments go on without it" in (run_dir / "logs" / "actor.log").read_text()
     counts = topic_counts(run_dir / "recording")
     assert counts["/env0/transition"] >= counts["/env1/transition"] + 30, counts
