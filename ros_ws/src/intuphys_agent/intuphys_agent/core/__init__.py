@@ -4,7 +4,7 @@ Parts: config (dataclasses), seeding, actions, features, networks, predictor,
 dqn, motivator, buffers, coverage, baselines, agent (the closed loop), checkpoint.
 """
 from .actions import Choice, action_set, normalized_actions
-from .agent import Agent, RunResult, StepInfo, run_loop
+from .agent import Agent, RunResult, StepInfo, run_loop, run_loop_many
 from .baselines import DQNSelector, RandomSelector, Selector, SweepSelector, UCB1Selector
 from .buffers import ActorBuffer, PredictionBuffer
 from .config import (AgentConfig, BufferConfig, DQNConfig, ExperimentConfig, FeatureConfig, MotivatorConfig,

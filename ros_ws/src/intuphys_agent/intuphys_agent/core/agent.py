@@ -29,6 +29,7 @@ class StepInfo(NamedTuple):
     coverage: float  # action coverage after this interaction
     predictor_loss: float  # mean scaled training loss of the last predictor step (nan if none)
     dqn_loss: float  # last DQN step's loss (nan if none)
+    env: int = 0  # which of the E parallel environments made it (observe_many); 0 for observe
 
 
 class Agent:
@@ -70,6 +71,11 @@ class Agent:
         """The selector's choice in state (pos, vel) [N, 3] (world frame)."""
         return self.actor_role.act(pos, vel)
 
+    def act_many(self, pos, vel) -> list[Choice]:
+        """Choices for E environments waiting in states (pos, vel) [E, N, 3], from one forward pass and
+        distinct within the call (ActorRole.act_many); for E = 1 it is act."""
+        return self.actor_role.act_many(pos, vel)
+
     def force(self, choice: Choice) -> np.ndarray:
         """The force [3] N of a choice's action."""
         return self.actor_role.force(choice)
@@ -89,15 +95,43 @@ class Agent:
         return StepInfo(choice, loss, reward, float(info.pos_err[0]), float(info.vel_err[0]), new,
                         self.coverage.action_coverage(), pl, dl)
 
+    def observe_many(self, choices, before_pos, before_vel, after_pos, after_vel, reset) -> list[StepInfo]:
+        """The E transitions of a round of parallel environments (states [E, N, 3], reset [E]; E = 1 is
+        observe): their losses in one predictor pass, all before any training on them (each measures how
+        surprising its push was); rewards through the one motivator in environment order, as the
+        transitions would arrive one by one; store all E; train as config.parallel_updates says:
+        'per_transition' trains after each one is stored (E times a round, what E single observes would
+        do), 'per_round' once after all E are stored, with the E newest in every batch."""
+        e = len(choices)
+        focus, relation, action = (np.array([c[k] for c in choices], np.int64) for k in range(3))  # [E] each
+        forces = self.actions[action]  # [E, 3] N
+        info = self.predictor_role.evaluate(before_pos, before_vel, after_pos, after_vel, focus, relation, forces)
+        rewards = [float(self.motivator.reward(float(loss))) for loss in info.loss]  # info.loss: [E]
+        per_round = self.config.parallel_updates == "per_round"
+        out = []
+        for k in range(e):
+            sample = (before_pos[k], before_vel[k], after_pos[k], after_vel[k], focus[k], relation[k], forces[k])
+            tidx = self.predictor_role.store(*sample)
+            new = self.actor_role.store(choices[k], before_pos[k], before_vel[k], rewards[k], after_pos[k],
+                                        after_vel[k], bool(reset[k]), tidx)
+            pl, dl = (float("nan"), float("nan")) if per_round else self.train()
+            out.append(StepInfo(choices[k], float(info.loss[k]), rewards[k], float(info.pos_err[k]),
+                                float(info.vel_err[k]), new, self.coverage.action_coverage(), pl, dl, k))
+        if per_round:  # the round's one training, reported with each of its transitions
+            pl, dl = self.train(latest=e)
+            out = [i._replace(predictor_loss=pl, dqn_loss=dl) for i in out]
+        return out
+
     def _refreshed_rewards(self, transitions: np.ndarray) -> np.ndarray:
         # R relabelled by the current predictor: a tried choice's reward falls as it is learned.
         batch = self.prediction_buffer.get(transitions)
         return self.motivator.reward(self.predictor.loss(batch).loss, update=False)
 
-    def train(self) -> tuple[float, float]:
-        """The training steps of one interaction: predictor first (so fresh rewards see it), then DQN."""
-        pl = self.predictor_role.train()
-        dl = self.actor_role.train(self._refreshed_rewards)
+    def train(self, latest: int = 1) -> tuple[float, float]:
+        """The training steps of one interaction (or of one round of E, latest = E, whose batches hold
+        the E newest): predictor first (so fresh rewards see it), then DQN."""
+        pl = self.predictor_role.train(latest)
+        dl = self.actor_role.train(self._refreshed_rewards, latest)
         return pl, dl
 
     # -- persistence --------------------------------------------------------------------
@@ -145,6 +179,36 @@ def run_loop(world, agent: Agent, max_interactions: int, stop_at_full_coverage: 
                              r.reset)
         if callback:
             callback(info)
+        if stop_at_full_coverage and agent.coverage.full:
+            break
+    cov = agent.coverage
+    return RunResult(agent.interactions, cov.full_at, cov.action_coverage(), cov.triple_fraction(),
+                     time.perf_counter() - t0)
+
+
+def run_loop_many(worlds, agent: Agent, max_interactions: int, stop_at_full_coverage: bool = True,
+                  callback: Callable[[StepInfo], None] | None = None) -> RunResult:
+    """Drive E World-like objects (each its own simulator) with one agent, in rounds: one batched
+    choice for the E waiting states (act_many), a push in each world, then observe_many of the E
+    transitions. Coverage is the agent's, counted once over all of them, so `interactions` is the sum
+    over the environments and full_at the count at the transition that completed it. The last round
+    is cut to what max_interactions leaves. With one world it is run_loop: the same choices, losses
+    and full_at for a seed."""
+    worlds = list(worlds)
+    t0 = time.perf_counter()
+    while agent.interactions < max_interactions:
+        active = worlds[: max_interactions - agent.interactions]
+        states = [w.state() for w in active]
+        pos = np.stack([p for p, _ in states])  # [E, N, 3]
+        vel = np.stack([v for _, v in states])  # [E, N, 3]
+        choices = agent.act_many(pos, vel)
+        results = [w.push(c.focus, agent.force(c)) for w, c in zip(active, choices)]
+        infos = agent.observe_many(choices, *(np.stack([getattr(r, f) for r in results]) for f in (
+            "before_position", "before_velocity", "after_position", "after_velocity")),  # [E, N, 3] each
+            np.array([r.reset for r in results]))  # [E]
+        if callback:
+            for info in infos:
+                callback(info)
         if stop_at_full_coverage and agent.coverage.full:
             break
     cov = agent.coverage

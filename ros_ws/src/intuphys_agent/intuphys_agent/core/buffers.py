@@ -6,6 +6,9 @@ the OS maps lazily, so a 2.5e6-transition buffer costs memory only as it fills.
 """
 from __future__ import annotations
 
+import collections
+import itertools
+
 import numpy as np
 
 from .dqn import ActorBatch
@@ -70,17 +73,26 @@ class PredictionBuffer:
                                self.focus[idx].astype(np.int64), self.relation[idx].astype(np.int64),
                                self.force[idx].astype(np.float64))
 
-    def sample_indices(self, batch_size: int, rng: np.random.Generator, include_latest: bool = False) -> np.ndarray:
+    def newest(self, k: int = 1) -> np.ndarray:
+        """Slot indices [k'] of the k newest transitions, newest first (k' = min(k, size))."""
+        return (self.pos - 1 - np.arange(min(int(k), self.size))) % self.capacity
+
+    def sample_indices(self, batch_size: int, rng: np.random.Generator, include_latest: bool = False,
+                       latest: int = 1) -> np.ndarray:
+        """Uniform draw [batch_size]; with include_latest its first entries are the `latest` newest
+        transitions (a round of E parallel environments: latest = E), newest first."""
         if self.size == 0:
             raise ValueError("cannot sample an empty buffer")
         idx = rng.integers(0, self.size, size=batch_size)
         if include_latest:
-            idx[0] = self.latest
+            new = self.newest(min(latest, batch_size))
+            idx[: len(new)] = new
         return idx
 
-    def sample(self, batch_size: int, rng: np.random.Generator, include_latest: bool = False) -> PredictionBatch:
+    def sample(self, batch_size: int, rng: np.random.Generator, include_latest: bool = False,
+               latest: int = 1) -> PredictionBatch:
         """Uniform sample with replacement (paper: uniform sampling)."""
-        return self.get(self.sample_indices(batch_size, rng, include_latest))
+        return self.get(self.sample_indices(batch_size, rng, include_latest, latest))
 
     _ARRAYS = ("before_pos", "before_vel", "after_pos", "after_vel", "focus", "relation", "force")
 
@@ -109,6 +121,8 @@ class ActorBuffer:
     keeps the prediction-buffer index of each experience (for fresh rewards).
     """
 
+    RECENT = 1024  # newest experiences remembered for include_latest (the largest `latest` served)
+
     def __init__(self, capacity: int, num_objects: int, stratified: bool = True):
         n = int(num_objects)
         self.num_objects = n
@@ -128,6 +142,9 @@ class ActorBuffer:
         self.sizes = np.zeros(n, np.int64)
         self.total = 0
         self.last = (-1, -1)  # (object, slot) of the newest experience
+        # (object, slot) of the newest experiences, newest last: include_latest of a round of E
+        # environments puts all E into a batch. Bounded: a round is at most a few hundred.
+        self.recent: collections.deque = collections.deque([], maxlen=self.RECENT)
 
     def __len__(self) -> int:
         return int(self.sizes.sum())
@@ -148,9 +165,19 @@ class ActorBuffer:
         self.sizes[o] = min(self.sizes[o] + 1, self.per_object)
         self.total += 1
         self.last = (o, s)
+        self.recent.append(self.last)
 
-    def sample_slots(self, batch_size: int, rng: np.random.Generator, include_latest: bool = False):
-        """(object [B], slot [B]) of a sample."""
+    def newest(self, k: int = 1) -> list[tuple[int, int]]:
+        """(object, slot) of the k newest experiences still held, newest first."""
+        # Where an object's ring is shorter than its share of the k, an older entry names a slot a newer
+        # one took: that experience comes twice, which only repeats a sample.
+        k = min(int(k), len(self.recent), int(self.sizes.sum()))
+        return list(itertools.islice(reversed(self.recent), k))
+
+    def sample_slots(self, batch_size: int, rng: np.random.Generator, include_latest: bool = False,
+                     latest: int = 1):
+        """(object [B], slot [B]) of a sample; with include_latest its first entries are the `latest`
+        newest experiences (latest = E for a round of E parallel environments), newest first."""
         present = np.flatnonzero(self.sizes)
         if len(present) == 0:
             raise ValueError("cannot sample an empty buffer")
@@ -164,7 +191,8 @@ class ActorBuffer:
             obj = np.searchsorted(np.cumsum(self.sizes), flat, side="right")
         slot = (rng.random(batch_size) * self.sizes[obj]).astype(np.int64)
         if include_latest and self.last[0] >= 0:
-            obj[0], slot[0] = self.last
+            new = self.newest(min(latest, batch_size)) if latest > 1 else [self.last]
+            obj[: len(new)], slot[: len(new)] = zip(*new)  # obj, slot: [B]
         return obj, slot
 
     def get(self, obj, slot) -> ActorBatch:
@@ -174,8 +202,9 @@ class ActorBuffer:
                           self.reward[obj, slot].astype(f), self.next_pos[obj, slot].astype(f),
                           self.next_vel[obj, slot].astype(f), self.reset[obj, slot].copy())
 
-    def sample(self, batch_size: int, rng: np.random.Generator, include_latest: bool = False) -> ActorBatch:
-        return self.get(*self.sample_slots(batch_size, rng, include_latest))
+    def sample(self, batch_size: int, rng: np.random.Generator, include_latest: bool = False,
+               latest: int = 1) -> ActorBatch:
+        return self.get(*self.sample_slots(batch_size, rng, include_latest, latest))
 
     _ARRAYS = ("pos_", "vel_", "next_pos", "next_vel", "relation", "action", "reward", "reset", "transition",
                "head", "sizes")
@@ -185,7 +214,8 @@ class ActorBuffer:
         used = int(self.sizes.max()) if self.sizes.size else 0
         return {k: (getattr(self, k)[:, :used].copy() if getattr(self, k).ndim >= 2 and k not in ("head", "sizes")
                     else getattr(self, k).copy()) for k in self._ARRAYS} | {
-            "total": self.total, "last": self.last, "stratified": self.stratified, "per_object": self.per_object}
+            "total": self.total, "last": self.last, "recent": list(self.recent), "stratified": self.stratified,
+            "per_object": self.per_object}
 
     def load_state_dict(self, state: dict) -> None:
         per_object = int(state.get("per_object", state["relation"].shape[1]))
@@ -201,5 +231,8 @@ class ActorBuffer:
                 target[:, : value.shape[1]] = value
         self.total = int(state["total"])
         self.last = tuple(int(x) for x in state["last"])
+        # Checkpoints from before `recent` hold only the newest experience.
+        recent = state.get("recent", [self.last] if self.last[0] >= 0 else [])
+        self.recent = collections.deque((tuple(int(x) for x in r) for r in recent), maxlen=self.RECENT)
         self.stratified = bool(state["stratified"])
         self.per_object = self.relation.shape[1]

@@ -239,6 +239,7 @@ class BufferConfig(_Config):
 
 SELECTORS = ("agent", "random", "epsilon_greedy", "ucb1", "sweep")
 MODES = ("stationary", "non_stationary")
+PARALLEL_UPDATES = ("per_transition", "per_round")
 
 
 @dataclasses.dataclass
@@ -264,6 +265,8 @@ class AgentConfig(_Config):
     """torch threads for acting (batch 1: 1 is fastest)."""
     ucb_c: float = 1.0
     """Exploration constant c of the UCB1 baseline."""
+    parallel_updates: str = "per_transition"
+    """E environments: 'per_transition' trains E times a round, 'per_round' once, each batch with the E newest."""
     features: FeatureConfig = dataclasses.field(default_factory=FeatureConfig)
     """Feature scaling."""
     predictor: PredictorConfig = dataclasses.field(default_factory=PredictorConfig)
@@ -277,6 +280,7 @@ class AgentConfig(_Config):
 
     CONSTRAINTS = {"action_set": OneOf(tuple(ACTION_SET_NAMES)), "max_force": POSITIVE, "ucb_c": POSITIVE,
                    "mode": OneOf(MODES), "selector": OneOf(SELECTORS), "seed": Range(0, integer=True),
+                   "parallel_updates": OneOf(PARALLEL_UPDATES),
                    "train_threads": COUNT, "act_threads": COUNT}
 
     def validate(self) -> None:

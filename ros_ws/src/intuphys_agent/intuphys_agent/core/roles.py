@@ -124,12 +124,14 @@ class PredictorRole(_Role):
         self.train()
         return info
 
-    def train(self) -> float:
+    def train(self, latest: int = 1) -> float:
+        """`updates_per_step` predictor steps; with include_latest each batch holds the `latest` newest
+        transitions (a round of E parallel environments trained once: latest = E)."""
         pc = self.config.predictor
         set_torch_threads(self.config.train_threads)
         for _ in range(pc.updates_per_step):
             self.last_train_loss = self.predictor.train_step(self.buffer.sample(pc.batch_size, self.rng,
-                                                                                pc.include_latest))
+                                                                                pc.include_latest, latest))
         return self.last_train_loss
 
     def state_dict(self) -> dict:
@@ -194,15 +196,16 @@ class ActorRole(_Role):
         self.train()
         return new
 
-    def train(self, reward_fn=None) -> float:
+    def train(self, reward_fn=None, latest: int = 1) -> float:
         """`updates_per_step` DQN steps; `reward_fn(transition indices) -> R` relabels the sampled
-        rewards (refresh_reward, only where the predictor lives in the same process)."""
+        rewards (refresh_reward, only where the predictor lives in the same process); with
+        include_latest each batch holds the `latest` newest experiences (a round of E: latest = E)."""
         if self.learner is None:
             return self.last_train_loss
         dc = self.learner.config
         set_torch_threads(self.config.train_threads)
         for _ in range(dc.updates_per_step):
-            obj, slot = self.buffer.sample_slots(dc.batch_size, self.rng, dc.include_latest)
+            obj, slot = self.buffer.sample_slots(dc.batch_size, self.rng, dc.include_latest, latest)
             reward = reward_fn(self.buffer.transition[obj, slot]) if reward_fn and dc.refresh_reward else None
             self.last_train_loss = self.learner.train_step(self.buffer.get(obj, slot), reward)
         return self.last_train_loss

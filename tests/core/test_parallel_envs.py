@@ -1,0 +1,147 @@
+"""E parallel environments in the no-ROS loop (issue 14): run_loop_many with one agent.
+
+One environment is today's run_loop exactly; E environments share one coverage, counted once;
+parallel_updates 'per_round' trains once a round with all E newest transitions in every batch.
+"""
+import numpy as np
+import pytest
+
+from intuphys_agent.core import ActorBuffer, Agent, AgentConfig, PredictionBuffer, run_loop, run_loop_many
+
+TINY = {"predictor.hidden": 16, "predictor.relation_dim": 8, "predictor.batch_size": 32,
+        "dqn.hidden": 16, "dqn.relation_dim": 8, "dqn.batch_size": 32,
+        "buffers.prediction_capacity": 1000, "buffers.actor_capacity": 300, "action_set": "9"}
+CAP = 400  # interactions; K = 3 * 2 * 9 = 54 and the tiny agent covers it in about 1.2 K
+
+
+@pytest.fixture(scope="module")
+def worlds():
+    from intuphys_sim.scenes import load_scene
+    from intuphys_sim.world import World, WorldConfig
+    ws = [World(load_scene("three_objects"), WorldConfig(mode="stationary")) for _ in range(3)]
+    yield ws
+    for w in ws:
+        w.close()
+
+
+def make(world, **kw):
+    return Agent(AgentConfig.from_dict({**TINY, **kw}), world.initial_position, world.radii, world.masses)
+
+
+def trace(loop, worlds, agent, cap=CAP):
+    infos = []
+    res = loop(worlds, agent, cap, True, infos.append)
+    return res, infos
+
+
+def fields(info):
+    """A StepInfo as a tuple that compares nan training losses (none yet) as equal."""
+    return tuple("nan" if isinstance(x, float) and np.isnan(x) else x for x in info)
+
+
+@pytest.mark.parametrize("mode", ["per_transition", "per_round"])
+def test_one_environment_is_run_loop_exactly(worlds, mode):
+    ref = make(worlds[0], seed=3)
+    res_a, a = trace(run_loop, worlds[0], ref)
+    agent = make(worlds[0], seed=3, parallel_updates=mode)  # for E = 1 the two modes are one
+    res_b, b = trace(run_loop_many, [worlds[0]], agent)
+    assert res_a.full_at is not None and res_a.full_at == res_b.full_at
+    assert res_a.interactions == res_b.interactions and res_a.coverage == res_b.coverage
+    assert [fields(i) for i in a] == [fields(i) for i in b]  # same choices, losses, rewards, training losses
+    for p, q in zip(list(ref.predictor.net.parameters()) + list(ref.learner.net.parameters()),
+                    list(agent.predictor.net.parameters()) + list(agent.learner.net.parameters())):
+        assert bool((p == q).all())
+    assert ref.rng.random() == agent.rng.random()  # the same random stream consumed
+
+
+@pytest.mark.parametrize("mode", ["per_transition", "per_round"])
+def test_two_environments_reach_full_coverage_counted_once(worlds, mode):
+    agent = make(worlds[0], seed=1, parallel_updates=mode)
+    res, infos = trace(run_loop_many, worlds[:2], agent)
+    cov = agent.coverage
+    assert res.full_at is not None and cov.K <= res.full_at <= res.interactions
+    per_env = [sum(i.env == e for i in infos) for e in (0, 1)]
+    assert per_env[0] == per_env[1] > 0  # both environments pushed, one each a round
+    # One coverage over both: every interaction of either environment counted exactly once.
+    assert res.interactions == agent.interactions == sum(per_env) == len(infos)
+    assert cov.interactions == int(cov.counts.sum()) == res.interactions
+    assert agent.prediction_buffer.total == agent.actor_buffer.total == res.interactions
+    assert res.interactions - res.full_at < 2  # stopped at the end of the round that completed it
+    # A round's two choices are distinct (one state, so a greedy pair would repeat itself).
+    rounds = [(infos[k].choice, infos[k + 1].choice) for k in range(0, len(infos) - 1, 2)]
+    assert all(x != y for x, y in rounds)
+
+
+def spy(obj, name, calls):
+    f = getattr(obj, name)
+
+    def wrapped(*args, **kw):
+        out = f(*args, **kw)
+        calls.append(out)
+        return out
+    setattr(obj, name, wrapped)
+
+
+@pytest.mark.parametrize("mode", ["per_round", "per_transition"])
+def test_training_per_round_or_per_transition(worlds, mode):
+    e = 3
+    agent = make(worlds[0], seed=2, parallel_updates=mode)
+    pred_idx, act_slots = [], []
+    spy(agent.prediction_buffer, "sample_indices", pred_idx)
+    spy(agent.actor_buffer, "sample_slots", act_slots)
+    updates = [(agent.predictor.updates, agent.learner.updates)]
+    for _ in range(3):  # three rounds
+        run_loop_many(worlds[:e], agent, agent.interactions + e, False)
+        updates.append((agent.predictor.updates, agent.learner.updates))
+        newest = agent.prediction_buffer.newest(e)  # the round's three transitions
+        newest_exp = agent.actor_buffer.newest(e)
+        rounds = 1 if mode == "per_round" else e
+        steps = rounds * agent.config.predictor.updates_per_step
+        assert len(pred_idx) == steps and len(act_slots) == rounds * agent.config.dqn.updates_per_step
+        if mode == "per_round":  # every batch holds all E newest
+            assert all(set(newest) <= set(idx.tolist()) for idx in pred_idx)
+            assert all(set(newest_exp) <= set(zip(o.tolist(), s.tolist())) for o, s in act_slots)
+        else:  # each transition trained on as it arrives, its batches holding it (the newest then)
+            per = agent.config.dqn.updates_per_step
+            for k, idx in enumerate(pred_idx):
+                assert idx[0] == newest[e - 1 - k]
+            for k, (o, s) in enumerate(act_slots):
+                assert (o[0], s[0]) == newest_exp[e - 1 - k // per]
+        pred_idx.clear()
+        act_slots.clear()
+    d = np.diff(np.array(updates), axis=0)  # [rounds, 2] steps per round
+    rounds = 1 if mode == "per_round" else e
+    assert (d == [rounds * agent.config.predictor.updates_per_step, rounds * agent.config.dqn.updates_per_step]).all()
+
+
+def test_latest_k_sampling_of_both_buffers():
+    rng = np.random.default_rng(0)
+    pb = PredictionBuffer(5, 2)
+    z = np.zeros((2, 3))
+    for _ in range(7):  # wraps: the newest three sit in slots 1, 0, 4
+        pb.add(z, z, z, z, 0, 1, np.zeros(3))
+    assert pb.newest(3).tolist() == [1, 0, 4]
+    assert pb.sample_indices(8, rng, True, latest=3)[:3].tolist() == [1, 0, 4]
+    assert pb.sample_indices(8, rng, False, latest=3).shape == (8,)  # without include_latest: uniform
+    assert pb.sample_indices(2, rng, True, latest=3).tolist() == [1, 0]  # never more than the batch
+    ab = ActorBuffer(30, 3)
+    z = np.zeros((3, 3))
+    for k in range(5):
+        ab.add(z, z, k % 3, (k + 1) % 3, k, 0.5, z, z, False)
+    obj, slot = ab.sample_slots(12, rng, True, latest=4)
+    assert list(zip(obj[:4].tolist(), slot[:4].tolist())) == [(1, 1), (0, 1), (2, 0), (1, 0)]
+    obj1, slot1 = ab.sample_slots(12, rng, True)
+    assert (obj1[0], slot1[0]) == ab.last == (1, 1)  # latest = 1: today's include_latest
+    state = ab.state_dict()
+    del state["recent"]  # a checkpoint from before `recent`: only the newest experience
+    fresh = ActorBuffer(30, 3)
+    fresh.load_state_dict(state)
+    assert fresh.newest(4) == [(1, 1)]
+
+
+def test_bad_parallel_updates_value_names_the_accepted_ones():
+    with pytest.raises(ValueError) as err:
+        AgentConfig.from_dict({"parallel_updates": "per_batch"})
+    msg = str(err.value)
+    assert "parallel_updates" in msg and "'per_transition'" in msg and "'per_round'" in msg and "per_batch" in msg
+    assert AgentConfig().parallel_updates == "per_transition"
