@@ -3,6 +3,10 @@
 One environment is today's run_loop exactly; E environments share one coverage, counted once;
 parallel_updates 'per_round' trains once a round with all E newest transitions in every batch.
 """
+import json
+import pathlib
+import sys
+
 import numpy as np
 import pytest
 
@@ -39,10 +43,16 @@ def fields(info):
     return tuple("nan" if isinstance(x, float) and np.isnan(x) else x for x in info)
 
 
-@pytest.mark.parametrize("mode", ["per_transition", "per_round"])
-def test_one_environment_is_run_loop_exactly(worlds, mode):
+@pytest.fixture(scope="module")
+def reference(worlds):
+    """Today's run_loop with one world, run once for both modes' comparisons."""
     ref = make(worlds[0], seed=3)
-    res_a, a = trace(run_loop, worlds[0], ref)
+    return ref, *trace(run_loop, worlds[0], ref), ref.rng.random()
+
+
+@pytest.mark.parametrize("mode", ["per_transition", "per_round"])
+def test_one_environment_is_run_loop_exactly(worlds, reference, mode):
+    ref, res_a, a, next_random = reference
     agent = make(worlds[0], seed=3, parallel_updates=mode)  # for E = 1 the two modes are one
     res_b, b = trace(run_loop_many, [worlds[0]], agent)
     assert res_a.full_at is not None and res_a.full_at == res_b.full_at
@@ -51,7 +61,7 @@ def test_one_environment_is_run_loop_exactly(worlds, mode):
     for p, q in zip(list(ref.predictor.net.parameters()) + list(ref.learner.net.parameters()),
                     list(agent.predictor.net.parameters()) + list(agent.learner.net.parameters())):
         assert bool((p == q).all())
-    assert ref.rng.random() == agent.rng.random()  # the same random stream consumed
+    assert next_random == agent.rng.random()  # the same random stream consumed
 
 
 @pytest.mark.parametrize("mode", ["per_transition", "per_round"])
@@ -86,6 +96,7 @@ def spy(obj, name, calls):
 def test_training_per_round_or_per_transition(worlds, mode):
     e = 3
     agent = make(worlds[0], seed=2, parallel_updates=mode)
+    run_loop_many(worlds[:e], agent, 30, False)  # ten rounds first: the newest are not all a batch can draw
     pred_idx, act_slots = [], []
     spy(agent.prediction_buffer, "sample_indices", pred_idx)
     spy(agent.actor_buffer, "sample_slots", act_slots)
@@ -98,9 +109,9 @@ def test_training_per_round_or_per_transition(worlds, mode):
         rounds = 1 if mode == "per_round" else e
         steps = rounds * agent.config.predictor.updates_per_step
         assert len(pred_idx) == steps and len(act_slots) == rounds * agent.config.dqn.updates_per_step
-        if mode == "per_round":  # every batch holds all E newest
-            assert all(set(newest) <= set(idx.tolist()) for idx in pred_idx)
-            assert all(set(newest_exp) <= set(zip(o.tolist(), s.tolist())) for o, s in act_slots)
+        if mode == "per_round":  # every batch opens with all E newest, newest first
+            assert all(idx[:e].tolist() == newest.tolist() for idx in pred_idx)
+            assert all(list(zip(o[:e].tolist(), s[:e].tolist())) == newest_exp for o, s in act_slots)
         else:  # each transition trained on as it arrives, its batches holding it (the newest then)
             per = agent.config.dqn.updates_per_step
             for k, idx in enumerate(pred_idx):
@@ -145,3 +156,15 @@ def test_bad_parallel_updates_value_names_the_accepted_ones():
     msg = str(err.value)
     assert "parallel_updates" in msg and "'per_transition'" in msg and "'per_round'" in msg and "per_batch" in msg
     assert AgentConfig().parallel_updates == "per_transition"
+
+
+def test_bench_envs_tiny_runs_and_writes_its_json(tmp_path):
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "benchmarks"))
+    import bench_envs
+
+    out = tmp_path / "envs.json"
+    assert bench_envs.main(["--tiny", "--json", str(out)]) == 0
+    r = json.loads(out.read_text())
+    assert r["benchmark"] == "bench_envs" and r["setting"] == "tiny" and r["machine"]
+    assert {(x["envs"], x["mode"]) for x in r["rows"]} == {(e, m) for e in (1, 2) for m in bench_envs.MODES}
+    assert all(run["interactions"] > 0 and run["interactions_per_s"] > 0 for run in r["runs"])

@@ -1,0 +1,218 @@
+#!/usr/bin/env python3
+"""E parallel environments in the no-ROS loop (issue 14): interactions per second and interactions to
+full coverage over K, for E = 1, 2, 4, 8 and both AgentConfig.parallel_updates values, side by side.
+
+    python benchmarks/bench_envs.py            # the full setting (docs/bench/envs.json; ~half an hour)
+    python benchmarks/bench_envs.py --quick    # a few minutes: fewer seeds, short 8-object runs
+    python benchmarks/bench_envs.py --tiny --json /tmp/envs.json   # seconds: the script runs
+
+One process, one torch thread, the runs one after another and interleaved (for each seed every
+variant in turn), so a slow spell of the shared machine falls on all of them. Each run is
+core.agent.run_loop_many: E pybullet Worlds, one Agent. 3 objects / 27 actions run to full coverage
+for every variant; 8 objects / 75 actions (about 6000 interactions at E = 1) run to full coverage
+only for the variants in --coverage8 and are capped at --cap8 interactions otherwise. Throughput is
+also read at --cap8 interactions in every 8-object run (the steps grow dearer as more distinct
+pushes enter the batch, so only equal spans compare). For E = 1 the two parallel_updates values are
+one (tests/core/test_parallel_envs.py), so the 8-object E = 1 run is done once and stands for both.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+import statistics
+import sys
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+for _pkg in ("intuphys_sim", "intuphys_agent"):
+    sys.path.insert(0, str(ROOT / "ros_ws" / "src" / _pkg))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from common import machine, write_json  # noqa: E402
+
+MODES = ("per_transition", "per_round")
+TINY = {"predictor.hidden": 16, "predictor.relation_dim": 8, "predictor.batch_size": 32,
+        "dqn.hidden": 16, "dqn.relation_dim": 8, "dqn.batch_size": 32,
+        "buffers.prediction_capacity": 1000, "buffers.actor_capacity": 300}
+
+
+def one(job: dict) -> dict:
+    """One run: E worlds, one agent, until full coverage or the cap; times read at `mark` interactions."""
+    import torch
+
+    from intuphys_agent.core import Agent, AgentConfig, run_loop_many
+    from intuphys_sim.scenes import load_scene
+    from intuphys_sim.world import World, WorldConfig
+
+    torch.set_num_threads(1)
+    data = {"scene": job["scene"], "action_set": job["actions"], "seed": job["seed"],
+            "parallel_updates": job["mode"], "buffers.prediction_capacity": 200_000, **job.get("overrides", {})}
+    cfg = AgentConfig.from_dict(data)
+    worlds = [World(load_scene(job["scene"]), WorldConfig(mode="stationary", max_force=cfg.max_force))
+              for _ in range(job["envs"])]
+    agent = Agent(cfg, worlds[0].initial_position, worlds[0].radii, worlds[0].masses)
+    mark, at_mark = job["mark"], [None]
+    load0 = os.getloadavg()[0]
+    t0 = time.perf_counter()
+
+    def watch(info):
+        if at_mark[0] is None and agent.interactions >= mark:
+            at_mark[0] = time.perf_counter() - t0
+
+    res = run_loop_many(worlds, agent, job["cap"], True, watch)
+    seconds = time.perf_counter() - t0
+    for w in worlds:
+        w.close()
+    k = agent.coverage.K
+    out = {**{key: job[key] for key in ("scene", "actions", "envs", "mode", "seed", "cap", "to_full")},
+           "K": k, "full_at": res.full_at, "ratio_to_K": None if res.full_at is None else res.full_at / k,
+           "interactions": res.interactions, "coverage": res.coverage, "seconds": seconds,
+           "interactions_per_s": res.interactions / seconds, "mark": mark,
+           "interactions_per_s_at_mark": None if at_mark[0] is None else mark / at_mark[0],
+           "predictor_updates": agent.predictor.updates, "dqn_updates": agent.learner.updates,
+           "loadavg_1min": [load0, os.getloadavg()[0]]}
+    full = "-" if res.full_at is None else f"{res.full_at} ({res.full_at / k:.2f} K)"
+    print(f"  {job['scene']} |A|={job['actions']} E={job['envs']} {job['mode']:14s} seed {job['seed']}: "
+          f"{res.interactions} interactions in {seconds:.1f} s ({out['interactions_per_s']:.1f}/s), full at {full}",
+          flush=True)
+    return out
+
+
+def jobs_of(args) -> list[dict]:
+    envs = [int(e) for e in args.envs.split(",")]
+    out = []
+    three = {"scene": "three_objects", "actions": args.actions3}
+    for seed in (int(s) for s in args.seeds3.split(",")):  # every variant of a seed before the next seed
+        for e in envs:
+            for mode in MODES:
+                out.append({**three, "envs": e, "mode": mode, "seed": seed, "cap": args.cap3, "mark": args.cap3,
+                            "to_full": True})
+    if args.skip8:
+        return out
+    cov8 = {(int(e), m) for e in args.coverage8.split(",") if e for m in (("per_transition",) if int(e) == 1
+                                                                         else ("per_round",))}
+    eight = {"scene": "eight_objects", "actions": "75"}
+    for seed in (int(s) for s in args.seeds8.split(",")):
+        for e in envs:
+            for mode in (MODES[:1] if e == 1 else MODES):
+                covered = (e, mode) in cov8
+                out.append({**eight, "envs": e, "mode": mode, "seed": seed, "mark": args.cap8,
+                            "cap": args.cap_full8 if covered else args.cap8, "to_full": covered})
+    return out
+
+
+def stats(values):
+    v = sorted(x for x in values if x is not None)
+    return None if not v else {"median": statistics.median(v), "min": v[0], "max": v[-1], "n": len(v)}
+
+
+def aggregate(runs: list[dict]) -> list[dict]:
+    """One row per (scene, actions, E, mode): throughput and full coverage / K, and each over E = 1."""
+    rows = []
+    keys = sorted({(r["scene"], r["actions"], r["envs"], r["mode"]) for r in runs},
+                  key=lambda k: (k[0] != "three_objects", k[1], k[2], MODES.index(k[3])))
+    for scene, actions, e, mode in keys:
+        rs = [r for r in runs if (r["scene"], r["actions"], r["envs"], r["mode"]) == (scene, actions, e, mode)]
+        base = [r for r in runs if (r["scene"], r["actions"], r["envs"]) == (scene, actions, 1)]
+        full = [r["ratio_to_K"] for r in rs]
+        thr = [r["interactions_per_s_at_mark"] or r["interactions_per_s"] for r in rs]
+        thr1 = [r["interactions_per_s_at_mark"] or r["interactions_per_s"] for r in base]
+        k1 = [r["ratio_to_K"] for r in base if r["ratio_to_K"] is not None]
+        row = {"scene": scene, "actions": actions, "envs": e, "mode": mode, "runs": len(rs),
+               "interactions_per_s": stats(thr), "full_over_K": stats(full),
+               "full_reached": sum(x is not None for x in full), "full_runs": sum(r["to_full"] for r in rs),
+               "speedup_over_E1": statistics.median(thr) / statistics.median(thr1) if thr1 else None,
+               "full_over_K_vs_E1": (statistics.median([x for x in full if x is not None]) / statistics.median(k1)
+                                     if k1 and any(x is not None for x in full) else None)}
+        rows.append(row)
+    return rows
+
+
+def targets(rows: list[dict]) -> dict:
+    """Issue 14's targets, measured: each with the figure it rests on (None where not measured)."""
+    def row(scene, e, mode):
+        return next((r for r in rows if r["scene"] == scene and r["envs"] == e and r["mode"] == mode), None)
+    out = {}
+    best8 = max((r for r in rows if r["scene"] == "eight_objects"),
+                key=lambda r: r["interactions_per_s"]["median"], default=None)
+    if best8:
+        out["eight_75_at_least_83_per_s"] = {"best": f"E={best8['envs']} {best8['mode']}",
+                                             "interactions_per_s": best8["interactions_per_s"]["median"],
+                                             "met": best8["interactions_per_s"]["median"] >= 83}
+    for mode in MODES:
+        for scene in ("three_objects", "eight_objects"):
+            r = row(scene, 4, mode)
+            if r and r["speedup_over_E1"] is not None:
+                out[f"E4_3x_{scene}_{mode}"] = {"speedup": r["speedup_over_E1"], "met": r["speedup_over_E1"] >= 3}
+            for e in (2, 4, 8):
+                r = row(scene, e, mode)
+                if r and r["full_over_K_vs_E1"] is not None:
+                    out[f"coverage_within_10pct_{scene}_E{e}_{mode}"] = {
+                        "full_over_K_vs_E1": r["full_over_K_vs_E1"], "met": r["full_over_K_vs_E1"] <= 1.10}
+    return out
+
+
+def table(rows: list[dict]) -> str:
+    def s(st, digits=1):
+        return "-" if st is None else f"{st['median']:.{digits}f} ({st['min']:.{digits}f}..{st['max']:.{digits}f})"
+    lines = [f"{'scene':14s} {'|A|':>3s} {'E':>2s} {'parallel_updates':16s} {'runs':>4s} "
+             f"{'interactions/s':>22s} {'x E=1':>6s} {'full coverage / K':>22s} {'x E=1':>6s}"]
+    for r in rows:
+        sp = "-" if r["speedup_over_E1"] is None else f"{r['speedup_over_E1']:.2f}"
+        kv = "-" if r["full_over_K_vs_E1"] is None else f"{r['full_over_K_vs_E1']:.2f}"
+        full = s(r["full_over_K"], 2) + (f" {r['full_reached']}/{r['full_runs']}" if r["full_runs"] else "")
+        lines.append(f"{r['scene']:14s} {r['actions']:>3s} {r['envs']:2d} {r['mode']:16s} {r['runs']:4d} "
+                     f"{s(r['interactions_per_s']):>22s} {sp:>6s} {full if r['full_runs'] else '-':>22s} {kv:>6s}")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--envs", default="1,2,4,8")
+    ap.add_argument("--seeds3", default="0,1,2", help="seeds of the 3-object runs")
+    ap.add_argument("--actions3", default="27")
+    ap.add_argument("--cap3", type=int, default=1620, help="interaction cap of a 3-object run (10 K)")
+    ap.add_argument("--seeds8", default="0", help="seeds of the 8-object / 75-action runs")
+    ap.add_argument("--cap8", type=int, default=1500, help="8-object runs not in --coverage8 stop here")
+    ap.add_argument("--coverage8", default="1,4,8",
+                    help="E values whose 8-object run goes to full coverage (per_round; E = 1: the one mode)")
+    ap.add_argument("--cap-full8", type=int, default=16_800, help="cap of an 8-object coverage run (4 K)")
+    ap.add_argument("--skip8", action="store_true", help="3-object runs only")
+    ap.add_argument("--quick", action="store_true", help="a few minutes: 2 seeds, 8 objects capped at 300")
+    ap.add_argument("--tiny", action="store_true", help="seconds: tiny networks, 9 actions, E = 1, 2")
+    ap.add_argument("--json", default=str(ROOT / "docs" / "bench" / "envs.json"), help="'' for none")
+    args = ap.parse_args(argv)
+    overrides = {}
+    if args.quick:
+        args.seeds3, args.cap8, args.coverage8 = "0,1", 300, ""
+    if args.tiny:
+        args.envs, args.seeds3, args.actions3, args.cap3, args.skip8 = "1,2", "0", "9", 60, True
+        overrides = TINY
+    jobs = jobs_of(args)
+    for j in jobs:
+        j["overrides"] = overrides
+    print(f"machine: {machine()}; {len(jobs)} runs, one torch thread, one after another", flush=True)
+    # A short run first, not recorded: the first forward and backward passes of a process pay torch's
+    # one-time set-up, which would otherwise fall on whichever variant runs first.
+    if not args.tiny:
+        one({**jobs[0], "envs": 1, "cap": 20, "mark": 20, "to_full": False})
+    t0 = time.perf_counter()
+    runs = [one(j) for j in jobs]
+    rows = aggregate(runs)
+    print(f"\n{time.perf_counter() - t0:.0f} s. Median (min..max) over seeds; x E=1: ratio of medians. "
+          "8-object throughput over the first --cap8 interactions.")
+    print(table(rows))
+    tg = targets(rows)
+    for name, t in tg.items():
+        print(f"  target {name}: {'met' if t['met'] else 'NOT met'} "
+              f"({', '.join(f'{k} {v:.2f}' if isinstance(v, float) else f'{k} {v}' for k, v in t.items() if k != 'met')})")
+    if args.json:
+        write_json(args.json, "bench_envs", args, {"setting": "tiny" if args.tiny else "quick" if args.quick else "full",
+                                                   "rows": rows, "targets": tg, "runs": runs,
+                                                   "seconds": time.perf_counter() - t0})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
