@@ -198,7 +198,12 @@ def main(argv=None) -> int:
     if not args.tiny:
         one({**jobs[0], "envs": 1, "cap": 20, "mark": 20, "to_full": False})
     t0 = time.perf_counter()
-    runs = [one(j) for j in jobs]
+    runs = []
+    for j in jobs:
+        runs.append(one(j))
+        if args.json and len(runs) < len(jobs):  # what is done so far, should the machine's time run out
+            write_json(args.json, "bench_envs", args, {"setting": "partial", "runs": runs, "of": len(jobs),
+                                                       "rows": aggregate(runs)})
     rows = aggregate(runs)
     print(f"\n{time.perf_counter() - t0:.0f} s. Median (min..max) over seeds; x E=1: ratio of medians. "
           "8-object throughput over the first --cap8 interactions.")
