@@ -56,9 +56,13 @@ def one(job: dict) -> dict:
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
 
+    every, points = max(1, job["cap"] // 40), []  # (interactions, seconds): rates over any span of the run
+
     def watch(info):
         if at_mark[0] is None and agent.interactions >= mark:
             at_mark[0] = time.perf_counter() - t0
+        if agent.interactions % every == 0:
+            points.append((agent.interactions, time.perf_counter() - t0))
 
     res = run_loop_many(worlds, agent, job["cap"], True, watch)
     seconds = time.perf_counter() - t0
@@ -70,6 +74,8 @@ def one(job: dict) -> dict:
            "interactions": res.interactions, "coverage": res.coverage, "seconds": seconds,
            "interactions_per_s": res.interactions / seconds, "mark": mark,
            "interactions_per_s_at_mark": None if at_mark[0] is None else mark / at_mark[0],
+           "interactions_per_s_second_half": second_half_rate(points + [(res.interactions, seconds)]),
+           "points": points,
            "predictor_updates": agent.predictor.updates, "dqn_updates": agent.learner.updates,
            "loadavg_1min": [load0, os.getloadavg()[0]]}
     full = "-" if res.full_at is None else f"{res.full_at} ({res.full_at / k:.2f} K)"
@@ -77,6 +83,14 @@ def one(job: dict) -> dict:
           f"{res.interactions} interactions in {seconds:.1f} s ({out['interactions_per_s']:.1f}/s), full at {full}",
           flush=True)
     return out
+
+
+def second_half_rate(points) -> float | None:
+    """Interactions/s from the first point at or past half the run to its end: the steps grow dearer
+    as distinct pushes fill the batches, so a run's later rate is the one a longer run would keep."""
+    n_end, t_end = points[-1]
+    half = next(((n, t) for n, t in points if n >= n_end / 2), None)
+    return None if half is None or t_end <= half[1] else (n_end - half[0]) / (t_end - half[1])
 
 
 def jobs_of(args) -> list[dict]:
@@ -121,6 +135,8 @@ def aggregate(runs: list[dict]) -> list[dict]:
         k1 = [r["ratio_to_K"] for r in base if r["ratio_to_K"] is not None]
         row = {"scene": scene, "actions": actions, "envs": e, "mode": mode, "runs": len(rs),
                "interactions_per_s": stats(thr), "full_over_K": stats(full),
+               "interactions_per_s_second_half": stats([r["interactions_per_s_second_half"] for r in rs
+                                                        if r["to_full"]]),
                "full_reached": sum(x is not None for x in full), "full_runs": sum(r["to_full"] for r in rs),
                "speedup_over_E1": statistics.median(thr) / statistics.median(thr1) if thr1 else None,
                "full_over_K_vs_E1": (statistics.median([x for x in full if x is not None]) / statistics.median(k1)
@@ -134,12 +150,13 @@ def targets(rows: list[dict]) -> dict:
     def row(scene, e, mode):
         return next((r for r in rows if r["scene"] == scene and r["envs"] == e and r["mode"] == mode), None)
     out = {}
-    best8 = max((r for r in rows if r["scene"] == "eight_objects"),
-                key=lambda r: r["interactions_per_s"]["median"], default=None)
-    if best8:
-        out["eight_75_at_least_83_per_s"] = {"best": f"E={best8['envs']} {best8['mode']}",
-                                             "interactions_per_s": best8["interactions_per_s"]["median"],
-                                             "met": best8["interactions_per_s"]["median"] >= 83}
+    for r in rows:  # a 75,000-interaction run in 15 min; the later half of a coverage run is what it would keep
+        if r["scene"] == "eight_objects" and (r["envs"] == 1 or r["mode"] == "per_round"):
+            late = r["interactions_per_s_second_half"]
+            rate = late["median"] if late else r["interactions_per_s"]["median"]
+            out[f"eight_75_at_least_83_per_s_E{r['envs']}_{r['mode']}"] = {
+                "interactions_per_s": rate, "over": "second half of a coverage run" if late else
+                "the first --cap8 interactions", "minutes_for_75000": 75_000 / rate / 60, "met": rate >= 83}
     for mode in MODES:
         for scene in ("three_objects", "eight_objects"):
             r = row(scene, 4, mode)
