@@ -352,10 +352,61 @@ def block_transfer() -> str:
     return bench_transfer.compact(load(rel)).rstrip() + "\n\n" + source(rel)
 
 
+NUMBER = {"three": 3, "six": 6, "eight": 8}
+
+
+def block_envs() -> str:
+    rel = "docs/bench/envs.json"
+    d = load(rel)
+
+    def span(st, digits=1):
+        return "-" if st is None else f"{fmt(st['median'], digits)} ({fmt(st['min'], digits)}..{fmt(st['max'], digits)})"
+    label = {"three_objects": "3 objects", "eight_objects": "8 objects"}
+    rows = []
+    for r in d["rows"]:
+        full = "-" if not r["full_runs"] else f"{span(r['full_over_K'], 2)}, {r['full_reached']}/{r['full_runs']}"
+        rows.append([label.get(r["scene"], r["scene"]), r["actions"], str(r["envs"]), r["mode"], str(r["runs"]),
+                     span(r["interactions_per_s"]), fmt(r["speedup_over_E1"], 2),
+                     span(r["interactions_per_s_second_half"]), full, fmt(r["full_over_K_vs_E1"], 2)])
+    tg = d["targets"]
+    eight = [(k, t) for k, t in tg.items() if k.startswith("eight_75")]
+    three_x = [(k, t) for k, t in tg.items() if k.startswith("E4_3x")]
+    cov = [(k, t) for k, t in tg.items() if k.startswith("coverage_within")]
+
+    def verdict(t):
+        return "met" if t["met"] else "not met"
+    lines = [f"`benchmarks/bench_envs.py` ({d['setting']} setting; {d['machine']}, {d['date'][:16].replace('T', ' ')}; "
+             f"one process, one torch thread, the variants interleaved per seed, the 2 vCPUs shared with other "
+             f"work; seeds {d['args']['seeds3']} on 3 objects, {d['args']['seeds8']} on 8 objects; 8-object runs "
+             f"capped at {d['args']['cap8']} interactions except E = {d['args']['coverage8']}, which ran to full "
+             "coverage). Interactions/s: median (min..max) over seeds, on 8 objects over the first "
+             f"{d['args']['cap8']} interactions; x E = 1: ratio of the medians; full coverage / K: N of M runs "
+             f"reached it. The whole benchmark took {fmt(d['seconds'] / 60, 1)} min.", "",
+             rp.markdown_table(["scene", "|A|", "E", "parallel_updates", "runs", "interactions/s", "x E = 1",
+                                "interactions/s, 2nd half of a coverage run", "full coverage / K", "x E = 1"], rows),
+             "", "Issue 14's targets, from these figures:", ""]
+    for k, t in eight:
+        e, mode = k.split("_per_s_E", 1)[1].split("_", 1)
+        lines.append(f"- 8 objects / 75 actions, E = {e}" + (f", {mode}" if e != "1" else "") + ": "
+                     f"{fmt(t['interactions_per_s'], 1)} interactions/s over "
+                     f"{t['over'].replace('--cap8', str(d['args']['cap8']))}, a 75,000-interaction run "
+                     f"in {fmt(t['minutes_for_75000'], 1)} min (target: 15): {verdict(t)}")
+    for k, t in three_x:
+        scene, mode = k[len("E4_3x_"):].split("_objects_")
+        lines.append(f"- E = 4 over E = 1, {NUMBER[scene]} objects, {mode}: {fmt(t['speedup'], 2)}x (target: 3x): {verdict(t)}")
+    for k, t in cov:
+        rest = k[len("coverage_within_10pct_"):]
+        scene, rest = rest.split("_objects_")
+        e, mode = rest.split("_", 1)
+        lines.append(f"- full coverage / K over E = 1's, {NUMBER[scene]} objects, E = {e[1:]}, {mode}: "
+                     f"{fmt(t['full_over_K_vs_E1'], 2)} (target: at most 1.10): {verdict(t)}")
+    return "\n".join(lines) + "\n\n" + source(rel)
+
+
 BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1": block_table1,
           "ablations": block_ablations, "machines": block_machines, "prediction": block_prediction, "ns_target": block_ns_target,
           "offline": block_offline, "transfer": block_transfer, "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
-          "flood": block_flood}
+          "flood": block_flood, "envs": block_envs}
 PATTERN = re.compile(r"(<!-- generated:(\w+) -->\n)(.*?)(<!-- /generated:\2 -->)", re.S)
 
 
