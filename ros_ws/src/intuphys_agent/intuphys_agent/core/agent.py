@@ -1,5 +1,6 @@
 """The closed loop, composed from the parts: observe -> select -> (world push) -> loss -> reward ->
-store -> train. The ROS nodes call the same parts (see the README), the no-ROS loop calls `Agent`."""
+store -> train. The ROS nodes call the same parts (see the README), the no-ROS loop calls `Agent`:
+`run_loop` with one World, `run_loop_many` with E of them (one batched choice and one loss pass a round)."""
 from __future__ import annotations
 
 import random
