@@ -28,6 +28,9 @@ REPORT = "reports/2026-12-15b"  # the latest full reproduction: the README's Tab
 fmt = rp.fmt
 
 
+SCENE_N = {"three_objects": 3, "six_objects": 6, "eight_objects": 8}
+
+
 def load(rel: str) -> dict:
     return json.loads((ROOT / rel).read_text())
 
@@ -232,6 +235,26 @@ def block_ns_target() -> str:
             f"seeds {d['args']['seeds']}): " + "; ".join(parts) + ".\n\n" + source(rel))
 
 
+def block_default_prior() -> str:
+    rel = "docs/bench/default_prior.json"
+    d = load(rel)
+    sets = ", ".join(f"`{k}: {v}`" for k, v in d["overrides"].items())
+    rows = []
+    for r in d["rows"]:
+        ratio = f"{r['ratio']:.3f}" if r["ratio"] is not None else "-"
+        rows.append([f"{SCENE_N[r['scene']]} / {r['actions']}", ", ".join(str(x) for x in r["baseline"]),
+                     fmt(r["baseline_mean"]), ", ".join("-" if x is None else str(x) for x in r["candidate"]),
+                     fmt(r["candidate_mean"]) if r["candidate_mean"] is not None else "-", ratio])
+    rerun = "; ".join(f"{SCENE_N[x['scene']]} / {x['actions']} seed {x['seed']}: {x['full_at']} (report {x['report']})"
+                      for x in d["baseline_rerun"])
+    return (f"`benchmarks/bench_default.py` ({d['machine']}, {d['date'][:10]}, commit {d['commit']}, "
+            f"{d['wall_s'] / 60:.0f} min): our agent's Table 1 runs (cap 75000) with {sets}, beside "
+            f"`{d['baseline_report']}`'s runs of the same seeds; interactions to full coverage per seed:\n\n"
+            + rp.markdown_table(["objects / actions", "report, per seed", "report, mean", "with the change, per seed",
+                                 "with the change, mean", "ratio of means"], rows)
+            + f"\n\nThe report's runs rerun here give the report's counts: {rerun}.\n\n" + source(rel))
+
+
 def block_world() -> str:
     rel = "docs/bench/world.json"
     d = load(rel)
@@ -414,7 +437,7 @@ def block_envs() -> str:
 
 BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1": block_table1,
           "ablations": block_ablations, "machines": block_machines, "prediction": block_prediction, "ns_target": block_ns_target,
-          "offline": block_offline, "transfer": block_transfer, "transfer_levers": block_transfer_levers, "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
+          "offline": block_offline, "transfer": block_transfer, "default_prior": block_default_prior, "transfer_levers": block_transfer_levers, "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
           "flood": block_flood, "envs": block_envs}
 PATTERN = re.compile(r"(<!-- generated:(\w+) -->\n)(.*?)(<!-- /generated:\2 -->)", re.S)
 

@@ -1,5 +1,5 @@
-"""Issue 10, part 2: the opt-in predictor options (PredictorConfig.prior, .augment) do what their
-docstrings say, and their defaults leave the predictor as it was."""
+"""Issue 10, part 2: the predictor options (PredictorConfig.prior, .augment) do what their docstrings
+say; prior 'none' and augment 'none' leave the predictor as it was before either existed."""
 import numpy as np
 import pytest
 import torch
@@ -25,9 +25,9 @@ def _batch(s, relation_offset=1):
                     s.forces[np.arange(len(s)), s.focus])
 
 
-def test_defaults_are_off():
+def test_defaults():
     c = AgentConfig().predictor
-    assert c.prior == "none" and c.augment == "none"
+    assert c.prior == "free_flight" and c.augment == "none"  # the prior: chosen by measurement (README)
     for bad in ({"prior": "newton"}, {"augment": "flip"}):
         with pytest.raises(ValueError):
             PredictorConfig(**bad).validate()

@@ -29,6 +29,7 @@ PAPER_AS_WRITTEN = {
     "predictor.grad_clip": 0.0,
     "dqn.encoder": "predictor",  # the DQN takes R_obj and s_obj (Deep Q Network)
     "predictor.train_loss": "paper",  # the norm formula
+    "predictor.prior": "none",  # the decoders predict the whole change
     "dqn.ns_target": "clipped",  # Eq. dqn
     "dqn.batch_size": 1024,
     "predictor.batch_size": 1024,

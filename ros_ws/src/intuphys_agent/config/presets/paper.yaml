@@ -35,5 +35,6 @@
     predictor.batch_size: 1024
     predictor.grad_clip: 0.0
     predictor.include_latest: false
+    predictor.prior: none
     predictor.train_loss: paper
     predictor.updates_per_step: 1

@@ -122,10 +122,11 @@ class PredictorConfig(_Config):
     in physical units, ||.|| [m] + ||.|| [m/s] (velocity dominates), 'mse' = squared errors in
     physical units (the paper's words, "sum of mean squared errors"). The reward always uses 'paper'."""
 
-    prior: str = "none"
-    """What the decoders' outputs are added to: 'none' (they predict the whole change, the paper's) or
-    'free_flight' (the change core.physics.free_flight predicts: impulse / mass, gravity, floor friction,
-    no sphere-sphere contacts), so they learn only the residual: contacts and the model's own errors."""
+    prior: str = "free_flight"
+    """What the decoders' outputs are added to: 'free_flight' (the change core.physics.free_flight predicts:
+    impulse / mass, gravity, floor friction, no sphere-sphere contacts), so they learn only the residual,
+    contacts and the model's own errors (the default by measurement: the README's transfer levers and
+    Table 1 with the prior); or 'none' (the whole change, the paper's)."""
     augment: str = "none"
     """Training batches turned about the gravity axis (not in the paper): 'none'; 'rotate' = each batch by
     one random angle, states, forces, targets and the object-centric origin alike; 'rotate_mirror' = and

@@ -43,6 +43,8 @@ PAPER: dict[str, Setting] = {
     "predictor.train_loss": Setting("paper", 'contradiction: "sum of mean squared errors" against a formula of '
                                     "unsquared L2 norms (Position & Velocity Decoders): the formula, in physical "
                                     "units, the loss the reward uses too"),
+    "predictor.prior": Setting("none", 'paper: the decoders "predict the change in position and change in '
+                               'velocity" themselves, summed over relations (Position & Velocity Decoders)'),
     "dqn.ns_target": Setting("clipped", "paper: Eq. dqn, min(1, R + gamma max Q')"),
     "dqn.batch_size": Setting(1024, 'paper: "a sampling batch size of 1024" (Stationary State)'),
     "predictor.batch_size": Setting(1024, "silence: the predictor's batch is not given; the actor's 1024"),
