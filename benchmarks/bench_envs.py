@@ -12,8 +12,8 @@ core.agent.run_loop_many: E pybullet Worlds, one Agent. 3 objects / 27 actions r
 for every variant; 8 objects / 75 actions (about 6000 interactions at E = 1) run to full coverage
 only for the variants in --coverage8 and are capped at --cap8 interactions otherwise. Throughput is
 also read at --cap8 interactions in every 8-object run (the steps grow dearer as more distinct
-pushes enter the batch, so only equal spans compare). For E = 1 the two parallel_updates values are
-one (tests/core/test_parallel_envs.py), so the 8-object E = 1 run is done once and stands for both.
+pushes enter the batch, so only equal spans compare). For E = 1 the parallel_updates values are
+one (tests/core/test_parallel_envs.py), so each E = 1 run is done once and stands for every mode.
 """
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from common import machine, write_json  # noqa: E402
 
-MODES = ("per_transition", "per_round")
+MODES = ("per_transition", "per_round", "predictor_per_round")  # the order of the rows
 TINY = {"predictor.hidden": 16, "predictor.relation_dim": 8, "predictor.batch_size": 32,
         "dqn.hidden": 16, "dqn.relation_dim": 8, "dqn.batch_size": 32,
         "buffers.prediction_capacity": 1000, "buffers.actor_capacity": 300}
@@ -97,19 +97,20 @@ def jobs_of(args) -> list[dict]:
     envs = [int(e) for e in args.envs.split(",")]
     out = []
     three = {"scene": "three_objects", "actions": args.actions3}
+    modes = [m for m in MODES if m in args.modes.split(",")]
     for seed in (int(s) for s in args.seeds3.split(",")):  # every variant of a seed before the next seed
         for e in envs:
-            for mode in MODES:
+            for mode in (modes[:1] if e == 1 else modes):  # E = 1: the modes are one run
                 out.append({**three, "envs": e, "mode": mode, "seed": seed, "cap": args.cap3, "mark": args.cap3,
                             "to_full": True})
     if args.skip8:
         return out
     cov8 = {(int(e), m) for e in args.coverage8.split(",") if e for m in (("per_transition",) if int(e) == 1
-                                                                         else ("per_round",))}
+                                                                         else [x for x in modes if x != "per_transition"])}
     eight = {"scene": "eight_objects", "actions": "75"}
     for seed in (int(s) for s in args.seeds8.split(",")):
         for e in envs:
-            for mode in (MODES[:1] if e == 1 else MODES):
+            for mode in (modes[:1] if e == 1 else modes):
                 covered = (e, mode) in cov8
                 out.append({**eight, "envs": e, "mode": mode, "seed": seed, "mark": args.cap8,
                             "cap": args.cap_full8 if covered else args.cap8, "to_full": covered})
@@ -151,7 +152,7 @@ def targets(rows: list[dict]) -> dict:
         return next((r for r in rows if r["scene"] == scene and r["envs"] == e and r["mode"] == mode), None)
     out = {}
     for r in rows:  # a 75,000-interaction run in 15 min; the later half of a coverage run is what it would keep
-        if r["scene"] == "eight_objects" and (r["envs"] == 1 or r["mode"] == "per_round"):
+        if r["scene"] == "eight_objects" and (r["envs"] == 1 or r["mode"] != "per_transition"):
             late = r["interactions_per_s_second_half"]
             rate = late["median"] if late else r["interactions_per_s"]["median"]
             out[f"eight_75_at_least_83_per_s_E{r['envs']}_{r['mode']}"] = {
@@ -187,13 +188,15 @@ def table(rows: list[dict]) -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--envs", default="1,2,4,8")
+    ap.add_argument("--modes", default="per_transition,per_round",
+                    help=f"parallel_updates values, of {', '.join(MODES)} (per_transition first: E = 1 runs it)")
     ap.add_argument("--seeds3", default="0,1,2", help="seeds of the 3-object runs")
     ap.add_argument("--actions3", default="27")
     ap.add_argument("--cap3", type=int, default=1620, help="interaction cap of a 3-object run (10 K)")
     ap.add_argument("--seeds8", default="0", help="seeds of the 8-object / 75-action runs")
     ap.add_argument("--cap8", type=int, default=1500, help="8-object runs not in --coverage8 stop here")
     ap.add_argument("--coverage8", default="1,4,8",
-                    help="E values whose 8-object run goes to full coverage (per_round; E = 1: the one mode)")
+                    help="E values whose 8-object run goes to full coverage (every mode but per_transition; E = 1: the one mode)")
     ap.add_argument("--cap-full8", type=int, default=16_800, help="cap of an 8-object coverage run (4 K)")
     ap.add_argument("--skip8", action="store_true", help="3-object runs only")
     ap.add_argument("--quick", action="store_true", help="a few minutes: 2 seeds, 8 objects capped at 300")
@@ -205,6 +208,7 @@ def main(argv=None) -> int:
         args.seeds3, args.cap8, args.coverage8 = "0,1", 300, ""
     if args.tiny:
         args.envs, args.seeds3, args.actions3, args.cap3, args.skip8 = "1,2", "0", "9", 60, True
+        args.modes = ",".join(MODES)
         overrides = TINY
     jobs = jobs_of(args)
     for j in jobs:

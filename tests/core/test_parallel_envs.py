@@ -50,7 +50,7 @@ def reference(worlds):
     return ref, *trace(run_loop, worlds[0], ref), ref.rng.random()
 
 
-@pytest.mark.parametrize("mode", ["per_transition", "per_round"])
+@pytest.mark.parametrize("mode", ["per_transition", "per_round", "predictor_per_round"])
 def test_one_environment_is_run_loop_exactly(worlds, reference, mode):
     ref, res_a, a, next_random = reference
     agent = make(worlds[0], seed=3, parallel_updates=mode)  # for E = 1 the two modes are one
@@ -166,5 +166,24 @@ def test_bench_envs_tiny_runs_and_writes_its_json(tmp_path):
     assert bench_envs.main(["--tiny", "--json", str(out)]) == 0
     r = json.loads(out.read_text())
     assert r["benchmark"] == "bench_envs" and r["setting"] == "tiny" and r["machine"]
-    assert {(x["envs"], x["mode"]) for x in r["rows"]} == {(e, m) for e in (1, 2) for m in bench_envs.MODES}
+    assert {(x["envs"], x["mode"]) for x in r["rows"]} == {(1, "per_transition"), *((2, m) for m in bench_envs.MODES)}
     assert all(run["interactions"] > 0 and run["interactions_per_s"] > 0 for run in r["runs"])
+
+
+def test_predictor_per_round_trains_the_predictor_once_and_the_dqn_e_times(worlds):
+    e = 3
+    agent = make(worlds[0], seed=2, parallel_updates="predictor_per_round")
+    run_loop_many(worlds[:e], agent, 30, False)
+    pred_idx, act_slots = [], []
+    spy(agent.prediction_buffer, "sample_indices", pred_idx)
+    spy(agent.actor_buffer, "sample_slots", act_slots)
+    for _ in range(3):
+        p0, d0 = agent.predictor.updates, agent.learner.updates
+        run_loop_many(worlds[:e], agent, agent.interactions + e, False)
+        assert agent.predictor.updates - p0 == agent.config.predictor.updates_per_step
+        assert agent.learner.updates - d0 == e * agent.config.dqn.updates_per_step
+        newest, newest_exp = agent.prediction_buffer.newest(e), agent.actor_buffer.newest(e)
+        assert all(idx[:e].tolist() == newest.tolist() for idx in pred_idx)  # all E newest, every batch
+        assert all(list(zip(o[:e].tolist(), s[:e].tolist())) == newest_exp for o, s in act_slots)
+        pred_idx.clear()
+        act_slots.clear()

@@ -27,7 +27,8 @@ simulator that takes no command for `reward_timeout` seconds (dead, say) drops o
 of the rounds; the others go on, and it rejoins with its next scene_state (a
 restarted simulator). With the AgentConfig field `parallel_updates` = 'per_round'
 the DQN trains once per round, its batch holding the round's transitions
-(`train(latest=n)`), instead of once per transition. All environments serve one
+(`train(latest=n)`), instead of once per transition ('predictor_per_round': per
+transition, as each reward arrives; only the predictor trains per round). All environments serve one
 scene: a scene_state of another scene than the actor's is refused (with E = 1 the
 actor follows the simulator to another scene, as before).
 """

@@ -18,8 +18,9 @@ With `envs` E > 1 it learns from every environment (intuphys_sim.envs): it follo
 `env<k>/scene_state` and `env<k>/transition` for each k, each environment through its
 own gate (its own interaction ids), and answers on `env<k>/prediction_loss`; one
 network and one replay buffer take them all. With the AgentConfig field
-`parallel_updates` = 'per_round' it trains once per E transitions, on a batch that
-holds those E newest ones (`train(latest=E)`), instead of once per transition.
+`parallel_updates` = 'per_round' or 'predictor_per_round' it trains once per E
+transitions, on a batch that holds those E newest ones (`train(latest=E)`), instead of
+once per transition.
 """
 from __future__ import annotations
 
@@ -126,7 +127,7 @@ class PredictorNode(Node):
         env.pub.publish(out)
         self.health.rates.add("transitions")
         role.store(*sample)
-        if self.parallel == "per_round":
+        if self.parallel in ("per_round", "predictor_per_round"):
             # One training step per round of E transitions (one from each environment, when all are
             # alive), its batch holding the E newest: the same data as E steps, at 1/E the cost.
             self.untrained += 1

@@ -102,13 +102,16 @@ class Agent:
         surprising its push was); rewards through the one motivator in environment order, as the
         transitions would arrive one by one; store all E; train as config.parallel_updates says:
         'per_transition' trains after each one is stored (E times a round, what E single observes would
-        do), 'per_round' once after all E are stored, with the E newest in every batch."""
+        do), 'per_round' once after all E are stored, with the E newest in every batch, and
+        'predictor_per_round' the predictor once so (its step is the round's cost) and the DQN E times
+        (coverage follows the DQN's steps per interaction), every batch with the E newest."""
         e = len(choices)
         focus, relation, action = (np.array([c[k] for c in choices], np.int64) for k in range(3))  # [E] each
         forces = self.actions[action]  # [E, 3] N
         info = self.predictor_role.evaluate(before_pos, before_vel, after_pos, after_vel, focus, relation, forces)
         rewards = [float(self.motivator.reward(float(loss))) for loss in info.loss]  # info.loss: [E]
-        per_round = self.config.parallel_updates == "per_round"
+        mode = self.config.parallel_updates
+        per_round = mode in ("per_round", "predictor_per_round")
         out = []
         for k in range(e):
             sample = (before_pos[k], before_vel[k], after_pos[k], after_vel[k], focus[k], relation[k], forces[k])
@@ -118,8 +121,13 @@ class Agent:
             pl, dl = (float("nan"), float("nan")) if per_round else self.train()
             out.append(StepInfo(choices[k], float(info.loss[k]), rewards[k], float(info.pos_err[k]),
                                 float(info.vel_err[k]), new, self.coverage.action_coverage(), pl, dl, k))
-        if per_round:  # the round's one training, reported with each of its transitions
-            pl, dl = self.train(latest=e)
+        if per_round:  # the round's training, reported with each of its transitions
+            if mode == "per_round":
+                pl, dl = self.train(latest=e)
+            else:  # as train, the predictor first so fresh rewards see it, then the DQN's E steps' worth
+                pl = self.predictor_role.train(e)
+                for _ in range(e):
+                    dl = self.actor_role.train(self._refreshed_rewards, e)
             out = [i._replace(predictor_loss=pl, dqn_loss=dl) for i in out]
         return out
 

@@ -240,7 +240,7 @@ class BufferConfig(_Config):
 
 SELECTORS = ("agent", "random", "epsilon_greedy", "ucb1", "sweep")
 MODES = ("stationary", "non_stationary")
-PARALLEL_UPDATES = ("per_transition", "per_round")
+PARALLEL_UPDATES = ("per_transition", "per_round", "predictor_per_round")
 
 
 @dataclasses.dataclass
@@ -267,7 +267,8 @@ class AgentConfig(_Config):
     ucb_c: float = 1.0
     """Exploration constant c of the UCB1 baseline."""
     parallel_updates: str = "per_transition"
-    """E environments: 'per_transition' trains E times a round, 'per_round' once, each batch with the E newest."""
+    """E environments: 'per_transition' trains E times a round, 'per_round' once, each batch with the E newest;
+    'predictor_per_round' trains the predictor once and the DQN E times (bench_envs: what coverage needs)."""
     features: FeatureConfig = dataclasses.field(default_factory=FeatureConfig)
     """Feature scaling."""
     predictor: PredictorConfig = dataclasses.field(default_factory=PredictorConfig)
