@@ -1,18 +1,15 @@
 """Shared bits of the benchmark scripts: machine description and robust statistics."""
 import os
+import pathlib
 import platform
 import statistics
+import sys
 
-
-def cpu_model() -> str:
-    """The CPU's model name from /proc/cpuinfo."""
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown CPU"
+# One definition of the machine description and the JSON of numpy values, the reproduction's
+# (intuphys_agent.reproduction.provenance), so that a benchmark's artefact and a report agree.
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "ros_ws" / "src" / "intuphys_agent"))
+from intuphys_agent.reproduction.provenance import cpu_model, jsonable  # noqa: E402,F401
+from intuphys_agent.reproduction.provenance import machine as machine_info  # noqa: E402,F401
 
 
 def machine() -> str:
@@ -24,18 +21,6 @@ def summary(values) -> str:
     """Median and spread (min..max) of repeated measurements."""
     v = sorted(values)
     return f"{statistics.median(v):10.1f}  ({v[0]:.1f}..{v[-1]:.1f})"
-
-
-def machine_info() -> dict:
-    """The machine and library versions as a dict (the reports' and the JSON artefacts' "machine")."""
-    from importlib.metadata import version
-
-    import numpy as np
-    import torch
-
-    return {"cpu": cpu_model(), "nproc": os.cpu_count(), "platform": platform.platform(),
-            "python": platform.python_version(), "torch": torch.__version__, "pybullet": version("pybullet"),
-            "numpy": np.__version__}
 
 
 def git(*args, cwd=None) -> str:
@@ -72,16 +57,3 @@ def write_json(path, benchmark: str, args, data: dict) -> None:
     p.parent.mkdir(parents=True, exist_ok=True)
     p.write_text(json.dumps(out, indent=1))
     print(f"wrote {p}")
-
-
-def jsonable(o):
-    """json.dumps's default= for numpy scalars and arrays."""
-    import numpy as np
-
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.floating):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o))

@@ -1,5 +1,5 @@
 """Where a run came from: the repository root, the machine and library versions, the git commit of
-the code (and of core/), and JSON for numpy values. The same fields as benchmarks/common.py's
+the code (and of core/), and JSON for numpy values. benchmarks/common.py takes its
 machine_info, git and jsonable (results.json's "machine" and "git"), here so that the package needs
 nothing outside it."""
 from __future__ import annotations
