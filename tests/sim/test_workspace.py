@@ -138,7 +138,7 @@ ROS_ELSEWHERE = {"launch", "launch_ros", "launch_testing", "launch_testing_ros",
 # reliable key (the package.xml says so, docker/Dockerfile and requirements.txt install it).
 ROSDEP_KEYS = {"numpy": "python3-numpy", "yaml": "python3-yaml", "pybullet": "python3-pybullet-pip",
                "matplotlib": "python3-matplotlib", "tqdm": "python3-tqdm", "setuptools": None,
-               "torch": None, "mcap": None, "mcap_ros2": None, "rosbags": None, "foxglove": None}
+               "torch": None, "mcap": None, "mcap_ros2": None, "rosbags": None, "foxglove": None, "ray": None}
 TYPE_NAME = re.compile(r"([a-z][a-z0-9_]*)/(?:msg|srv|action)/[A-Z][A-Za-z0-9]*")
 
 

@@ -28,8 +28,9 @@
   <exec_depend>python3-yaml</exec_depend>
   <!-- evaluation.py; rosdistro's rosdep/python.yaml key (pip package pybullet). -->
   <exec_depend>python3-pybullet-pip</exec_depend>
-  <!-- torch (2.13.0, CPU), mcap, mcap-ros2-support, rosbags, foxglove-sdk and tensorboard are pip
-       dependencies without reliable rosdep keys: docker/Dockerfile and
+  <!-- torch (2.13.0, CPU), mcap, mcap-ros2-support, rosbags, foxglove-sdk, tensorboard and ray
+       (2.61.0, the reproduction's cluster executor, imported only when a Ray address is given)
+       are pip dependencies without reliable rosdep keys: docker/Dockerfile and
        requirements.txt install them. -->
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>

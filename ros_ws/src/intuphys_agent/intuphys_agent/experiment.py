@@ -540,7 +540,7 @@ def main(argv=None):
     lost: list[dict] = []  # simulators the run went on without (--envs > 1)
     if args.foxglove:
         graph.start("foxglove", graph.exe("intuphys_agent", "foxglove"), None, None, params_file)
-        fox = params.get("foxglove", {}).get("ros__parameters", {})
+        fox = read_sections(params).get("foxglove", {})  # keyed /**/foxglove, or bare in a user's file
         print(f"Foxglove: ws://{fox.get('host', '127.0.0.1')}:{fox.get('port', 8765)}", flush=True)
     t_start = time.time()
     outcome = "stopped"
