@@ -360,3 +360,16 @@ def test_the_paper_columns_run_the_preset():
     for key in rp.CONFIGS:
         mine = [j for j in agent if (j["scene"], j["actions"]) == key]
         assert sorted(j["seed"] for j in mine) == [0, 1, 2, 3, 4] and all(j["cap"] == 75000 for j in mine)
+
+
+@pytest.mark.parametrize("prior", ["none", "free_flight"])
+def test_the_prior_is_a_deviation_only_of_runs_that_had_it(prior):
+    """reports/2026-12-15b ran before predictor.prior existed: its deviation table must not list it;
+    a run of today's default must."""
+    res = json.loads((pathlib.Path(__file__).resolve().parents[2] / "reports" / "2026-12-15b" / "results.json")
+                     .read_text())
+    for r in res["runs"]:
+        if r["kind"] == "agent":
+            r["config"]["predictor"]["prior"] = prior
+    listed = any("free-flight" in row[1] for row in rp.deviation_rows(res))
+    assert listed == (prior != "none")

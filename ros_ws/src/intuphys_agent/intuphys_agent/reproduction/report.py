@@ -185,12 +185,29 @@ DEVIATIONS = [
      "architecture: without them the relation object's motion cannot be predicted (README)"),
     ("floor friction and restitution: not given", "friction 0.5, restitution 0 (intuphys_sim scenes)", None,
      "not measured (every method here runs the same simulator)"),
+    ("the decoders predict the whole change of position and velocity (Position & Velocity Decoders)",
+     "they predict the residual over an analytic free-flight model (`predictor.prior: free_flight`: impulse / "
+     "mass, gravity, floor friction, no contacts)", "prior",
+     "docs/bench/transfer_prior.json (the transfer sets) and docs/bench/default_prior.json (Table 1 with and "
+     "without it); not an ablation of this report"),
 ]
+
+
+def _agent_prior(results: dict) -> str:
+    """predictor.prior of the run's agent (reports before the field existed ran without one)."""
+    for r in results.get("runs", []):
+        if r.get("kind") == "agent" and "config" in r:
+            return r["config"].get("predictor", {}).get("prior", "none")
+    return "none"
 
 
 def deviation_rows(results: dict) -> list[list[str]]:
     rows = []
     for paper, ours, kind, why in DEVIATIONS:
+        if kind == "prior":  # a deviation only of runs that had it
+            if _agent_prior(results) != "none":
+                rows.append([paper, ours, why])
+            continue
         if kind == "ns":
             ns = results.get("ns_coverage", {})
             a, b = ns.get("ns_saturating"), ns.get("ns_clipped")
