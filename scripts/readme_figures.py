@@ -387,8 +387,8 @@ def block_transfer_levers() -> str:
 NUMBER = {"three": 3, "six": 6, "eight": 8}
 
 
-def block_envs() -> str:
-    rel = "docs/bench/envs.json"
+def block_envs(rel: str = "docs/bench/envs.json", prior: str = "none") -> str:
+    """`prior`: the predictor.prior its runs had (the default at the artefact's commit; its runs do not record it)."""
     d = load(rel)
 
     def span(st, digits=1):
@@ -407,7 +407,8 @@ def block_envs() -> str:
 
     def verdict(t):
         return "met" if t["met"] else "not met"
-    lines = [f"`benchmarks/bench_envs.py` ({d['setting']} setting; {d['machine']}, {d['date'][:16].replace('T', ' ')}; "
+    lines = [f"`benchmarks/bench_envs.py` ({d['setting']} setting, commit {d['commit']}, `predictor.prior: {prior}`; "
+             f"{d['machine']}, {d['date'][:16].replace('T', ' ')}; "
              f"one process, one torch thread, the variants interleaved per seed, the 2 vCPUs shared with other "
              f"work; seeds {d['args']['seeds3']} on 3 objects, {d['args']['seeds8']} on 8 objects; 8-object runs "
              f"capped at {d['args']['cap8']} interactions except E = {d['args']['coverage8']}, which ran to full "
@@ -435,10 +436,14 @@ def block_envs() -> str:
     return "\n".join(lines) + "\n\n" + source(rel)
 
 
+def block_envs_hybrid() -> str:
+    return block_envs("docs/bench/envs_hybrid.json", "free_flight")
+
+
 BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1": block_table1,
           "ablations": block_ablations, "machines": block_machines, "prediction": block_prediction, "ns_target": block_ns_target,
           "offline": block_offline, "transfer": block_transfer, "default_prior": block_default_prior, "transfer_levers": block_transfer_levers, "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
-          "flood": block_flood, "envs": block_envs}
+          "flood": block_flood, "envs": block_envs, "envs_hybrid": block_envs_hybrid}
 PATTERN = re.compile(r"(<!-- generated:(\w+) -->\n)(.*?)(<!-- /generated:\2 -->)", re.S)
 
 
