@@ -354,7 +354,7 @@ def test_foxglove_argument_adds_the_foxglove_node_only_when_true():
     launch = launchshim.evaluate(AGENT_LAUNCH, ["foxglove:=true"])
     assert {p.executable for p in launch.processes} == {*NODES, "foxglove"}
     fox = launch.process("foxglove")
-    assert fox.node_name.lstrip("/") == "foxglove" and own_params(fox) == {}
+    assert fox.node_name.lstrip("/") == "foxglove" and own_params(fox) == {"envs": 1}
     # It serves on the loopback interface unless the params file says otherwise.
     assert "host" not in launched_params(fox) and "port" not in launched_params(fox)
     with pytest.raises(InvalidConditionExpressionError):

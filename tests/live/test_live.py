@@ -234,3 +234,33 @@ def test_a_late_client_gets_the_current_latched_scene_at_once(ros, tmp_path):
     finally:
         node.destroy_node()
         assert fox.stop() == 0, fox.output()
+
+
+def test_with_two_environments_every_environment_has_its_channels(ros, tmp_path):
+    """envs 2: the environment topics are served once per namespace (env0/, env1/), like the recorder
+    records them; the agent's own topic stays one."""
+    from rosutil import Proc
+
+    port = free_port()
+    fox = Proc("intuphys_agent", "foxglove", "-p", f"port:={port}", "-p", "envs:=2", log_dir=tmp_path)
+    try:
+        async def advertised():
+            deadline = time.monotonic() + 30
+            while True:
+                try:
+                    async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"]) as ws:
+                        while True:
+                            frame = await asyncio.wait_for(ws.recv(), 5.0)
+                            if isinstance(frame, str) and json.loads(frame)["op"] == "advertise":
+                                return {c["topic"] for c in json.loads(frame)["channels"]}
+                except OSError:
+                    if time.monotonic() > deadline:
+                        raise
+                    await asyncio.sleep(0.2)
+
+        topics = asyncio.run(advertised())
+        for name in ("scene_state", "markers", "transition"):
+            assert {f"/env0/{name}", f"/env1/{name}"} <= topics and f"/{name}" not in topics, topics
+        assert "/agent_status" in topics
+    finally:
+        assert fox.stop() == 0, fox.output()

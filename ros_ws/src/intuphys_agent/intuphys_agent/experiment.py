@@ -93,6 +93,7 @@ def node_params(args, run_dir: pathlib.Path, recording: pathlib.Path) -> dict:
     if envs > 1:
         for node in ("predictor", "motivator", "actor", "recorder"):
             params[node]["envs"] = envs
+        params["foxglove"] = {"envs": envs}  # read only if --foxglove starts it
     for node, section in preset_params(args.preset).items() if args.preset != "none" else ():
         params[node].update(section)
     if args.params:

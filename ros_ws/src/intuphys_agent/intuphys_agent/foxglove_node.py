@@ -12,6 +12,9 @@ The reader QoS is the recorder's: the offer's reliability and durability, a deep
 history. The latched topics (scene_state, markers) are read transient local, and
 their last message is sent again to each client that subscribes later, so a
 client sees the current scene at once (the SDK itself keeps no history).
+With `envs` E > 1 each listed topic of one environment (intuphys_sim.envs.ENV_TOPICS)
+stands for its E copies `env<k>/<topic>`, as in the recorder: every environment's scene
+is on its own channel, in its own frame.
 """
 from __future__ import annotations
 
@@ -22,6 +25,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 
+from intuphys_sim import envs as environments
 from intuphys_sim.params import Range, Spec, declare
 from intuphys_sim.qos import graph_topics
 
@@ -33,6 +37,7 @@ PARAMETERS = {
     "host": Spec("127.0.0.1", "interface the WebSocket server binds (0.0.0.0 exposes the graph to the network)"),
     "port": Spec(8765, "WebSocket port (0: any free port, logged at start)", Range(0, 65535, integer=True)),
     "topics": Spec(TOPICS, "topics to serve, relative ones resolved in the node's namespace"),
+    "envs": environments.ENVS,
 }
 RESEND_PERIOD = 0.1  # [s] a late subscriber to a latched topic waits at most this for its current value
 
@@ -62,8 +67,9 @@ class FoxgloveNode(Node):
         import foxglove
 
         p = declare(self, PARAMETERS)
-        known = {self.resolve_topic_name(t): v for t, v in graph_topics().items()}
-        wanted = [self.resolve_topic_name(t) for t in p["topics"]]
+        e = p["envs"]
+        known = {self.resolve_topic_name(x): v for t, v in graph_topics().items() for x in environments.expand(e, t)}
+        wanted = [self.resolve_topic_name(x) for t in p["topics"] for x in environments.expand(e, t)]
         unknown = [t for t in wanted if t not in known]
         if unknown:
             raise ValueError(f"topics {unknown} are not topics of the graph (known: {sorted(known)})")

@@ -128,7 +128,8 @@ def generate_launch_description():
              parameters=[params_file, {"output": text("output"), "envs": envs}],
              condition=IfCondition(LaunchConfiguration("record")), **respawn),
         Node(package="intuphys_agent", executable="foxglove", name="foxglove", output="screen",
-             parameters=[params_file], condition=IfCondition(LaunchConfiguration("foxglove")), **respawn),
+             parameters=[params_file, {"envs": envs}], condition=IfCondition(LaunchConfiguration("foxglove")),
+             **respawn),
         # exit_when_done makes the actor exit (status 0) once it is done; without this the
         # other nodes would keep the launch running for ever.
         RegisterEventHandler(OnProcessExit(
