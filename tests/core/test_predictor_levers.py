@@ -88,3 +88,27 @@ def test_augmentation_draws_turns_and_mirrors():
     for r in rots:
         assert np.allclose(r @ r.T, np.eye(3), atol=1e-6) and r[2, 2] == 1.0
     p.train_step(_batch(s))  # trains
+
+
+def test_input_noise_perturbs_the_horizontal_inputs_once_per_state_and_keeps_the_targets():
+    s = _set("three_objects", "box", 8)
+    p = _predictor(s, input_noise=0.1)
+    b = _batch(s)
+    b = b._replace(before_pos=np.repeat(b.before_pos[:1], len(s), 0), before_vel=np.repeat(b.before_vel[:1], len(s), 0))
+    seen = []
+    real = p._errors
+    p._errors = lambda batch, augment=False: (seen.append(batch), real(batch, augment))[1]
+    p.train_step(b)
+    (nb,) = seen
+    dpos, dvel = nb.before_pos - b.before_pos, nb.before_vel - b.before_vel
+    assert np.all(dpos[..., 2] == 0) and np.all(dvel[..., 2] == 0)  # z untouched: the floor contact stays
+    assert np.abs(dpos[..., :2]).max() > 0 and np.abs(dvel[..., :2]).max() > 0
+    assert np.allclose(dpos, dpos[:1]) and np.allclose(dvel, dvel[:1])  # one draw for the one distinct state
+    assert np.array_equal(nb.after_pos, b.after_pos) and np.array_equal(nb.after_vel, b.after_vel)
+    assert 0.001 < np.std(dpos[0, :, :2]) < 0.05  # 0.1 x position_scale (0.05 m), in metres
+    q = _predictor(s)
+    seen.clear()
+    real_q = q._errors
+    q._errors = lambda batch, augment=False: (seen.append(batch), real_q(batch, augment))[1]
+    q.train_step(b)
+    assert seen[0] is b  # off by default: the batch itself

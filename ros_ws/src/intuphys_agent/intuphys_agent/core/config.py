@@ -131,9 +131,13 @@ class PredictorConfig(_Config):
     """Training batches turned about the gravity axis (not in the paper): 'none'; 'rotate' = each batch by
     one random angle, states, forces, targets and the object-centric origin alike; 'rotate_mirror' = and
     mirrored (y -> -y) with probability 1/2. One angle per batch keeps a stationary batch's one state."""
+    input_noise: float = 0.0
+    """Std of Gaussian noise on the training inputs' horizontal positions and velocities, in feature
+    scales (position_scale [m], velocity_scale [m/s]); the targets stay the true next state, so the
+    network learns to correct its inputs (GNS, Sanchez-Gonzalez et al. 2020: stabler rollouts). 0: off."""
 
     CONSTRAINTS = {**{name: COUNT for name in ("relation_dim", "hidden", "layers", "batch_size", "updates_per_step")},
-                   "lr": POSITIVE, "grad_clip": NON_NEGATIVE, "train_loss": OneOf(("scaled", "paper", "mse")),
+                   "lr": POSITIVE, "grad_clip": NON_NEGATIVE, "input_noise": NON_NEGATIVE, "train_loss": OneOf(("scaled", "paper", "mse")),
                    "prior": OneOf(("none", "free_flight")), "augment": OneOf(("none", "rotate", "rotate_mirror"))}
 
 

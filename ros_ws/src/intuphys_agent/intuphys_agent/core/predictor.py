@@ -155,9 +155,22 @@ class Predictor:
         return LossInfo(loss=(pos_m + vel_ms).sum(1), pos_err=pos_m.mean(1), vel_err=vel_ms.mean(1),
                         scaled=(ep + ev).sum(1))
 
+    def _noisy(self, batch: PredictionBatch) -> PredictionBatch:
+        """The batch with its before-states' x, y positions and velocities perturbed (input_noise), one
+        draw per distinct state (a stationary batch keeps its one state, so its cost), from torch's
+        generator; the after-states stay, so the targets are the change from the noisy input."""
+        first, inverse = unique_states(batch.before_pos, batch.before_vel)
+        c, s = self.featurizer.config, self.config.input_noise
+        g = torch.randn((2, len(first)) + batch.before_pos.shape[1:], dtype=torch.float64).numpy()  # [2, U, N, 3]
+        g[..., 2] = 0.0  # horizontal only: the floor contact (z) stays what it was
+        return batch._replace(before_pos=batch.before_pos + s * c.position_scale * g[0][inverse],
+                              before_vel=batch.before_vel + s * c.velocity_scale * g[1][inverse])
+
     def train_step(self, batch: PredictionBatch) -> float:
         """One Adam step on the batch mean of the training loss (PredictorConfig.train_loss); returns it."""
         self.net.train()
+        if self.config.input_noise > 0:
+            batch = self._noisy(batch)
         ep, ev = self._errors(batch, augment=self.config.augment != "none")  # ep, ev: [B, 2], scaled
         if self.config.train_loss == "scaled":
             loss = (ep + ev).sum(1).mean()
