@@ -375,8 +375,10 @@ def block_transfer() -> str:
 
 
 def block_transfer_levers() -> str:
-    rels = [("default", "docs/bench/transfer.json"), ("prior", "docs/bench/transfer_prior.json"),
-            ("prior + augment", "docs/bench/transfer_prior_augment.json")]
+    rels = [("no prior (former default)", "docs/bench/transfer.json"),
+            ("prior (the default)", "docs/bench/transfer_prior.json"),
+            ("prior + augment", "docs/bench/transfer_prior_augment.json"),
+            ("prior + input_noise 0.05", "docs/bench/transfer_noise.json")]
     sys.path.insert(0, str(ROOT / "benchmarks"))
     import bench_transfer
 
