@@ -135,7 +135,6 @@ class ActorNode(Node):
                                    f"coverage {cov.action_coverage():.1%}")
         self.scene: v.SceneRef | None = None
         self.num_envs = declare(self, {"envs": environments.ENVS})["envs"]
-        self.parallel = getattr(self.config, "parallel_updates", "per_transition")
         self.unlearned = 0  # transitions stored since the DQN last trained (per_round)
         self.envs = [Env(k, self.num_envs) for k in range(self.num_envs)]
         self.window = collections.deque(maxlen=self.params["status_window"])
@@ -305,7 +304,7 @@ class ActorNode(Node):
     def learn(self, env: Env, p: Pending, nxt: dict) -> None:
         r = p.reward
         args = (p.choice, p.pos, p.vel, r.reward, nxt["position"], nxt["velocity"], r.reset)
-        if self.parallel == "per_round":
+        if self.config.dqn_per_round:
             self.role.store(*args)
             self.unlearned += 1
         else:

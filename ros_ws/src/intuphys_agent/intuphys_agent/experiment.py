@@ -239,7 +239,6 @@ class Monitor:
         # would otherwise become the first id of a respawned simulator.
         self.next_ids = [0] * envs
         self.gates = [v.TransitionGate() for _ in range(envs)]
-        self.gate = self.gates[0]
         self.node.create_subscription(AgentStatus, "agent_status", self.on_status, 100)
         for k in range(envs):
             topic = lambda name, k=k: environments.topic(envs, k, name)  # noqa: E731

@@ -72,7 +72,6 @@ class MotivatorNode(Node):
         self.outliers_logged = self.motivator.outliers
         self.num_envs = declare(self, {"envs": environments.ENVS})["envs"]
         self.envs = [Env(k) for k in range(self.num_envs)]
-        self.gate = self.envs[0].gate  # environment 0's (the one environment's with envs = 1)
         self.health = NodeHealth(self, self.status)
         for env in self.envs:
             topic = lambda name, k=env.k: environments.topic(self.num_envs, k, name)  # noqa: E731

@@ -66,10 +66,8 @@ class PredictorNode(Node):
                 self.get_logger().info(f"resumed from {path} ({self.role.interactions} transitions learned)")
                 break
         self.num_envs = declare(self, {"envs": environments.ENVS})["envs"]
-        self.parallel = getattr(self.config, "parallel_updates", "per_transition")
         self.untrained = 0  # transitions stored since the last training step (per_round)
         self.envs = [Env(k) for k in range(self.num_envs)]
-        self.gate = self.envs[0].gate  # environment 0's (the one environment's with envs = 1)
         self.health = NodeHealth(self, self.status)
         for env in self.envs:
             topic = lambda name, k=env.k: environments.topic(self.num_envs, k, name)  # noqa: E731
@@ -127,7 +125,7 @@ class PredictorNode(Node):
         env.pub.publish(out)
         self.health.rates.add("transitions")
         role.store(*sample)
-        if self.parallel in ("per_round", "predictor_per_round"):
+        if self.config.predictor_per_round:
             # One training step per round of E transitions (one from each environment, when all are
             # alive), its batch holding the E newest: the same data as E steps, at 1/E the cost.
             self.untrained += 1

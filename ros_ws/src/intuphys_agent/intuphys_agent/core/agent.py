@@ -110,8 +110,7 @@ class Agent:
         forces = self.actions[action]  # [E, 3] N
         info = self.predictor_role.evaluate(before_pos, before_vel, after_pos, after_vel, focus, relation, forces)
         rewards = [float(self.motivator.reward(float(loss))) for loss in info.loss]  # info.loss: [E]
-        mode = self.config.parallel_updates
-        per_round = mode in ("per_round", "predictor_per_round")
+        per_round = self.config.predictor_per_round  # per_transition trains after each, below
         out = []
         for k in range(e):
             sample = (before_pos[k], before_vel[k], after_pos[k], after_vel[k], focus[k], relation[k], forces[k])
@@ -122,12 +121,10 @@ class Agent:
             out.append(StepInfo(choices[k], float(info.loss[k]), rewards[k], float(info.pos_err[k]),
                                 float(info.vel_err[k]), new, self.coverage.action_coverage(), pl, dl, k))
         if per_round:  # the round's training, reported with each of its transitions
-            if mode == "per_round":
-                pl, dl = self.train(latest=e)
-            else:  # as train, the predictor first so fresh rewards see it, then the DQN's E steps' worth
-                pl = self.predictor_role.train(e)
-                for _ in range(e):
-                    dl = self.actor_role.train(self._refreshed_rewards, e)
+            # As train: the predictor first, so fresh rewards see it; then the DQN, once or E times.
+            pl = self.predictor_role.train(e)
+            for _ in range(1 if self.config.dqn_per_round else e):
+                dl = self.actor_role.train(self._refreshed_rewards, e)
             out = [i._replace(predictor_loss=pl, dqn_loss=dl) for i in out]
         return out
 
@@ -176,6 +173,12 @@ class RunResult(NamedTuple):
     seconds: float
 
 
+def _result(agent: Agent, t0: float) -> RunResult:
+    cov = agent.coverage
+    return RunResult(agent.interactions, cov.full_at, cov.action_coverage(), cov.triple_fraction(),
+                     time.perf_counter() - t0)
+
+
 def run_loop(world, agent: Agent, max_interactions: int, stop_at_full_coverage: bool = True,
              callback: Callable[[StepInfo], None] | None = None) -> RunResult:
     """Drive a World-like object (`state()`, `push(focus, force)` -> StepResult) with the agent."""
@@ -190,9 +193,7 @@ def run_loop(world, agent: Agent, max_interactions: int, stop_at_full_coverage: 
             callback(info)
         if stop_at_full_coverage and agent.coverage.full:
             break
-    cov = agent.coverage
-    return RunResult(agent.interactions, cov.full_at, cov.action_coverage(), cov.triple_fraction(),
-                     time.perf_counter() - t0)
+    return _result(agent, t0)
 
 
 def run_loop_many(worlds, agent: Agent, max_interactions: int, stop_at_full_coverage: bool = True,
@@ -220,6 +221,4 @@ def run_loop_many(worlds, agent: Agent, max_interactions: int, stop_at_full_cove
                 callback(info)
         if stop_at_full_coverage and agent.coverage.full:
             break
-    cov = agent.coverage
-    return RunResult(agent.interactions, cov.full_at, cov.action_coverage(), cov.triple_fraction(),
-                     time.perf_counter() - t0)
+    return _result(agent, t0)

@@ -289,6 +289,16 @@ class AgentConfig(_Config):
                    "parallel_updates": OneOf(PARALLEL_UPDATES),
                    "train_threads": COUNT, "act_threads": COUNT}
 
+    @property
+    def predictor_per_round(self) -> bool:
+        """parallel_updates: the predictor trains once per round of E transitions (else after each)."""
+        return self.parallel_updates in ("per_round", "predictor_per_round")
+
+    @property
+    def dqn_per_round(self) -> bool:
+        """parallel_updates: the DQN trains once per round of E transitions (else after each)."""
+        return self.parallel_updates == "per_round"
+
     def validate(self) -> None:
         # 27 (an int, as YAML reads it) names the same action set as '27'.
         if isinstance(self.action_set, int) and not isinstance(self.action_set, bool):
