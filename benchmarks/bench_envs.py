@@ -47,7 +47,8 @@ def one(job: dict) -> dict:
 
     torch.set_num_threads(1)
     data = {"scene": job["scene"], "action_set": job["actions"], "seed": job["seed"],
-            "parallel_updates": job["mode"], "buffers.prediction_capacity": 200_000, **job.get("overrides", {})}
+            "parallel_updates": job["mode"], "train_overlap": job.get("overlap", False),
+            "buffers.prediction_capacity": 200_000, **job.get("overrides", {})}
     cfg = AgentConfig.from_dict(data)
     worlds = [World(load_scene(job["scene"]), WorldConfig(mode="stationary", max_force=cfg.max_force))
               for _ in range(job["envs"])]
@@ -64,12 +65,13 @@ def one(job: dict) -> dict:
         if agent.interactions % every == 0:
             points.append((agent.interactions, time.perf_counter() - t0))
 
-    res = run_loop_many(worlds, agent, job["cap"], True, watch)
+    res = run_loop_many(worlds, agent, job["cap"], job.get("stop_at_full", True), watch)
     seconds = time.perf_counter() - t0
     for w in worlds:
         w.close()
     k = agent.coverage.K
     out = {**{key: job[key] for key in ("scene", "actions", "envs", "mode", "seed", "cap", "to_full")},
+           "overlap": job.get("overlap", False),
            "K": k, "full_at": res.full_at, "ratio_to_K": None if res.full_at is None else res.full_at / k,
            "interactions": res.interactions, "coverage": res.coverage, "seconds": seconds,
            "interactions_per_s": res.interactions / seconds, "mark": mark,
@@ -79,7 +81,8 @@ def one(job: dict) -> dict:
            "predictor_updates": agent.predictor.updates, "dqn_updates": agent.learner.updates,
            "loadavg_1min": [load0, os.getloadavg()[0]]}
     full = "-" if res.full_at is None else f"{res.full_at} ({res.full_at / k:.2f} K)"
-    print(f"  {job['scene']} |A|={job['actions']} E={job['envs']} {job['mode']:14s} seed {job['seed']}: "
+    print(f"  {job['scene']} |A|={job['actions']} E={job['envs']} {job['mode']:14s}"
+          f"{' overlap' if job.get('overlap') else ''} seed {job['seed']}: "
           f"{res.interactions} interactions in {seconds:.1f} s ({out['interactions_per_s']:.1f}/s), full at {full}",
           flush=True)
     return out
@@ -94,6 +97,12 @@ def second_half_rate(points) -> float | None:
 
 
 def jobs_of(args) -> list[dict]:
+    """Every variant of a seed before the next seed; each variant once per --overlap setting, in turn."""
+    overlaps = {"off": (False,), "on": (True,), "both": (False, True)}[args.overlap]
+    return [{**j, "overlap": o} for j in _variants(args) for o in overlaps]
+
+
+def _variants(args) -> list[dict]:
     envs = [int(e) for e in args.envs.split(",")]
     out = []
     three = {"scene": "three_objects", "actions": args.actions3}
@@ -123,23 +132,30 @@ def stats(values):
 
 
 def aggregate(runs: list[dict]) -> list[dict]:
-    """One row per (scene, actions, E, mode): throughput and full coverage / K, and each over E = 1."""
+    """One row per (scene, actions, E, mode, overlap): throughput and full coverage / K, and each over
+    E = 1 with the same train_overlap (and, for throughput, over E = 1 without it: today's one environment)."""
     rows = []
-    keys = sorted({(r["scene"], r["actions"], r["envs"], r["mode"]) for r in runs},
-                  key=lambda k: (k[0] != "three_objects", k[1], k[2], MODES.index(k[3])))
-    for scene, actions, e, mode in keys:
-        rs = [r for r in runs if (r["scene"], r["actions"], r["envs"], r["mode"]) == (scene, actions, e, mode)]
-        base = [r for r in runs if (r["scene"], r["actions"], r["envs"]) == (scene, actions, 1)]
+    keys = sorted({(r["scene"], r["actions"], r["envs"], r["mode"], r.get("overlap", False)) for r in runs},
+                  key=lambda k: (k[0] != "three_objects", k[1], k[2], MODES.index(k[3]), k[4]))
+    for scene, actions, e, mode, overlap in keys:
+        rs = [r for r in runs if (r["scene"], r["actions"], r["envs"], r["mode"], r.get("overlap", False))
+              == (scene, actions, e, mode, overlap)]
+        base = [r for r in runs if (r["scene"], r["actions"], r["envs"], r.get("overlap", False))
+                == (scene, actions, 1, overlap)]
+        plain = [r for r in runs if (r["scene"], r["actions"], r["envs"], r.get("overlap", False))
+                 == (scene, actions, 1, False)]
         full = [r["ratio_to_K"] for r in rs]
         thr = [r["interactions_per_s_at_mark"] or r["interactions_per_s"] for r in rs]
         thr1 = [r["interactions_per_s_at_mark"] or r["interactions_per_s"] for r in base]
         k1 = [r["ratio_to_K"] for r in base if r["ratio_to_K"] is not None]
-        row = {"scene": scene, "actions": actions, "envs": e, "mode": mode, "runs": len(rs),
+        thr0 = [r["interactions_per_s_at_mark"] or r["interactions_per_s"] for r in plain]
+        row = {"scene": scene, "actions": actions, "envs": e, "mode": mode, "overlap": overlap, "runs": len(rs),
                "interactions_per_s": stats(thr), "full_over_K": stats(full),
                "interactions_per_s_second_half": stats([r["interactions_per_s_second_half"] for r in rs
                                                         if r["to_full"]]),
                "full_reached": sum(x is not None for x in full), "full_runs": sum(r["to_full"] for r in rs),
                "speedup_over_E1": statistics.median(thr) / statistics.median(thr1) if thr1 else None,
+               "speedup_over_E1_no_overlap": statistics.median(thr) / statistics.median(thr0) if thr0 else None,
                "full_over_K_vs_E1": (statistics.median([x for x in full if x is not None]) / statistics.median(k1)
                                      if k1 and any(x is not None for x in full) else None)}
         rows.append(row)
@@ -148,39 +164,45 @@ def aggregate(runs: list[dict]) -> list[dict]:
 
 def targets(rows: list[dict]) -> dict:
     """Issue 14's targets, measured: each with the figure it rests on (None where not measured)."""
-    def row(scene, e, mode):
-        return next((r for r in rows if r["scene"] == scene and r["envs"] == e and r["mode"] == mode), None)
+    def row(scene, e, mode, overlap):
+        return next((r for r in rows if r["scene"] == scene and r["envs"] == e and r["mode"] == mode
+                     and r.get("overlap", False) == overlap), None)
     out = {}
     for r in rows:  # a 75,000-interaction run in 15 min; the later half of a coverage run is what it would keep
         if r["scene"] == "eight_objects" and (r["envs"] == 1 or r["mode"] != "per_transition"):
             late = r["interactions_per_s_second_half"]
             rate = late["median"] if late else r["interactions_per_s"]["median"]
-            out[f"eight_75_at_least_83_per_s_E{r['envs']}_{r['mode']}"] = {
+            out[f"eight_75_at_least_83_per_s_E{r['envs']}_{r['mode']}{_tag(r)}"] = {
                 "interactions_per_s": rate, "over": "second half of a coverage run" if late else
                 "the first --cap8 interactions", "minutes_for_75000": 75_000 / rate / 60, "met": rate >= 83}
-    for mode in MODES:
+    for mode, overlap in ((m, o) for m in MODES for o in (False, True)):
         for scene in ("three_objects", "eight_objects"):
-            r = row(scene, 4, mode)
+            r = row(scene, 4, mode, overlap)
             if r and r["speedup_over_E1"] is not None:
-                out[f"E4_3x_{scene}_{mode}"] = {"speedup": r["speedup_over_E1"], "met": r["speedup_over_E1"] >= 3}
+                out[f"E4_3x_{scene}_{mode}{_tag(r)}"] = {"speedup": r["speedup_over_E1"], "met": r["speedup_over_E1"] >= 3}
             for e in (2, 4, 8):
-                r = row(scene, e, mode)
+                r = row(scene, e, mode, overlap)
                 if r and r["full_over_K_vs_E1"] is not None:
-                    out[f"coverage_within_10pct_{scene}_E{e}_{mode}"] = {
+                    out[f"coverage_within_10pct_{scene}_E{e}_{mode}{_tag(r)}"] = {
                         "full_over_K_vs_E1": r["full_over_K_vs_E1"], "met": r["full_over_K_vs_E1"] <= 1.10}
     return out
+
+
+def _tag(r) -> str:
+    return "_overlap" if r.get("overlap") else ""
 
 
 def table(rows: list[dict]) -> str:
     def s(st, digits=1):
         return "-" if st is None else f"{st['median']:.{digits}f} ({st['min']:.{digits}f}..{st['max']:.{digits}f})"
-    lines = [f"{'scene':14s} {'|A|':>3s} {'E':>2s} {'parallel_updates':16s} {'runs':>4s} "
+    lines = [f"{'scene':14s} {'|A|':>3s} {'E':>2s} {'parallel_updates':24s} {'runs':>4s} "
              f"{'interactions/s':>22s} {'x E=1':>6s} {'full coverage / K':>22s} {'x E=1':>6s}"]
     for r in rows:
         sp = "-" if r["speedup_over_E1"] is None else f"{r['speedup_over_E1']:.2f}"
         kv = "-" if r["full_over_K_vs_E1"] is None else f"{r['full_over_K_vs_E1']:.2f}"
         full = s(r["full_over_K"], 2) + (f" {r['full_reached']}/{r['full_runs']}" if r["full_runs"] else "")
-        lines.append(f"{r['scene']:14s} {r['actions']:>3s} {r['envs']:2d} {r['mode']:16s} {r['runs']:4d} "
+        mode = r["mode"] + ("+overlap" if r.get("overlap") else "")
+        lines.append(f"{r['scene']:14s} {r['actions']:>3s} {r['envs']:2d} {mode:24s} {r['runs']:4d} "
                      f"{s(r['interactions_per_s']):>22s} {sp:>6s} {full if r['full_runs'] else '-':>22s} {kv:>6s}")
     return "\n".join(lines)
 
@@ -199,6 +221,8 @@ def main(argv=None) -> int:
                     help="E values whose 8-object run goes to full coverage (every mode but per_transition; E = 1: the one mode)")
     ap.add_argument("--cap-full8", type=int, default=16_800, help="cap of an 8-object coverage run (4 K)")
     ap.add_argument("--skip8", action="store_true", help="3-object runs only")
+    ap.add_argument("--overlap", choices=("off", "on", "both"), default="off",
+                    help="AgentConfig.train_overlap of the runs; both: each variant without and with it, in turn")
     ap.add_argument("--quick", action="store_true", help="a few minutes: 2 seeds, 8 objects capped at 300")
     ap.add_argument("--tiny", action="store_true", help="seconds: tiny networks, 9 actions, E = 1, 2")
     ap.add_argument("--json", default=str(ROOT / "docs" / "bench" / "envs.json"), help="'' for none")

@@ -163,11 +163,28 @@ def test_bench_envs_tiny_runs_and_writes_its_json(tmp_path):
     import bench_envs
 
     out = tmp_path / "envs.json"
-    assert bench_envs.main(["--tiny", "--json", str(out)]) == 0
+    assert bench_envs.main(["--tiny", "--overlap", "both", "--json", str(out)]) == 0
     r = json.loads(out.read_text())
     assert r["benchmark"] == "bench_envs" and r["setting"] == "tiny" and r["machine"]
-    assert {(x["envs"], x["mode"]) for x in r["rows"]} == {(1, "per_transition"), *((2, m) for m in bench_envs.MODES)}
+    variants = {(1, "per_transition"), *((2, m) for m in bench_envs.MODES)}
+    assert {(x["envs"], x["mode"], x["overlap"]) for x in r["rows"]} == {(*v, o) for v in variants for o in (False, True)}
     assert all(run["interactions"] > 0 and run["interactions_per_s"] > 0 for run in r["runs"])
+    # train_overlap changes the speed only: each run's choices (its coverage counts) are its twin's
+    twins = {}
+    for run in r["runs"]:
+        twins.setdefault((run["envs"], run["mode"], run["seed"]), []).append((run["interactions"], run["coverage"]))
+    assert all(len(t) == 2 and t[0] == t[1] for t in twins.values())
+
+
+def test_bench_75k_tiny_runs_to_its_cap(tmp_path):
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "benchmarks"))
+    import bench_75k
+
+    out = tmp_path / "75k.json"
+    assert bench_75k.main(["--tiny", "--envs", "2", "--json", str(out)]) == 0
+    r = json.loads(out.read_text())
+    assert r["run"]["interactions"] == 200 and r["run"]["overlap"] is True  # past full coverage, to the cap
+    assert r["segments"] and all(s["to"] > s["from"] and s["interactions_per_s"] > 0 for s in r["segments"])
 
 
 def test_predictor_per_round_trains_the_predictor_once_and_the_dqn_e_times(worlds):
@@ -187,3 +204,44 @@ def test_predictor_per_round_trains_the_predictor_once_and_the_dqn_e_times(world
         assert all(list(zip(o[:e].tolist(), s[:e].tolist())) == newest_exp for o, s in act_slots)
         pred_idx.clear()
         act_slots.clear()
+
+
+@pytest.mark.parametrize("e, mode, extra", [
+    (1, "per_transition", {}),
+    (3, "predictor_per_round", {"predictor.updates_per_step": 2}),
+    (2, "per_transition", {"predictor.input_noise": 0.05}),  # torch's generator drawn in the worker
+])
+def test_train_overlap_gives_what_one_after_the_other_gives(worlds, e, mode, extra):
+    import threading
+
+    runs = []
+    for overlap in (False, True):
+        agent = make(worlds[0], seed=4, parallel_updates=mode, train_overlap=overlap, **extra)
+        threads = set()
+        f = agent.predictor_role.train_batches
+
+        def where(batches, f=f, threads=threads):
+            threads.add(threading.current_thread().name)
+            return f(batches)
+        agent.predictor_role.train_batches = where
+        infos = []
+        res = run_loop_many(worlds[:e], agent, 150, False, infos.append)  # past full coverage (~1.2 K)
+        runs.append((agent, res, infos, threads))
+    (a, res_a, infos_a, threads_a), (b, res_b, infos_b, threads_b) = runs
+    assert threads_a == {threading.main_thread().name}
+    assert threads_b and threading.main_thread().name not in threads_b  # the steps ran in the worker
+    assert res_a.interactions == res_b.interactions == 150
+    assert [fields(i) for i in infos_a] == [fields(i) for i in infos_b]  # same choices, losses, rewards
+    for p, q in zip(list(a.predictor.net.parameters()) + list(a.learner.net.parameters()),
+                    list(b.predictor.net.parameters()) + list(b.learner.net.parameters())):
+        assert bool((p == q).all())
+    assert a.rng.random() == b.rng.random()
+
+
+@pytest.mark.parametrize("clash", [{"dqn.refresh_reward": True}, {"dqn.encoder": "predictor"}])
+def test_train_overlap_refuses_a_dqn_that_reads_the_predictor(clash):
+    with pytest.raises(ValueError) as err:
+        AgentConfig.from_dict({"train_overlap": True, **clash})
+    msg = str(err.value)
+    assert "train_overlap" in msg and ("refresh_reward" in msg or "encoder" in msg)
+    AgentConfig.from_dict({"train_overlap": False, **clash})  # either alone is fine

@@ -102,7 +102,9 @@ def read_sections(data: dict | None) -> dict[str, dict]:
 
 
 # The AgentConfig fields each agent node declares (the same skip lists as the nodes).
-NODE_SKIPS = {"actor": ("predictor.", "motivator."), "predictor": ("dqn.", "motivator.", "ucb_c", "selector")}
+# train_overlap is the in-process loop's (core.Agent): in the graph the two roles are processes already.
+NODE_SKIPS = {"actor": ("predictor.", "motivator.", "train_overlap"),
+              "predictor": ("dqn.", "motivator.", "ucb_c", "selector", "train_overlap")}
 
 
 def preset_params(name: str) -> dict[str, dict]:

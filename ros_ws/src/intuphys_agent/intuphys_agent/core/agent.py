@@ -3,6 +3,7 @@ store -> train. The ROS nodes call the same parts (see the README), the no-ROS l
 `run_loop` with one World, `run_loop_many` with E of them (one batched choice and one loss pass a round)."""
 from __future__ import annotations
 
+import concurrent.futures
 import random
 import time
 from typing import Callable, NamedTuple
@@ -57,6 +58,7 @@ class Agent:
         self.num_objects = self.actor_role.num_objects
         self.actions = self.actor_role.actions  # [A, 3] N
         self.num_actions = self.actor_role.num_actions
+        self._pool: concurrent.futures.ThreadPoolExecutor | None = None  # train_overlap's worker, made on first use
 
     # The parts, by the names the experiments and tests use.
     predictor = property(lambda self: self.predictor_role.predictor)
@@ -121,10 +123,7 @@ class Agent:
             out.append(StepInfo(choices[k], float(info.loss[k]), rewards[k], float(info.pos_err[k]),
                                 float(info.vel_err[k]), new, self.coverage.action_coverage(), pl, dl, k))
         if per_round:  # the round's training, reported with each of its transitions
-            # As train: the predictor first, so fresh rewards see it; then the DQN, once or E times.
-            pl = self.predictor_role.train(e)
-            for _ in range(1 if self.config.dqn_per_round else e):
-                dl = self.actor_role.train(self._refreshed_rewards, e)
+            pl, dl = self.train(e, 1 if self.config.dqn_per_round else e)
             out = [i._replace(predictor_loss=pl, dqn_loss=dl) for i in out]
         return out
 
@@ -133,11 +132,26 @@ class Agent:
         batch = self.prediction_buffer.get(transitions)
         return self.motivator.reward(self.predictor.loss(batch).loss, update=False)
 
-    def train(self, latest: int = 1) -> tuple[float, float]:
+    def train(self, latest: int = 1, dqn_calls: int = 1) -> tuple[float, float]:
         """The training steps of one interaction (or of one round of E, latest = E, whose batches hold
-        the E newest): predictor first (so fresh rewards see it), then DQN."""
-        pl = self.predictor_role.train(latest)
-        dl = self.actor_role.train(self._refreshed_rewards, latest)
+        the E newest): predictor first (so fresh rewards see it), then `dqn_calls` times the DQN's.
+        With config.train_overlap the predictor's batches are drawn first, as here, and its steps run in
+        a worker thread during the DQN's: the same random stream and arithmetic, on two cores."""
+        if not self.config.train_overlap:
+            pl = self.predictor_role.train(latest)
+            for _ in range(dqn_calls):
+                dl = self.actor_role.train(self._refreshed_rewards, latest)
+            return pl, dl
+        if self._pool is None:
+            self._pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="predictor-train")
+        # torch releases the GIL inside its kernels: the predictor's big steps and the DQN's small,
+        # Python-bound ones share the two cores. Neither network reads the other (validated in config).
+        job = self._pool.submit(self.predictor_role.train_batches, self.predictor_role.sample_batches(latest))
+        try:
+            for _ in range(dqn_calls):
+                dl = self.actor_role.train(None, latest)
+        finally:
+            pl = job.result()  # a failure in the worker is raised here
         return pl, dl
 
     # -- persistence --------------------------------------------------------------------

@@ -273,6 +273,11 @@ class AgentConfig(_Config):
     parallel_updates: str = "per_transition"
     """E environments: 'per_transition' trains E times a round, 'per_round' once, each batch with the E newest;
     'predictor_per_round' trains the predictor once and the DQN E times (bench_envs: what coverage needs)."""
+    train_overlap: bool = False
+    """In-process loop only (core.Agent; the ROS graph's predictor and actor are processes of their own):
+    run each predictor step in a worker thread while the DQN steps of the same interaction or round run,
+    on a second core. Same choices and weights as one after the other (the batches are drawn first, in
+    the same order); needs dqn.refresh_reward and dqn.encoder 'predictor' off, which read the predictor."""
     features: FeatureConfig = dataclasses.field(default_factory=FeatureConfig)
     """Feature scaling."""
     predictor: PredictorConfig = dataclasses.field(default_factory=PredictorConfig)
@@ -304,6 +309,11 @@ class AgentConfig(_Config):
         if isinstance(self.action_set, int) and not isinstance(self.action_set, bool):
             self.action_set = str(self.action_set)
         super().validate()
+        if self.train_overlap and (self.dqn.refresh_reward or self.dqn.encoder == "predictor"):
+            raise ValueError("train_overlap runs the predictor's step beside the DQN's, but "
+                             + ("dqn.refresh_reward" if self.dqn.refresh_reward else "dqn.encoder 'predictor'")
+                             + " makes the DQN read the predictor during its step: set train_overlap false, "
+                             "or turn that off (refresh_reward false, encoder 'own')")
 
 
 @dataclasses.dataclass

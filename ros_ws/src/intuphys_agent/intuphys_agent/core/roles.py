@@ -127,11 +127,20 @@ class PredictorRole(_Role):
     def train(self, latest: int = 1) -> float:
         """`updates_per_step` predictor steps; with include_latest each batch holds the `latest` newest
         transitions (a round of E parallel environments trained once: latest = E)."""
+        return self.train_batches(self.sample_batches(latest))
+
+    def sample_batches(self, latest: int = 1) -> list:
+        """The batches of one `train(latest)`, drawn now (AgentConfig.train_overlap draws them before the
+        DQN's, in train's order, and trains on them in a worker thread)."""
         pc = self.config.predictor
+        return [self.buffer.sample(pc.batch_size, self.rng, pc.include_latest, latest)
+                for _ in range(pc.updates_per_step)]
+
+    def train_batches(self, batches) -> float:
+        """One predictor step per batch; returns the last step's loss."""
         set_torch_threads(self.config.train_threads)
-        for _ in range(pc.updates_per_step):
-            self.last_train_loss = self.predictor.train_step(self.buffer.sample(pc.batch_size, self.rng,
-                                                                                pc.include_latest, latest))
+        for batch in batches:
+            self.last_train_loss = self.predictor.train_step(batch)
         return self.last_train_loss
 
     def state_dict(self) -> dict:

@@ -1,0 +1,70 @@
+#!/usr/bin/env python3
+"""Issue 14's first target, measured as it is written: one 8-object / 75-action run of 75,000
+interactions (the paper's cap; not stopped at full coverage) on this machine, timed end to end.
+
+    python benchmarks/bench_75k.py                       # E = 8, predictor_per_round, train_overlap (~15 min)
+    python benchmarks/bench_75k.py --envs 4 --no-overlap --json ''
+    python benchmarks/bench_75k.py --tiny --json /tmp/75k.json   # seconds: the script runs
+
+One process, core.agent.run_loop_many (bench_envs.one), the rate read every 1/40 of the run, so a
+reader sees whether it holds as the buffers fill. The target is 15 minutes (83 interactions/s).
+"""
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import bench_envs  # noqa: E402  (puts the workspace packages on the path)
+from common import machine, write_json  # noqa: E402
+
+TARGET_MINUTES = 15.0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--envs", type=int, default=8)
+    ap.add_argument("--mode", default="predictor_per_round", choices=bench_envs.MODES)
+    ap.add_argument("--no-overlap", action="store_true", help="train_overlap false (one core for training)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--cap", type=int, default=75_000)
+    ap.add_argument("--tiny", action="store_true", help="seconds: tiny networks, 3 objects, 9 actions, 200 interactions")
+    ap.add_argument("--json", default=str(ROOT / "docs" / "bench" / "envs_75k.json"), help="'' for none")
+    args = ap.parse_args(argv)
+    scene, actions, overrides = "eight_objects", "75", {}
+    if args.tiny:
+        scene, actions, args.cap, overrides = "three_objects", "9", 200, bench_envs.TINY
+    job = {"scene": scene, "actions": actions, "envs": args.envs, "mode": args.mode, "seed": args.seed,
+           "cap": args.cap, "mark": args.cap, "to_full": False, "stop_at_full": False,
+           "overlap": not args.no_overlap, "overrides": overrides}
+    print(f"machine: {machine()}; {scene} |A|={actions}, E={args.envs} {args.mode}, "
+          f"train_overlap {not args.no_overlap}, {args.cap} interactions", flush=True)
+    t0 = time.perf_counter()
+    run = bench_envs.one(job)
+    minutes = run["seconds"] / 60
+    pts = []
+    for n, t in run["points"] + [(run["interactions"], run["seconds"])]:
+        if not pts or n > pts[-1][0]:  # a round's E callbacks share one count: its first time stands
+            pts.append((n, t))
+    segments = [{"from": a[0], "to": b[0], "interactions_per_s": (b[0] - a[0]) / (b[1] - a[1])}
+                for a, b in zip(pts, pts[1:]) if b[1] > a[1]]
+    met = run["interactions"] >= args.cap and minutes <= TARGET_MINUTES
+    print(f"{run['interactions']} interactions in {minutes:.1f} min ({run['interactions_per_s']:.1f}/s; "
+          f"target {TARGET_MINUTES:.0f} min: {'met' if met else 'NOT met'}); full coverage at {run['full_at']}")
+    if segments:
+        rates = [s["interactions_per_s"] for s in segments]
+        print(f"rate per 1/40 of the run: first {rates[0]:.1f}/s, last {rates[-1]:.1f}/s, "
+              f"min {min(rates):.1f}/s, max {max(rates):.1f}/s")
+    if args.json:
+        write_json(args.json, "bench_75k", args, {"setting": "tiny" if args.tiny else "full", "run": run,
+                                                  "minutes": minutes, "target_minutes": TARGET_MINUTES, "met": met,
+                                                  "segments": segments, "seconds": time.perf_counter() - t0})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
