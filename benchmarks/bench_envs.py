@@ -57,12 +57,15 @@ def one(job: dict) -> dict:
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
 
-    every, points = max(1, job["cap"] // 40), []  # (interactions, seconds): rates over any span of the run
+    # (interactions, seconds): rates over any span of the run. A round ends on a multiple of E, so the
+    # spacing is one too (1875 with E = 8 had met a round's end only every 15,000 interactions).
+    e = job["envs"]
+    every, points = max(e, job["cap"] // 40 // e * e), [(0, 0.0)]
 
     def watch(info):
         if at_mark[0] is None and agent.interactions >= mark:
             at_mark[0] = time.perf_counter() - t0
-        if agent.interactions % every == 0:
+        if agent.interactions % every == 0 and agent.interactions != points[-1][0]:  # once a round
             points.append((agent.interactions, time.perf_counter() - t0))
 
     res = run_loop_many(worlds, agent, job["cap"], job.get("stop_at_full", True), watch)

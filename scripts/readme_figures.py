@@ -396,12 +396,15 @@ def block_envs(rel: str = "docs/bench/envs.json", prior: str = "none") -> str:
     def span(st, digits=1):
         return "-" if st is None else f"{fmt(st['median'], digits)} ({fmt(st['min'], digits)}..{fmt(st['max'], digits)})"
     label = {"three_objects": "3 objects", "eight_objects": "8 objects"}
+    overlap = any(r.get("overlap") for r in d["rows"])  # artefacts of bench_envs --overlap on|both
     rows = []
     for r in d["rows"]:
         full = "-" if not r["full_runs"] else f"{span(r['full_over_K'], 2)}, {r['full_reached']}/{r['full_runs']}"
-        rows.append([label.get(r["scene"], r["scene"]), r["actions"], str(r["envs"]), r["mode"], str(r["runs"]),
-                     span(r["interactions_per_s"]), fmt(r["speedup_over_E1"], 2),
-                     span(r["interactions_per_s_second_half"]), full, fmt(r["full_over_K_vs_E1"], 2)])
+        rows.append([label.get(r["scene"], r["scene"]), r["actions"], str(r["envs"]),
+                     r["mode"] + (" + train_overlap" if r.get("overlap") else ""), str(r["runs"]),
+                     span(r["interactions_per_s"]), fmt(r["speedup_over_E1"], 2)]
+                    + ([fmt(r["speedup_over_E1_no_overlap"], 2)] if overlap else [])
+                    + [span(r["interactions_per_s_second_half"]), full, fmt(r["full_over_K_vs_E1"], 2)])
     tg = d["targets"]
     eight = [(k, t) for k, t in tg.items() if k.startswith("eight_75")]
     three_x = [(k, t) for k, t in tg.items() if k.startswith("E4_3x")]
@@ -417,22 +420,33 @@ def block_envs(rel: str = "docs/bench/envs.json", prior: str = "none") -> str:
              "coverage). Interactions/s: median (min..max) over seeds, on 8 objects over the first "
              f"{d['args']['cap8']} interactions; x E = 1: ratio of the medians; full coverage / K: N of M runs "
              f"reached it. The whole benchmark took {fmt(d['seconds'] / 60, 1)} min.", "",
-             rp.markdown_table(["scene", "|A|", "E", "parallel_updates", "runs", "interactions/s", "x E = 1",
-                                "interactions/s, 2nd half of a coverage run", "full coverage / K", "x E = 1"], rows),
+             *([f"x E = 1: over E = 1 with the same train_overlap; x E = 1 without: over E = 1 without it "
+                "(one environment as it runs by default)."] if overlap else []),
+             rp.markdown_table(["scene", "|A|", "E", "parallel_updates", "runs", "interactions/s", "x E = 1"]
+                               + (["x E = 1 without"] if overlap else [])
+                               + ["interactions/s, 2nd half of a coverage run", "full coverage / K", "x E = 1"], rows),
              "", "Issue 14's targets, from these figures:", ""]
+    def named(k):  # a target's key, without its _overlap tag, and the words for the tag
+        return (k[: -len("_overlap")], " + train_overlap") if k.endswith("_overlap") else (k, "")
     for k, t in eight:
+        k, tag = named(k)
         e, mode = k.split("_per_s_E", 1)[1].split("_", 1)
-        lines.append(f"- 8 objects / 75 actions, E = {e}" + (f", {mode}" if e != "1" else "") + ": "
+        mode += tag
+        lines.append(f"- 8 objects / 75 actions, E = {e}" + (f", {mode}" if e != "1" else tag) + ": "
                      f"{fmt(t['interactions_per_s'], 1)} interactions/s over "
                      f"{t['over'].replace('--cap8', str(d['args']['cap8']))}, a 75,000-interaction run "
                      f"in {fmt(t['minutes_for_75000'], 1)} min (target: 15): {verdict(t)}")
     for k, t in three_x:
+        k, tag = named(k)
         scene, mode = k[len("E4_3x_"):].split("_objects_")
+        mode += tag
         lines.append(f"- E = 4 over E = 1, {NUMBER[scene]} objects, {mode}: {fmt(t['speedup'], 2)}x (target: 3x): {verdict(t)}")
     for k, t in cov:
+        k, tag = named(k)
         rest = k[len("coverage_within_10pct_"):]
         scene, rest = rest.split("_objects_")
         e, mode = rest.split("_", 1)
+        mode += tag
         lines.append(f"- full coverage / K over E = 1's, {NUMBER[scene]} objects, E = {e[1:]}, {mode}: "
                      f"{fmt(t['full_over_K_vs_E1'], 2)} (target: at most 1.10): {verdict(t)}")
     return "\n".join(lines) + "\n\n" + source(rel)
@@ -442,10 +456,30 @@ def block_envs_hybrid() -> str:
     return block_envs("docs/bench/envs_hybrid.json", "free_flight")
 
 
+def block_envs_overlap() -> str:
+    return block_envs("docs/bench/envs_overlap.json", "free_flight")
+
+
+def block_envs_75k(rel: str = "docs/bench/envs_75k.json") -> str:
+    d = load(rel)
+    r, a = d["run"], d["args"]
+    rates = [x["interactions_per_s"] for x in d["segments"]]
+    full = "not reached" if r["full_at"] is None else f"at {r['full_at']} interactions ({fmt(r['full_at'] / r['K'], 2)} K)"
+    return (f"`benchmarks/bench_75k.py` (commit {d['commit']}; {d['machine']}, {d['date'][:16].replace('T', ' ')}; "
+            f"one process): 8 objects / 75 actions, E = {a['envs']}, `parallel_updates: {a['mode']}`, "
+            f"`train_overlap: {str(r['overlap']).lower()}`, seed {a['seed']}, not stopped at full coverage. "
+            f"{r['interactions']} interactions in {fmt(d['minutes'], 1)} min ({fmt(r['interactions_per_s'], 1)} "
+            f"interactions/s; target: {fmt(d['target_minutes'], 0)} min, 83/s): "
+            f"{'met' if d['met'] else 'not met'}. Rate over each 1/40 of the run: first "
+            f"{fmt(rates[0], 1)}/s, last {fmt(rates[-1], 1)}/s, {fmt(min(rates), 1)}..{fmt(max(rates), 1)}/s. "
+            f"Full coverage {full}.\n\n" + source(rel))
+
+
 BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1": block_table1,
           "ablations": block_ablations, "machines": block_machines, "prediction": block_prediction, "ns_target": block_ns_target,
           "offline": block_offline, "transfer": block_transfer, "default_prior": block_default_prior, "transfer_levers": block_transfer_levers, "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
-          "flood": block_flood, "envs": block_envs, "envs_hybrid": block_envs_hybrid}
+          "flood": block_flood, "envs": block_envs, "envs_hybrid": block_envs_hybrid,
+          "envs_overlap": block_envs_overlap, "envs_75k": block_envs_75k}
 PATTERN = re.compile(r"(<!-- generated:(\w+) -->\n)(.*?)(<!-- /generated:\2 -->)", re.S)
 
 
