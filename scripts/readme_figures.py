@@ -416,12 +416,13 @@ def block_envs(rel: str = "docs/bench/envs.json", prior: str = "none") -> str:
              f"{d['machine']}, {d['date'][:16].replace('T', ' ')}; "
              f"one process, one torch thread, the variants interleaved per seed, the 2 vCPUs shared with other "
              f"work; seeds {d['args']['seeds3']} on 3 objects, {d['args']['seeds8']} on 8 objects; 8-object runs "
-             f"capped at {d['args']['cap8']} interactions except E = {d['args']['coverage8']}, which ran to full "
-             "coverage). Interactions/s: median (min..max) over seeds, on 8 objects over the first "
+             f"capped at {d['args']['cap8']} interactions"
+             + (f" except E = {d['args']['coverage8']}, which ran to full coverage" if d['args']['coverage8'] else "")
+             + "). Interactions/s: median (min..max) over seeds, on 8 objects over the first "
              f"{d['args']['cap8']} interactions; x E = 1: ratio of the medians; full coverage / K: N of M runs "
              f"reached it. The whole benchmark took {fmt(d['seconds'] / 60, 1)} min.", "",
              *([f"x E = 1: over E = 1 with the same train_overlap; x E = 1 without: over E = 1 without it "
-                "(one environment as it runs by default)."] if overlap else []),
+                "(one environment as it runs by default).", ""] if overlap else []),
              rp.markdown_table(["scene", "|A|", "E", "parallel_updates", "runs", "interactions/s", "x E = 1"]
                                + (["x E = 1 without"] if overlap else [])
                                + ["interactions/s, 2nd half of a coverage run", "full coverage / K", "x E = 1"], rows),
@@ -470,7 +471,8 @@ def block_envs_75k(rel: str = "docs/bench/envs_75k.json") -> str:
             f"`train_overlap: {str(r['overlap']).lower()}`, seed {a['seed']}, not stopped at full coverage. "
             f"{r['interactions']} interactions in {fmt(d['minutes'], 1)} min ({fmt(r['interactions_per_s'], 1)} "
             f"interactions/s; target: {fmt(d['target_minutes'], 0)} min, 83/s): "
-            f"{'met' if d['met'] else 'not met'}. Rate over each 1/40 of the run: first "
+            f"{'met' if d['met'] else 'not met'}. Rate over the run's {len(rates)} spans of "
+            f"{d['segments'][0]['to'] - d['segments'][0]['from']} interactions: first "
             f"{fmt(rates[0], 1)}/s, last {fmt(rates[-1], 1)}/s, {fmt(min(rates), 1)}..{fmt(max(rates), 1)}/s. "
             f"Full coverage {full}.\n\n" + source(rel))
 
