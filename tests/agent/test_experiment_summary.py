@@ -51,9 +51,14 @@ def test_measured_values_have_no_reason(tmp_path):
 
 @pytest.mark.filterwarnings("ignore:Data has no positive values")  # loss.png's log scale of a 0 loss
 def test_a_measured_zero_stays_zero(tmp_path):
-    """0 that an agent_status reported (coverage 0, loss 0, not reached) is a number, not 'no data'."""
+    """0 that an agent_status reported (coverage 0, loss 0) is a number, not 'no data'; its 0 for full
+    coverage means "not reached", and the summary says that instead of a count."""
     summary, _, report = write(tmp_path, [status(1, 0.0, 0.0)])
     assert summary["interactions"] == 1 and summary["action_coverage"] == 0.0
-    assert summary["final_mean_loss"] == 0.0 and summary["full_coverage_at"] == 0
-    assert set(k for k in summary if k.endswith("_reason")) == {"interactions_per_second_reason"}
+    assert summary["final_mean_loss"] == 0.0
+    # not reached: no count (a 0 read as one would be a run that covered at once), and a reason
+    assert summary["full_coverage_at"] is None and summary["ratio_to_K"] is None
+    assert summary["full_coverage_at_reason"] == "full action coverage not reached in the 1 interactions of this run"
+    assert set(k for k in summary if k.endswith("_reason")) == {"interactions_per_second_reason",
+                                                                  "full_coverage_at_reason"}
     assert "action coverage 0.0% (not full) after 1 interactions" in report

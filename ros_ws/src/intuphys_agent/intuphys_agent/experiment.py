@@ -378,7 +378,11 @@ def write_outputs(run_dir: pathlib.Path, args, monitor: Monitor, wall: float, ou
         return cast(value)
 
     K = lower_bound_K(args, monitor, reasons)
-    full_at = measured("full_coverage_at", "full_coverage_at", int)  # 0: the run has not reached it
+    full_at = measured("full_coverage_at", "full_coverage_at", int)
+    if full_at == 0:  # AgentStatus says 0 for "not reached": the summary says so in words, not as a count
+        full_at = None
+        reasons["full_coverage_at_reason"] = (f"full action coverage not reached in the "
+                                              f"{measured('interactions', 'interactions', int)} interactions of this run")
     summary = {
         "scene": args.scene, "actions": args.actions, "mode": args.mode, "seed": args.seed,
         "outcome": outcome, "interactions": measured("interactions", "interactions", int),
