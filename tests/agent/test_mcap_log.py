@@ -411,3 +411,35 @@ def test_new_bag_directories_in_one_second_never_share_a_name(tmp_path):
     assert [p.name for p in made] == ["recording-20261215-010203", "recording-20261215-010203-2",
                                       "recording-20261215-010203-3"]
     assert all(p.is_dir() and not any(p.iterdir()) for p in made)
+
+
+def test_parallel_environments_get_their_transition_ids_and_gaps_per_namespace(ts, tmp_path):
+    """E simulators count their own ids: one summary over /env0/transition and /env1/transition
+    would call every id repeated and name no gap. Killed, then continued: each namespace's gap."""
+    bag = tmp_path / "bag"
+    w = McapWriter.create_bag(bag, chunk_size=1024)
+    for ns in ("env0", "env1"):
+        w.add_topic(f"/{ns}/transition", TRANSITION, [STREAM])
+    w.add_topic("/env0/my_transition", TRANSITION, [STREAM])  # not a transition topic of an environment
+    for k in range(10):
+        w.write("/env0/transition", TRANSITION, transition(ts, k)[0], 1_000 + k)
+        if k < 5:
+            w.write("/env1/transition", TRANSITION, transition(ts, k)[0], 1_000 + k)
+    w.write("/env0/my_transition", TRANSITION, transition(ts, 99)[0], 2_000)
+    w.flush()
+    w._file.close()  # killed: env1's ids 5 and 6 go unrecorded
+    w = McapWriter.create_bag(bag, chunk_size=1024)
+    assert w.recovered and w.path.name == "bag_1.mcap"
+    for k in range(7, 12):
+        w.write("/env1/transition", TRANSITION, transition(ts, k)[0], 3_000 + k)
+    w.write("/env0/transition", TRANSITION, transition(ts, 10)[0], 3_100)
+    w.close()
+    custom = bag_info(bag)["custom_data"]
+    assert custom["intuphys.transition_ids.env0"] == "0-10" and custom["intuphys.transition_gap.env0"] == ""
+    assert custom["intuphys.transition_ids.env1"] == "0-4,7-11" and custom["intuphys.transition_gap.env1"] == "5-6"
+    assert custom["intuphys.transition_ids_repeated.env0"] == custom["intuphys.transition_ids_repeated.env1"] == "0"
+    assert custom["intuphys.transition_ids.env1.bag_0.mcap"] == "0-4"
+    assert custom["intuphys.transition_ids.env1.bag_1.mcap"] == "7-11"
+    assert custom[CUSTOM_IDS] == "env0 0-10; env1 0-4,7-11" and custom[CUSTOM_GAP] == "env1 5-6"
+    assert not [k for k in custom if "my_transition" in k or "env0/my" in k]
+    assert IdSet.parse(custom["intuphys.transition_gap.env1"]) == IdSet([(5, 6)])

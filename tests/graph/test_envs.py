@@ -353,6 +353,16 @@ def test_two_environments_reach_full_coverage_counted_once(run2):
     assert not same, f"both environments got the same push in one round: {same[:5]}"
     frames = {k: {c.header.frame_id for c in commands[k]} for k in (0, 1)}
     assert frames == {0: {"env0/world"}, 1: {"env1/world"}}
+    # Each simulator counts its own ids: the bag's metadata.yaml sums them up per namespace.
+    import yaml
+
+    from intuphys_agent.mcap_log import IdSet, interaction_id
+    meta = yaml.safe_load((run_dir / "recording" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    for k in (0, 1):
+        ids = IdSet()
+        for m in read_messages(run_dir / "recording", topics=[f"/env{k}/transition"]):
+            ids.add(interaction_id(m.data))
+        assert len(ids) > 20 and meta["custom_data"][f"intuphys.transition_ids.env{k}"] == str(ids), meta["custom_data"]
 
 
 def test_the_graph_found_itself_through_the_server_only(run2):

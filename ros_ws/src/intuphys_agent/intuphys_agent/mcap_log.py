@@ -14,7 +14,9 @@ Foxglove, `ros2 bag info|play`, mcap-ros2-support and rosbags):
 - `close()` writes the summary (schemas, channels, statistics, chunk indexes) and,
   for a bag directory (`McapWriter.create_bag`), ``metadata.yaml`` (rosbag2 version 9)
   with every file of the bag, and in ``custom_data`` the interaction ids of the
-  /transition messages and the ids missing among them (``intuphys.transition_gap``).
+  /transition messages and the ids missing among them (``intuphys.transition_gap``);
+  with parallel environments (``/env0/transition``, ...: each simulator counts its own
+  ids) the same per namespace (``intuphys.transition_gap.env0``, see transition_summary).
 
 Continuing a bag: `McapWriter.create_bag` on a directory a killed writer left closes
 each of its files where the last whole record ends (`close_truncated`: a DataEnd and
@@ -292,7 +294,7 @@ class BagFile(NamedTuple):
     counts: Dict[str, int]
     start_ns: Optional[int]
     end_ns: Optional[int]
-    ids: IdSet
+    ids: Dict[str, IdSet]  # per transition topic: '/transition', or '/env0/transition', ... (E > 1)
 
 
 # What recording into a bag adds to its metadata.yaml custom_data (a string map in rosbag2).
@@ -301,6 +303,13 @@ CUSTOM_GAP = "intuphys.transition_gap"
 CUSTOM_REPEATED = "intuphys.transition_ids_repeated"
 CUSTOM_RECOVERED = "intuphys.recovered_files"
 ID_TOPIC = "/transition"
+
+
+def is_id_topic(topic: str, id_topic: Optional[str] = ID_TOPIC) -> bool:
+    """`id_topic` itself or in a namespace ('/env0/transition': one of E parallel environments)."""
+    return id_topic is not None and (topic == id_topic or (topic.startswith("/") and topic.endswith(id_topic)))
+
+
 # Appended to a killed writer's file (summary offset 0: readers scan its records instead):
 # a DataEnd without a CRC, a Footer, the closing magic.
 _DATA_END = b"\x0f" + struct.pack("<QI", 4, 0)
@@ -320,7 +329,7 @@ class McapWriter:
     Messages are buffered into a chunk; when the chunk holds `chunk_size` bytes of
     messages (or on `flush()`), it is written and the file flushed to the OS.
     `flushed_counts` holds the per-topic counts that are on disk; `ids` the interaction
-    ids of the messages on `id_topic`. The file is flock'ed while open, so that a
+    ids of the messages on `id_topic` and on it in any namespace, per topic. The file is flock'ed while open, so that a
     second recorder can tell a live bag from one a killed recorder left.
     """
 
@@ -338,7 +347,7 @@ class McapWriter:
         self.previous = list(previous)  # the files of the bag before this one (a continued bag)
         self.recovered: List[str] = []  # what continuing the bag did to the files a killed recorder left
         self.id_topic = id_topic
-        self.ids = IdSet()
+        self.ids: Dict[str, IdSet] = {}
         # A bag's file is never overwritten: two recorders racing for one name, one loses here.
         self._file = open(self.path, "xb" if bag_metadata else "wb")
         fcntl.flock(self._file.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -449,9 +458,9 @@ class McapWriter:
         publish = log_time_ns if publish_time_ns is None else int(publish_time_ns)
         self._writer.add_message(channel_id=cid, log_time=log_time_ns, data=data, publish_time=publish)
         self.counts[topic] += 1
-        if topic == self.id_topic:
+        if is_id_topic(topic, self.id_topic):
             try:
-                self.ids.add(interaction_id(data))
+                self.ids.setdefault(topic, IdSet()).add(interaction_id(data))
             except (ValueError, struct.error):
                 pass  # not a message with a header and an id: nothing to count
         self.start_ns = log_time_ns if self.start_ns is None else min(self.start_ns, log_time_ns)
@@ -473,7 +482,7 @@ class McapWriter:
     def bag(self) -> List[BagFile]:
         """Every file of the bag, this one last (as metadata.yaml will list them)."""
         return [*self.previous, BagFile(self.path.name, dict(self._topics), dict(self.counts), self.start_ns,
-                                        self.end_ns, self.ids)]
+                                        self.end_ns, dict(self.ids))]
 
     def close(self) -> None:
         """Write the last chunk, the summary and the footer; then metadata.yaml for a bag."""
@@ -502,13 +511,38 @@ class McapWriter:
 def transition_summary(files: Sequence[BagFile]) -> Dict[str, str]:
     """The custom_data a bag gets: the interaction ids of its transitions (all files, and each
     file's), the ids missing between the smallest and the largest (the gap a killed recorder
-    left, named), and how many ids were recorded more than once."""
-    ids = IdSet()
-    for f in files:
-        ids.update(f.ids)
-    out = {CUSTOM_IDS: str(ids), CUSTOM_GAP: str(ids.missing()), CUSTOM_REPEATED: str(ids.repeated)}
-    if len(files) > 1:
-        out.update({f"{CUSTOM_IDS}.{f.name}": str(f.ids) for f in files})
+    left, named), and how many ids were recorded more than once.
+
+    With parallel environments each namespace's simulator counts its own ids, so the summary is
+    per namespace: `intuphys.transition_ids.env0`, `intuphys.transition_gap.env0`,
+    `intuphys.transition_ids_repeated.env0` (and `intuphys.transition_ids.env0.<file>`); the
+    keys without a namespace then list them all (`env0 0-99; env1 0-40,45-99`), and the gap
+    key only the namespaces with a gap ('' when none has one)."""
+    topics = sorted({t for f in files for t in f.ids}) or [ID_TOPIC]
+    out: Dict[str, str] = {}
+    parts = {CUSTOM_IDS: [], CUSTOM_GAP: []}
+    repeated = 0
+    for topic in topics:
+        ids = IdSet()
+        for f in files:
+            ids.update(f.ids.get(topic, IdSet()))
+        repeated += ids.repeated
+        if topic == ID_TOPIC:
+            out.update({CUSTOM_IDS: str(ids), CUSTOM_GAP: str(ids.missing()), CUSTOM_REPEATED: str(ids.repeated)})
+            if len(files) > 1:
+                out.update({f"{CUSTOM_IDS}.{f.name}": str(f.ids.get(topic, IdSet())) for f in files})
+            continue
+        ns = topic[1:-len(ID_TOPIC)]  # '/env0/transition' -> 'env0'
+        out.update({f"{CUSTOM_IDS}.{ns}": str(ids), f"{CUSTOM_GAP}.{ns}": str(ids.missing()),
+                    f"{CUSTOM_REPEATED}.{ns}": str(ids.repeated)})
+        if len(files) > 1:
+            out.update({f"{CUSTOM_IDS}.{ns}.{f.name}": str(f.ids.get(topic, IdSet())) for f in files})
+        parts[CUSTOM_IDS].append(f"{ns} {ids or 'none'}")
+        if ids.missing():
+            parts[CUSTOM_GAP].append(f"{ns} {ids.missing()}")
+    if ID_TOPIC not in topics:  # namespaces only: the plain keys list them
+        out.update({CUSTOM_IDS: "; ".join(parts[CUSTOM_IDS]), CUSTOM_GAP: "; ".join(parts[CUSTOM_GAP]),
+                    CUSTOM_REPEATED: str(repeated)})
     return out
 
 
@@ -646,7 +680,7 @@ def close_truncated(path: os.PathLike | str, id_topic: str = ID_TOPIC) -> tuple:
     scan = _Scan(path, None)
     counts: Dict[str, int] = {}
     topics: Dict[str, _Topic] = {}
-    ids = IdSet()
+    ids: Dict[str, IdSet] = {}
     start = end = None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncatedMcapWarning)
@@ -656,9 +690,9 @@ def close_truncated(path: os.PathLike | str, id_topic: str = ID_TOPIC) -> tuple:
                 qos = yaml.safe_load(channel.metadata.get("offered_qos_profiles", "") or "[]") or []
                 topics[channel.topic] = _Topic(channel.id, schema.name if schema else "", qos,
                                                channel.metadata.get("topic_type_hash", ""))
-            if channel.topic == id_topic:
+            if is_id_topic(channel.topic, id_topic):
                 try:
-                    ids.add(interaction_id(m.data))
+                    ids.setdefault(channel.topic, IdSet()).add(interaction_id(m.data))
                 except (ValueError, struct.error):
                     pass
             start = m.log_time if start is None else min(start, m.log_time)
@@ -838,6 +872,6 @@ def ros_messages(path: os.PathLike | str, topics: Optional[Iterable[str]] = None
 
 
 __all__ = ["McapError", "TruncatedMcapWarning", "DefinitionNotFound", "RecordedMessage", "McapWriter",
-           "BagFile", "IdSet", "interaction_id", "message_definition", "qos_profile", "qos_profiles_yaml",
+           "BagFile", "IdSet", "interaction_id", "is_id_topic", "message_definition", "qos_profile", "qos_profiles_yaml",
            "read_messages", "topic_counts", "ros_messages", "write_bag_metadata", "transition_summary",
            "default_bag_name", "new_bag_directory", "bag_files", "close_truncated"]

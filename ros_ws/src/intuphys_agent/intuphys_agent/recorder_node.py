@@ -16,9 +16,9 @@ gap while no recorder ran). A finished bag is refused unless `append` is true.
 
 With `envs` E > 1 each listed topic of one environment (intuphys_sim.envs.ENV_TOPICS:
 scene_state, transition, ...) is recorded in every namespace, `env0/scene_state` to
-`env<E-1>/scene_state`; agent_status and /clock once. The transition-id summary of
-metadata.yaml (and its gap) is of `/transition`, so of one environment only: with E > 1
-it names none.
+`env<E-1>/scene_state`; agent_status and /clock once. Each simulator counts its own
+interaction ids, so metadata.yaml's transition-id summary (and its gap) is per namespace
+(mcap_log.transition_summary: `intuphys.transition_gap.env1`, ...).
 """
 from __future__ import annotations
 
