@@ -110,7 +110,7 @@ def _variants(args) -> list[dict]:
     out = []
     three = {"scene": "three_objects", "actions": args.actions3}
     modes = [m for m in MODES if m in args.modes.split(",")]
-    for seed in (int(s) for s in args.seeds3.split(",")):  # every variant of a seed before the next seed
+    for seed in ([] if args.skip3 else (int(s) for s in args.seeds3.split(","))):  # each seed's variants, then the next
         for e in envs:
             for mode in (modes[:1] if e == 1 else modes):  # E = 1: the modes are one run
                 out.append({**three, "envs": e, "mode": mode, "seed": seed, "cap": args.cap3, "mark": args.cap3,
@@ -224,6 +224,7 @@ def main(argv=None) -> int:
                     help="E values whose 8-object run goes to full coverage (every mode but per_transition; E = 1: the one mode)")
     ap.add_argument("--cap-full8", type=int, default=16_800, help="cap of an 8-object coverage run (4 K)")
     ap.add_argument("--skip8", action="store_true", help="3-object runs only")
+    ap.add_argument("--skip3", action="store_true", help="8-object runs only")
     ap.add_argument("--overlap", choices=("off", "on", "both"), default="off",
                     help="AgentConfig.train_overlap of the runs; both: each variant without and with it, in turn")
     ap.add_argument("--quick", action="store_true", help="a few minutes: 2 seeds, 8 objects capped at 300")
