@@ -415,7 +415,9 @@ def block_envs(rel: str = "docs/bench/envs.json", prior: str = "none") -> str:
     lines = [f"`benchmarks/bench_envs.py` ({d['setting']} setting, commit {d['commit']}, `predictor.prior: {prior}`; "
              f"{d['machine']}, {d['date'][:16].replace('T', ' ')}; "
              f"one process, one torch thread, the variants interleaved per seed, the 2 vCPUs shared with other "
-             f"work; seeds {d['args']['seeds3']} on 3 objects, {d['args']['seeds8']} on 8 objects; 8-object runs "
+             f"work; seeds "
+             + ("" if d['args'].get('skip3') == "True" else f"{d['args']['seeds3']} on 3 objects, ")
+             + f"{d['args']['seeds8']} on 8 objects; 8-object runs "
              f"capped at {d['args']['cap8']} interactions"
              + (f" except E = {d['args']['coverage8']}, which ran to full coverage" if d['args']['coverage8'] else "")
              + "). Interactions/s: median (min..max) over seeds, on 8 objects over the first "
@@ -461,6 +463,10 @@ def block_envs_overlap() -> str:
     return block_envs("docs/bench/envs_overlap.json", "free_flight")
 
 
+def block_envs_seeds8() -> str:
+    return block_envs("docs/bench/envs_seeds8.json", "free_flight")
+
+
 def block_envs_75k(rel: str = "docs/bench/envs_75k.json") -> str:
     d = load(rel)
     r, a = d["run"], d["args"]
@@ -481,7 +487,8 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "ablations": block_ablations, "machines": block_machines, "prediction": block_prediction, "ns_target": block_ns_target,
           "offline": block_offline, "transfer": block_transfer, "default_prior": block_default_prior, "transfer_levers": block_transfer_levers, "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
           "flood": block_flood, "envs": block_envs, "envs_hybrid": block_envs_hybrid,
-          "envs_overlap": block_envs_overlap, "envs_75k": block_envs_75k}
+          "envs_overlap": block_envs_overlap, "envs_75k": block_envs_75k,
+          "envs_seeds8": block_envs_seeds8}
 PATTERN = re.compile(r"(<!-- generated:(\w+) -->\n)(.*?)(<!-- /generated:\2 -->)", re.S)
 
 
