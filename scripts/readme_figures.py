@@ -477,8 +477,8 @@ def block_envs_75k(rel: str = "docs/bench/envs_75k.json") -> str:
             f"`train_overlap: {str(r['overlap']).lower()}`, seed {a['seed']}, not stopped at full coverage. "
             f"{r['interactions']} interactions in {fmt(d['minutes'], 1)} min ({fmt(r['interactions_per_s'], 1)} "
             f"interactions/s; target: {fmt(d['target_minutes'], 0)} min, 83/s): "
-            f"{'met' if d['met'] else 'not met'}. Rate over the run's {len(rates)} spans of "
-            f"{d['segments'][0]['to'] - d['segments'][0]['from']} interactions: first "
+            f"{'met' if d['met'] else 'not met'}. Rate over the run's spans of "
+            f"{d['segments'][0]['to'] - d['segments'][0]['from']} interactions (the last may be shorter): first "
             f"{fmt(rates[0], 1)}/s, last {fmt(rates[-1], 1)}/s, {fmt(min(rates), 1)}..{fmt(max(rates), 1)}/s. "
             f"Full coverage {full}.\n\n" + source(rel))
 
@@ -488,7 +488,7 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "offline": block_offline, "transfer": block_transfer, "default_prior": block_default_prior, "transfer_levers": block_transfer_levers, "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
           "flood": block_flood, "envs": block_envs, "envs_hybrid": block_envs_hybrid,
           "envs_overlap": block_envs_overlap, "envs_75k": block_envs_75k,
-          "envs_seeds8": block_envs_seeds8}
+          "envs_seeds8": block_envs_seeds8, "envs_75k_e4": lambda: block_envs_75k("docs/bench/envs_75k_e4.json")}
 PATTERN = re.compile(r"(<!-- generated:(\w+) -->\n)(.*?)(<!-- /generated:\2 -->)", re.S)
 
 
