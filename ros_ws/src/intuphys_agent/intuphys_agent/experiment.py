@@ -299,7 +299,7 @@ class Monitor:
     def drain(self, quiet: float = 0.3, limit: float = 3.0) -> None:
         """Spin until no scene_state or transition came for `quiet` seconds (at most `limit`): what a
         dead simulator sent last, so that its restart's first interaction id is past every id it used.
-        It replaced a fixed 0.2 s spin after the kill matrix saw an id used twice once, on a busy machine."""
+        A fixed short spin missed one under load (the kill matrix saw an id used twice)."""
         end = time.monotonic() + limit
         last, seen = time.monotonic(), self.ids_seen
         while time.monotonic() < end and time.monotonic() - last < quiet:
