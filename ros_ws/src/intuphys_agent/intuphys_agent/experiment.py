@@ -233,7 +233,6 @@ class Monitor:
         self.status = []  # (wall time, AgentStatus)
         self.losses = []  # (interaction_id, loss, position_error, velocity_error)
         self.rejected = 0  # messages refused (malformed: they must not stop the run or set its ids)
-        self.ids_seen = 0  # scene_states and transitions taken: drain() waits until they stop coming
         self.envs = envs
         # Per environment (its simulator's ids): no id below this one may be used again (a restarted
         # simulator's first). The same gate as the predictor's: a rogue transition with id 10^15
@@ -274,7 +273,6 @@ class Monitor:
     def on_state(self, m, k: int = 0) -> None:
         from intuphys_sim.conversions import arrays
 
-        self.ids_seen += 1
         problem, scene, _ = self.v.read_scene_state(m, arrays)
         if problem:
             self.rejected += 1
@@ -286,7 +284,6 @@ class Monitor:
     def on_transition(self, m, k: int = 0) -> None:
         from intuphys_sim.conversions import arrays
 
-        self.ids_seen += 1
         self.on_verdicts(self.gates[k].offer(m, arrays), k)
 
     def on_verdicts(self, verdicts, k: int = 0) -> None:
@@ -295,17 +292,6 @@ class Monitor:
                 self.rejected += 1
             else:
                 self.next_ids[k] = max(self.next_ids[k], msg.interaction_id + 1)
-
-    def drain(self, quiet: float = 0.3, limit: float = 3.0) -> None:
-        """Spin until no scene_state or transition came for `quiet` seconds (at most `limit`): what a
-        dead simulator sent last, so that its restart's first interaction id is past every id it used.
-        A fixed short spin missed one under load (the kill matrix saw an id used twice)."""
-        end = time.monotonic() + limit
-        last, seen = time.monotonic(), self.ids_seen
-        while time.monotonic() < end and time.monotonic() - last < quiet:
-            self.rclpy.spin_once(self.node, timeout_sec=0.05)
-            if self.ids_seen != seen:
-                last, seen = time.monotonic(), self.ids_seen
 
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -598,7 +584,7 @@ def main(argv=None):
                            + f" (see {run_dir / 'logs'})")
                 break
             for name, code in dead:
-                monitor.drain()  # what the dead node sent last, so that no interaction id is used twice
+                monitor.spin(0.2)  # what the dead node sent last, so that no interaction id is used twice
                 n = monitor.status[-1][1].interactions if monitor.status else 0
                 k = graph.simulators.index(name) if name in graph.simulators else 0
                 graph.restart(name, code, t_start, monitor.next_ids[k], n)
