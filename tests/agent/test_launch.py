@@ -343,6 +343,28 @@ def test_respawn_argument_restarts_every_node_but_the_actor():
     assert launchshim.evaluate(SIM_LAUNCH, ["respawn:=true"]).process("simulator").respawn is True
 
 
+@pytest.mark.parametrize("args, folder", [
+    ([], None), (["respawn:=true"], "tmp"), (["respawn:=True", "envs:=2"], "tmp"),
+    (["checkpoint_dir:=ck"], "ck"), (["checkpoint_dir:=ck", "respawn:=true", "envs:=2"], "ck")])
+def test_a_respawned_or_resumed_simulator_gets_an_id_file_to_continue_the_ids(args, folder):
+    """With respawn or a checkpoint_dir each simulator keeps its next interaction id in its own file
+    (simulator parameter id_file): one respawned after a crash continues the ids instead of 0."""
+    sims = [p for p in launchshim.evaluate(AGENT_LAUNCH, args).processes if p.executable == "simulator"]
+    files = [own_params(p).get("id_file") for p in sims]
+    if folder is None:
+        assert files == [None]
+        return
+    names = ["simulator.id"] if len(sims) == 1 else ["env0_simulator.id", "env1_simulator.id"]
+    assert [pathlib.Path(f).name for f in files] == names
+    parents = {pathlib.Path(f).parent for f in files}
+    assert len(parents) == 1
+    (parent,) = parents
+    if folder == "ck":
+        assert parent == pathlib.Path("ck")
+    else:  # a fresh folder of this launch
+        assert parent.is_dir() and parent.name.startswith("intuphys-ids-") and not any(parent.iterdir())
+
+
 def test_record_argument_is_a_launch_condition():
     assert "recorder" not in {p.executable for p in launchshim.evaluate(AGENT_LAUNCH, ["record:=false"]).processes}
     with pytest.raises(InvalidConditionExpressionError):

@@ -126,6 +126,7 @@ def test_the_experiments_per_environment_sections(tmp_path):
             assert n.get_parameter("scene").value == "six_objects"
             assert n.get_parameter("publish_clock").value is clock
             assert n.frame_id == f"env{k}/world" and (n.clock_pub is not None) is clock
+            assert n.get_parameter("id_file").value == str(tmp_path / "state" / f"env{k}_simulator.id")  # its own
         finally:
             destroy(n)
     for name in ("actor", "predictor", "motivator"):

@@ -119,7 +119,15 @@ def test_every_node_killed_in_turn_the_run_still_covers_and_the_recording_names_
     missing = sorted(set(range(ids[-1] + 1)) - set(ids))
     custom = meta["custom_data"]
     assert IdSet.parse(custom["intuphys.transition_gap"]) == IdSet((k, k) for k in missing), "the gap is named exactly"
-    # ... and it lies where no recorder ran: between the last id of the killed file and the first of the next.
+    # ... and it lies where no recorder ran (between the last id of the killed file and the first of the
+    # next), or right before the restarted simulator's first id: a SIGKILLed writer's last samples can
+    # reach some readers and not others (no retransmission after its death), and the recorder then
+    # names them. Its id file (simulator parameter id_file) keeps the restart from reusing them.
     first = IdSet.parse(custom["intuphys.transition_ids.recording_0.mcap"]).ranges()
     second = IdSet.parse(custom["intuphys.transition_ids.recording_1.mcap"]).ranges()
-    assert all(first[-1][1] < k < second[0][0] for k in missing), (missing, first[-1], second[0])
+    at_sim_restart, k = set(), waits[1] - 1
+    while k in missing:
+        at_sim_restart.add(k)
+        k -= 1
+    assert all(first[-1][1] < k < second[0][0] or k in at_sim_restart for k in missing), (
+        missing, first[-1], second[0], waits)

@@ -218,3 +218,43 @@ def test_a_flood_of_bad_commands_is_counted_cheaply_and_does_not_starve_a_valid_
     assert lines <= 3 * (1 + took), lines
     assert len(c.states) <= 4 + 2 * took, len(c.states)
     c.close()
+
+
+def test_a_simulator_restarted_on_its_id_file_continues_after_every_id_it_sent(sim, tmp_path):
+    """SIGKILL after three interactions; the next simulator on the same id_file waits for 3 even when
+    told first_interaction 1 (what a runner that missed the last transition would say)."""
+    import signal
+
+    ids = tmp_path / "state" / "simulator.id"
+    proc = sim("-p", f"id_file:={ids}")
+    c = Client()
+    c.wait_ready()
+    for k in range(3):
+        c.send(k, 0, [100.0, 0.0, 0.0])
+        spin_until(c.node, lambda: c.states[-1].interaction_id == k + 1, 10, f"interaction {k}")
+    assert int(ids.read_text()) == 3
+    proc.stop(sig=signal.SIGKILL)
+    c.close()
+    proc = sim("-p", f"id_file:={ids}", "-p", "first_interaction:=1")
+    c = Client()
+    c.wait_ready()
+    assert c.states[-1].interaction_id == 3
+    c.send(3, 1, [0.0, 100.0, 0.0])
+    spin_until(c.node, lambda: c.transitions and c.states[-1].interaction_id == 4, 10, "interaction 3")
+    assert c.transitions[-1].interaction_id == 3 and int(ids.read_text()) == 4
+    # A larger first_interaction still wins (a runner that knows of later ids).
+    proc.stop()
+    c.close()
+    proc = sim("-p", f"id_file:={ids}", "-p", "first_interaction:=9")
+    c = Client()
+    c.wait_ready()
+    assert c.states[-1].interaction_id == 9
+    c.close()
+
+
+def test_an_id_file_that_holds_no_id_stops_the_simulator_in_one_line(sim, tmp_path):
+    ids = tmp_path / "simulator.id"
+    ids.write_text("garbage")
+    proc = sim("-p", f"id_file:={ids}")
+    assert proc.popen.wait(timeout=20) == 2
+    assert "'garbage' is not an interaction id" in proc.output() and "Traceback" not in proc.output()

@@ -78,7 +78,9 @@ def node_params(args, run_dir: pathlib.Path, recording: pathlib.Path) -> dict:
     ckpt = str(run_dir / "checkpoints")
     agent = {"seed": args.seed, "checkpoint_dir": ckpt}
     params = {
-        "simulator": {"scene": args.scene, "mode": args.mode},
+        # The id file: a simulator restarted (--respawn) or resumed (--resume) continues after every id
+        # its predecessor may have sent, even one that reached the recorder but not this runner.
+        "simulator": {"scene": args.scene, "mode": args.mode, "id_file": str(run_dir / "state" / "simulator.id")},
         "predictor": dict(agent),
         "motivator": {"checkpoint_dir": ckpt},
         "actor": {**agent, "action_set": args.actions, "mode": args.mode, "max_interactions": args.max_interactions,
@@ -107,7 +109,9 @@ def node_params(args, run_dir: pathlib.Path, recording: pathlib.Path) -> dict:
     if envs > 1:
         for k in range(envs):
             # One /clock: env0's (the rounds keep the environments' sim times together).
-            out[f"/{environments.namespace(envs, k)}/simulator"] = {"ros__parameters": {"publish_clock": k == 0}}
+            ns = environments.namespace(envs, k)
+            out[f"/{ns}/simulator"] = {"ros__parameters": {"publish_clock": k == 0,
+                                                           "id_file": str(run_dir / "state" / f"{ns}_simulator.id")}}
     return out
 
 
@@ -584,7 +588,7 @@ def main(argv=None):
                            + f" (see {run_dir / 'logs'})")
                 break
             for name, code in dead:
-                monitor.spin(0.2)  # what the dead node sent last, so that no interaction id is used twice
+                monitor.spin(0.2)  # what the dead node sent last (a simulator's id_file keeps ids unique)
                 n = monitor.status[-1][1].interactions if monitor.status else 0
                 k = graph.simulators.index(name) if name in graph.simulators else 0
                 graph.restart(name, code, t_start, monitor.next_ids[k], n)

@@ -65,16 +65,36 @@ def number_of_envs(context) -> int:
     return value
 
 
+def id_folder(context):
+    """Where the simulators keep their next interaction id (the simulator's id_file), so that one
+    respawned after a crash continues the ids instead of starting again at 0: checkpoint_dir when
+    given (a launch that resumes the learners from it continues the ids too), else, with respawn,
+    a new temporary folder of this launch; None (no file) otherwise."""
+    import tempfile
+
+    folder = LaunchConfiguration("checkpoint_dir").perform(context)
+    if folder:
+        return folder
+    if LaunchConfiguration("respawn").perform(context).strip().lower() in ("true", "1"):  # launch's own rule
+        return tempfile.mkdtemp(prefix="intuphys-ids-")
+    return None
+
+
 def simulators(context, params_file, respawn):
     """One simulator Node per environment: with envs 1 today's one (no namespace), else /env0 ..
     /env{E-1}, each its own process; only env0's publishes /clock (one time source)."""
+    import os
+
     envs = number_of_envs(context)
+    ids = id_folder(context)
     nodes = []
     for k in range(envs):
         extra = {} if envs == 1 else {"namespace": f"env{k}"}
         own = {"scene": text("scene"), "mode": text("mode")}
         if envs > 1:
             own["publish_clock"] = k == 0
+        if ids:
+            own["id_file"] = os.path.join(ids, "simulator.id" if envs == 1 else f"env{k}_simulator.id")
         nodes.append(Node(package="intuphys_sim", executable="simulator", name="simulator", output="screen",
                           parameters=[params_file, own], **extra, **respawn))
     return nodes

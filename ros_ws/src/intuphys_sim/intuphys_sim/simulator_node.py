@@ -35,6 +35,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from . import validation as v
 from .conversions import object_states, vector_array
 from .health import NodeHealth
+from .ids import IdFile
 from .node_utils import run_nodes
 from .params import OneOf, Range, Spec, declare
 from .qos import CLOCK, INBOX, LATCHED, STREAM
@@ -57,6 +58,9 @@ PARAMETERS = {
     "gui": Spec(False, "open pybullet's GUI window (needs a display) instead of DIRECT mode"),
     "first_interaction": Spec(0, "interaction id to wait for first (a restarted simulator continues a run's count)",
                               Range(0, integer=True)),
+    "id_file": Spec("", "file that holds the next interaction id, written before each transition is published; "
+                        "a simulator started on an existing one waits for max(first_interaction, its id), so a "
+                        "restart never reuses an id its killed predecessor may have sent ('' = none)"),
 }
 REPUBLISH_PERIOD = 0.5  # [s] at most this often the state is republished after refused commands
 
@@ -70,7 +74,8 @@ class SimulatorNode(Node):
         self.frame_id = p["frame_id"] or "/".join(x for x in (self.get_namespace().strip("/"), "world") if x)
         self.world = World(load_scene(p["scene"]), WorldConfig(
             mode=p["mode"], max_force=float(p["max_force"]), bounds=float(p["bounds"]), gui=p["gui"]))
-        self.expected_id = p["first_interaction"]
+        self.ids = IdFile(p["id_file"]) if p["id_file"] else None
+        self.expected_id = max(p["first_interaction"], self.ids.read() if self.ids else 0)
         self.republish_due = False  # refused commands since the state was last published
         self.last_published = 0.0
         self.health = NodeHealth(self, self.status)
@@ -159,6 +164,8 @@ class SimulatorNode(Node):
                          before=self.objects(result.before_position, result.before_velocity),
                          after=self.objects(result.after_position, result.after_velocity))
         msg.header.stamp, msg.header.frame_id = self.stamp(), self.frame_id
+        if self.ids:  # before publishing: a kill between the two skips an id (a named gap), never reuses it
+            self.ids.write(cmd.interaction_id + 1)
         self.transition_pub.publish(msg)
         self.expected_id += 1
         self.publish_state()
@@ -169,6 +176,8 @@ class SimulatorNode(Node):
         # expected id makes the simulator refuse it as stale instead of applying it to the reset
         # state, where the actor would learn from a state it never saw.
         self.expected_id += 1
+        if self.ids:
+            self.ids.write(self.expected_id)
         self.publish_state()
         response.success = True
         response.message = (f"reset to the initial state; episode {self.world.episode}, "
@@ -177,6 +186,8 @@ class SimulatorNode(Node):
 
     def destroy_node(self):
         self.world.close()
+        if self.ids:
+            self.ids.close()
         super().destroy_node()
 
 
