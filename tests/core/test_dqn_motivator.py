@@ -236,3 +236,39 @@ def test_one_outlier_loss_cannot_own_the_upper_bound():
     assert again.upper_bound == m.upper_bound and again.outliers == 1
     with pytest.raises(ValueError, match="finite and >= 0"):
         m.reward(-0.0)
+
+
+@pytest.mark.parametrize("clip", [0.0, 1e-3])
+def test_the_dqn_step_is_torchs_adam_step_to_the_bit_also_after_a_checkpoint(clip, tmp_path):
+    """DQNLearner._adam_step calls Adam's fused kernel itself (the wrapper's Python was a tenth of a
+    step): weights and moments must stay those of optimizer.step(), over many steps and across a
+    save and load (the loaded state is new tensors)."""
+    fz = Featurizer(np.c_[np.eye(3)[:, :2], np.full(3, 0.05)], np.full(3, 0.05), np.ones(3))
+    rng = np.random.default_rng(0)
+    batches = [_states_batch(rng.normal(size=(16, 3, 3)) * (k % 2), rng.normal(size=(16, 3, 3)), rng.integers(0, 3, 16),
+                             np.zeros(16, int), rng.integers(0, 5, 16), rng.random(16), rng.random(16) < 0.5)
+               for k in range(12)]
+    for b in batches:
+        b.relation[:] = (b.focus + 1) % 3
+
+    def learner():
+        torch.manual_seed(0)
+        return DQNLearner(fz, 5, DQNConfig(hidden=16, relation_dim=8, init_logit_std=1.0, grad_clip=clip),
+                          stationary=False)
+
+    fast, ref = learner(), learner()
+    ref._adam_step = ref.optimizer.step  # torch's own step
+    for b in batches[:6]:
+        fast.train_step(b), ref.train_step(b)
+    assert fast._adam_fast is not None  # the shortcut was taken
+    path = tmp_path / "dqn.pt"
+    torch.save(fast.state_dict(), path)
+    fast = learner()
+    fast.load_state_dict(torch.load(path, weights_only=False))
+    for b in batches[6:]:
+        assert fast.train_step(b) == ref.train_step(b)
+    for (name, a), (_, b) in zip(fast.net.state_dict().items(), ref.net.state_dict().items()):
+        assert torch.equal(a, b), name
+    for p, q in zip(fast.net.parameters(), ref.net.parameters()):
+        sa, sb = fast.optimizer.state[p], ref.optimizer.state[q]
+        assert all(torch.equal(sa[k], sb[k]) for k in ("exp_avg", "exp_avg_sq", "step"))

@@ -195,12 +195,14 @@ class ActorBuffer:
             obj[: len(new)], slot[: len(new)] = zip(*new)  # obj, slot: [B]
         return obj, slot
 
-    def get(self, obj, slot) -> ActorBatch:
-        f = np.float64
-        return ActorBatch(self.pos_[obj, slot].astype(f), self.vel_[obj, slot].astype(f), np.asarray(obj, np.int64),
+    def get(self, obj, slot, next_state: bool = True) -> ActorBatch:
+        """The experiences at (obj, slot); states as stored (float32: the featurizer's dtype, so no
+        conversion changes a value). next_state False leaves next_pos, next_vel None: the stationary
+        target is R alone, and those two copies were a third of a DQN step's sampling."""
+        nxt = (self.next_pos[obj, slot], self.next_vel[obj, slot]) if next_state else (None, None)
+        return ActorBatch(self.pos_[obj, slot], self.vel_[obj, slot], np.asarray(obj, np.int64),
                           self.relation[obj, slot].astype(np.int64), self.action[obj, slot].astype(np.int64),
-                          self.reward[obj, slot].astype(f), self.next_pos[obj, slot].astype(f),
-                          self.next_vel[obj, slot].astype(f), self.reset[obj, slot].copy())
+                          self.reward[obj, slot].astype(np.float64), *nxt, self.reset[obj, slot].copy())
 
     def sample(self, batch_size: int, rng: np.random.Generator, include_latest: bool = False,
                latest: int = 1) -> ActorBatch:

@@ -22,8 +22,8 @@ class ActorBatch(NamedTuple):
     relation: np.ndarray  # [B] int, object index (!= focus)
     action: np.ndarray  # [B] int, action index
     reward: np.ndarray  # [B] float in [0, 1]
-    next_pos: np.ndarray  # [B, N, 3] state after (before any reset)
-    next_vel: np.ndarray  # [B, N, 3]
+    next_pos: np.ndarray | None  # [B, N, 3] state after (before any reset); None where unused (stationary)
+    next_vel: np.ndarray | None  # [B, N, 3]
     reset: np.ndarray  # [B] bool, a reset followed
 
 
@@ -70,8 +70,9 @@ def q_loss(q: torch.Tensor, inverse, focus, slot, action, y: torch.Tensor, confi
     error of the sampled normalized entries (state inverse [B], focus [B], slot [B], action [B])
     against y [B], plus config.logit_penalty * logit_spread(q)."""
     nq = normalize_q(q, config.normalize, config.scale_by_count)  # nq: [U, N, N-1, A]
-    pred = nq[torch.as_tensor(inverse), torch.as_tensor(focus), torch.as_tensor(slot),
-              torch.as_tensor(action)]  # pred: [B]
+    _, n, n1, a = q.shape
+    flat = ((np.asarray(inverse) * n + np.asarray(focus)) * n1 + np.asarray(slot)) * a + np.asarray(action)  # [B]
+    pred = nq.reshape(-1).index_select(0, torch.as_tensor(flat))  # pred: [B]; nq[inverse, focus, slot, action]
     loss = torch.mean((pred - y) ** 2)
     if config.logit_penalty:
         loss = loss + config.logit_penalty * logit_spread(q, config.normalize)
@@ -128,6 +129,7 @@ class DQNLearner:
         self.clipped_targets = 0  # non-stationary targets that reached exactly 1 while R < 1
         self.bootstrapped_targets = 0  # non-stationary targets with no reset (the ones that bootstrap)
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=c.lr, fused=True)  # one kernel: 2.7x faster here
+        self._adam_fast = None  # _adam_step's lists, made after Adam's first step
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.updates = 0
 
@@ -137,8 +139,7 @@ class DQNLearner:
 
     def _q(self, pos, vel):
         """Q [U, N, N-1, A] of the distinct states and the inverse map [B]."""
-        pos = np.asarray(pos, np.float64)
-        vel = np.asarray(vel, np.float64)
+        pos, vel = np.asarray(pos), np.asarray(vel)  # float32 (a buffer's) or float64: the featurizer casts
         first, inverse = unique_states(pos, vel)
         d, p = self.featurizer(pos[first], vel[first])
         return self.net(d, p), inverse
@@ -222,9 +223,43 @@ class DQNLearner:
         loss.backward()
         if self.config.grad_clip:
             torch.nn.utils.clip_grad_norm_(self.net.parameters(), self.config.grad_clip)
-        self.optimizer.step()
+        self._adam_step()
         self.updates += 1
         return float(loss.detach())
+
+    def _adam_step(self) -> None:
+        """optimizer.step(), with the wrapper's per-step Python (hooks, grouping the tensors by device:
+        about 0.2 ms of a 2 ms step here) done once: the same fused kernel on the same state tensors,
+        so the same bits (tests/core/test_dqn_motivator.py). Any other optimizer or setting, Adam
+        before it has made its state, or a parameter without a gradient: optimizer.step()."""
+        fast = self._adam_fast
+        grads = [p.grad for p in fast[0]] if fast and fast[-1] is self.optimizer else None
+        if grads is None or any(g is None for g in grads):
+            self.optimizer.step()
+            self._adam_fast = self._fused_adam_lists()
+            return
+        params, exp_avgs, exp_avg_sqs, steps, group, _ = fast
+        beta1, beta2 = group["betas"]
+        torch._foreach_add_(steps, 1)  # what torch.optim.adam._fused_adam does, then its kernel
+        torch._fused_adam_(params, grads, exp_avgs, exp_avg_sqs, [], steps, amsgrad=False, lr=group["lr"],
+                           beta1=beta1, beta2=beta2, weight_decay=0.0, eps=group["eps"], maximize=False,
+                           grad_scale=None, found_inf=None)
+
+    def _fused_adam_lists(self):
+        """(params, exp_avgs, exp_avg_sqs, steps, group, optimizer) for _adam_step, or None where its
+        shortcut would not be optimizer.step() exactly."""
+        opt = self.optimizer
+        if type(opt) is not torch.optim.Adam or len(opt.param_groups) != 1:
+            return None
+        group = opt.param_groups[0]
+        state = [opt.state.get(p) for p in group["params"]]
+        plain = (group.get("fused") and not group.get("amsgrad") and not group.get("maximize")
+                 and not group.get("weight_decay") and not group.get("differentiable")
+                 and not group.get("capturable") and not isinstance(group["lr"], torch.Tensor))
+        if not plain or not all(state) or any(p.is_complex() for p in group["params"]):
+            return None
+        return (list(group["params"]), [s["exp_avg"] for s in state], [s["exp_avg_sq"] for s in state],
+                [s["step"] for s in state], group, opt)
 
     def state_dict(self) -> dict:
         return {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(), "updates": self.updates}
@@ -232,4 +267,5 @@ class DQNLearner:
     def load_state_dict(self, state: dict) -> None:
         self.net.load_state_dict(state["net"])
         self.optimizer.load_state_dict(state["optimizer"])
+        self._adam_fast = None  # the loaded state is new tensors: found again on the next step
         self.updates = int(state["updates"])

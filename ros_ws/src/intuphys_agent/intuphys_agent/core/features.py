@@ -96,11 +96,14 @@ def unique_states(pos: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, np.ndar
     the same as encoding each sample on its own.
     Returns (first [U] sample index of each distinct state, inverse [B] in 0..U-1).
     """
-    flat = np.ascontiguousarray(np.concatenate([pos.reshape(len(pos), -1), vel.reshape(len(vel), -1)], axis=1))
-    if len(flat) == 0:
+    if len(pos) == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    if (flat == flat[0]).all():
-        return np.zeros(1, np.int64), np.zeros(len(flat), np.int64)
+    if (pos == pos[0]).all() and (vel == vel[0]).all():  # the stationary case, without the copy below
+        return np.zeros(1, np.int64), np.zeros(len(pos), np.int64)
+    # float64 rows whatever the input: the order of the distinct states (np.unique sorts the bytes) is
+    # then the same for a buffer's float32 states as for the float64 they were once converted to.
+    flat = np.ascontiguousarray(np.concatenate([pos.reshape(len(pos), -1), vel.reshape(len(vel), -1)], axis=1),
+                                dtype=np.float64)
     rows = flat.view(np.dtype((np.void, flat.dtype.itemsize * flat.shape[1]))).ravel()
     _, first, inverse = np.unique(rows, return_index=True, return_inverse=True)
     return first.astype(np.int64), inverse.reshape(-1).astype(np.int64)

@@ -216,7 +216,8 @@ class ActorRole(_Role):
         for _ in range(dc.updates_per_step):
             obj, slot = self.buffer.sample_slots(dc.batch_size, self.rng, dc.include_latest, latest)
             reward = reward_fn(self.buffer.transition[obj, slot]) if reward_fn and dc.refresh_reward else None
-            self.last_train_loss = self.learner.train_step(self.buffer.get(obj, slot), reward)
+            batch = self.buffer.get(obj, slot, next_state=not self.learner.stationary)
+            self.last_train_loss = self.learner.train_step(batch, reward)
         return self.last_train_loss
 
     def state_dict(self) -> dict:
