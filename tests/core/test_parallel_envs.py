@@ -245,3 +245,48 @@ def test_train_overlap_refuses_a_dqn_that_reads_the_predictor(clash):
     msg = str(err.value)
     assert "train_overlap" in msg and ("refresh_reward" in msg or "encoder" in msg)
     AgentConfig.from_dict({"train_overlap": False, **clash})  # either alone is fine
+
+
+def _flushed() -> bool:
+    """True when this thread flushes denormals: a float32 denormal times 1 is then 0."""
+    import torch
+
+    return float(torch.tensor([1e-39]) * 1.0) == 0.0
+
+
+def test_denormals_are_flushed_only_inside_the_block_and_thread():
+    import threading
+
+    from intuphys_agent.core.seeding import denormals_flushed
+
+    assert not _flushed()
+    seen, go = [], threading.Event()
+    other = threading.Thread(target=lambda: (go.wait(10), seen.append(_flushed())))  # started before the block
+    other.start()
+    with denormals_flushed(True):
+        assert _flushed()
+        go.set()
+        other.join()  # it checked while this thread flushed: the flag is each thread's own
+    assert seen == [False] and not _flushed()
+    with denormals_flushed(False):
+        assert not _flushed()
+
+
+@pytest.mark.parametrize("overlap", [False, True])
+@pytest.mark.parametrize("flush", [True, False])
+def test_every_training_step_runs_with_denormals_flushed_as_configured(worlds, flush, overlap):
+    """AgentConfig.flush_denormal in both roles' steps, also in train_overlap's worker thread; the
+    acting and the loss that makes rewards are left as torch has them."""
+    agent = make(worlds[0], flush_denormal=flush, train_overlap=overlap, parallel_updates="predictor_per_round")
+    seen = {"predictor": set(), "dqn": set(), "loss": set()}
+    for role, obj, name in (("predictor", agent.predictor, "train_step"), ("dqn", agent.learner, "train_step"),
+                            ("loss", agent.predictor, "loss")):
+        f = getattr(obj, name)
+
+        def spy(*a, f=f, role=role):
+            seen[role].add(_flushed())
+            return f(*a)
+        setattr(obj, name, spy)
+    run_loop_many(worlds[:2], agent, 20, False)
+    assert seen == {"predictor": {flush}, "dqn": {flush}, "loss": {False}}
+    assert not _flushed()

@@ -48,7 +48,7 @@ import numpy as np
 
 from .core.config import AgentConfig
 from .core.predictor import PredictionBatch
-from .core.seeding import set_torch_threads
+from .core.seeding import denormals_flushed, set_torch_threads
 from .mcap_log import McapError, TruncatedMcapWarning, read_messages
 
 
@@ -327,9 +327,10 @@ def run(args) -> dict:
     set_torch_threads(role.config.train_threads)
     before = batch_errors(role.predictor, val_set)
     lr0 = [g["lr"] for g in role.predictor.optimizer.param_groups]
-    result = train(role.predictor, train_set, args.epochs, args.batch_size, args.seed, not args.no_progress,
-                   val_set=val_set, patience=args.patience, lr_patience=args.lr_patience, lr_factor=args.lr_factor,
-                   min_delta=args.min_delta)
+    with denormals_flushed(role.config.flush_denormal):
+        result = train(role.predictor, train_set, args.epochs, args.batch_size, args.seed, not args.no_progress,
+                       val_set=val_set, patience=args.patience, lr_patience=args.lr_patience,
+                       lr_factor=args.lr_factor, min_delta=args.min_delta)
     # The schedule belongs to this run: the node that continues from the checkpoint trains at the rate it began with.
     for group, lr in zip(role.predictor.optimizer.param_groups, lr0):
         group["lr"] = lr

@@ -268,6 +268,10 @@ class AgentConfig(_Config):
     """torch threads for training steps."""
     act_threads: int = 1
     """torch threads for acting (batch 1: 1 is fastest)."""
+    flush_denormal: bool = True
+    """Flush denormal floats (below 1.2e-38) to zero in the training steps (the CPU's FTZ/DAZ, as
+    TensorFlow does on the CPU by default): late in a long 8-object run the DQN's steps had grown 1.8x
+    slower on them (README "Denormals"). False: IEEE gradual underflow, torch's default."""
     ucb_c: float = 1.0
     """Exploration constant c of the UCB1 baseline."""
     parallel_updates: str = "per_transition"

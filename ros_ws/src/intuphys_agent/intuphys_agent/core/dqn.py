@@ -219,7 +219,8 @@ class DQNLearner:
         q, inverse = self._q(batch.pos, batch.vel)  # q: [U, N, N-1, A]
         slot = self.pairs.slot(batch.focus, batch.relation)
         loss = q_loss(q, inverse, batch.focus, slot, batch.action, y, self.config)
-        self.optimizer.zero_grad(set_to_none=True)
+        for param in self.net.parameters():  # zero_grad(set_to_none=True) without its per-call profiler hook
+            param.grad = None
         loss.backward()
         if self.config.grad_clip:
             torch.nn.utils.clip_grad_norm_(self.net.parameters(), self.config.grad_clip)

@@ -25,7 +25,7 @@ from .coverage import Coverage
 from .dqn import DQNLearner
 from .features import Featurizer
 from .predictor import LossInfo, Predictor, as_batch
-from .seeding import seed_everything, set_torch_threads
+from .seeding import denormals_flushed, seed_everything, set_torch_threads
 
 
 def make_selector(config: AgentConfig, learner: DQNLearner | None, num_objects: int, num_actions: int,
@@ -139,8 +139,9 @@ class PredictorRole(_Role):
     def train_batches(self, batches) -> float:
         """One predictor step per batch; returns the last step's loss."""
         set_torch_threads(self.config.train_threads)
-        for batch in batches:
-            self.last_train_loss = self.predictor.train_step(batch)
+        with denormals_flushed(self.config.flush_denormal):  # in the thread that trains (train_overlap's worker)
+            for batch in batches:
+                self.last_train_loss = self.predictor.train_step(batch)
         return self.last_train_loss
 
     def state_dict(self) -> dict:
@@ -213,11 +214,12 @@ class ActorRole(_Role):
             return self.last_train_loss
         dc = self.learner.config
         set_torch_threads(self.config.train_threads)
-        for _ in range(dc.updates_per_step):
-            obj, slot = self.buffer.sample_slots(dc.batch_size, self.rng, dc.include_latest, latest)
-            reward = reward_fn(self.buffer.transition[obj, slot]) if reward_fn and dc.refresh_reward else None
-            batch = self.buffer.get(obj, slot, next_state=not self.learner.stationary)
-            self.last_train_loss = self.learner.train_step(batch, reward)
+        with denormals_flushed(self.config.flush_denormal):
+            for _ in range(dc.updates_per_step):
+                obj, slot = self.buffer.sample_slots(dc.batch_size, self.rng, dc.include_latest, latest)
+                reward = reward_fn(self.buffer.transition[obj, slot]) if reward_fn and dc.refresh_reward else None
+                batch = self.buffer.get(obj, slot, next_state=not self.learner.stationary)
+                self.last_train_loss = self.learner.train_step(batch, reward)
         return self.last_train_loss
 
     def state_dict(self) -> dict:

@@ -1,6 +1,7 @@
 """Seeding and thread settings shared by every learner (no ROS)."""
 from __future__ import annotations
 
+import contextlib
 import random
 
 import numpy as np
@@ -28,3 +29,18 @@ def set_torch_threads(num_threads: int) -> None:
         raise ValueError(f"num_threads must be an integer >= 1, got {num_threads!r}")
     if torch.get_num_threads() != num_threads:
         torch.set_num_threads(num_threads)
+
+
+@contextlib.contextmanager
+def denormals_flushed(on: bool = True):
+    """Flush denormals to zero (torch.set_flush_denormal: the CPU's FTZ/DAZ) inside the block, in this
+    thread only (the flag is per thread; a thread started inside the block inherits it), and restore torch's default (off) after it. Scoped, not set
+    once: outside training, numpy's finfo would warn that the smallest subnormal is zero."""
+    if not on:
+        yield
+        return
+    torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        torch.set_flush_denormal(False)
