@@ -92,3 +92,12 @@ def test_fast_path_equals_dense_reference_and_dedup():
         fast = net.forward_objects(dd, pp, torch.as_tensor(ii), objects, forces)
         for f, r in zip(fast, ref):
             torch.testing.assert_close(f, r[torch.arange(6)[:, None], objects], atol=1e-5, rtol=1e-5)
+    # with a pair mask (PredictorConfig.reach) the two paths still agree, and the mask matters
+    mask = torch.as_tensor(rng.integers(0, 2, (6, n, n - 1)), dtype=torch.float32)  # [B, N, N-1]
+    mask[3:] = mask[0]
+    ref_m = net.forward_dense(d, p, forces, mask)
+    for dd, pp, ii, mm in ((du, pu, inv, mask[first]), (d, p, np.arange(6), mask)):
+        fast = net.forward_objects(dd, pp, torch.as_tensor(ii), objects, forces, mm)
+        for f, r in zip(fast, ref_m):
+            torch.testing.assert_close(f, r[torch.arange(6)[:, None], objects], atol=1e-5, rtol=1e-5)
+    assert not torch.allclose(ref_m[0], ref[0])

@@ -112,3 +112,63 @@ def test_input_noise_perturbs_the_horizontal_inputs_once_per_state_and_keeps_the
     q._errors = lambda batch, augment=False: (seen.append(batch), real_q(batch, augment))[1]
     q.train_step(b)
     assert seen[0] is b  # off by default: the batch itself
+
+
+# --------------------------------------------------------------------------- PredictorConfig.reach
+def _far_scene(s, extra=1, distance=3.0):
+    """Scene s plus `extra` spheres `distance` m away along x (copies of sphere 0's radius and mass)."""
+    far = np.array([[distance + 0.6 * k, 0.0, s.initial_position[0, 2]] for k in range(extra)])
+    return (np.concatenate([s.initial_position, far]), np.concatenate([s.radii, s.radii[:1].repeat(extra)]),
+            np.concatenate([s.masses, s.masses[:1].repeat(extra)]))
+
+
+@pytest.mark.parametrize("extra", [1, 5])
+def test_reach_a_far_sphere_changes_nothing(extra):
+    """With reach, a predictor's weights on a scene with far spheres added predict the near ones exactly as
+    on the scene alone (the sums over partners do not see them); without reach they do change."""
+    s = _set("three_objects", "magnitude", 8)
+    pos0, radii, masses = _far_scene(s, extra)
+    for reach, same in ((0.23, True), (0.0, False)):
+        p = _predictor(s, reach=reach)
+        big = ev.predictor_for_scene(p, pos0, radii, masses)
+        n = len(s.radii)
+        forces = np.concatenate([s.forces, np.zeros((len(s), extra, 3))], axis=1)
+        pos = np.concatenate([s.before_pos, np.broadcast_to(pos0[n:], (len(s), extra, 3))], axis=1)
+        vel = np.concatenate([s.before_vel, np.zeros((len(s), extra, 3))], axis=1)
+        a = p.predict(s.before_pos, s.before_vel, s.forces)
+        b = big.predict(pos, vel, forces)
+        for x, y in zip(a, b):
+            assert np.allclose(x, y[:, :n], atol=1e-6) == same
+        if reach:  # a far sphere, at rest and not pushed, is the prior's: it stays where it lies
+            np.testing.assert_allclose(b[0][:, n:], pos[:, n:], atol=1e-9)
+
+
+def test_reach_covering_every_pair_is_bitwise_the_unmasked_network():
+    """On the 3-object scene at rest every pair is within 0.23 m: training and losses are those of reach 0,
+    to the bit (so the 3-object agent, and its Table 1 counts, are unchanged)."""
+    s = _set("three_objects", "magnitude", 16)
+    out = []
+    for reach in (0.0, 0.23):
+        p = _predictor(s, reach=reach)
+        b = _batch(s)
+        losses = [p.train_step(b) for _ in range(3)]
+        out.append((losses, p.loss(b).loss, p.predict(s.before_pos, s.before_vel, s.forces)[1]))
+    assert out[0][0] == out[1][0]
+    np.testing.assert_array_equal(out[0][1], out[1][1])
+    np.testing.assert_array_equal(out[0][2], out[1][2])
+
+
+def test_reach_mask_counts_speed_and_needs_the_prior():
+    from intuphys_agent.core.features import PairIndex, pair_mask
+
+    pairs = PairIndex(2)
+    pos = np.array([[[0.0, 0.0, 0.05], [0.5, 0.0, 0.05]]])  # gap 0.4 m between 0.05 m spheres
+    still = np.zeros_like(pos)
+    assert pair_mask(pos, still, np.array([0.05, 0.05]), pairs, 0.23, 1 / 30).sum() == 0
+    fast = still.copy()
+    fast[0, 0, 0] = 6.0  # 0.2 m in a frame: the gap left is 0.2 <= 0.23
+    assert pair_mask(pos, fast, np.array([0.05, 0.05]), pairs, 0.23, 1 / 30).tolist() == [[[1.0], [1.0]]]
+    with pytest.raises(ValueError, match="reach .* needs prior 'free_flight'"):
+        PredictorConfig(reach=0.2, prior="none").validate()
+    with pytest.raises(ValueError):
+        PredictorConfig(reach=-1.0).validate()

@@ -135,10 +135,23 @@ class PredictorConfig(_Config):
     """Std of Gaussian noise on the training inputs' horizontal positions and velocities, in feature
     scales (position_scale [m], velocity_scale [m/s]); the targets stay the true next state, so the
     network learns to correct its inputs (GNS, Sanchez-Gonzalez et al. 2020: stabler rollouts). 0: off."""
+    reach: float = 0.0
+    """Pairs of spheres whose surfaces are farther apart than this [m], less the distance both cover in a
+    frame at their speeds, have no relation: nothing of theirs enters e_i or the decoders' sums, so a far
+    sphere changes nothing and the sums do not grow with the object count (GNS's connectivity radius;
+    not in the paper). 0.23 covers a push from rest (400 N on 0.25 kg: 0.22 m in a frame). Needs the
+    prior 'free_flight': a sphere with no partner in reach gets the prior's change. 0: every pair."""
 
     CONSTRAINTS = {**{name: COUNT for name in ("relation_dim", "hidden", "layers", "batch_size", "updates_per_step")},
-                   "lr": POSITIVE, "grad_clip": NON_NEGATIVE, "input_noise": NON_NEGATIVE, "train_loss": OneOf(("scaled", "paper", "mse")),
+                   "lr": POSITIVE, "grad_clip": NON_NEGATIVE, "input_noise": NON_NEGATIVE, "reach": NON_NEGATIVE, "train_loss": OneOf(("scaled", "paper", "mse")),
                    "prior": OneOf(("none", "free_flight")), "augment": OneOf(("none", "rotate", "rotate_mirror"))}
+
+    def validate(self) -> None:
+        super().validate()
+        if self.reach > 0 and self.prior == "none":
+            raise ValueError(f"PredictorConfig.reach {self.reach} needs prior 'free_flight': with prior 'none' a "
+                             "sphere with no partner in reach would be predicted not to move; set reach 0 "
+                             "(every pair) or prior 'free_flight'")
 
 
 @dataclasses.dataclass

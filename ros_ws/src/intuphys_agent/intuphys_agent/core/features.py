@@ -88,6 +88,24 @@ class Featurizer:
         return torch.as_tensor(np.array(force, dtype=np.float32)) / self.config.force_scale
 
 
+def pair_mask(pos, vel, radii, pairs: PairIndex, reach: float, frame_time: float) -> torch.Tensor:
+    """[U, N, N-1] float32: 1 where pair (i, k-th partner) can touch within one frame, else 0.
+
+    pos, vel [U, N, 3] (m, m/s), radii [N] m. A pair can touch when the gap between the surfaces, less
+    the distance both spheres cover in a frame at their speeds, is at most `reach` [m] (which covers
+    what a push adds: 400 N on 0.25 kg moves a sphere 0.22 m in a 1/30 s frame). A far pair then
+    changes nothing, so the network's sums over partners do not grow with the object count (GNS's
+    connectivity radius, Sanchez-Gonzalez et al. 2020)."""
+    pos = np.asarray(pos, np.float64)
+    vel = np.asarray(vel, np.float64)
+    radii = np.asarray(radii, np.float64)
+    dist = np.linalg.norm(pos[:, pairs.send] - pos[:, pairs.recv], axis=-1)  # [U, P] m
+    speed = np.linalg.norm(vel, axis=-1)  # [U, N] m/s
+    gap = (dist - radii[pairs.send] - radii[pairs.recv]
+           - (speed[:, pairs.send] + speed[:, pairs.recv]) * frame_time)  # [U, P] m
+    return torch.as_tensor((gap <= reach).reshape(len(pos), pairs.n, pairs.n - 1), dtype=torch.float32)
+
+
 def unique_states(pos: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Indices of the distinct states of a batch and, per sample, which one it is.
 

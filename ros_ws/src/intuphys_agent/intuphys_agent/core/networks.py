@@ -58,11 +58,15 @@ class RelationEncoder(nn.Module):
         self.relation_dim = relation_dim
         self.f_r = MLP(2 * FEATURE_DIM + 3, hidden, relation_dim, layers, activation)
 
-    def forward(self, d: torch.Tensor, p: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def forward(self, d: torch.Tensor, p: torch.Tensor, mask: torch.Tensor | None = None
+                ) -> tuple[torch.Tensor, torch.Tensor]:
+        """mask [U, N, N-1] (1: the pair interacts, 0: it has no relation) or None (every pair)."""
         n = self.pairs.n
         recv, send = self.pairs.recv_t, self.pairs.send_t
         x = torch.cat([d[:, recv], d[:, send], p[:, send] - p[:, recv]], dim=-1)  # x: [U, P, 2F+3]
         r = self.f_r(x).view(d.shape[0], n, n - 1, self.relation_dim)  # r: [U, N, N-1, D_r]
+        if mask is not None:  # a pair out of reach has no relation, so it adds nothing to e_i
+            r = r * mask.unsqueeze(-1)  # r: [U, N, N-1, D_r]
         e = r.sum(dim=2)  # e: [U, N, D_r]
         s = torch.cat([d, e], dim=-1)  # s: [U, N, F+D_r]
         return s, r
@@ -83,19 +87,27 @@ class PairDecoder(nn.Module):
         a_r = r @ w_r.T  # a_r: [U, N, N-1, H]
         return a_r + a_s.unsqueeze(2) + self.g.first.bias  # [U, N, N-1, H]
 
-    def rows(self, shared: torch.Tensor, f_self: torch.Tensor, f_other: torch.Tensor) -> torch.Tensor:
-        """Finish gathered rows: shared [B, K, N-1, H], f_self [B, K, 3], f_other [B, K, N-1, 3] -> [B, K, 3]."""
+    def rows(self, shared: torch.Tensor, f_self: torch.Tensor, f_other: torch.Tensor,
+             mask: torch.Tensor | None = None) -> torch.Tensor:
+        """Finish gathered rows: shared [B, K, N-1, H], f_self [B, K, 3], f_other [B, K, N-1, 3],
+        mask [B, K, N-1] or None -> [B, K, 3]."""
         _, _, w_fs, w_fo = self.g.first_parts(*self.sizes)
         h = shared + (f_self @ w_fs.T).unsqueeze(2) + f_other @ w_fo.T  # h: [B, K, N-1, H]
-        return self.g.rest(h).sum(dim=2)  # sum over relations j: [B, K, 3]
+        out = self.g.rest(h)  # out: [B, K, N-1, 3]
+        if mask is not None:  # a pair out of reach contributes nothing (not even the MLP's bias)
+            out = out * mask.unsqueeze(-1)  # out: [B, K, N-1, 3]
+        return out.sum(dim=2)  # sum over relations j: [B, K, 3]
 
-    def dense(self, s, r, f_self, f_other) -> torch.Tensor:
+    def dense(self, s, r, f_self, f_other, mask=None) -> torch.Tensor:
         """Reference: the concatenated input through the whole MLP; s [B, N, S], r [B, N, N-1, D_r],
-        f_self [B, N, 3], f_other [B, N, N-1, 3] -> [B, N, 3]."""
+        f_self [B, N, 3], f_other [B, N, N-1, 3], mask [B, N, N-1] or None -> [B, N, 3]."""
         n1 = r.shape[2]
         x = torch.cat([s.unsqueeze(2).expand(-1, -1, n1, -1), r,
                        f_self.unsqueeze(2).expand(-1, -1, n1, -1), f_other], dim=-1)  # x: [B, N, N-1, S+D_r+6]
-        return self.g(x).sum(dim=2)  # [B, N, 3]
+        out = self.g(x)  # out: [B, N, N-1, 3]
+        if mask is not None:
+            out = out * mask.unsqueeze(-1)  # out: [B, N, N-1, 3]
+        return out.sum(dim=2)  # [B, N, 3]
 
 
 class GraphPhysicsNetwork(nn.Module):
@@ -109,14 +121,15 @@ class GraphPhysicsNetwork(nn.Module):
         self.pos_decoder = PairDecoder(state_dim, relation_dim, hidden, layers)
         self.vel_decoder = PairDecoder(state_dim, relation_dim, hidden, layers)
 
-    def forward_objects(self, d, p, inverse, objects, forces):
+    def forward_objects(self, d, p, inverse, objects, forces, mask=None):
         """Changes of chosen objects of each sample.
 
         d [U, N, 8], p [U, N, 3]: distinct states; inverse [B]: state of each sample;
-        objects [B, K]: objects wanted; forces [B, N, 3] scaled forces on every object.
+        objects [B, K]: objects wanted; forces [B, N, 3] scaled forces on every object;
+        mask [U, N, N-1]: which pairs of each state interact (features.pair_mask), None: all.
         Returns (dpos, dvel), each [B, K, 3], scaled.
         """
-        s, r = self.encoder(d, p)  # s: [U, N, S], r: [U, N, N-1, D_r]
+        s, r = self.encoder(d, p, mask)  # s: [U, N, S], r: [U, N, N-1, D_r]
         b = torch.arange(objects.shape[0]).unsqueeze(1)  # b: [B, 1]
         u = inverse.unsqueeze(1)  # u: [B, 1]
         f_self = forces[b, objects]  # f_self: [B, K, 3]
@@ -125,20 +138,22 @@ class GraphPhysicsNetwork(nn.Module):
         per_state = d.shape[0] * self.pairs.n <= objects.numel()
         if not per_state:
             s, r = s[u, objects], r[u, objects]  # s: [B, K, S], r: [B, K, N-1, D_r]
+        m = None if mask is None else mask[u, objects]  # m: [B, K, N-1]
         out = []
         for dec in (self.pos_decoder, self.vel_decoder):
             shared = dec.shared(s, r)  # shared: [U, N, N-1, H] or [B, K, N-1, H]
             if per_state:
                 shared = shared[u, objects]  # shared: [B, K, N-1, H]
-            out.append(dec.rows(shared, f_self, f_other))  # [B, K, 3]
+            out.append(dec.rows(shared, f_self, f_other, m))  # [B, K, 3]
         return out[0], out[1]
 
-    def forward_dense(self, d, p, forces):
+    def forward_dense(self, d, p, forces, mask=None):
         """Reference implementation: every sample encoded on its own, all N(N-1) pairs decoded.
-        d [B, N, 8], p [B, N, 3], forces [B, N, 3] -> (dpos, dvel) [B, N, 3] each."""
-        s, r = self.encoder(d, p)  # s: [B, N, S], r: [B, N, N-1, D_r]
+        d [B, N, 8], p [B, N, 3], forces [B, N, 3], mask [B, N, N-1] or None -> (dpos, dvel) [B, N, 3] each."""
+        s, r = self.encoder(d, p, mask)  # s: [B, N, S], r: [B, N, N-1, D_r]
         f_other = forces[:, self.pairs.partner_t]  # f_other: [B, N, N-1, 3]
-        return (self.pos_decoder.dense(s, r, forces, f_other), self.vel_decoder.dense(s, r, forces, f_other))
+        return (self.pos_decoder.dense(s, r, forces, f_other, mask),
+                self.vel_decoder.dense(s, r, forces, f_other, mask))
 
 
 class ObjectQNetwork(nn.Module):

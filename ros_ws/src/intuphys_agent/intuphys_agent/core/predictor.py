@@ -7,9 +7,9 @@ import numpy as np
 import torch
 
 from .config import PredictorConfig
-from .features import Featurizer, unique_states
+from .features import Featurizer, pair_mask, unique_states
 from .networks import GraphPhysicsNetwork
-from .physics import free_flight
+from .physics import STEPS_PER_FRAME, TIME_STEP, free_flight
 
 
 class PredictionBatch(NamedTuple):
@@ -90,6 +90,13 @@ class Predictor:
             rot = rot * torch.tensor([1.0, -1.0, 1.0])  # rot @ diag(1, -1, 1): mirror y, then turn
         return rot
 
+    def _mask(self, pos, vel):
+        """[U, N, N-1] which pairs of each distinct state interact (PredictorConfig.reach), None: every pair."""
+        if self.config.reach <= 0:
+            return None
+        return pair_mask(pos, vel, self.featurizer.radii, self.net.pairs, self.config.reach,
+                         TIME_STEP * STEPS_PER_FRAME)
+
     def _prior(self, pos, vel, forces, objects=None) -> tuple[np.ndarray, np.ndarray]:
         """The prior's change (dpos, dvel) [m, m/s] of the objects given ([..., K, 3] states and forces;
         `objects` [..., K] their indices, for radii and masses; None: all N, in order)."""
@@ -127,7 +134,8 @@ class Predictor:
             forces = forces @ rot.T  # [R, N, 3]
         dpos, dvel = self.net.forward_objects(
             d, p, torch.as_tensor(rows[:, 0].astype(np.int64)),
-            torch.as_tensor(rows[:, 2:3].astype(np.int64)), forces)  # [R, 1, 3] each
+            torch.as_tensor(rows[:, 2:3].astype(np.int64)), forces,
+            self._mask(batch.before_pos[first], batch.before_vel[first]))  # [R, 1, 3] each
         gather = torch.as_tensor(row_of.reshape(-1))
         dpos = dpos[gather, 0].view(b, 2, 3)  # [B, 2, 3]
         dvel = dvel[gather, 0].view(b, 2, 3)  # [B, 2, 3]
@@ -208,7 +216,8 @@ class Predictor:
                 first, inverse = unique_states(pos, vel)
                 d, p = fz(pos[first], vel[first])
                 f = fz.scale_force(forces) if t == 0 else torch.zeros(b, n, 3)
-                dpos, dvel = self.net.forward_objects(d, p, torch.as_tensor(inverse), objects, f)  # [B, N, 3]
+                dpos, dvel = self.net.forward_objects(d, p, torch.as_tensor(inverse), objects, f,
+                                                      self._mask(pos[first], vel[first]))  # [B, N, 3] each
                 if self.config.prior != "none":
                     ppos, pvel = self._prior(pos, vel, forces if t == 0 else np.zeros_like(pos))
                     pos, vel = pos + ppos, vel + pvel
