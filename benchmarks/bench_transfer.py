@@ -201,6 +201,9 @@ def jobs_of(prof: dict) -> list[dict]:
     jobs = [{**base, "scene": "three_objects", "actions": "27", "mode": "stationary", "selector": sel, "seed": s,
              "budgets": sorted({*prof["budgets"], *(prof.get("agent_budgets", []) if sel == "agent" else [])})}
             for sel in prof.get("selectors", SELECTORS) for s in prof["seeds"]]
+    # the agent on the paper's other action set (several magnitudes: issue 10's "richer experience"), same seeds
+    jobs += [{**base, "scene": "three_objects", "actions": a, "mode": "stationary", "selector": "agent", "seed": s,
+              "budgets": sorted(prof["budgets"])} for a in prof.get("action_sets", []) for s in prof["seeds"]]
     jobs += [{**base, "scene": sc, "actions": "27", "mode": "stationary", "selector": "agent", "seed": s,
               "budgets": [prof["count_budget"]]} for sc in prof["count_scenes"] for s in prof["count_seeds"]]
     jobs += [{**base, "scene": "three_objects", "actions": "9", "mode": "non_stationary", "selector": "agent",
@@ -310,19 +313,31 @@ def ratios(agg: dict, groups, metric="pos_pushed_m") -> dict:
     return out
 
 
-def targets(agg: dict) -> dict:
-    """Issue 10's targets, on the agent's 3-object predictor at the largest budget <= 3000 (median over seeds)."""
-    a = agg.get("three_objects/stationary/27/agent", {})
+def _one_frame_targets(agg: dict, actions: str) -> dict:
+    """The one-frame targets of the 3-object agent trained with `actions`, at its largest budget <= 3000
+    (medians over seeds). 'action_set' is the 27-action set, a subset of the 75-action one."""
+    a = agg.get(f"three_objects/stationary/{actions}/agent", {})
     bs = [int(b) for b in a if int(b) <= 3000]
     if not bs:
         return {}
     b = str(max(bs))
     cell = a[b]
     med = lambda g, m: (_med(cell, "scene", f"three_objects/{g}", m) or {}).get("median")  # noqa: E731
-    out = {"budget": int(b),
-           "box_pushed_mm": {"value": 1000 * med("box", "pos_pushed_m"), "target": 1.0},
-           "box_pushed_ms": {"value": med("box", "vel_pushed_ms"), "target": 0.05},
-           "action_set_pushed_mm": {"value": 1000 * med("action_set", "pos_pushed_m"), "target": 0.5}}
+    sfx = "" if actions == "27" else f"_{actions}_actions"
+    return {f"budget{sfx}": int(b),
+            f"box_pushed_mm{sfx}": {"value": 1000 * med("box", "pos_pushed_m"), "target": 1.0},
+            f"box_pushed_ms{sfx}": {"value": med("box", "vel_pushed_ms"), "target": 0.05},
+            f"action_set_pushed_mm{sfx}": {"value": 1000 * med("action_set", "pos_pushed_m"), "target": 0.5}}
+
+
+def targets(agg: dict) -> dict:
+    """Issue 10's targets, on the agent's 3-object predictor at the largest budget <= 3000 (median over seeds);
+    the one-frame ones also for the agent trained with the 75-action set, where the artefact has it."""
+    out = _one_frame_targets(agg, "27")
+    if not out:
+        return {}
+    b = str(out["budget"])
+    out.update(_one_frame_targets(agg, "75"))
     ns = agg.get("three_objects/non_stationary/9/agent", {})
     if ns:
         nb = max(ns, key=int)
@@ -505,6 +520,9 @@ def levers(variants: list[tuple[str, dict]], budget: str = "3000", ns_budget: st
         c[f"rollout at {ns_budget}, 10 / 45 frames [m]"] = (f"{ro['pos_err_m'][hs.index(10)]['median']:.3f} / "
                                                            f"{ro['pos_err_m'][hs.index(45)]['median']:.3f}")
         c[f"interpenetrating frames at {ns_budget}"] = f"{100 * ro['interpenetration_pred_all_frames']['median']:.1f} %"
+        box75 = t.get("box_pushed_mm_75_actions")
+        c["inside the box, agent trained on 75 actions"] = ("n/a" if not box75 else
+                                                           f"{box75['value']:.2f} / {t['box_pushed_ms_75_actions']['value']:.3f}")
         ra = t.get("random_over_agent")
         c["random / agent error, geometric mean"] = f"{ra['value']:.2f}" if ra else "n/a"
         full = sorted((r["seed"], e["full_at"]) for r in res["runs"] if r["key"] == three
@@ -553,6 +571,8 @@ def main(argv=None) -> int:
     ap.add_argument("--count-seeds", type=int, nargs="+", help="seeds of the 6- and 8-object runs")
     ap.add_argument("--selectors", nargs="+", choices=SELECTORS, help="exploration policies of the 3-object runs "
                                                                       "[agent random sweep]")
+    ap.add_argument("--action-sets", nargs="+", choices=("75",), help="also train the 3-object agent with these "
+                                                                      "action sets (its seeds and budgets) [none]")
     ap.add_argument("--skip", nargs="+", choices=("counts", "ns"), default=[],
                     help="leave out the 6/8-object runs ('counts') or the non-stationary runs ('ns')")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -578,6 +598,8 @@ def main(argv=None) -> int:
         prof["selectors"] = args.selectors
     if args.ns_budgets:
         prof["ns_budgets"] = args.ns_budgets
+    if args.action_sets:
+        prof["action_sets"] = args.action_sets
     if args.count_seeds:
         prof["count_seeds"] = args.count_seeds
     if "counts" in args.skip:

@@ -72,12 +72,13 @@ def test_permutation_equivariance():
     assert not np.allclose(q[0, 1], q[1, 0])  # directional relations: r_ij != r_ji
 
 
-def test_fast_path_equals_dense_reference_and_dedup():
+@pytest.mark.parametrize("frame", ["world", "pair"])
+def test_fast_path_equals_dense_reference_and_dedup(frame):
     n = 4
     rng = np.random.default_rng(2)
     fz = Featurizer(*scene(n, rng))
     torch.manual_seed(0)
-    net = GraphPhysicsNetwork(n, 8, 16, 2)
+    net = GraphPhysicsNetwork(n, 8, 16, 2, frame)
     pos, vel = random_states(fz.initial_position, 6, rng)
     pos[3:] = pos[0]  # half the batch shares one state, as in the stationary problem
     vel[3:] = vel[0]

@@ -172,3 +172,41 @@ def test_reach_mask_counts_speed_and_needs_the_prior():
         PredictorConfig(reach=0.2, prior="none").validate()
     with pytest.raises(ValueError):
         PredictorConfig(reach=-1.0).validate()
+
+
+# --------------------------------------------------------------------------- PredictorConfig.frame
+def _turned(s, angle_deg, centre=(0.3, -0.2)):
+    """Scene s turned by angle_deg about a vertical axis through `centre`, states and forces with it."""
+    c, sn = np.cos(np.radians(angle_deg)), np.sin(np.radians(angle_deg))
+    rot = np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
+    o = np.array([*centre, 0.0])
+    turn_p = lambda x: (np.asarray(x) - o) @ rot.T + o  # noqa: E731
+    turn_v = lambda x: np.asarray(x) @ rot.T  # noqa: E731
+    return rot, turn_p, turn_v
+
+
+@pytest.mark.parametrize("angle", [37.0, 90.0, 215.0])
+def test_pair_frame_a_turned_scene_gives_the_turned_prediction(angle):
+    """frame 'pair' (untrained weights, so the network's own terms are far from zero, and trained a few
+    steps): the prediction of the turned scene is the turned prediction; frame 'world' is not."""
+    s = _set("three_objects", "magnitude", 10)
+    rot, turn_p, turn_v = _turned(s, angle)
+    rng = np.random.default_rng(3)
+    vel = rng.normal(0, 0.5, s.before_vel.shape)  # moving spheres too: velocities turn with the scene
+    for frame, equal in (("pair", True), ("world", False)):
+        p = _predictor(s, frame=frame, reach=0.23)
+        for _ in range(2):
+            p.train_step(_batch(s))
+        q = Predictor(Featurizer(turn_p(s.initial_position), s.radii, s.masses), p.config)
+        q.net.load_state_dict(p.net.state_dict())
+        a_pos, a_vel = p.predict(s.before_pos, vel, s.forces, frames=2)
+        b_pos, b_vel = q.predict(turn_p(s.before_pos), turn_v(vel), turn_v(s.forces), frames=2)
+        same = np.allclose(turn_p(a_pos), b_pos, atol=2e-5) and np.allclose(turn_v(a_vel), b_vel, atol=2e-4)
+        assert same == equal, frame
+
+
+def test_pair_frame_is_validated():
+    with pytest.raises(ValueError, match="frame"):
+        PredictorConfig(frame="local").validate()
+    with pytest.raises(ValueError, match="dqn.encoder 'predictor'"):
+        AgentConfig.from_dict({"predictor.frame": "pair", "dqn.encoder": "predictor"}).validate()

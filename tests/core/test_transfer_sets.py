@@ -205,13 +205,15 @@ def test_bench_tiny_runs_end_to_end(tmp_path):
 
     out = tmp_path / "transfer.json"
     t0 = time.perf_counter()
-    assert bt.main(["--tiny", "--out", str(out)]) == 0
+    assert bt.main(["--tiny", "--out", str(out), "--action-sets", "75"]) == 0
     assert time.perf_counter() - t0 < 60
     r = json.loads(out.read_text())
     assert r["setting"] == "tiny" and r["git"]["commit"] and r["machine"]["cpu"]
     keys = {run["key"] for run in r["runs"]}
     assert {f"three_objects/stationary/27/{s}" for s in ("agent", "random", "sweep")} <= keys
     assert "three_objects/non_stationary/9/agent" in keys and "six_objects/stationary/27/agent" in keys
+    assert "three_objects/stationary/75/agent" in keys  # --action-sets 75: the agent on the paper's other set
+    assert {run["config"]["action_set"] for run in r["runs"] if run["key"] == "three_objects/stationary/75/agent"} == {"75"}
     for run in r["runs"]:
         assert run["config"]["buffers"]["prediction_capacity"] == 200_000 and run["config"]["seed"] == run["seed"]
     a = r["aggregate"]["three_objects/stationary/27/agent"]["16"]
@@ -220,3 +222,6 @@ def test_bench_tiny_runs_end_to_end(tmp_path):
     assert set(r["references"]) == {"no change", "free flight"}
     assert r["references"]["no change"]["scene"]["three_objects/box"]["pos_pushed_rel"] == pytest.approx(1.0)
     assert "box_pushed_mm" in r["targets"] and "random_over_agent" in r["targets"]
+    t75 = r["targets"]["box_pushed_ms_75_actions"]
+    box75 = r["aggregate"]["three_objects/stationary/75/agent"]["16"]["scene"]["three_objects/box"]
+    assert t75["value"] == box75["vel_pushed_ms"]["median"] and t75["value"] != r["targets"]["box_pushed_ms"]["value"]

@@ -135,6 +135,11 @@ class PredictorConfig(_Config):
     """Std of Gaussian noise on the training inputs' horizontal positions and velocities, in feature
     scales (position_scale [m], velocity_scale [m/s]); the targets stay the true next state, so the
     network learns to correct its inputs (GNS, Sanchez-Gonzalez et al. 2020: stabler rollouts). 0: off."""
+    frame: str = "world"
+    """The frame each pair's vectors are read in (not in the paper): 'world' (as the Featurizer gives them);
+    'pair' = turned about the gravity axis so that x points from i to j, each pair's decoder term turned
+    back before the sum, so a scene turned about the gravity axis gives exactly the turned prediction,
+    without augmentation (a mirrored one does not)."""
     reach: float = 0.0
     """Pairs of spheres whose surfaces are farther apart than this [m], less the distance both cover in a
     frame at their speeds, have no relation: nothing of theirs enters e_i or the decoders' sums, so a far
@@ -144,7 +149,7 @@ class PredictorConfig(_Config):
 
     CONSTRAINTS = {**{name: COUNT for name in ("relation_dim", "hidden", "layers", "batch_size", "updates_per_step")},
                    "lr": POSITIVE, "grad_clip": NON_NEGATIVE, "input_noise": NON_NEGATIVE, "reach": NON_NEGATIVE, "train_loss": OneOf(("scaled", "paper", "mse")),
-                   "prior": OneOf(("none", "free_flight")), "augment": OneOf(("none", "rotate", "rotate_mirror"))}
+                   "prior": OneOf(("none", "free_flight")), "augment": OneOf(("none", "rotate", "rotate_mirror")), "frame": OneOf(("world", "pair"))}
 
     def validate(self) -> None:
         super().validate()
@@ -326,6 +331,10 @@ class AgentConfig(_Config):
         if isinstance(self.action_set, int) and not isinstance(self.action_set, bool):
             self.action_set = str(self.action_set)
         super().validate()
+        if self.dqn.encoder == "predictor" and (self.predictor.frame != "world" or self.predictor.reach > 0):
+            raise ValueError("dqn.encoder 'predictor' reads the predictor's relation encoder in the world frame over "
+                             "every pair, but predictor.frame is {!r} and predictor.reach {}: set frame 'world' and "
+                             "reach 0, or dqn.encoder 'own'".format(self.predictor.frame, self.predictor.reach))
         if self.train_overlap and (self.dqn.refresh_reward or self.dqn.encoder == "predictor"):
             raise ValueError("train_overlap runs the predictor's step beside the DQN's, but "
                              + ("dqn.refresh_reward" if self.dqn.refresh_reward else "dqn.encoder 'predictor'")

@@ -48,6 +48,40 @@ class MLP(nn.Module):
         return list(torch.split(self.first.weight, list(sizes), dim=1))
 
 
+FRAMES = ("world", "pair")
+
+
+def pair_rotation(p: torch.Tensor, pairs: PairIndex) -> torch.Tensor:
+    """[U, N, N-1, 2] (cos, sin) of the angle about the gravity axis from the world x axis to the
+    horizontal direction i -> j of every pair (p [U, N, 3]); (1, 0) for a pair stacked vertically."""
+    delta = p[:, pairs.send_t] - p[:, pairs.recv_t]  # delta: [U, P, 3]
+    h = torch.sqrt(delta[..., 0] ** 2 + delta[..., 1] ** 2)  # h: [U, P]
+    ok = h > 1e-9
+    safe = torch.where(ok, h, torch.ones_like(h))
+    c = torch.where(ok, delta[..., 0] / safe, torch.ones_like(h))  # c: [U, P]
+    s = torch.where(ok, delta[..., 1] / safe, torch.zeros_like(h))  # s: [U, P]
+    return torch.stack([c, s], -1).view(p.shape[0], pairs.n, pairs.n - 1, 2)  # [U, N, N-1, 2]
+
+
+def to_pair(v: torch.Tensor, rot: torch.Tensor) -> torch.Tensor:
+    """World vectors v [..., 3] into the pair frame of rot [..., 2] (turned by -angle about z)."""
+    c, s = rot[..., 0], rot[..., 1]
+    x, y = v[..., 0], v[..., 1]
+    return torch.stack([c * x + s * y, c * y - s * x, v[..., 2]], -1)
+
+
+def to_world(v: torch.Tensor, rot: torch.Tensor) -> torch.Tensor:
+    """Pair-frame vectors v [..., 3] back into the world frame (turned by +angle about z)."""
+    c, s = rot[..., 0], rot[..., 1]
+    x, y = v[..., 0], v[..., 1]
+    return torch.stack([c * x - s * y, s * x + c * y, v[..., 2]], -1)
+
+
+def features_to_pair(d: torch.Tensor, rot: torch.Tensor) -> torch.Tensor:
+    """Object features d [..., 8] (position, velocity, radius, mass) with both vectors in the pair frame."""
+    return torch.cat([to_pair(d[..., 0:3], rot), to_pair(d[..., 3:6], rot), d[..., 6:]], -1)
+
+
 class RelationEncoder(nn.Module):
     """r_ij = f_r(d_i, d_j, p_j - p_i) for every ordered pair (paper Eq. 2, plus the displacement),
     e_i = sum_j r_ij (Eq. 4), s_i = [d_i, e_i] (Eq. 5)."""
@@ -58,17 +92,27 @@ class RelationEncoder(nn.Module):
         self.relation_dim = relation_dim
         self.f_r = MLP(2 * FEATURE_DIM + 3, hidden, relation_dim, layers, activation)
 
-    def forward(self, d: torch.Tensor, p: torch.Tensor, mask: torch.Tensor | None = None
-                ) -> tuple[torch.Tensor, torch.Tensor]:
-        """mask [U, N, N-1] (1: the pair interacts, 0: it has no relation) or None (every pair)."""
-        n = self.pairs.n
+    def forward(self, d: torch.Tensor, p: torch.Tensor, mask: torch.Tensor | None = None,
+                rot: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """mask [U, N, N-1] (1: the pair interacts, 0: it has no relation) or None (every pair);
+        rot [U, N, N-1, 2] (pair_rotation) or None: with it every pair's vectors are read in the pair's
+        frame, so r_ij and e_i do not change when the scene turns about the gravity axis, and s_i is
+        given per pair ([U, N, N-1, F+D_r], d_i in that pair's frame) instead of per object."""
+        n, u = self.pairs.n, d.shape[0]
         recv, send = self.pairs.recv_t, self.pairs.send_t
-        x = torch.cat([d[:, recv], d[:, send], p[:, send] - p[:, recv]], dim=-1)  # x: [U, P, 2F+3]
-        r = self.f_r(x).view(d.shape[0], n, n - 1, self.relation_dim)  # r: [U, N, N-1, D_r]
+        d_i, d_j, disp = d[:, recv], d[:, send], p[:, send] - p[:, recv]  # [U, P, F], [U, P, F], [U, P, 3]
+        if rot is not None:
+            flat = rot.view(u, n * (n - 1), 2)  # flat: [U, P, 2]
+            d_i, d_j, disp = features_to_pair(d_i, flat), features_to_pair(d_j, flat), to_pair(disp, flat)
+        x = torch.cat([d_i, d_j, disp], dim=-1)  # x: [U, P, 2F+3]
+        r = self.f_r(x).view(u, n, n - 1, self.relation_dim)  # r: [U, N, N-1, D_r]
         if mask is not None:  # a pair out of reach has no relation, so it adds nothing to e_i
             r = r * mask.unsqueeze(-1)  # r: [U, N, N-1, D_r]
         e = r.sum(dim=2)  # e: [U, N, D_r]
-        s = torch.cat([d, e], dim=-1)  # s: [U, N, F+D_r]
+        if rot is not None:
+            s = torch.cat([d_i.view(u, n, n - 1, -1), e.unsqueeze(2).expand(-1, -1, n - 1, -1)], -1)  # [U, N, N-1, F+D_r]
+        else:
+            s = torch.cat([d, e], dim=-1)  # s: [U, N, F+D_r]
         return s, r
 
 
@@ -81,30 +125,46 @@ class PairDecoder(nn.Module):
         self.g = MLP(sum(self.sizes), hidden, out_dim, layers)
 
     def shared(self, s: torch.Tensor, r: torch.Tensor) -> torch.Tensor:
-        """Per-state part of the first layer, W_s s_i + W_r r_ij + b."""
+        """Per-state part of the first layer, W_s s_i + W_r r_ij + b (s per object [.., N, S] or, in the
+        pair frame, per pair [.., N, N-1, S])."""
         w_s, w_r, _, _ = self.g.first_parts(*self.sizes)
-        a_s = s @ w_s.T  # a_s: [U, N, H]
+        a_s = s @ w_s.T  # a_s: [U, N, H] or [U, N, N-1, H]
         a_r = r @ w_r.T  # a_r: [U, N, N-1, H]
-        return a_r + a_s.unsqueeze(2) + self.g.first.bias  # [U, N, N-1, H]
+        if a_s.dim() < a_r.dim():
+            a_s = a_s.unsqueeze(-2)  # a_s: [U, N, 1, H]
+        return a_r + a_s + self.g.first.bias  # [U, N, N-1, H]
 
     def rows(self, shared: torch.Tensor, f_self: torch.Tensor, f_other: torch.Tensor,
-             mask: torch.Tensor | None = None) -> torch.Tensor:
+             mask: torch.Tensor | None = None, rot: torch.Tensor | None = None) -> torch.Tensor:
         """Finish gathered rows: shared [B, K, N-1, H], f_self [B, K, 3], f_other [B, K, N-1, 3],
-        mask [B, K, N-1] or None -> [B, K, 3]."""
+        mask [B, K, N-1] or None, rot [B, K, N-1, 2] or None (forces read, and terms given, in the
+        pair frame, each term turned back to the world before the sum) -> [B, K, 3]."""
         _, _, w_fs, w_fo = self.g.first_parts(*self.sizes)
-        h = shared + (f_self @ w_fs.T).unsqueeze(2) + f_other @ w_fo.T  # h: [B, K, N-1, H]
+        if rot is None:
+            h = shared + (f_self @ w_fs.T).unsqueeze(2) + f_other @ w_fo.T  # h: [B, K, N-1, H]
+        else:
+            f_self = to_pair(f_self.unsqueeze(2).expand_as(f_other), rot)  # f_self: [B, K, N-1, 3]
+            h = shared + f_self @ w_fs.T + to_pair(f_other, rot) @ w_fo.T  # h: [B, K, N-1, H]
         out = self.g.rest(h)  # out: [B, K, N-1, 3]
+        if rot is not None:
+            out = to_world(out, rot)  # out: [B, K, N-1, 3]
         if mask is not None:  # a pair out of reach contributes nothing (not even the MLP's bias)
             out = out * mask.unsqueeze(-1)  # out: [B, K, N-1, 3]
         return out.sum(dim=2)  # sum over relations j: [B, K, 3]
 
-    def dense(self, s, r, f_self, f_other, mask=None) -> torch.Tensor:
-        """Reference: the concatenated input through the whole MLP; s [B, N, S], r [B, N, N-1, D_r],
-        f_self [B, N, 3], f_other [B, N, N-1, 3], mask [B, N, N-1] or None -> [B, N, 3]."""
+    def dense(self, s, r, f_self, f_other, mask=None, rot=None) -> torch.Tensor:
+        """Reference: the concatenated input through the whole MLP; s [B, N, S] (or [B, N, N-1, S] in the
+        pair frame), r [B, N, N-1, D_r], f_self [B, N, 3], f_other [B, N, N-1, 3], mask [B, N, N-1] or None,
+        rot [B, N, N-1, 2] or None -> [B, N, 3]."""
         n1 = r.shape[2]
-        x = torch.cat([s.unsqueeze(2).expand(-1, -1, n1, -1), r,
-                       f_self.unsqueeze(2).expand(-1, -1, n1, -1), f_other], dim=-1)  # x: [B, N, N-1, S+D_r+6]
+        f_self = f_self.unsqueeze(2).expand(-1, -1, n1, -1)  # f_self: [B, N, N-1, 3]
+        if rot is not None:
+            f_self, f_other = to_pair(f_self, rot), to_pair(f_other, rot)
+        s = s if s.dim() == 4 else s.unsqueeze(2).expand(-1, -1, n1, -1)  # s: [B, N, N-1, S]
+        x = torch.cat([s, r, f_self, f_other], dim=-1)  # x: [B, N, N-1, S+D_r+6]
         out = self.g(x)  # out: [B, N, N-1, 3]
+        if rot is not None:
+            out = to_world(out, rot)  # out: [B, N, N-1, 3]
         if mask is not None:
             out = out * mask.unsqueeze(-1)  # out: [B, N, N-1, 3]
         return out.sum(dim=2)  # [B, N, 3]
@@ -113,8 +173,12 @@ class PairDecoder(nn.Module):
 class GraphPhysicsNetwork(nn.Module):
     """The predictor: relation encoder + position decoder + velocity decoder; outputs scaled changes."""
 
-    def __init__(self, num_objects: int, relation_dim: int = 64, hidden: int = 128, layers: int = 2):
+    def __init__(self, num_objects: int, relation_dim: int = 64, hidden: int = 128, layers: int = 2,
+                 frame: str = "world"):
         super().__init__()
+        if frame not in FRAMES:
+            raise ValueError(f"frame must be one of {FRAMES}, got {frame!r}")
+        self.frame = frame  # 'pair': PredictorConfig.frame (no weights of its own: any checkpoint loads)
         self.pairs = PairIndex(num_objects)
         self.encoder = RelationEncoder(self.pairs, relation_dim, hidden, layers)
         state_dim = FEATURE_DIM + relation_dim
@@ -129,7 +193,8 @@ class GraphPhysicsNetwork(nn.Module):
         mask [U, N, N-1]: which pairs of each state interact (features.pair_mask), None: all.
         Returns (dpos, dvel), each [B, K, 3], scaled.
         """
-        s, r = self.encoder(d, p, mask)  # s: [U, N, S], r: [U, N, N-1, D_r]
+        rot = pair_rotation(p, self.pairs) if self.frame == "pair" else None  # rot: [U, N, N-1, 2]
+        s, r = self.encoder(d, p, mask, rot)  # s: [U, N, S] ([U, N, N-1, S] in the pair frame), r: [U, N, N-1, D_r]
         b = torch.arange(objects.shape[0]).unsqueeze(1)  # b: [B, 1]
         u = inverse.unsqueeze(1)  # u: [B, 1]
         f_self = forces[b, objects]  # f_self: [B, K, 3]
@@ -139,21 +204,23 @@ class GraphPhysicsNetwork(nn.Module):
         if not per_state:
             s, r = s[u, objects], r[u, objects]  # s: [B, K, S], r: [B, K, N-1, D_r]
         m = None if mask is None else mask[u, objects]  # m: [B, K, N-1]
+        rk = None if rot is None else rot[u, objects]  # rk: [B, K, N-1, 2]
         out = []
         for dec in (self.pos_decoder, self.vel_decoder):
             shared = dec.shared(s, r)  # shared: [U, N, N-1, H] or [B, K, N-1, H]
             if per_state:
                 shared = shared[u, objects]  # shared: [B, K, N-1, H]
-            out.append(dec.rows(shared, f_self, f_other, m))  # [B, K, 3]
+            out.append(dec.rows(shared, f_self, f_other, m, rk))  # [B, K, 3]
         return out[0], out[1]
 
     def forward_dense(self, d, p, forces, mask=None):
         """Reference implementation: every sample encoded on its own, all N(N-1) pairs decoded.
         d [B, N, 8], p [B, N, 3], forces [B, N, 3], mask [B, N, N-1] or None -> (dpos, dvel) [B, N, 3] each."""
-        s, r = self.encoder(d, p, mask)  # s: [B, N, S], r: [B, N, N-1, D_r]
+        rot = pair_rotation(p, self.pairs) if self.frame == "pair" else None  # rot: [B, N, N-1, 2]
+        s, r = self.encoder(d, p, mask, rot)  # s: [B, N, S] or [B, N, N-1, S], r: [B, N, N-1, D_r]
         f_other = forces[:, self.pairs.partner_t]  # f_other: [B, N, N-1, 3]
-        return (self.pos_decoder.dense(s, r, forces, f_other, mask),
-                self.vel_decoder.dense(s, r, forces, f_other, mask))
+        return (self.pos_decoder.dense(s, r, forces, f_other, mask, rot),
+                self.vel_decoder.dense(s, r, forces, f_other, mask, rot))
 
 
 class ObjectQNetwork(nn.Module):

@@ -75,7 +75,7 @@ class Predictor:
         self.featurizer = featurizer
         self.num_objects = featurizer.num_objects
         c = self.config
-        self.net = GraphPhysicsNetwork(self.num_objects, c.relation_dim, c.hidden, c.layers)
+        self.net = GraphPhysicsNetwork(self.num_objects, c.relation_dim, c.hidden, c.layers, c.frame)
         # fused: one kernel for all parameters, 2.7x faster than the per-tensor loop on this CPU.
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=c.lr, fused=True)
         self.updates = 0
