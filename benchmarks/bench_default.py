@@ -72,6 +72,9 @@ def main(argv=None) -> int:
     ap.add_argument("--check-seeds", default="0,1", help="3-object baseline seeds rerun here ('' for none)")
     ap.add_argument("--report", type=pathlib.Path, default=ROOT / "reports" / "2026-12-15b",
                     help="the reproduction whose agent runs are the baseline")
+    ap.add_argument("--against", type=pathlib.Path, metavar="JSON",
+                    help="also compare with an earlier artefact of this script (its candidate runs: today's "
+                         "default, e.g. docs/bench/default_prior.json), run on the same CPU model")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--budget-s", type=float, default=7200, help="wall guard of one run [s]")
     ap.add_argument("--json", type=pathlib.Path, help="artefact path")
@@ -92,6 +95,14 @@ def main(argv=None) -> int:
               "coverage counts differ across CPU models, so the comparison would mean nothing", file=sys.stderr)
         return 2
     baseline = {((r["scene"], r["actions"]), r["seed"]): r for r in res["runs"] if r["kind"] == "agent"}
+    today = None
+    if args.against:
+        prev = json.loads(args.against.read_text())
+        if prev["machine"]["cpu"] != cpu_model():
+            print(f"bench_default: {args.against} ran on {prev['machine']['cpu']!r}, this is {cpu_model()!r}",
+                  file=sys.stderr)
+            return 2
+        today = {((r["scene"], r["actions"]), r["seed"]): r for r in prev["runs"] if r["kind"] == "candidate"}
     seeds = [int(s) for s in args.seeds.split(",") if s != ""]
     configs = reproduce.CONFIGS if args.configs == "all" else [tuple(c.split("/")) for c in args.configs.split(",")]
     jobs = [job("candidate", key, s, overrides, args.budget_s) for key in configs for s in seeds]
@@ -115,16 +126,23 @@ def main(argv=None) -> int:
               "report": baseline[((r["scene"], r["actions"]), r["seed"])]["full_at"]}
              for r in runs if r["kind"] == "baseline_rerun"]
     rows = compare(cand, baseline)
-    for row in rows:
-        ratio = f"{row['ratio']:.3f}" if row["ratio"] is not None else "n/a"
-        print(f"{row['scene']}/{row['actions']}: candidate {row['candidate']} mean {row['candidate_mean']}, "
-              f"baseline {row['baseline']} mean {row['baseline_mean']}, ratio {ratio}"
-              + (f", not reached: seeds {row['not_reached']}" if row["not_reached"] else ""))
+    rows_today = compare(cand, today) if today is not None else None
+    for label, table in (("the report", rows), (str(args.against), rows_today)):
+        if table is None:
+            continue
+        print(f"against {label}:")
+        for row in table:
+            ratio = f"{row['ratio']:.3f}" if row["ratio"] is not None else "n/a"
+            print(f"  {row['scene']}/{row['actions']}: candidate {row['candidate']} mean {row['candidate_mean']}, "
+                  f"baseline {row['baseline']} mean {row['baseline_mean']}, ratio {ratio}"
+                  + (f", not reached: seeds {row['not_reached']}" if row["not_reached"] else ""))
     for r in rerun:
         print(f"baseline rerun {r['scene']}/{r['actions']} seed {r['seed']}: {r['full_at']} here, {r['report']} in the report")
     if args.json:
         write_json(args.json, "bench_default", args, {"overrides": overrides, "baseline_report": str(report.relative_to(ROOT)),
                                                       "wall_s": time.perf_counter() - t0, "rows": rows,
+                                                      "against": str(args.against) if args.against else None,
+                                                      "rows_against": rows_today,
                                                       "baseline_rerun": rerun, "runs": runs})
     return 0
 
