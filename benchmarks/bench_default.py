@@ -71,7 +71,8 @@ def main(argv=None) -> int:
     ap.add_argument("--configs", default="all", help="'all' or scene/actions,... (e.g. three_objects/27)")
     ap.add_argument("--check-seeds", default="0,1", help="3-object baseline seeds rerun here ('' for none)")
     ap.add_argument("--report", type=pathlib.Path, default=ROOT / "reports" / "2026-12-15b",
-                    help="the reproduction whose agent runs are the baseline")
+                    help="the reproduction whose agent runs are the baseline ('' for none: on another CPU model, "
+                         "compare with --against instead)")
     ap.add_argument("--against", type=pathlib.Path, metavar="JSON",
                     help="also compare with an earlier artefact of this script (its candidate runs: today's "
                          "default, e.g. docs/bench/default_prior.json), run on the same CPU model")
@@ -88,26 +89,29 @@ def main(argv=None) -> int:
     from intuphys_agent.core import AgentConfig
 
     AgentConfig.from_dict(overrides)  # a bad key or value fails here, with the config's own message
-    report = args.report
-    res = json.loads((report / "results.json").read_text())
-    if res["machine"]["cpu"] != cpu_model():
-        print(f"bench_default: the baseline {report} ran on {res['machine']['cpu']!r}, this is {cpu_model()!r}; "
-              "coverage counts differ across CPU models, so the comparison would mean nothing", file=sys.stderr)
-        return 2
-    baseline = {((r["scene"], r["actions"]), r["seed"]): r for r in res["runs"] if r["kind"] == "agent"}
+    report = args.report if str(args.report) not in ("", ".") else None
+    baseline = {}
+    if report is not None:
+        res = json.loads((report / "results.json").read_text())
+        if res["machine"]["cpu"] != cpu_model():
+            print(f"bench_default: the baseline {report} ran on {res['machine']['cpu']!r}, this is {cpu_model()!r}; "
+                  "coverage counts differ across CPU models, so the comparison would mean nothing (--report '' and "
+                  "--against an artefact of this CPU model)", file=sys.stderr)
+            return 2
+        baseline = {((r["scene"], r["actions"]), r["seed"]): r for r in res["runs"] if r["kind"] == "agent"}
     today = None
     if args.against:
         prev = json.loads(args.against.read_text())
-        if prev["machine"]["cpu"] != cpu_model():
-            print(f"bench_default: {args.against} ran on {prev['machine']['cpu']!r}, this is {cpu_model()!r}",
-                  file=sys.stderr)
+        cpu = prev["machine"].split(",")[0]  # write_json's machine line starts with the CPU model
+        if cpu != cpu_model():
+            print(f"bench_default: {args.against} ran on {cpu!r}, this is {cpu_model()!r}", file=sys.stderr)
             return 2
         today = {((r["scene"], r["actions"]), r["seed"]): r for r in prev["runs"] if r["kind"] == "candidate"}
     seeds = [int(s) for s in args.seeds.split(",") if s != ""]
     configs = reproduce.CONFIGS if args.configs == "all" else [tuple(c.split("/")) for c in args.configs.split(",")]
     jobs = [job("candidate", key, s, overrides, args.budget_s) for key in configs for s in seeds]
     jobs += [job("baseline_rerun", ("three_objects", a), int(s), {}, args.budget_s)
-             for a in ("27", "75") for s in args.check_seeds.split(",") if s != ""]
+             for a in ("27", "75") for s in args.check_seeds.split(",") if s != "" and report is not None]
     jobs.sort(key=lambda j: -reproduce.job_seconds(j))
     print(f"bench_default: {len(jobs)} runs on {args.workers} processes, overrides {overrides}", flush=True)
     t0 = time.perf_counter()
@@ -125,7 +129,7 @@ def main(argv=None) -> int:
     rerun = [{"scene": r["scene"], "actions": r["actions"], "seed": r["seed"], "full_at": r["full_at"],
               "report": baseline[((r["scene"], r["actions"]), r["seed"])]["full_at"]}
              for r in runs if r["kind"] == "baseline_rerun"]
-    rows = compare(cand, baseline)
+    rows = compare(cand, baseline) if report is not None else None
     rows_today = compare(cand, today) if today is not None else None
     for label, table in (("the report", rows), (str(args.against), rows_today)):
         if table is None:
@@ -139,7 +143,8 @@ def main(argv=None) -> int:
     for r in rerun:
         print(f"baseline rerun {r['scene']}/{r['actions']} seed {r['seed']}: {r['full_at']} here, {r['report']} in the report")
     if args.json:
-        write_json(args.json, "bench_default", args, {"overrides": overrides, "baseline_report": str(report.relative_to(ROOT)),
+        write_json(args.json, "bench_default", args, {"overrides": overrides,
+                                                      "baseline_report": str(report.relative_to(ROOT)) if report else None,
                                                       "wall_s": time.perf_counter() - t0, "rows": rows,
                                                       "against": str(args.against) if args.against else None,
                                                       "rows_against": rows_today,
