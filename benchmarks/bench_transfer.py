@@ -515,11 +515,16 @@ def levers(variants: list[tuple[str, dict]], budget: str = "3000", ns_budget: st
         t = targets(agg)
         zs = t.get("zero_shot_over_in_distribution")
         c["worst zero-shot / in-distribution"] = f"{zs['value']:.2f}" if zs else "n/a"
-        ro = agg["three_objects/non_stationary/9/agent"][ns_budget]["rollout"]
-        hs = ro["horizons"]
-        c[f"rollout at {ns_budget}, 10 / 45 frames [m]"] = (f"{ro['pos_err_m'][hs.index(10)]['median']:.3f} / "
-                                                           f"{ro['pos_err_m'][hs.index(45)]['median']:.3f}")
-        c[f"interpenetrating frames at {ns_budget}"] = f"{100 * ro['interpenetration_pred_all_frames']['median']:.1f} %"
+        ns = agg["three_objects/non_stationary/9/agent"]
+        for nb in sorted({ns_budget, *[b for _, r in variants
+                                       for b in r["aggregate"]["three_objects/non_stationary/9/agent"]]}, key=int):
+            ro = ns.get(nb, {}).get("rollout")
+            hs = ro["horizons"] if ro else []
+            c[f"rollout at {nb}, 10 / 45 frames [m]"] = ("n/a" if not ro else
+                                                        f"{ro['pos_err_m'][hs.index(10)]['median']:.3f} / "
+                                                        f"{ro['pos_err_m'][hs.index(45)]['median']:.3f}")
+            c[f"interpenetrating frames at {nb}"] = ("n/a" if not ro else
+                                                    f"{100 * ro['interpenetration_pred_all_frames']['median']:.1f} %")
         box75 = t.get("box_pushed_mm_75_actions")
         c["inside the box, agent trained on 75 actions"] = ("n/a" if not box75 else
                                                            f"{box75['value']:.2f} / {t['box_pushed_ms_75_actions']['value']:.3f}")
@@ -529,7 +534,8 @@ def levers(variants: list[tuple[str, dict]], budget: str = "3000", ns_budget: st
                       for e in r["evals"] if str(e["budget"]) == budget)
         c["full coverage at (seeds)"] = ", ".join(str(f) for _, f in full)
         cols.append(c)
-    rows = [[k, *[c[k] for c in cols]] for k in cols[0]]
+    # a row no artefact has (the 75-action agent, a further rollout budget) is left out
+    rows = [[k, *[c[k] for c in cols]] for k in cols[0] if any(c[k] != "n/a" for c in cols)]
     head = ("agent, 3 objects, 3000 interactions: pushed sphere position [mm] / velocity [m/s] unless a row says "
             "otherwise; medians over seeds")
     return head + "\n\n" + table(["set", *[label for label, _ in variants]], rows)

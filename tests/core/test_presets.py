@@ -30,6 +30,8 @@ PAPER_AS_WRITTEN = {
     "dqn.encoder": "predictor",  # the DQN takes R_obj and s_obj (Deep Q Network)
     "predictor.train_loss": "paper",  # the norm formula
     "predictor.prior": "none",  # the decoders predict the whole change
+    "predictor.frame": "world",  # the features in the scene's frame
+    "predictor.reach": 0.0,  # every pair has a relation
     "dqn.ns_target": "clipped",  # Eq. dqn
     "dqn.batch_size": 1024,
     "predictor.batch_size": 1024,

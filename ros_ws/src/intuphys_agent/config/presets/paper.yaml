@@ -33,8 +33,10 @@
     buffers.stratified: true
     max_force: 400.0
     predictor.batch_size: 1024
+    predictor.frame: world
     predictor.grad_clip: 0.0
     predictor.include_latest: false
     predictor.prior: none
+    predictor.reach: 0.0
     predictor.train_loss: paper
     predictor.updates_per_step: 1

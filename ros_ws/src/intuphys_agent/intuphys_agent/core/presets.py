@@ -45,6 +45,10 @@ PAPER: dict[str, Setting] = {
                                     "units, the loss the reward uses too"),
     "predictor.prior": Setting("none", 'paper: the decoders "predict the change in position and change in '
                                'velocity" themselves, summed over relations (Position & Velocity Decoders)'),
+    "predictor.frame": Setting("world", "paper: the object features in the scene's frame, object-centric "
+                               "positions (Representation); no per-pair frame"),
+    "predictor.reach": Setting(0.0, "paper: every pair of objects has a relation, e_i sums over all of them "
+                               "(Relation Encoder)"),
     "dqn.ns_target": Setting("clipped", "paper: Eq. dqn, min(1, R + gamma max Q')"),
     "dqn.batch_size": Setting(1024, 'paper: "a sampling batch size of 1024" (Stationary State)'),
     "predictor.batch_size": Setting(1024, "silence: the predictor's batch is not given; the actor's 1024"),
