@@ -227,9 +227,18 @@ class Predictor:
 
     # -- persistence ------------------------------------------------------------------
     def state_dict(self) -> dict:
-        return {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(), "updates": self.updates}
+        # frame and reach have no weights, so the net's state dict loads whatever they are: record them.
+        return {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(), "updates": self.updates,
+                "frame": self.config.frame, "reach": self.config.reach}
 
     def load_state_dict(self, state: dict) -> None:
+        # a state without them predates both options: world frame, every pair
+        got = (state.get("frame", "world"), float(state.get("reach", 0.0)))
+        if got != (self.config.frame, float(self.config.reach)):
+            raise ValueError(f"this predictor state was trained with predictor.frame {got[0]!r} and reach {got[1]}, "
+                             f"but the config asks for frame {self.config.frame!r} and reach {self.config.reach}: "
+                             "its weights mean something else there; load it with the frame and reach it was "
+                             "trained with")
         self.net.load_state_dict(state["net"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.updates = int(state["updates"])
