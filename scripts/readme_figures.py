@@ -386,6 +386,45 @@ def block_transfer_levers() -> str:
             + source(*(rel for _, rel in rels)))
 
 
+def block_transfer_pair() -> str:
+    """The reach + pair-frame lever beside today's default, both run on one machine (the lever columns above
+    ran on another CPU model)."""
+    rels = [("prior (the default)", "docs/bench/transfer_amd_default.json"),
+            ("prior + reach 0.23 + frame pair", "docs/bench/transfer_pair.json")]
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import bench_transfer
+
+    runs = [load(rel) for _, rel in rels]
+    mach = {r["machine"]["cpu"] for r in runs}
+    assert len(mach) == 1, f"the two columns ran on different CPU models: {mach}"
+    head = (f"Both columns on {next(iter(mach))}, {runs[0]['machine']['nproc']} vCPUs, "
+            f"{runs[0]['started_utc'][:10]} (commits {', '.join(r['git']['commit'] for r in runs)}):\n\n")
+    return (head + bench_transfer.levers([(label, r) for (label, _), r in zip(rels, runs)]).rstrip() + "\n\n"
+            + source(*(rel for _, rel in rels)))
+
+
+def block_default_pair() -> str:
+    """Table 1 with the reach + pair-frame predictor beside today's default, both run here (bench_default
+    --report '' --against)."""
+    rel, base = "docs/bench/default_pair.json", "docs/bench/default_amd.json"
+    d, b = load(rel), load(base)
+    sets = ", ".join(f"`{k}: {v}`" for k, v in d["overrides"].items())
+    rows = []
+    for r in d["rows_against"]:
+        ratio = f"{r['ratio']:.3f}" if r["ratio"] is not None else "-"
+        rows.append([f"{SCENE_N[r['scene']]} / {r['actions']}", ", ".join("-" if x is None else str(x) for x in r["baseline"]),
+                     fmt(r["baseline_mean"]) if r["baseline_mean"] is not None else "-",
+                     ", ".join("-" if x is None else str(x) for x in r["candidate"]),
+                     fmt(r["candidate_mean"]) if r["candidate_mean"] is not None else "-", ratio])
+    return (f"`benchmarks/bench_default.py` ({d['machine']}; today's default {b['date'][:10]}, commit {b['commit']}, "
+            f"{b['wall_s'] / 60:.0f} min; with the change commit {d['commit']}, {d['wall_s'] / 60:.0f} min): our "
+            f"agent's Table 1 runs (cap 75000), today's default and with {sets}, same seeds; interactions to full "
+            f"coverage per seed:\n\n"
+            + rp.markdown_table(["objects / actions", "today's default, per seed", "mean", "with the change, per seed",
+                                 "mean", "ratio of means"], rows)
+            + "\n\n" + source(base, rel))
+
+
 NUMBER = {"three": 3, "six": 6, "eight": 8}
 
 
@@ -485,7 +524,7 @@ def block_envs_75k(rel: str = "docs/bench/envs_75k.json") -> str:
 
 BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1": block_table1,
           "ablations": block_ablations, "machines": block_machines, "prediction": block_prediction, "ns_target": block_ns_target,
-          "offline": block_offline, "transfer": block_transfer, "default_prior": block_default_prior, "transfer_levers": block_transfer_levers, "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
+          "offline": block_offline, "transfer": block_transfer, "default_prior": block_default_prior, "transfer_levers": block_transfer_levers, "transfer_pair": block_transfer_pair, "default_pair": block_default_pair, "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
           "flood": block_flood, "envs": block_envs, "envs_hybrid": block_envs_hybrid,
           "envs_overlap": block_envs_overlap, "envs_75k": block_envs_75k,
           "envs_seeds8": block_envs_seeds8, "envs_75k_e4": lambda: block_envs_75k("docs/bench/envs_75k_e4.json"),
