@@ -72,7 +72,7 @@ def test_permutation_equivariance():
     assert not np.allclose(q[0, 1], q[1, 0])  # directional relations: r_ij != r_ji
 
 
-@pytest.mark.parametrize("frame", ["world", "pair"])
+@pytest.mark.parametrize("frame", ["world", "pair", "pair_mirror"])
 def test_fast_path_equals_dense_reference_and_dedup(frame):
     n = 4
     rng = np.random.default_rng(2)

@@ -175,10 +175,13 @@ def test_reach_mask_counts_speed_and_needs_the_prior():
 
 
 # --------------------------------------------------------------------------- PredictorConfig.frame
-def _turned(s, angle_deg, centre=(0.3, -0.2)):
-    """Scene s turned by angle_deg about a vertical axis through `centre`, states and forces with it."""
+def _turned(s, angle_deg, centre=(0.3, -0.2), mirror=False):
+    """Scene s turned by angle_deg about a vertical axis through `centre` (after mirroring it, y -> -y
+    about that centre, if `mirror`), states and forces with it."""
     c, sn = np.cos(np.radians(angle_deg)), np.sin(np.radians(angle_deg))
     rot = np.array([[c, -sn, 0.0], [sn, c, 0.0], [0.0, 0.0, 1.0]])
+    if mirror:
+        rot = rot @ np.diag([1.0, -1.0, 1.0])
     o = np.array([*centre, 0.0])
     turn_p = lambda x: (np.asarray(x) - o) @ rot.T + o  # noqa: E731
     turn_v = lambda x: np.asarray(x) @ rot.T  # noqa: E731
@@ -193,7 +196,7 @@ def test_pair_frame_a_turned_scene_gives_the_turned_prediction(angle):
     rot, turn_p, turn_v = _turned(s, angle)
     rng = np.random.default_rng(3)
     vel = rng.normal(0, 0.5, s.before_vel.shape)  # moving spheres too: velocities turn with the scene
-    for frame, equal in (("pair", True), ("world", False)):
+    for frame, equal in (("pair", True), ("pair_mirror", True), ("world", False)):
         p = _predictor(s, frame=frame, reach=0.23)
         for _ in range(2):
             p.train_step(_batch(s))
@@ -205,11 +208,33 @@ def test_pair_frame_a_turned_scene_gives_the_turned_prediction(angle):
         assert same == equal, frame
 
 
+@pytest.mark.parametrize("angle", [0.0, 37.0, 215.0])
+def test_pair_mirror_a_mirrored_scene_gives_the_mirrored_prediction(angle):
+    """frame 'pair_mirror': a scene mirrored about a vertical plane (and turned) gives exactly the
+    mirrored prediction, after training steps too; frame 'pair' does not."""
+    s = _set("three_objects", "magnitude", 10)
+    rot, turn_p, turn_v = _turned(s, angle, mirror=True)
+    vel = np.random.default_rng(4).normal(0, 0.5, s.before_vel.shape)
+    for frame, equal in (("pair_mirror", True), ("pair", False)):
+        p = _predictor(s, frame=frame, reach=0.23)
+        for _ in range(2):
+            p.train_step(_batch(s))
+        q = Predictor(Featurizer(turn_p(s.initial_position), s.radii, s.masses), p.config)
+        q.net.load_state_dict(p.net.state_dict())
+        a_pos, a_vel = p.predict(s.before_pos, vel, s.forces, frames=2)
+        b_pos, b_vel = q.predict(turn_p(s.before_pos), turn_v(vel), turn_v(s.forces), frames=2)
+        same = np.allclose(turn_p(a_pos), b_pos, atol=2e-5) and np.allclose(turn_v(a_vel), b_vel, atol=2e-4)
+        assert same == equal, frame
+        assert not np.allclose(a_pos, s.before_pos, atol=1e-3)  # the spheres do move: not a trivial match
+
+
 def test_pair_frame_is_validated():
     with pytest.raises(ValueError, match="frame"):
         PredictorConfig(frame="local").validate()
     with pytest.raises(ValueError, match="dqn.encoder 'predictor'"):
         AgentConfig.from_dict({"predictor.frame": "pair", "dqn.encoder": "predictor"}).validate()
+    with pytest.raises(ValueError, match="dqn.encoder 'predictor'"):
+        AgentConfig.from_dict({"predictor.frame": "pair_mirror", "dqn.encoder": "predictor"}).validate()
 
 
 def test_a_state_loads_only_with_the_frame_and_reach_it_was_trained_with():
@@ -225,3 +250,5 @@ def test_a_state_loads_only_with_the_frame_and_reach_it_was_trained_with():
     q.load_state_dict(pair.state_dict())
     with pytest.raises(ValueError, match="reach 0.23"):
         _predictor(s, frame="pair").load_state_dict(pair.state_dict())
+    with pytest.raises(ValueError, match="frame 'pair' and reach 0.23"):  # same weights, another function
+        _predictor(s, frame="pair_mirror", reach=0.23).load_state_dict(pair.state_dict())

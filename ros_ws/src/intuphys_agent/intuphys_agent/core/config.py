@@ -139,7 +139,9 @@ class PredictorConfig(_Config):
     """The frame each pair's vectors are read in (not in the paper): 'world' (as the Featurizer gives them);
     'pair' = turned about the gravity axis so that x points from i to j, each pair's decoder term turned
     back before the sum, so a scene turned about the gravity axis gives exactly the turned prediction,
-    without augmentation (a mirrored one does not)."""
+    without augmentation (a mirrored one does not); 'pair_mirror' = 'pair', and every prediction the mean
+    of the network's and its mirror image's (each pair's inputs mirrored across the i -> j line, each term
+    mirrored back), so a mirrored scene gives exactly the mirrored prediction too, at twice the cost."""
     reach: float = 0.0
     """Pairs of spheres whose surfaces are farther apart than this [m], less the distance both cover in a
     frame at their speeds, have no relation: nothing of theirs enters e_i or the decoders' sums, so a far
@@ -149,7 +151,7 @@ class PredictorConfig(_Config):
 
     CONSTRAINTS = {**{name: COUNT for name in ("relation_dim", "hidden", "layers", "batch_size", "updates_per_step")},
                    "lr": POSITIVE, "grad_clip": NON_NEGATIVE, "input_noise": NON_NEGATIVE, "reach": NON_NEGATIVE, "train_loss": OneOf(("scaled", "paper", "mse")),
-                   "prior": OneOf(("none", "free_flight")), "augment": OneOf(("none", "rotate", "rotate_mirror")), "frame": OneOf(("world", "pair"))}
+                   "prior": OneOf(("none", "free_flight")), "augment": OneOf(("none", "rotate", "rotate_mirror")), "frame": OneOf(("world", "pair", "pair_mirror"))}
 
     def validate(self) -> None:
         super().validate()

@@ -48,7 +48,10 @@ class MLP(nn.Module):
         return list(torch.split(self.first.weight, list(sizes), dim=1))
 
 
-FRAMES = ("world", "pair")
+FRAMES = ("world", "pair", "pair_mirror")
+# y -> -y in a pair's frame: the mirror image across the line through i and j (x points from i to j)
+_MIRROR = torch.tensor([1.0, -1.0, 1.0])
+_MIRROR_FEATURES = torch.tensor([1.0, -1.0, 1.0, 1.0, -1.0, 1.0, 1.0, 1.0])  # position y, velocity y
 
 
 def pair_rotation(p: torch.Tensor, pairs: PairIndex) -> torch.Tensor:
@@ -93,17 +96,21 @@ class RelationEncoder(nn.Module):
         self.f_r = MLP(2 * FEATURE_DIM + 3, hidden, relation_dim, layers, activation)
 
     def forward(self, d: torch.Tensor, p: torch.Tensor, mask: torch.Tensor | None = None,
-                rot: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+                rot: torch.Tensor | None = None, mirror: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
         """mask [U, N, N-1] (1: the pair interacts, 0: it has no relation) or None (every pair);
         rot [U, N, N-1, 2] (pair_rotation) or None: with it every pair's vectors are read in the pair's
         frame, so r_ij and e_i do not change when the scene turns about the gravity axis, and s_i is
-        given per pair ([U, N, N-1, F+D_r], d_i in that pair's frame) instead of per object."""
+        given per pair ([U, N, N-1, F+D_r], d_i in that pair's frame) instead of per object;
+        mirror (with rot): every pair's vectors mirrored in that frame (y -> -y), which is exactly how
+        the pair frames see the scene mirrored about any vertical plane."""
         n, u = self.pairs.n, d.shape[0]
         recv, send = self.pairs.recv_t, self.pairs.send_t
         d_i, d_j, disp = d[:, recv], d[:, send], p[:, send] - p[:, recv]  # [U, P, F], [U, P, F], [U, P, 3]
         if rot is not None:
             flat = rot.view(u, n * (n - 1), 2)  # flat: [U, P, 2]
             d_i, d_j, disp = features_to_pair(d_i, flat), features_to_pair(d_j, flat), to_pair(disp, flat)
+            if mirror:
+                d_i, d_j, disp = d_i * _MIRROR_FEATURES, d_j * _MIRROR_FEATURES, disp * _MIRROR  # [U, P, F], [U, P, 3]
         x = torch.cat([d_i, d_j, disp], dim=-1)  # x: [U, P, 2F+3]
         r = self.f_r(x).view(u, n, n - 1, self.relation_dim)  # r: [U, N, N-1, D_r]
         if mask is not None:  # a pair out of reach has no relation, so it adds nothing to e_i
@@ -135,36 +142,42 @@ class PairDecoder(nn.Module):
         return a_r + a_s + self.g.first.bias  # [U, N, N-1, H]
 
     def rows(self, shared: torch.Tensor, f_self: torch.Tensor, f_other: torch.Tensor,
-             mask: torch.Tensor | None = None, rot: torch.Tensor | None = None) -> torch.Tensor:
+             mask: torch.Tensor | None = None, rot: torch.Tensor | None = None, mirror: bool = False) -> torch.Tensor:
         """Finish gathered rows: shared [B, K, N-1, H], f_self [B, K, 3], f_other [B, K, N-1, 3],
         mask [B, K, N-1] or None, rot [B, K, N-1, 2] or None (forces read, and terms given, in the
-        pair frame, each term turned back to the world before the sum) -> [B, K, 3]."""
+        pair frame, each term turned back to the world before the sum), mirror (with rot: forces
+        mirrored in the pair frame and each term mirrored back) -> [B, K, 3]."""
         _, _, w_fs, w_fo = self.g.first_parts(*self.sizes)
         if rot is None:
             h = shared + (f_self @ w_fs.T).unsqueeze(2) + f_other @ w_fo.T  # h: [B, K, N-1, H]
         else:
             f_self = to_pair(f_self.unsqueeze(2).expand_as(f_other), rot)  # f_self: [B, K, N-1, 3]
-            h = shared + f_self @ w_fs.T + to_pair(f_other, rot) @ w_fo.T  # h: [B, K, N-1, H]
+            f_other = to_pair(f_other, rot)  # f_other: [B, K, N-1, 3]
+            if mirror:
+                f_self, f_other = f_self * _MIRROR, f_other * _MIRROR
+            h = shared + f_self @ w_fs.T + f_other @ w_fo.T  # h: [B, K, N-1, H]
         out = self.g.rest(h)  # out: [B, K, N-1, 3]
         if rot is not None:
-            out = to_world(out, rot)  # out: [B, K, N-1, 3]
+            out = to_world(out * _MIRROR if mirror else out, rot)  # out: [B, K, N-1, 3]
         if mask is not None:  # a pair out of reach contributes nothing (not even the MLP's bias)
             out = out * mask.unsqueeze(-1)  # out: [B, K, N-1, 3]
         return out.sum(dim=2)  # sum over relations j: [B, K, 3]
 
-    def dense(self, s, r, f_self, f_other, mask=None, rot=None) -> torch.Tensor:
+    def dense(self, s, r, f_self, f_other, mask=None, rot=None, mirror=False) -> torch.Tensor:
         """Reference: the concatenated input through the whole MLP; s [B, N, S] (or [B, N, N-1, S] in the
         pair frame), r [B, N, N-1, D_r], f_self [B, N, 3], f_other [B, N, N-1, 3], mask [B, N, N-1] or None,
-        rot [B, N, N-1, 2] or None -> [B, N, 3]."""
+        rot [B, N, N-1, 2] or None, mirror as in rows -> [B, N, 3]."""
         n1 = r.shape[2]
         f_self = f_self.unsqueeze(2).expand(-1, -1, n1, -1)  # f_self: [B, N, N-1, 3]
         if rot is not None:
             f_self, f_other = to_pair(f_self, rot), to_pair(f_other, rot)
+            if mirror:
+                f_self, f_other = f_self * _MIRROR, f_other * _MIRROR
         s = s if s.dim() == 4 else s.unsqueeze(2).expand(-1, -1, n1, -1)  # s: [B, N, N-1, S]
         x = torch.cat([s, r, f_self, f_other], dim=-1)  # x: [B, N, N-1, S+D_r+6]
         out = self.g(x)  # out: [B, N, N-1, 3]
         if rot is not None:
-            out = to_world(out, rot)  # out: [B, N, N-1, 3]
+            out = to_world(out * _MIRROR if mirror else out, rot)  # out: [B, N, N-1, 3]
         if mask is not None:
             out = out * mask.unsqueeze(-1)  # out: [B, N, N-1, 3]
         return out.sum(dim=2)  # [B, N, 3]
@@ -178,7 +191,10 @@ class GraphPhysicsNetwork(nn.Module):
         super().__init__()
         if frame not in FRAMES:
             raise ValueError(f"frame must be one of {FRAMES}, got {frame!r}")
-        self.frame = frame  # 'pair': PredictorConfig.frame (no weights of its own: any checkpoint loads)
+        self.frame = frame  # PredictorConfig.frame (no weights of its own: any checkpoint loads)
+        # 'pair_mirror': the mean of the network and of its mirror image, f(x) and M f(M x), so the
+        # prediction for a mirrored scene is exactly the mirrored prediction
+        self.mirrors = (False, True) if frame == "pair_mirror" else (False,)
         self.pairs = PairIndex(num_objects)
         self.encoder = RelationEncoder(self.pairs, relation_dim, hidden, layers)
         state_dim = FEATURE_DIM + relation_dim
@@ -193,8 +209,14 @@ class GraphPhysicsNetwork(nn.Module):
         mask [U, N, N-1]: which pairs of each state interact (features.pair_mask), None: all.
         Returns (dpos, dvel), each [B, K, 3], scaled.
         """
-        rot = pair_rotation(p, self.pairs) if self.frame == "pair" else None  # rot: [U, N, N-1, 2]
-        s, r = self.encoder(d, p, mask, rot)  # s: [U, N, S] ([U, N, N-1, S] in the pair frame), r: [U, N, N-1, D_r]
+        rot = pair_rotation(p, self.pairs) if self.frame != "world" else None  # rot: [U, N, N-1, 2]
+        outs = [self._objects(d, p, inverse, objects, forces, mask, rot, mirror) for mirror in self.mirrors]
+        if len(outs) == 1:
+            return outs[0]
+        return (outs[0][0] + outs[1][0]) * 0.5, (outs[0][1] + outs[1][1]) * 0.5  # [B, K, 3] each
+
+    def _objects(self, d, p, inverse, objects, forces, mask, rot, mirror):
+        s, r = self.encoder(d, p, mask, rot, mirror)  # s: [U, N, S] ([U, N, N-1, S] in the pair frame), r: [U, N, N-1, D_r]
         b = torch.arange(objects.shape[0]).unsqueeze(1)  # b: [B, 1]
         u = inverse.unsqueeze(1)  # u: [B, 1]
         f_self = forces[b, objects]  # f_self: [B, K, 3]
@@ -210,17 +232,20 @@ class GraphPhysicsNetwork(nn.Module):
             shared = dec.shared(s, r)  # shared: [U, N, N-1, H] or [B, K, N-1, H]
             if per_state:
                 shared = shared[u, objects]  # shared: [B, K, N-1, H]
-            out.append(dec.rows(shared, f_self, f_other, m, rk))  # [B, K, 3]
+            out.append(dec.rows(shared, f_self, f_other, m, rk, mirror))  # [B, K, 3]
         return out[0], out[1]
 
     def forward_dense(self, d, p, forces, mask=None):
         """Reference implementation: every sample encoded on its own, all N(N-1) pairs decoded.
         d [B, N, 8], p [B, N, 3], forces [B, N, 3], mask [B, N, N-1] or None -> (dpos, dvel) [B, N, 3] each."""
-        rot = pair_rotation(p, self.pairs) if self.frame == "pair" else None  # rot: [B, N, N-1, 2]
-        s, r = self.encoder(d, p, mask, rot)  # s: [B, N, S] or [B, N, N-1, S], r: [B, N, N-1, D_r]
+        rot = pair_rotation(p, self.pairs) if self.frame != "world" else None  # rot: [B, N, N-1, 2]
         f_other = forces[:, self.pairs.partner_t]  # f_other: [B, N, N-1, 3]
-        return (self.pos_decoder.dense(s, r, forces, f_other, mask, rot),
-                self.vel_decoder.dense(s, r, forces, f_other, mask, rot))
+        pos, vel = 0.0, 0.0
+        for mirror in self.mirrors:
+            s, r = self.encoder(d, p, mask, rot, mirror)  # s: [B, N, S] or [B, N, N-1, S], r: [B, N, N-1, D_r]
+            pos = pos + self.pos_decoder.dense(s, r, forces, f_other, mask, rot, mirror) / len(self.mirrors)
+            vel = vel + self.vel_decoder.dense(s, r, forces, f_other, mask, rot, mirror) / len(self.mirrors)
+        return pos, vel  # [B, N, 3] each
 
 
 class ObjectQNetwork(nn.Module):
