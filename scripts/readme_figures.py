@@ -405,24 +405,36 @@ def block_transfer_pair() -> str:
 
 def block_default_pair() -> str:
     """Table 1 with the reach + pair-frame predictor beside today's default, both run here (bench_default
-    --report '' --against)."""
+    --report '' --against): seeds 0-2 of every configuration, then seeds 3-9 of the three cheapest,
+    and the ratio of means over every seed each configuration has."""
     rel, base = "docs/bench/default_pair.json", "docs/bench/default_amd.json"
-    d, b = load(rel), load(base)
+    rel2, base2 = "docs/bench/default_pair_seeds3_9.json", "docs/bench/default_amd_seeds3_9.json"
+    d, b, d2, b2 = load(rel), load(base), load(rel2), load(base2)
+    assert d["overrides"] == d2["overrides"], "the two candidate artefacts must test the same change"
+    more = {(r["scene"], r["actions"]): r for r in d2["rows_against"]}
     sets = ", ".join(f"`{k}: {v}`" for k, v in d["overrides"].items())
+    per_seed = lambda xs: ", ".join("-" if x is None else str(x) for x in xs)  # noqa: E731
     rows = []
     for r in d["rows_against"]:
-        ratio = f"{r['ratio']:.3f}" if r["ratio"] is not None else "-"
-        rows.append([f"{SCENE_N[r['scene']]} / {r['actions']}", ", ".join("-" if x is None else str(x) for x in r["baseline"]),
-                     fmt(r["baseline_mean"]) if r["baseline_mean"] is not None else "-",
-                     ", ".join("-" if x is None else str(x) for x in r["candidate"]),
-                     fmt(r["candidate_mean"]) if r["candidate_mean"] is not None else "-", ratio])
-    return (f"`benchmarks/bench_default.py` ({d['machine']}; today's default {b['date'][:10]}, commit {b['commit']}, "
-            f"{b['wall_s'] / 60:.0f} min; with the change commit {d['commit']}, {d['wall_s'] / 60:.0f} min): our "
-            f"agent's Table 1 runs (cap 75000), today's default and with {sets}, same seeds; interactions to full "
+        m = more.get((r["scene"], r["actions"]))
+        base_all = r["baseline"] + (m["baseline"] if m else [])
+        cand_all = r["candidate"] + (m["candidate"] if m else [])
+        both = [(x, y) for x, y in zip(cand_all, base_all) if x is not None and y is not None]
+        pooled = statistics.mean(x for x, _ in both) / statistics.mean(y for _, y in both) if both else None
+        rows.append([f"{SCENE_N[r['scene']]} / {r['actions']}", per_seed(r["baseline"]), per_seed(r["candidate"]),
+                     f"{r['ratio']:.3f}" if r["ratio"] is not None else "-",
+                     per_seed(m["baseline"]) if m else "-", per_seed(m["candidate"]) if m else "-",
+                     f"{m['ratio']:.3f}" if m and m["ratio"] is not None else "-",
+                     f"**{pooled:.3f}** ({len(both)} seeds)" if pooled is not None else "-"])
+    return (f"`benchmarks/bench_default.py` ({d['machine']}; seeds 0-2: today's default {b['date'][:10]}, commit "
+            f"{b['commit']}, {b['wall_s'] / 60:.0f} min, with the change commit {d['commit']}, {d['wall_s'] / 60:.0f} min; "
+            f"seeds 3-9: commit {d2['commit']}, {b2['wall_s'] / 60:.0f} + {d2['wall_s'] / 60:.0f} min): our agent's "
+            f"Table 1 runs (cap 75000), today's default and with {sets}, same seeds; interactions to full "
             f"coverage per seed:\n\n"
-            + rp.markdown_table(["objects / actions", "today's default, per seed", "mean", "with the change, per seed",
-                                 "mean", "ratio of means"], rows)
-            + "\n\n" + source(base, rel))
+            + rp.markdown_table(["objects / actions", "default, seeds 0-2", "with the change", "ratio of means",
+                                 "default, seeds 3-9", "with the change", "ratio of means",
+                                 "ratio of means, every seed"], rows)
+            + "\n\n" + source(base, rel, base2, rel2))
 
 
 NUMBER = {"three": 3, "six": 6, "eight": 8}
