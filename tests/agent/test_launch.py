@@ -308,7 +308,8 @@ def test_string_arguments_reach_the_nodes_as_strings():
     launch = launchshim.evaluate(AGENT_LAUNCH, ["actions:=75", "scene:=six_objects", "seed:=3", "mode:=stationary"])
     actor = own_params(launch.process("actor"))
     assert actor["action_set"] == "75" and actor["seed"] == 3 and actor["exit_when_done"] is True
-    assert own_params(launch.process("simulator")) == {"scene": "six_objects", "mode": "stationary"}
+    assert own_params(launch.process("simulator")) == {"scene": "six_objects", "mode": "stationary",
+                                                       "transition_readers": 3}
     assert "seed" not in own_params(launch.process("motivator"))
     sim = launchshim.evaluate(SIM_LAUNCH, ["scene:=six_objects", "gui:=false"])
     assert own_params(sim.process("simulator")) == {"scene": "six_objects", "mode": "stationary", "gui": False}
@@ -363,6 +364,14 @@ def test_a_respawned_or_resumed_simulator_gets_an_id_file_to_continue_the_ids(ar
         assert parent == pathlib.Path("ck")
     else:  # a fresh folder of this launch
         assert parent.is_dir() and parent.name.startswith("intuphys-ids-") and not any(parent.iterdir())
+
+
+@pytest.mark.parametrize("args, readers", [([], 3), (["record:=false"], 2), (["record:=True", "envs:=2"], 3)])
+def test_each_simulator_waits_for_the_transition_readers_the_launch_starts(args, readers):
+    """predictor, motivator and (with record) the recorder: a respawned simulator takes commands only
+    once they have matched its new transition publisher (simulator parameter transition_readers)."""
+    sims = [p for p in launchshim.evaluate(AGENT_LAUNCH, args).processes if p.executable == "simulator"]
+    assert [own_params(p)["transition_readers"] for p in sims] == [readers] * len(sims)
 
 
 def test_record_argument_is_a_launch_condition():

@@ -129,12 +129,10 @@ def test_every_node_killed_in_turn_the_run_still_covers_and_the_recording_names_
     while k in missing:
         at_sim_restart.add(k)
         k -= 1
-    # ... or from the restarted simulator's first id on, in one run: its publisher is a new DDS writer, and
-    # a reader that has not matched it yet misses its first samples (reliable, volatile: no history for a
-    # late match). Seen once in CI on AMD EPYC: ids 85..98 after a restart at 85, named in the gap.
-    k = waits[1]
-    while k in missing:
-        at_sim_restart.add(k)
-        k += 1
+    # Never from the restarted simulator's first id on: its publisher is a new DDS writer, and a reader
+    # that has not matched it yet would miss its first samples (reliable, volatile: no history for a late
+    # match; seen once in CI on AMD EPYC, ids 85..98 after a restart at 85). The simulator takes commands
+    # only once its transition_readers (predictor, motivator, monitor, recorder) have matched it.
+    assert "taking commands anyway" not in logs["simulator"], logs["simulator"][-2000:]
     assert all(first[-1][1] < k < second[0][0] or k in at_sim_restart for k in missing), (
         missing, first[-1], second[0], waits)

@@ -258,3 +258,27 @@ def test_an_id_file_that_holds_no_id_stops_the_simulator_in_one_line(sim, tmp_pa
     proc = sim("-p", f"id_file:={ids}")
     assert proc.popen.wait(timeout=20) == 2
     assert "'garbage' is not an interaction id" in proc.output() and "Traceback" not in proc.output()
+
+
+def test_a_simulator_waits_for_its_transition_readers_before_it_takes_commands(sim):
+    """transition_readers 2 (typed 2.0, as YAML may give it) and one reader: no state and no command
+    subscription, so a command cannot be taken and lost to a reader that has not matched yet; a second
+    reader starts it, and both get its first transition."""
+    import time
+
+    sim("-p", "transition_readers:=2.0")
+    c = Client()
+    spin_until(c.node, lambda: c.node.count_publishers("transition") > 0, 20, "the simulator's transition publisher")
+    t_end = time.monotonic() + 2.0
+    while time.monotonic() < t_end:
+        rclpy.spin_once(c.node, timeout_sec=0.05)
+        c.send(0, 0, [100.0, 0.0, 0.0])  # sent into the void: nobody takes commands yet
+    assert not c.states and not c.transitions and c.pub.get_subscription_count() == 0
+    second = []
+    c.node.create_subscription(Transition, "transition", second.append, 100)
+    c.wait_ready()
+    assert c.states[-1].interaction_id == 0  # none of the commands above was taken
+    c.send(0, 0, [100.0, 0.0, 0.0])
+    spin_until(c.node, lambda: c.transitions and second, 10, "the first transition on both readers")
+    assert c.transitions[0].interaction_id == second[0].interaction_id == 0
+    c.close()

@@ -80,7 +80,11 @@ def node_params(args, run_dir: pathlib.Path, recording: pathlib.Path) -> dict:
     params = {
         # The id file: a simulator restarted (--respawn) or resumed (--resume) continues after every id
         # its predecessor may have sent, even one that reached the recorder but not this runner.
-        "simulator": {"scene": args.scene, "mode": args.mode, "id_file": str(run_dir / "state" / "simulator.id")},
+        # transition_readers: the predictor, the motivator, this runner's monitor and the recorder. A
+        # (re)started simulator takes commands only once all have matched its new publisher, so none
+        # misses its first transitions.
+        "simulator": {"scene": args.scene, "mode": args.mode, "id_file": str(run_dir / "state" / "simulator.id"),
+                      "transition_readers": 3 + (not getattr(args, "no_record", False))},
         "predictor": dict(agent),
         "motivator": {"checkpoint_dir": ckpt},
         "actor": {**agent, "action_set": args.actions, "mode": args.mode, "max_interactions": args.max_interactions,

@@ -87,10 +87,13 @@ def simulators(context, params_file, respawn):
 
     envs = number_of_envs(context)
     ids = id_folder(context)
+    # The predictor, the motivator and the recorder: a (re)started simulator takes commands only once
+    # all have matched its transition publisher, so none misses its first transitions.
+    record = LaunchConfiguration("record").perform(context).strip().lower() in ("true", "1")  # IfCondition's rule
     nodes = []
     for k in range(envs):
         extra = {} if envs == 1 else {"namespace": f"env{k}"}
-        own = {"scene": text("scene"), "mode": text("mode")}
+        own = {"scene": text("scene"), "mode": text("mode"), "transition_readers": 2 + int(record)}
         if envs > 1:
             own["publish_clock"] = k == 0
         if ids:
