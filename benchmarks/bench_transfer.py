@@ -579,8 +579,9 @@ def main(argv=None) -> int:
                                                                       "[agent random sweep]")
     ap.add_argument("--action-sets", nargs="+", choices=("75",), help="also train the 3-object agent with these "
                                                                       "action sets (its seeds and budgets) [none]")
-    ap.add_argument("--skip", nargs="+", choices=("counts", "ns"), default=[],
-                    help="leave out the 6/8-object runs ('counts') or the non-stationary runs ('ns')")
+    ap.add_argument("--skip", nargs="+", choices=("counts", "ns", "three"), default=[],
+                    help="leave out the 6/8-object runs ('counts'), the non-stationary runs ('ns') or the 3-object "
+                         "stationary runs ('three': no targets but the rollouts')")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a core config override for every trained predictor (dotted key, YAML value), e.g. "
                          "predictor.hidden=256; repeatable")
@@ -612,6 +613,8 @@ def main(argv=None) -> int:
         prof["count_seeds"] = []
     if "ns" in args.skip:
         prof["ns_seeds"] = []
+    if "three" in args.skip:  # the 3-object stationary runs (agent, other selectors, other action sets)
+        prof["seeds"] = []
     if args.set:
         import yaml
 
