@@ -390,14 +390,15 @@ def block_transfer_pair() -> str:
     """The reach + pair-frame lever beside today's default, both run on one machine (the lever columns above
     ran on another CPU model)."""
     rels = [("prior (the default)", "docs/bench/transfer_amd_default.json"),
-            ("prior + reach 0.23 + frame pair", "docs/bench/transfer_pair.json")]
+            ("prior + reach 0.23 + frame pair", "docs/bench/transfer_pair.json"),
+            ("prior + reach 0.23 + frame pair_mirror + 2 updates per step", "docs/bench/transfer_pair_mirror.json")]
     sys.path.insert(0, str(ROOT / "benchmarks"))
     import bench_transfer
 
     runs = [load(rel) for _, rel in rels]
     mach = {r["machine"]["cpu"] for r in runs}
-    assert len(mach) == 1, f"the two columns ran on different CPU models: {mach}"
-    head = (f"Both columns on {next(iter(mach))}, {runs[0]['machine']['nproc']} vCPUs, "
+    assert len(mach) == 1, f"the columns ran on different CPU models: {mach}"
+    head = (f"All columns on {next(iter(mach))}, {runs[0]['machine']['nproc']} vCPUs, "
             f"{runs[0]['started_utc'][:10]} (commits {', '.join(r['git']['commit'] for r in runs)}):\n\n")
     return (head + bench_transfer.levers([(label, r) for (label, _), r in zip(rels, runs)]).rstrip() + "\n\n"
             + source(*(rel for _, rel in rels)))
