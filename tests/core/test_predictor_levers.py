@@ -188,44 +188,35 @@ def _turned(s, angle_deg, centre=(0.3, -0.2), mirror=False):
     return rot, turn_p, turn_v
 
 
-@pytest.mark.parametrize("angle", [37.0, 90.0, 215.0])
-def test_pair_frame_a_turned_scene_gives_the_turned_prediction(angle):
-    """frame 'pair' (untrained weights, so the network's own terms are far from zero, and trained a few
-    steps): the prediction of the turned scene is the turned prediction; frame 'world' is not."""
+def _transformed_prediction_matches(frame, angle, mirror, vel_seed):
+    """A predictor of `frame` (untrained weights, so the network's own terms are far from zero, then two
+    training steps) on a scene and on the scene turned by `angle` (mirrored first if `mirror`), moving
+    spheres too: is the prediction of the transformed scene the transformed prediction?"""
     s = _set("three_objects", "magnitude", 10)
-    rot, turn_p, turn_v = _turned(s, angle)
-    rng = np.random.default_rng(3)
-    vel = rng.normal(0, 0.5, s.before_vel.shape)  # moving spheres too: velocities turn with the scene
-    for frame, equal in (("pair", True), ("pair_mirror", True), ("world", False)):
-        p = _predictor(s, frame=frame, reach=0.23)
-        for _ in range(2):
-            p.train_step(_batch(s))
-        q = Predictor(Featurizer(turn_p(s.initial_position), s.radii, s.masses), p.config)
-        q.net.load_state_dict(p.net.state_dict())
-        a_pos, a_vel = p.predict(s.before_pos, vel, s.forces, frames=2)
-        b_pos, b_vel = q.predict(turn_p(s.before_pos), turn_v(vel), turn_v(s.forces), frames=2)
-        same = np.allclose(turn_p(a_pos), b_pos, atol=2e-5) and np.allclose(turn_v(a_vel), b_vel, atol=2e-4)
-        assert same == equal, frame
+    _, turn_p, turn_v = _turned(s, angle, mirror=mirror)
+    vel = np.random.default_rng(vel_seed).normal(0, 0.5, s.before_vel.shape)  # velocities turn with the scene
+    p = _predictor(s, frame=frame, reach=0.23)
+    for _ in range(2):
+        p.train_step(_batch(s))
+    q = Predictor(Featurizer(turn_p(s.initial_position), s.radii, s.masses), p.config)
+    q.net.load_state_dict(p.net.state_dict())
+    a_pos, a_vel = p.predict(s.before_pos, vel, s.forces, frames=2)
+    b_pos, b_vel = q.predict(turn_p(s.before_pos), turn_v(vel), turn_v(s.forces), frames=2)
+    assert not np.allclose(a_pos, s.before_pos, atol=1e-3)  # the spheres do move: not a trivial match
+    return np.allclose(turn_p(a_pos), b_pos, atol=2e-5) and np.allclose(turn_v(a_vel), b_vel, atol=2e-4)
+
+
+@pytest.mark.parametrize("angle", [37.0, 90.0, 215.0])
+@pytest.mark.parametrize("frame, equal", [("pair", True), ("pair_mirror", True), ("world", False)])
+def test_pair_frame_a_turned_scene_gives_the_turned_prediction(angle, frame, equal):
+    assert _transformed_prediction_matches(frame, angle, mirror=False, vel_seed=3) == equal
 
 
 @pytest.mark.parametrize("angle", [0.0, 37.0, 215.0])
-def test_pair_mirror_a_mirrored_scene_gives_the_mirrored_prediction(angle):
-    """frame 'pair_mirror': a scene mirrored about a vertical plane (and turned) gives exactly the
-    mirrored prediction, after training steps too; frame 'pair' does not."""
-    s = _set("three_objects", "magnitude", 10)
-    rot, turn_p, turn_v = _turned(s, angle, mirror=True)
-    vel = np.random.default_rng(4).normal(0, 0.5, s.before_vel.shape)
-    for frame, equal in (("pair_mirror", True), ("pair", False)):
-        p = _predictor(s, frame=frame, reach=0.23)
-        for _ in range(2):
-            p.train_step(_batch(s))
-        q = Predictor(Featurizer(turn_p(s.initial_position), s.radii, s.masses), p.config)
-        q.net.load_state_dict(p.net.state_dict())
-        a_pos, a_vel = p.predict(s.before_pos, vel, s.forces, frames=2)
-        b_pos, b_vel = q.predict(turn_p(s.before_pos), turn_v(vel), turn_v(s.forces), frames=2)
-        same = np.allclose(turn_p(a_pos), b_pos, atol=2e-5) and np.allclose(turn_v(a_vel), b_vel, atol=2e-4)
-        assert same == equal, frame
-        assert not np.allclose(a_pos, s.before_pos, atol=1e-3)  # the spheres do move: not a trivial match
+@pytest.mark.parametrize("frame, equal", [("pair_mirror", True), ("pair", False), ("world", False)])
+def test_pair_mirror_a_mirrored_scene_gives_the_mirrored_prediction(angle, frame, equal):
+    """Mirrored about a vertical plane (and turned): only 'pair_mirror' gives the mirrored prediction."""
+    assert _transformed_prediction_matches(frame, angle, mirror=True, vel_seed=4) == equal
 
 
 def test_pair_frame_is_validated():
