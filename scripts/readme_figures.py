@@ -396,12 +396,25 @@ def block_transfer_pair() -> str:
     import bench_transfer
 
     runs = [load(rel) for _, rel in rels]
+    # pair_mirror's non-stationary agents, rerun alone to 3000 (bench_transfer --skip three counts): the same
+    # seeds and code, so their 1500 evaluation must be the full run's, and 3000 joins the column
+    more = load(NS_MORE)
+    ns = "three_objects/non_stationary/9/agent"
+    mine, extra = runs[2]["aggregate"][ns], more["aggregate"][ns]
+    assert more["profile"]["overrides"] == runs[2]["profile"]["overrides"], "the rerun tests another predictor"
+    assert extra["1500"]["rollout"] == mine["1500"]["rollout"], "the rerun's 1500 differs from the full run's"
+    runs[2]["aggregate"][ns] = {**mine, **extra}
+    runs.append(more)  # for the machine and commit lines only
     mach = {r["machine"]["cpu"] for r in runs}
     assert len(mach) == 1, f"the columns ran on different CPU models: {mach}"
     head = (f"All columns on {next(iter(mach))}, {runs[0]['machine']['nproc']} vCPUs, "
             f"{runs[0]['started_utc'][:10]} (commits {', '.join(r['git']['commit'] for r in runs)}):\n\n")
     return (head + bench_transfer.levers([(label, r) for (label, _), r in zip(rels, runs)]).rstrip() + "\n\n"
-            + source(*(rel for _, rel in rels)))
+            + f"The third column's non-stationary agents at 3000: `{NS_MORE}`, rerun alone (its 1500 is the "
+              "full run's, to the bit).\n\n" + source(*(rel for _, rel in rels), NS_MORE))
+
+
+NS_MORE = "docs/bench/transfer_pair_mirror_ns3000.json"
 
 
 def block_default_pair() -> str:
