@@ -65,6 +65,11 @@ def number_of_envs(context) -> int:
     return value
 
 
+def flag(context, name: str) -> bool:
+    """A boolean launch argument as launch itself reads one (IfCondition: 'true' or '1', any case)."""
+    return LaunchConfiguration(name).perform(context).strip().lower() in ("true", "1")
+
+
 def id_folder(context):
     """Where the simulators keep their next interaction id (the simulator's id_file), so that one
     respawned after a crash continues the ids instead of starting again at 0: checkpoint_dir when
@@ -75,7 +80,7 @@ def id_folder(context):
     folder = LaunchConfiguration("checkpoint_dir").perform(context)
     if folder:
         return folder
-    if LaunchConfiguration("respawn").perform(context).strip().lower() in ("true", "1"):  # launch's own rule
+    if flag(context, "respawn"):
         return tempfile.mkdtemp(prefix="intuphys-ids-")
     return None
 
@@ -89,7 +94,7 @@ def simulators(context, params_file, respawn):
     ids = id_folder(context)
     # The predictor, the motivator and the recorder: a (re)started simulator takes commands only once
     # all have matched its transition publisher, so none misses its first transitions.
-    record = LaunchConfiguration("record").perform(context).strip().lower() in ("true", "1")  # IfCondition's rule
+    record = flag(context, "record")
     nodes = []
     for k in range(envs):
         extra = {} if envs == 1 else {"namespace": f"env{k}"}
