@@ -235,6 +235,11 @@ def block_ns_target() -> str:
             f"seeds {d['args']['seeds']}): " + "; ".join(parts) + ".\n\n" + source(rel))
 
 
+def per_seed(counts) -> str:
+    """Interactions to full coverage per seed, '-' for a seed that did not reach it."""
+    return ", ".join("-" if x is None else str(x) for x in counts)
+
+
 def block_default_prior() -> str:
     rel = "docs/bench/default_prior.json"
     d = load(rel)
@@ -243,7 +248,7 @@ def block_default_prior() -> str:
     for r in d["rows"]:
         ratio = f"{r['ratio']:.3f}" if r["ratio"] is not None else "-"
         rows.append([f"{SCENE_N[r['scene']]} / {r['actions']}", ", ".join(str(x) for x in r["baseline"]),
-                     fmt(r["baseline_mean"]), ", ".join("-" if x is None else str(x) for x in r["candidate"]),
+                     fmt(r["baseline_mean"]), per_seed(r["candidate"]),
                      fmt(r["candidate_mean"]) if r["candidate_mean"] is not None else "-", ratio])
     rerun = "; ".join(f"{SCENE_N[x['scene']]} / {x['actions']} seed {x['seed']}: {x['full_at']} (report {x['report']})"
                       for x in d["baseline_rerun"])
@@ -387,8 +392,8 @@ def block_transfer_levers() -> str:
 
 
 def block_transfer_pair() -> str:
-    """The reach + pair-frame lever beside today's default, both run on one machine (the lever columns above
-    ran on another CPU model)."""
+    """Today's default, reach + pair frame and reach + pair_mirror + 2 updates, all run on one machine (the
+    lever columns above ran on another CPU model)."""
     rels = [("prior (the default)", "docs/bench/transfer_amd_default.json"),
             ("prior + reach 0.23 + frame pair", "docs/bench/transfer_pair.json"),
             ("prior + reach 0.23 + frame pair_mirror + 2 updates per step", "docs/bench/transfer_pair_mirror.json")]
@@ -427,7 +432,6 @@ def block_default_pair() -> str:
     assert d["overrides"] == d2["overrides"], "the two candidate artefacts must test the same change"
     more = {(r["scene"], r["actions"]): r for r in d2["rows_against"]}
     sets = ", ".join(f"`{k}: {v}`" for k, v in d["overrides"].items())
-    per_seed = lambda xs: ", ".join("-" if x is None else str(x) for x in xs)  # noqa: E731
     rows = []
     for r in d["rows_against"]:
         m = more.get((r["scene"], r["actions"]))
