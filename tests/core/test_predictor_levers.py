@@ -228,18 +228,20 @@ def test_pair_frame_is_validated():
         AgentConfig.from_dict({"predictor.frame": "pair_mirror", "dqn.encoder": "predictor"}).validate()
 
 
-def test_a_state_loads_only_with_the_frame_and_reach_it_was_trained_with():
+def test_a_state_loads_only_with_the_frame_reach_and_contact_it_was_trained_with():
     s = _set("three_objects", "magnitude", 4)
     old = _predictor(s).state_dict()
-    for key in ("frame", "reach"):  # as a checkpoint written before the options existed
+    for key in ("frame", "reach", "contact"):  # as a checkpoint written before the options existed
         old.pop(key)
-    _predictor(s).load_state_dict(old)  # world frame, every pair: loads
-    with pytest.raises(ValueError, match="trained with predictor.frame 'world' and reach 0.0"):
+    _predictor(s).load_state_dict(old)  # world frame, every pair, no contact features: loads
+    with pytest.raises(ValueError, match="trained with predictor.frame 'world', reach 0.0 and contact 'none'"):
         _predictor(s, frame="pair").load_state_dict(old)
+    with pytest.raises(ValueError, match="config asks for frame 'world', reach 0.0 and contact 'sweep'"):
+        _predictor(s, contact="sweep").load_state_dict(old)
     pair = _predictor(s, frame="pair", reach=0.23)
     q = _predictor(s, frame="pair", reach=0.23)
     q.load_state_dict(pair.state_dict())
     with pytest.raises(ValueError, match="reach 0.23"):
         _predictor(s, frame="pair").load_state_dict(pair.state_dict())
-    with pytest.raises(ValueError, match="frame 'pair' and reach 0.23"):  # same weights, another function
+    with pytest.raises(ValueError, match="frame 'pair', reach 0.23"):  # same weights, another function
         _predictor(s, frame="pair_mirror", reach=0.23).load_state_dict(pair.state_dict())

@@ -106,6 +106,44 @@ def pair_mask(pos, vel, radii, pairs: PairIndex, reach: float, frame_time: float
     return torch.as_tensor((gap <= reach).reshape(len(pos), pairs.n, pairs.n - 1), dtype=torch.float32)
 
 
+CONTACT_DIM = 4
+CONTACT_GAP_RANGE = (-0.1, 0.2)  # m: deeper than 10 cm or farther than 20 cm says nothing more about a contact
+
+
+def contact_features(pos, motion, radii, pairs: PairIndex, objects, frame_time: float,
+                     position_scale: float, velocity_scale: float) -> torch.Tensor:
+    """[R, K, N-1, CONTACT_DIM] float32: where the free-flight sweep of each pair (i, k-th partner) over a
+    frame brings the two surfaces (PredictorConfig.contact 'sweep'; not in the paper).
+
+    pos [R, N, 3] m, motion [R, N, 3] m (each sphere's free-flight displacement over the frame, the push
+    included), radii [N] m, objects [R, K] the objects i asked for. Both centres taken to move on straight
+    lines over the frame, per pair: the smallest gap between the surfaces [position_scale], the fraction of
+    the frame at which it falls, the gap at the frame's end [position_scale], and the closing speed along
+    the line of centres [velocity_scale] (positive when they approach). A contact inside a frame is a
+    threshold in these (gap < 0 before the frame ends) that a ReLU network given only states and forces
+    must carve out of products of them. Every one is a distance or a dot product: the same in any frame
+    turned or mirrored about the gravity axis, and for any object count."""
+    pos = np.asarray(pos, np.float64)
+    motion = np.asarray(motion, np.float64)
+    radii = np.asarray(radii, np.float64)
+    objects = np.asarray(objects, np.int64)
+    r = np.arange(len(pos))[:, None, None]  # [R, 1, 1]
+    i = objects[..., None]  # [R, K, 1]
+    j = pairs.partner[objects]  # [R, K, N-1]
+    d0 = pos[r, j] - pos[r, i]  # d0: [R, K, N-1, 3] from i to j at the frame's start
+    dm = motion[r, j] - motion[r, i]  # dm: [R, K, N-1, 3] relative sweep over the frame
+    sq = (dm * dm).sum(-1)  # [R, K, N-1]
+    s = np.clip(-(d0 * dm).sum(-1) / np.maximum(sq, 1e-12), 0.0, 1.0)  # s: [R, K, N-1] fraction of the frame
+    touch = radii[i] + radii[j]  # [R, K, N-1] m
+    low, high = CONTACT_GAP_RANGE
+    gap_min = np.clip(np.linalg.norm(d0 + s[..., None] * dm, axis=-1) - touch, low, high)  # [R, K, N-1] m
+    gap_end = np.clip(np.linalg.norm(d0 + dm, axis=-1) - touch, low, high)  # [R, K, N-1] m
+    dist = np.linalg.norm(d0, axis=-1)  # [R, K, N-1] m
+    closing = -(d0 * dm).sum(-1) / np.maximum(dist, 1e-9) / frame_time  # [R, K, N-1] m/s
+    out = np.stack([gap_min / position_scale, s, gap_end / position_scale, closing / velocity_scale], -1)
+    return torch.as_tensor(out, dtype=torch.float32)  # [R, K, N-1, CONTACT_DIM]
+
+
 def unique_states(pos: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Indices of the distinct states of a batch and, per sample, which one it is.
 

@@ -124,17 +124,19 @@ class RelationEncoder(nn.Module):
 
 
 class PairDecoder(nn.Module):
-    """A decoder over relations: out_i = sum_j g(s_i, r_ij, F_i, F_j) (paper Sec. "Position & Velocity Decoders")."""
+    """A decoder over relations: out_i = sum_j g(s_i, r_ij, F_i, F_j[, c_ij]) (paper Sec. "Position & Velocity
+    Decoders"; c_ij, the pair's contact features, only with contact_dim > 0)."""
 
-    def __init__(self, state_dim: int, relation_dim: int, hidden: int, layers: int, out_dim: int = 3):
+    def __init__(self, state_dim: int, relation_dim: int, hidden: int, layers: int, out_dim: int = 3,
+                 contact_dim: int = 0):
         super().__init__()
-        self.sizes = (state_dim, relation_dim, 3, 3)
+        self.sizes = (state_dim, relation_dim, 3, 3) + ((contact_dim,) if contact_dim else ())
         self.g = MLP(sum(self.sizes), hidden, out_dim, layers)
 
     def shared(self, s: torch.Tensor, r: torch.Tensor) -> torch.Tensor:
         """Per-state part of the first layer, W_s s_i + W_r r_ij + b (s per object [.., N, S] or, in the
         pair frame, per pair [.., N, N-1, S])."""
-        w_s, w_r, _, _ = self.g.first_parts(*self.sizes)
+        w_s, w_r = self.g.first_parts(*self.sizes)[:2]
         a_s = s @ w_s.T  # a_s: [U, N, H] or [U, N, N-1, H]
         a_r = r @ w_r.T  # a_r: [U, N, N-1, H]
         if a_s.dim() < a_r.dim():
@@ -142,12 +144,14 @@ class PairDecoder(nn.Module):
         return a_r + a_s + self.g.first.bias  # [U, N, N-1, H]
 
     def rows(self, shared: torch.Tensor, f_self: torch.Tensor, f_other: torch.Tensor,
-             mask: torch.Tensor | None = None, rot: torch.Tensor | None = None, mirror: bool = False) -> torch.Tensor:
+             mask: torch.Tensor | None = None, rot: torch.Tensor | None = None, mirror: bool = False,
+             contact: torch.Tensor | None = None) -> torch.Tensor:
         """Finish gathered rows: shared [B, K, N-1, H], f_self [B, K, 3], f_other [B, K, N-1, 3],
         mask [B, K, N-1] or None, rot [B, K, N-1, 2] or None (forces read, and terms given, in the
         pair frame, each term turned back to the world before the sum), mirror (with rot: forces
-        mirrored in the pair frame and each term mirrored back) -> [B, K, 3]."""
-        _, _, w_fs, w_fo = self.g.first_parts(*self.sizes)
+        mirrored in the pair frame and each term mirrored back), contact [B, K, N-1, C] (with
+        contact_dim C; invariant, so the same in every frame) -> [B, K, 3]."""
+        w_fs, w_fo = self.g.first_parts(*self.sizes)[2:4]
         if rot is None:
             h = shared + (f_self @ w_fs.T).unsqueeze(2) + f_other @ w_fo.T  # h: [B, K, N-1, H]
         else:
@@ -156,6 +160,8 @@ class PairDecoder(nn.Module):
             if mirror:
                 f_self, f_other = f_self * _MIRROR, f_other * _MIRROR
             h = shared + f_self @ w_fs.T + f_other @ w_fo.T  # h: [B, K, N-1, H]
+        if len(self.sizes) > 4:
+            h = h + contact @ self.g.first_parts(*self.sizes)[4].T  # h: [B, K, N-1, H]
         out = self.g.rest(h)  # out: [B, K, N-1, 3]
         if rot is not None:
             out = to_world(out * _MIRROR if mirror else out, rot)  # out: [B, K, N-1, 3]
@@ -163,10 +169,10 @@ class PairDecoder(nn.Module):
             out = out * mask.unsqueeze(-1)  # out: [B, K, N-1, 3]
         return out.sum(dim=2)  # sum over relations j: [B, K, 3]
 
-    def dense(self, s, r, f_self, f_other, mask=None, rot=None, mirror=False) -> torch.Tensor:
+    def dense(self, s, r, f_self, f_other, mask=None, rot=None, mirror=False, contact=None) -> torch.Tensor:
         """Reference: the concatenated input through the whole MLP; s [B, N, S] (or [B, N, N-1, S] in the
         pair frame), r [B, N, N-1, D_r], f_self [B, N, 3], f_other [B, N, N-1, 3], mask [B, N, N-1] or None,
-        rot [B, N, N-1, 2] or None, mirror as in rows -> [B, N, 3]."""
+        rot [B, N, N-1, 2] or None, mirror as in rows, contact [B, N, N-1, C] or None -> [B, N, 3]."""
         n1 = r.shape[2]
         f_self = f_self.unsqueeze(2).expand(-1, -1, n1, -1)  # f_self: [B, N, N-1, 3]
         if rot is not None:
@@ -174,7 +180,8 @@ class PairDecoder(nn.Module):
             if mirror:
                 f_self, f_other = f_self * _MIRROR, f_other * _MIRROR
         s = s if s.dim() == 4 else s.unsqueeze(2).expand(-1, -1, n1, -1)  # s: [B, N, N-1, S]
-        x = torch.cat([s, r, f_self, f_other], dim=-1)  # x: [B, N, N-1, S+D_r+6]
+        parts = [s, r, f_self, f_other] + ([contact] if len(self.sizes) > 4 else [])
+        x = torch.cat(parts, dim=-1)  # x: [B, N, N-1, S+D_r+6(+C)]
         out = self.g(x)  # out: [B, N, N-1, 3]
         if rot is not None:
             out = to_world(out * _MIRROR if mirror else out, rot)  # out: [B, N, N-1, 3]
@@ -187,7 +194,7 @@ class GraphPhysicsNetwork(nn.Module):
     """The predictor: relation encoder + position decoder + velocity decoder; outputs scaled changes."""
 
     def __init__(self, num_objects: int, relation_dim: int = 64, hidden: int = 128, layers: int = 2,
-                 frame: str = "world"):
+                 frame: str = "world", contact_dim: int = 0):
         super().__init__()
         if frame not in FRAMES:
             raise ValueError(f"frame must be one of {FRAMES}, got {frame!r}")
@@ -198,24 +205,32 @@ class GraphPhysicsNetwork(nn.Module):
         self.pairs = PairIndex(num_objects)
         self.encoder = RelationEncoder(self.pairs, relation_dim, hidden, layers)
         state_dim = FEATURE_DIM + relation_dim
-        self.pos_decoder = PairDecoder(state_dim, relation_dim, hidden, layers)
-        self.vel_decoder = PairDecoder(state_dim, relation_dim, hidden, layers)
+        self.contact_dim = contact_dim  # PredictorConfig.contact: per-row contact features into the decoders
+        self.pos_decoder = PairDecoder(state_dim, relation_dim, hidden, layers, contact_dim=contact_dim)
+        self.vel_decoder = PairDecoder(state_dim, relation_dim, hidden, layers, contact_dim=contact_dim)
 
-    def forward_objects(self, d, p, inverse, objects, forces, mask=None):
+    def forward_objects(self, d, p, inverse, objects, forces, mask=None, contact=None):
         """Changes of chosen objects of each sample.
 
         d [U, N, 8], p [U, N, 3]: distinct states; inverse [B]: state of each sample;
         objects [B, K]: objects wanted; forces [B, N, 3] scaled forces on every object;
-        mask [U, N, N-1]: which pairs of each state interact (features.pair_mask), None: all.
-        Returns (dpos, dvel), each [B, K, 3], scaled.
+        mask [U, N, N-1]: which pairs of each state interact (features.pair_mask), None: all;
+        contact [B, K, N-1, C]: each row's contact features (features.contact_features; needed when
+        contact_dim C > 0). Returns (dpos, dvel), each [B, K, 3], scaled.
         """
+        self._check_contact(contact)
         rot = pair_rotation(p, self.pairs) if self.frame != "world" else None  # rot: [U, N, N-1, 2]
-        outs = [self._objects(d, p, inverse, objects, forces, mask, rot, mirror) for mirror in self.mirrors]
+        outs = [self._objects(d, p, inverse, objects, forces, mask, rot, mirror, contact) for mirror in self.mirrors]
         if len(outs) == 1:
             return outs[0]
         return (outs[0][0] + outs[1][0]) * 0.5, (outs[0][1] + outs[1][1]) * 0.5  # [B, K, 3] each
 
-    def _objects(self, d, p, inverse, objects, forces, mask, rot, mirror):
+    def _check_contact(self, contact) -> None:
+        if (contact is None) != (self.contact_dim == 0):
+            raise ValueError(f"this network takes {self.contact_dim} contact features per row (0: none), "
+                             f"got {'none' if contact is None else tuple(contact.shape)}")
+
+    def _objects(self, d, p, inverse, objects, forces, mask, rot, mirror, contact):
         s, r = self.encoder(d, p, mask, rot, mirror)  # s: [U, N, S] ([U, N, N-1, S] in the pair frame), r: [U, N, N-1, D_r]
         b = torch.arange(objects.shape[0]).unsqueeze(1)  # b: [B, 1]
         u = inverse.unsqueeze(1)  # u: [B, 1]
@@ -232,19 +247,21 @@ class GraphPhysicsNetwork(nn.Module):
             shared = dec.shared(s, r)  # shared: [U, N, N-1, H] or [B, K, N-1, H]
             if per_state:
                 shared = shared[u, objects]  # shared: [B, K, N-1, H]
-            out.append(dec.rows(shared, f_self, f_other, m, rk, mirror))  # [B, K, 3]
+            out.append(dec.rows(shared, f_self, f_other, m, rk, mirror, contact))  # [B, K, 3]
         return out[0], out[1]
 
-    def forward_dense(self, d, p, forces, mask=None):
+    def forward_dense(self, d, p, forces, mask=None, contact=None):
         """Reference implementation: every sample encoded on its own, all N(N-1) pairs decoded.
-        d [B, N, 8], p [B, N, 3], forces [B, N, 3], mask [B, N, N-1] or None -> (dpos, dvel) [B, N, 3] each."""
+        d [B, N, 8], p [B, N, 3], forces [B, N, 3], mask [B, N, N-1] or None, contact [B, N, N-1, C] or None
+        -> (dpos, dvel) [B, N, 3] each."""
+        self._check_contact(contact)
         rot = pair_rotation(p, self.pairs) if self.frame != "world" else None  # rot: [B, N, N-1, 2]
         f_other = forces[:, self.pairs.partner_t]  # f_other: [B, N, N-1, 3]
         pos, vel = 0.0, 0.0
         for mirror in self.mirrors:
             s, r = self.encoder(d, p, mask, rot, mirror)  # s: [B, N, S] or [B, N, N-1, S], r: [B, N, N-1, D_r]
-            pos = pos + self.pos_decoder.dense(s, r, forces, f_other, mask, rot, mirror) / len(self.mirrors)
-            vel = vel + self.vel_decoder.dense(s, r, forces, f_other, mask, rot, mirror) / len(self.mirrors)
+            pos = pos + self.pos_decoder.dense(s, r, forces, f_other, mask, rot, mirror, contact) / len(self.mirrors)
+            vel = vel + self.vel_decoder.dense(s, r, forces, f_other, mask, rot, mirror, contact) / len(self.mirrors)
         return pos, vel  # [B, N, 3] each
 
 

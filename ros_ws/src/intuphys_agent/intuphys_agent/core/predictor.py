@@ -7,7 +7,7 @@ import numpy as np
 import torch
 
 from .config import PredictorConfig
-from .features import Featurizer, pair_mask, unique_states
+from .features import CONTACT_DIM, Featurizer, contact_features, pair_mask, unique_states
 from .networks import GraphPhysicsNetwork
 from .physics import STEPS_PER_FRAME, TIME_STEP, free_flight
 
@@ -75,7 +75,8 @@ class Predictor:
         self.featurizer = featurizer
         self.num_objects = featurizer.num_objects
         c = self.config
-        self.net = GraphPhysicsNetwork(self.num_objects, c.relation_dim, c.hidden, c.layers, c.frame)
+        self.net = GraphPhysicsNetwork(self.num_objects, c.relation_dim, c.hidden, c.layers, c.frame,
+                                       CONTACT_DIM if c.contact == "sweep" else 0)
         # fused: one kernel for all parameters, 2.7x faster than the per-tensor loop on this CPU.
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=c.lr, fused=True)
         self.updates = 0
@@ -106,6 +107,28 @@ class Predictor:
         p1, v1 = free_flight(pos, vel, forces, radii, masses)
         return p1 - pos, v1 - vel
 
+    def _contact(self, pos, motion, objects):
+        """[R, K, N-1, C] contact features of rows (PredictorConfig.contact), None when off: pos [R, N, 3] m,
+        motion [R, N, 3] m (every sphere's free-flight change over the frame), objects [R, K]."""
+        if self.config.contact == "none":
+            return None
+        c = self.featurizer.config
+        return contact_features(pos, motion, self.featurizer.radii, self.net.pairs, objects,
+                                TIME_STEP * STEPS_PER_FRAME, c.position_scale, c.velocity_scale)
+
+    def _row_contact(self, pos, vel, rows):
+        """Contact features of _errors' distinct rows (rows [R, 6]: state, pushed object, object asked,
+        force), from the distinct states pos, vel [U, N, 3]. Free flight moves each sphere on its own, so
+        every state's unpushed motion is computed once and only the pushed sphere's per row."""
+        if self.config.contact == "none":
+            return None
+        u, pushed = rows[:, 0].astype(np.int64), rows[:, 1].astype(np.int64)
+        motion = self._prior(pos, vel, np.zeros_like(pos))[0][u]  # motion: [R, N, 3] m
+        one = self._prior(pos[u, pushed][:, None], vel[u, pushed][:, None], rows[:, None, 3:6],
+                          pushed[:, None])[0]  # one: [R, 1, 3] m
+        motion[np.arange(len(rows)), pushed] = one[:, 0]
+        return self._contact(pos[u], motion, rows[:, 2:3].astype(np.int64))  # [R, 1, N-1, C]
+
     def _errors(self, batch: PredictionBatch, augment: bool = False):
         """Scaled errors of focus and relation: (pos [B, 2], vel [B, 2]).
 
@@ -135,7 +158,8 @@ class Predictor:
         dpos, dvel = self.net.forward_objects(
             d, p, torch.as_tensor(rows[:, 0].astype(np.int64)),
             torch.as_tensor(rows[:, 2:3].astype(np.int64)), forces,
-            self._mask(batch.before_pos[first], batch.before_vel[first]))  # [R, 1, 3] each
+            self._mask(batch.before_pos[first], batch.before_vel[first]),
+            self._row_contact(batch.before_pos[first], batch.before_vel[first], rows))  # [R, 1, 3] each
         gather = torch.as_tensor(row_of.reshape(-1))
         dpos = dpos[gather, 0].view(b, 2, 3)  # [B, 2, 3]
         dvel = dvel[gather, 0].view(b, 2, 3)  # [B, 2, 3]
@@ -216,10 +240,11 @@ class Predictor:
                 first, inverse = unique_states(pos, vel)
                 d, p = fz(pos[first], vel[first])
                 f = fz.scale_force(forces) if t == 0 else torch.zeros(b, n, 3)
+                ppos, pvel = self._prior(pos, vel, forces if t == 0 else np.zeros_like(pos))  # [B, N, 3] each
                 dpos, dvel = self.net.forward_objects(d, p, torch.as_tensor(inverse), objects, f,
-                                                      self._mask(pos[first], vel[first]))  # [B, N, 3] each
+                                                      self._mask(pos[first], vel[first]),
+                                                      self._contact(pos, ppos, objects.numpy()))  # [B, N, 3] each
                 if self.config.prior != "none":
-                    ppos, pvel = self._prior(pos, vel, forces if t == 0 else np.zeros_like(pos))
                     pos, vel = pos + ppos, vel + pvel
                 pos = pos + dpos.double().numpy() * fz.config.position_scale
                 vel = vel + dvel.double().numpy() * fz.config.velocity_scale
@@ -229,16 +254,17 @@ class Predictor:
     def state_dict(self) -> dict:
         # frame and reach have no weights, so the net's state dict loads whatever they are: record them.
         return {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(), "updates": self.updates,
-                "frame": self.config.frame, "reach": self.config.reach}
+                "frame": self.config.frame, "reach": self.config.reach, "contact": self.config.contact}
 
     def load_state_dict(self, state: dict) -> None:
-        # a state without them predates both options: world frame, every pair
-        got = (state.get("frame", "world"), float(state.get("reach", 0.0)))
-        if got != (self.config.frame, float(self.config.reach)):
-            raise ValueError(f"this predictor state was trained with predictor.frame {got[0]!r} and reach {got[1]}, "
-                             f"but the config asks for frame {self.config.frame!r} and reach {self.config.reach}: "
-                             "its weights mean something else there; load it with the frame and reach it was "
-                             "trained with")
+        # a state without them predates the options: world frame, every pair, no contact features
+        c = self.config
+        got = (state.get("frame", "world"), float(state.get("reach", 0.0)), state.get("contact", "none"))
+        if got != (c.frame, float(c.reach), c.contact):
+            raise ValueError(f"this predictor state was trained with predictor.frame {got[0]!r}, reach {got[1]} and "
+                             f"contact {got[2]!r}, but the config asks for frame {c.frame!r}, reach {c.reach} and "
+                             f"contact {c.contact!r}: its weights mean something else there; load it with the "
+                             "frame, reach and contact it was trained with")
         self.net.load_state_dict(state["net"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.updates = int(state["updates"])
