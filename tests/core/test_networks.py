@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 import torch
 
+from intuphys_agent.core.features import CONTACT_DIM
 from intuphys_agent.core import (DQNConfig, DQNLearner, Featurizer, GraphPhysicsNetwork, PairIndex, Predictor,
                                  PredictorConfig, unique_states)
 
@@ -72,13 +73,17 @@ def test_permutation_equivariance():
     assert not np.allclose(q[0, 1], q[1, 0])  # directional relations: r_ij != r_ji
 
 
+@pytest.mark.parametrize("contact_dim", [0, CONTACT_DIM])
 @pytest.mark.parametrize("frame", ["world", "pair", "pair_mirror"])
-def test_fast_path_equals_dense_reference_and_dedup(frame):
+def test_fast_path_equals_dense_reference_and_dedup(frame, contact_dim):
     n = 4
     rng = np.random.default_rng(2)
     fz = Featurizer(*scene(n, rng))
     torch.manual_seed(0)
-    net = GraphPhysicsNetwork(n, 8, 16, 2, frame)
+    net = GraphPhysicsNetwork(n, 8, 16, 2, frame, contact_dim)
+    # per-row contact features (PredictorConfig.contact): [B, N, N-1, C] for the dense reference
+    contact = torch.randn(6, n, n - 1, contact_dim) if contact_dim else None
+    pick = (lambda c, objects: None if c is None else c[torch.arange(6)[:, None], objects])  # noqa: E731
     pos, vel = random_states(fz.initial_position, 6, rng)
     pos[3:] = pos[0]  # half the batch shares one state, as in the stationary problem
     vel[3:] = vel[0]
@@ -87,18 +92,22 @@ def test_fast_path_equals_dense_reference_and_dedup(frame):
     forces = torch.as_tensor(rng.normal(0, 1, (6, n, 3)), dtype=torch.float32)
     objects = torch.as_tensor(rng.integers(0, n, (6, 2)))
     d, p = fz(pos, vel)
-    ref = net.forward_dense(d, p, forces)
+    ref = net.forward_dense(d, p, forces, contact=contact)
     du, pu = fz(pos[first], vel[first])
     for dd, pp, ii in ((du, pu, inv), (d, p, np.arange(6))):  # deduplicated and per-sample branches
-        fast = net.forward_objects(dd, pp, torch.as_tensor(ii), objects, forces)
+        fast = net.forward_objects(dd, pp, torch.as_tensor(ii), objects, forces, contact=pick(contact, objects))
         for f, r in zip(fast, ref):
             torch.testing.assert_close(f, r[torch.arange(6)[:, None], objects], atol=1e-5, rtol=1e-5)
     # with a pair mask (PredictorConfig.reach) the two paths still agree, and the mask matters
     mask = torch.as_tensor(rng.integers(0, 2, (6, n, n - 1)), dtype=torch.float32)  # [B, N, N-1]
     mask[3:] = mask[0]
-    ref_m = net.forward_dense(d, p, forces, mask)
+    ref_m = net.forward_dense(d, p, forces, mask, contact)
     for dd, pp, ii, mm in ((du, pu, inv, mask[first]), (d, p, np.arange(6), mask)):
-        fast = net.forward_objects(dd, pp, torch.as_tensor(ii), objects, forces, mm)
+        fast = net.forward_objects(dd, pp, torch.as_tensor(ii), objects, forces, mm, pick(contact, objects))
         for f, r in zip(fast, ref_m):
             torch.testing.assert_close(f, r[torch.arange(6)[:, None], objects], atol=1e-5, rtol=1e-5)
     assert not torch.allclose(ref_m[0], ref[0])
+    if contact_dim:  # and the contact features reach the decoders
+        assert not torch.allclose(net.forward_dense(d, p, forces, contact=contact + 1.0)[0], ref[0])
+    with pytest.raises(ValueError, match=f"takes {contact_dim} contact features"):
+        net.forward_dense(d, p, forces, contact=None if contact_dim else torch.zeros(6, n, n - 1, 4))

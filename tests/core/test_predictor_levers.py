@@ -188,14 +188,14 @@ def _turned(s, angle_deg, centre=(0.3, -0.2), mirror=False):
     return rot, turn_p, turn_v
 
 
-def _transformed_prediction_matches(frame, angle, mirror, vel_seed):
+def _transformed_prediction_matches(frame, angle, mirror, vel_seed, contact="none"):
     """A predictor of `frame` (untrained weights, so the network's own terms are far from zero, then two
     training steps) on a scene and on the scene turned by `angle` (mirrored first if `mirror`), moving
     spheres too: is the prediction of the transformed scene the transformed prediction?"""
     s = _set("three_objects", "magnitude", 10)
     _, turn_p, turn_v = _turned(s, angle, mirror=mirror)
     vel = np.random.default_rng(vel_seed).normal(0, 0.5, s.before_vel.shape)  # velocities turn with the scene
-    p = _predictor(s, frame=frame, reach=0.23)
+    p = _predictor(s, frame=frame, reach=0.23, contact=contact)
     for _ in range(2):
         p.train_step(_batch(s))
     q = Predictor(Featurizer(turn_p(s.initial_position), s.radii, s.masses), p.config)
@@ -219,9 +219,72 @@ def test_pair_mirror_a_mirrored_scene_gives_the_mirrored_prediction(angle, frame
     assert _transformed_prediction_matches(frame, angle, mirror=True, vel_seed=4) == equal
 
 
+@pytest.mark.parametrize("angle, mirror", [(37.0, False), (215.0, False), (0.0, True), (37.0, True)])
+def test_contact_features_keep_pair_mirror_exact(angle, mirror):
+    """The contact features are distances and dot products: with them 'pair_mirror' still gives the
+    turned and mirrored prediction exactly (and 'world' still does not)."""
+    assert _transformed_prediction_matches("pair_mirror", angle, mirror, vel_seed=5, contact="sweep")
+    assert not _transformed_prediction_matches("world", angle, mirror, vel_seed=5, contact="sweep")
+
+
+def _contact(pos, motion, radii, objects):
+    from intuphys_agent.core.features import PairIndex, contact_features
+    return contact_features(np.asarray(pos, float)[None], np.asarray(motion, float)[None], np.asarray(radii, float),
+                            PairIndex(len(radii)), np.asarray(objects)[None], 1.0 / 30.0, 0.05, 3.0).numpy()[0]
+
+
+def test_contact_features_of_a_head_on_hit_and_a_near_miss():
+    radii = [0.05, 0.05, 0.05]
+    pos = [[0.0, 0.0, 0.05], [0.3, 0.0, 0.05], [0.3, 0.2, 0.05]]
+    motion = [[0.25, 0.0, 0.0], [0.0, 0.0, 0.0], [-0.25, 0.0, 0.0]]
+    c = _contact(pos, motion, radii, [0, 2])  # [K=2, N-1=2, 4]: rows of sphere 0 and sphere 2
+    # 0 -> 1: head on, 0.3 m apart, 0 moves 0.25 m: 5 cm of overlap at the frame's end (its smallest gap),
+    # closing at 0.25 m per 1/30 s = 7.5 m/s
+    np.testing.assert_allclose(c[0, 0], [-0.05 / 0.05, 1.0, -0.05 / 0.05, 7.5 / 3.0], rtol=1e-6)
+    # 0 -> 2: relative sweep (-0.5, 0): closest at s = 0.3 / 0.5 (gap 0.2 - 0.1), end gap 0.183 m
+    d_end = np.hypot(0.3 - 0.5, 0.2) - 0.1
+    closing = 0.3 * 0.5 / np.hypot(0.3, 0.2) * 30.0
+    np.testing.assert_allclose(c[0, 1], [0.1 / 0.05, 0.3 / 0.5, d_end / 0.05, closing / 3.0], rtol=1e-5)
+    # 2 -> 0 is 0 -> 2 seen from the other end: the same gaps and timing
+    np.testing.assert_allclose(c[1, 0], c[0, 1], rtol=1e-6)
+    # a far pair is clipped (CONTACT_GAP_RANGE) and one that moves apart has a negative closing speed
+    far = _contact([[0.0, 0.0, 0.05], [2.0, 0.0, 0.05]], [[-0.1, 0.0, 0.0], [0.0, 0.0, 0.0]], radii[:2], [0])
+    np.testing.assert_allclose(far[0, 0], [0.2 / 0.05, 0.0, 0.2 / 0.05, -3.0 / 3.0], rtol=1e-6)
+
+
+def test_contact_features_do_not_change_with_the_frame_or_a_far_sphere():
+    rng = np.random.default_rng(7)
+    pos = np.c_[rng.uniform(-0.3, 0.3, (4, 2)), np.full(4, 0.05)]
+    motion = np.c_[rng.normal(0, 0.1, (4, 2)), np.zeros(4)]
+    radii = [0.05, 0.075, 0.05, 0.075]
+    ref = _contact(pos, motion, radii, [0, 1, 2, 3])
+    rot, turn_p, turn_v = _turned(None, 70.0, mirror=True, centre=(0.4, -0.2))
+    np.testing.assert_allclose(_contact(turn_p(pos), turn_v(motion), radii, [0, 1, 2, 3]), ref, atol=1e-5)
+    more = np.r_[pos, [[5.0, 5.0, 0.05]]]  # a fifth sphere, far away: the first four's pairs are the same
+    got = _contact(more, np.r_[motion, [[0.0, 0.0, 0.0]]], radii + [0.05], [0, 1, 2, 3])
+    np.testing.assert_allclose(got[:, :3], ref, atol=1e-6)
+
+
+def test_contact_training_rows_are_what_predict_computes():
+    """_errors computes each row's features from per-state free flight and the pushed sphere alone;
+    predict from every sphere's free flight with the forces: the loss equals predict's error."""
+    s = _set("three_objects", "magnitude", 16)
+    p = _predictor(s, contact="sweep", reach=0.23)
+    for _ in range(3):
+        p.train_step(_batch(s))
+    pos, vel = p.predict(s.before_pos, s.before_vel, s.forces, frames=1)
+    b = _batch(s)
+    idx = np.arange(len(s))
+    want = (np.linalg.norm(pos[idx, b.focus] - s.after_pos[idx, b.focus], axis=-1)
+            + np.linalg.norm(pos[idx, b.relation] - s.after_pos[idx, b.relation], axis=-1)) / 2
+    np.testing.assert_allclose(p.loss(b).pos_err, want, rtol=1e-4, atol=1e-7)
+
+
 def test_pair_frame_is_validated():
     with pytest.raises(ValueError, match="frame"):
         PredictorConfig(frame="local").validate()
+    with pytest.raises(ValueError, match="contact"):
+        PredictorConfig(contact="yes").validate()
     with pytest.raises(ValueError, match="dqn.encoder 'predictor'"):
         AgentConfig.from_dict({"predictor.frame": "pair", "dqn.encoder": "predictor"}).validate()
     with pytest.raises(ValueError, match="dqn.encoder 'predictor'"):

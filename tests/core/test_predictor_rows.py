@@ -33,11 +33,12 @@ def batch_with_duplicates(n=4, b=64, seed=0):
     return init, as_batch(pos, vel, after, after_v, focus, relation, force)
 
 
-def test_distinct_rows_give_the_same_loss_and_gradient_as_one_sample_at_a_time():
+@pytest.mark.parametrize("contact", ["none", "sweep"])
+def test_distinct_rows_give_the_same_loss_and_gradient_as_one_sample_at_a_time(contact):
     torch.manual_seed(0)
     init, batch = batch_with_duplicates()
     fz = Featurizer(init, np.full(4, 0.05), np.ones(4), FeatureConfig())
-    pred = Predictor(fz, PredictorConfig(hidden=16, relation_dim=8))
+    pred = Predictor(fz, PredictorConfig(hidden=16, relation_dim=8, contact=contact))
     ep, ev = pred._errors(batch)
     (ep + ev).sum().backward()
     grads = [p.grad.clone() for p in pred.net.parameters()]
