@@ -103,6 +103,18 @@ class MultiPushWorld(World):
         pos, vel = self.state()
         return pos, vel, seen
 
+    def spins(self) -> np.ndarray:
+        """[N, 3] rad/s angular velocity of every sphere (not part of the published state)."""
+        return np.array([pybullet.getBaseVelocity(b, physicsClientId=self._client)[1] for b in self._bodies])
+
+    def set_state(self, pos, vel, spin) -> None:
+        """Put every sphere at pos [N, 3] m with velocity vel [N, 3] m/s and angular velocity spin [N, 3]
+        rad/s (orientation: identity; a sphere's contacts do not depend on it)."""
+        for k, body in enumerate(self._bodies):
+            pybullet.resetBasePositionAndOrientation(body, list(pos[k]), [0.0, 0.0, 0.0, 1.0],
+                                                     physicsClientId=self._client)
+            pybullet.resetBaseVelocity(body, list(vel[k]), list(spin[k]), physicsClientId=self._client)
+
     def save(self) -> int:
         return pybullet.saveState(physicsClientId=self._client)
 
@@ -213,6 +225,7 @@ class RolloutCases:
     true_vel: np.ndarray  # [C, T, N, 3] m/s
     collided: np.ndarray  # [C] frame (1-based) of the first new sphere-sphere contact
     candidates: int  # pushes tried to find the cases
+    start_spin: np.ndarray | None = None  # [C, N, 3] rad/s: angular velocities, which the (pos, vel) state lacks
 
     def __len__(self) -> int:
         return len(self.forces)
@@ -229,7 +242,7 @@ def nonstationary_cases(scene: str = "three_objects", count: int = 51, seed: int
     acts = action_set(actions, max_force)
     rng = np.random.default_rng([seed, 51])
     cfg = WorldConfig(mode=NON_STATIONARY, max_force=max_force)
-    starts_p, starts_v, forces_l, tp_l, tv_l, coll_l = [], [], [], [], [], []
+    starts_p, starts_v, starts_w, forces_l, tp_l, tv_l, coll_l = [], [], [], [], [], [], []
     tried = 0
     with MultiPushWorld(load_scene(scene), cfg) as w:
         n = w.num_objects
@@ -242,6 +255,7 @@ def nonstationary_cases(scene: str = "three_objects", count: int = 51, seed: int
             forces = np.zeros((n, 3))
             forces[rng.integers(n)] = acts[rng.integers(len(acts))]
             p0, v0 = w.state()
+            w0 = w.spins()
             cid = w._client
             for k, body in enumerate(w._bodies):
                 if np.any(forces[k] != 0):
@@ -262,6 +276,7 @@ def nonstationary_cases(scene: str = "three_objects", count: int = 51, seed: int
             if ok:
                 starts_p.append(p0)
                 starts_v.append(v0)
+                starts_w.append(w0)
                 forces_l.append(forces)
                 tp_l.append(np.stack(ps))
                 tv_l.append(np.stack(vs))
@@ -271,7 +286,7 @@ def nonstationary_cases(scene: str = "three_objects", count: int = 51, seed: int
                 w.push(int(rng.integers(n)), acts[rng.integers(len(acts))])
         radii = w.radii.copy()
     return RolloutCases(scene, seed, radii, np.stack(starts_p), np.stack(starts_v), np.stack(forces_l),
-                        np.stack(tp_l), np.stack(tv_l), np.array(coll_l), tried)
+                        np.stack(tp_l), np.stack(tv_l), np.array(coll_l), tried, np.stack(starts_w))
 
 
 def interpenetrating(pos: np.ndarray, radii: np.ndarray, tolerance: float) -> np.ndarray:
