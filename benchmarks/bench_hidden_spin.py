@@ -31,13 +31,6 @@ NS_SEED = 4321  # bench_transfer's rollout cases
 HORIZONS = (1, 2, 4, 10, 15, 30, 45)
 
 
-def rolling_spin(vel, radii):
-    """[.., N, 3] the angular velocity of spheres rolling without slip at vel (contact point at rest)."""
-    vel = np.asarray(vel, np.float64)
-    r = np.asarray(radii, np.float64)[..., None]
-    return np.stack([-vel[..., 1], vel[..., 0], np.zeros(vel.shape[:-1])], -1) / r
-
-
 def slip(vel, spin, radii):
     """[.., N] m/s horizontal speed of each sphere's contact point with the floor."""
     r = np.asarray(radii, np.float64)
@@ -67,6 +60,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     from intuphys_agent import evaluation as ev
+    from intuphys_agent.core.physics import rolling_spin
     from intuphys_sim.scenes import load_scene
     from intuphys_sim.world import NON_STATIONARY, WorldConfig
 

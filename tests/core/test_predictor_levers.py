@@ -54,6 +54,35 @@ def test_free_flight_prior_with_a_silent_network_is_the_free_flight_model():
     assert np.allclose(info.pos_err, want, atol=1e-6)
 
 
+@pytest.mark.parametrize("spin", ["rolling", "none"])
+def test_free_flight_follows_pybullet_for_a_rolling_and_a_sliding_sphere(spin):
+    """A sphere moving away from the others at 2 m/s, started rolling or not spinning, for 5 frames: the
+    prior with the same spin is less than half as far from pybullet as the prior with the other (pybullet
+    also slows a rolling sphere, by about 0.006 v^2 [m/s] a frame, which the prior leaves to the network:
+    11 mm after 5 frames); both are the same for spheres at rest (the stationary problem)."""
+    from intuphys_agent.core.physics import rolling_spin
+    from intuphys_sim.world import NON_STATIONARY, WorldConfig
+
+    scene = load_scene("three_objects")
+    with ev.MultiPushWorld(scene, WorldConfig(mode=NON_STATIONARY)) as w:
+        pos, vel = w.state()
+        away = pos[0, :2] - pos[1:, :2].mean(0)
+        vel[0, :2] = 2.0 * away / np.linalg.norm(away)  # 2 m/s, away from the other two
+        spins = rolling_spin(vel, w.radii) if spin == "rolling" else np.zeros_like(vel)
+        w.set_state(pos, vel, spins)
+        for _ in range(5):
+            true_p = w.frame_with_contacts()[0]
+    other = {"rolling": "none", "none": "rolling"}[spin]
+    same = free_flight(pos, vel, 0.0, w.radii, w.masses, frames=5, spin=spin)[0]
+    wrong = free_flight(pos, vel, 0.0, w.radii, w.masses, frames=5, spin=other)[0]
+    assert np.linalg.norm(same[0] - true_p[0]) < 0.5 * np.linalg.norm(wrong[0] - true_p[0])
+    assert np.linalg.norm(wrong[0] - true_p[0]) > 0.02
+    rest = np.zeros_like(vel)
+    for a, b in zip(free_flight(pos, rest, 0.0, w.radii, w.masses, spin=spin),
+                    free_flight(pos, rest, 0.0, w.radii, w.masses, spin=other)):
+        np.testing.assert_array_equal(a, b)
+
+
 @pytest.mark.parametrize("mirror", [False, True])
 def test_augmentation_is_the_turned_scene(mirror, monkeypatch):
     """A batch turned by augmentation gives exactly the errors of the same weights on the turned scene
@@ -294,13 +323,17 @@ def test_pair_frame_is_validated():
 def test_a_state_loads_only_with_the_frame_reach_and_contact_it_was_trained_with():
     s = _set("three_objects", "magnitude", 4)
     old = _predictor(s).state_dict()
-    for key in ("frame", "reach", "contact"):  # as a checkpoint written before the options existed
+    for key in ("frame", "reach", "contact", "prior_spin"):  # as a checkpoint written before the options existed
         old.pop(key)
     _predictor(s).load_state_dict(old)  # world frame, every pair, no contact features: loads
-    with pytest.raises(ValueError, match="trained with predictor.frame 'world', reach 0.0 and contact 'none'"):
+    with pytest.raises(ValueError, match="trained with predictor.frame 'world', reach 0.0, contact 'none' and "
+                                         "prior_spin 'rolling'"):
         _predictor(s, frame="pair").load_state_dict(old)
-    with pytest.raises(ValueError, match="config asks for frame 'world', reach 0.0 and contact 'sweep'"):
+    with pytest.raises(ValueError, match="config asks for frame 'world', reach 0.0, contact 'sweep' and "
+                                         "prior_spin 'rolling'"):
         _predictor(s, contact="sweep").load_state_dict(old)
+    with pytest.raises(ValueError, match="prior_spin 'none'"):
+        _predictor(s, prior_spin="none").load_state_dict(old)
     pair = _predictor(s, frame="pair", reach=0.23)
     q = _predictor(s, frame="pair", reach=0.23)
     q.load_state_dict(pair.state_dict())

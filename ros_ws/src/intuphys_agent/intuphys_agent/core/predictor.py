@@ -104,7 +104,7 @@ class Predictor:
         fz = self.featurizer
         radii = fz.radii if objects is None else fz.radii[objects]
         masses = fz.masses if objects is None else fz.masses[objects]
-        p1, v1 = free_flight(pos, vel, forces, radii, masses)
+        p1, v1 = free_flight(pos, vel, forces, radii, masses, spin=self.config.prior_spin)
         return p1 - pos, v1 - vel
 
     def _contact(self, pos, motion, objects):
@@ -254,17 +254,19 @@ class Predictor:
     def state_dict(self) -> dict:
         # frame and reach have no weights, so the net's state dict loads whatever they are: record them.
         return {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(), "updates": self.updates,
-                "frame": self.config.frame, "reach": self.config.reach, "contact": self.config.contact}
+                "frame": self.config.frame, "reach": self.config.reach, "contact": self.config.contact,
+                "prior_spin": self.config.prior_spin}
 
     def load_state_dict(self, state: dict) -> None:
         # a state without them predates the options: world frame, every pair, no contact features
         c = self.config
-        got = (state.get("frame", "world"), float(state.get("reach", 0.0)), state.get("contact", "none"))
-        if got != (c.frame, float(c.reach), c.contact):
-            raise ValueError(f"this predictor state was trained with predictor.frame {got[0]!r}, reach {got[1]} and "
-                             f"contact {got[2]!r}, but the config asks for frame {c.frame!r}, reach {c.reach} and "
-                             f"contact {c.contact!r}: its weights mean something else there; load it with the "
-                             "frame, reach and contact it was trained with")
+        got = (state.get("frame", "world"), float(state.get("reach", 0.0)), state.get("contact", "none"),
+               state.get("prior_spin", "rolling"))
+        if got != (c.frame, float(c.reach), c.contact, c.prior_spin):
+            raise ValueError(f"this predictor state was trained with predictor.frame {got[0]!r}, reach {got[1]}, "
+                             f"contact {got[2]!r} and prior_spin {got[3]!r}, but the config asks for frame "
+                             f"{c.frame!r}, reach {c.reach}, contact {c.contact!r} and prior_spin {c.prior_spin!r}: "
+                             "its weights mean something else there; load it with the options it was trained with")
         self.net.load_state_dict(state["net"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.updates = int(state["updates"])
