@@ -33,6 +33,7 @@
     buffers.stratified: true
     max_force: 400.0
     predictor.batch_size: 1024
+    predictor.contact: none
     predictor.frame: world
     predictor.grad_clip: 0.0
     predictor.include_latest: false

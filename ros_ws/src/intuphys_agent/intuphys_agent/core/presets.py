@@ -49,6 +49,8 @@ PAPER: dict[str, Setting] = {
                                "positions (Representation); no per-pair frame"),
     "predictor.reach": Setting(0.0, "paper: every pair of objects has a relation, e_i sums over all of them "
                                "(Relation Encoder)"),
+    "predictor.contact": Setting("none", "paper: the decoders take s_i and r_ij (Position & Velocity "
+                                 "Decoders); no contact features"),
     "dqn.ns_target": Setting("clipped", "paper: Eq. dqn, min(1, R + gamma max Q')"),
     "dqn.batch_size": Setting(1024, 'paper: "a sampling batch size of 1024" (Stationary State)'),
     "predictor.batch_size": Setting(1024, "silence: the predictor's batch is not given; the actor's 1024"),
