@@ -116,17 +116,29 @@ class Predictor:
         return contact_features(pos, motion, self.featurizer.radii, self.net.pairs, objects,
                                 TIME_STEP * STEPS_PER_FRAME, c.position_scale, c.velocity_scale)
 
-    def _row_contact(self, pos, vel, rows):
-        """Contact features of _errors' distinct rows (rows [R, 6]: state, pushed object, object asked,
-        force), from the distinct states pos, vel [U, N, 3]. Free flight moves each sphere on its own, so
-        every state's unpushed motion is computed once and only the pushed sphere's per row."""
+    def _row_priors(self, pos, vel, rows):
+        """The prior's change per distinct row of _errors (rows [R, 6]: state, pushed object, object asked,
+        force; pos, vel [U, N, 3] the distinct states): of the object asked (dpos, dvel [R, 3] m, m/s) and,
+        with contact features, of the pushed object (dpos [R, 3] m; else None). Per row, not per sample:
+        free flight moves each sphere on its own, and a stationary batch of 1024 has a few dozen rows."""
+        u, pushed, asked = (rows[:, k].astype(np.int64) for k in range(3))
+        objs = np.stack([asked, pushed], 1) if self.config.contact != "none" else asked[:, None]  # [R, 1 or 2]
+        f = np.zeros(objs.shape + (3,))  # [R, 1 or 2, 3] N
+        f[:, 0] = np.where((asked == pushed)[:, None], rows[:, 3:6], 0.0)
+        if objs.shape[1] == 2:
+            f[:, 1] = rows[:, 3:6]
+        ppos, pvel = self._prior(pos[u[:, None], objs], vel[u[:, None], objs], f, objs)  # [R, 1 or 2, 3] each
+        return ppos[:, 0], pvel[:, 0], (ppos[:, 1] if objs.shape[1] == 2 else None)
+
+    def _row_contact(self, pos, vel, rows, pushed_motion):
+        """Contact features of _errors' distinct rows [R, 1, N-1, C] (None when off), from the distinct states
+        pos, vel [U, N, 3] and the pushed sphere's free-flight change per row [R, 3] (_row_priors): every
+        state's unpushed motion is computed once, and the pushed sphere's replaces its own per row."""
         if self.config.contact == "none":
             return None
         u, pushed = rows[:, 0].astype(np.int64), rows[:, 1].astype(np.int64)
         motion = self._prior(pos, vel, np.zeros_like(pos))[0][u]  # motion: [R, N, 3] m
-        one = self._prior(pos[u, pushed][:, None], vel[u, pushed][:, None], rows[:, None, 3:6],
-                          pushed[:, None])[0]  # one: [R, 1, 3] m
-        motion[np.arange(len(rows)), pushed] = one[:, 0]
+        motion[np.arange(len(rows)), pushed] = pushed_motion
         return self._contact(pos[u], motion, rows[:, 2:3].astype(np.int64))  # [R, 1, N-1, C]
 
     def _errors(self, batch: PredictionBatch, augment: bool = False):
@@ -155,11 +167,13 @@ class Predictor:
         forces[torch.arange(r), torch.as_tensor(rows[:, 1].astype(np.int64))] = fz.scale_force(rows[:, 3:])
         if rot is not None:
             forces = forces @ rot.T  # [R, N, 3]
+        states = batch.before_pos[first], batch.before_vel[first]  # [U, N, 3] each
+        priors = (self._row_priors(*states, rows) if self.config.prior != "none" or self.config.contact != "none"
+                  else None)  # ([R, 3], [R, 3], [R, 3] or None)
         dpos, dvel = self.net.forward_objects(
             d, p, torch.as_tensor(rows[:, 0].astype(np.int64)),
-            torch.as_tensor(rows[:, 2:3].astype(np.int64)), forces,
-            self._mask(batch.before_pos[first], batch.before_vel[first]),
-            self._row_contact(batch.before_pos[first], batch.before_vel[first], rows))  # [R, 1, 3] each
+            torch.as_tensor(rows[:, 2:3].astype(np.int64)), forces, self._mask(*states),
+            None if priors is None else self._row_contact(*states, rows, priors[2]))  # [R, 1, 3] each
         gather = torch.as_tensor(row_of.reshape(-1))
         dpos = dpos[gather, 0].view(b, 2, 3)  # [B, 2, 3]
         dvel = dvel[gather, 0].view(b, 2, 3)  # [B, 2, 3]
@@ -167,8 +181,7 @@ class Predictor:
         true_dpos = batch.after_pos[idx, objects] - batch.before_pos[idx, objects]  # [B, 2, 3] m
         true_dvel = batch.after_vel[idx, objects] - batch.before_vel[idx, objects]  # [B, 2, 3] m/s
         if self.config.prior != "none":  # the decoders learn the residual over the prior
-            f = np.where((objects == batch.focus[:, None])[..., None], batch.force[:, None], 0.0)  # [B, 2, 3]
-            ppos, pvel = self._prior(batch.before_pos[idx, objects], batch.before_vel[idx, objects], f, objects)
+            ppos, pvel = priors[0][row_of].reshape(b, 2, 3), priors[1][row_of].reshape(b, 2, 3)  # [B, 2, 3] each
             true_dpos, true_dvel = true_dpos - ppos, true_dvel - pvel
         tpos, tvel = fz.scale_delta(true_dpos, true_dvel)  # [B, 2, 3] each
         if rot is not None:
