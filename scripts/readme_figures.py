@@ -422,14 +422,112 @@ def block_transfer_pair() -> str:
 NS_MORE = "docs/bench/transfer_pair_mirror_ns3000.json"
 
 
+def merged_probe(three_rel: str, ns_rel: str) -> dict:
+    """One column from two probes of the same predictor: the 3-object agents (bench_transfer --budgets 3000
+    --selectors agent --skip counts ns) and the non-stationary agents (--skip three counts)."""
+    three, ns = load(three_rel), load(ns_rel)
+    assert three["profile"]["overrides"] == ns["profile"]["overrides"], f"{three_rel} and {ns_rel} test different predictors"
+    assert three["machine"]["cpu"] == ns["machine"]["cpu"], "the two probes ran on different CPU models"
+    key = "three_objects/non_stationary/9/agent"
+    return {**three, "aggregate": {**three["aggregate"], key: ns["aggregate"][key]},
+            "git": {"commit": f"{three['git']['commit']}, {ns['git']['commit']}"}}
+
+
+CONTACT_PROBE = ("docs/bench/transfer_probe_pair_contact.json", "docs/bench/transfer_probe_ns_pair_contact.json")
+
+
+def block_transfer_contact() -> str:
+    """Contact features (predictor.contact: sweep) beside today's default and reach + pair frame, all on one
+    machine; the last column joins two probes (3-object agents only; non-stationary agents at 1500)."""
+    rels = [("prior (the default)", "docs/bench/transfer_amd_default.json"),
+            ("prior + contact sweep", "docs/bench/transfer_contact.json"),
+            ("prior + reach 0.23 + frame pair", "docs/bench/transfer_pair.json")]
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import bench_transfer
+
+    runs = [load(rel) for _, rel in rels] + [merged_probe(*CONTACT_PROBE)]
+    labels = [label for label, _ in rels] + ["prior + reach 0.23 + frame pair + contact sweep (probes)"]
+    mach = {r["machine"]["cpu"] for r in runs}
+    assert len(mach) == 1, f"the columns ran on different CPU models: {mach}"
+    box = "three_objects/box"
+    three = "three_objects/stationary/27/agent"
+    per = [", ".join(f"{v:.3f}" for v in sorted(e["scene"][box]["vel_pushed_ms"] for rr in run["runs"] if rr["key"] == three
+                                                 for e in rr["evals"] if str(e["budget"]) == "3000"))
+           for run in runs]
+    head = (f"All columns on {next(iter(mach))}, {runs[0]['machine']['nproc']} vCPUs, "
+            f"{runs[0]['started_utc'][:10]} (commits {'; '.join(r['git']['commit'] for r in runs)}):\n\n")
+    return (head + bench_transfer.levers(list(zip(labels, runs))).rstrip() + "\n\n"
+            + "Inside the box, velocity [m/s] per seed of the 27-action agent: "
+            + "; ".join(f"{label}: {p}" for label, p in zip(labels, per)) + ".\n\n"
+            + source(*(rel for _, rel in rels), *CONTACT_PROBE))
+
+
+NS_PROBES = [("prior + reach 0.23 + frame pair", "docs/bench/transfer_pair.json"),
+             ("+ contact sweep", "docs/bench/transfer_probe_ns_pair_contact.json"),
+             ("+ contact sweep + prior_spin none", "docs/bench/transfer_probe_ns_pair_contact_slide.json"),
+             ("prior + reach 0.23 + frame pair_mirror + 2 updates per step", "docs/bench/transfer_pair_mirror.json")]
+
+
+def block_transfer_ns_contact() -> str:
+    """The non-stationary agents at 1500 interactions (the same two seeds and 51 cases in every row)."""
+    key = "three_objects/non_stationary/9/agent"
+    rows = []
+    for label, rel in NS_PROBES:
+        d = load(rel)
+        ro = d["aggregate"][key]["1500"]["rollout"]
+        hs = ro["horizons"]
+        one = d["aggregate"][key]["1500"]["trained"]["three_objects/box"]["vel_pushed_ms"]["median"]
+        rows.append([label, *(f"{ro['pos_err_m'][hs.index(h)]['median']:.3f}" for h in (1, 4, 10, 45)),
+                     f"{ro['vel_err_ms'][0]['median']:.3f}", f"{one:.3f}",
+                     f"{100 * ro['interpenetration_pred_all_frames']['median']:.1f} %"])
+    head = ("Non-stationary agents at 1500 interactions, seeds 0 and 1 (medians): rollout position error [m] after h "
+            "frames, all spheres; velocity error after one frame [m/s]; the same predictor inside the box, pushed "
+            "sphere velocity [m/s]; interpenetrating predicted frames:\n\n")
+    return (head + rp.markdown_table(["predictor", "h=1", "h=4", "h=10", "h=45", "velocity, h=1", "box velocity",
+                                      "interpenetrating"], rows)
+            + "\n\n" + source(*(rel for _, rel in NS_PROBES)))
+
+
+def block_hidden_spin() -> str:
+    rel = "docs/bench/hidden_spin.json"
+    d = load(rel)
+    s = d["starts"]
+    rows = [[name, *(f"{v:.4f}" for v in r["pos_err_m"])] for name, r in d["rows"].items()]
+    return (f"`benchmarks/bench_hidden_spin.py` ({d['machine']}, {d['date'][:10]}, commit {d['commit']}), the "
+            f"{d['cases']} rollout cases: {100 * s['moving_fraction']:.0f} % of the spheres move at the start "
+            f"(> 5 cm/s); of those {100 * s['slipping_fraction_of_moving']:.0f} % slip by more than 0.1 m/s "
+            f"(median slip {s['slip_moving_median_ms']:.2f} m/s at a median speed {s['speed_moving_median_ms']:.2f} m/s). "
+            "pybullet's own trajectory from the same start with another spin, mean distance from the true one [m], "
+            "all spheres:\n\n"
+            + rp.markdown_table(["spin at the start", *(f"h={h}" for h in d["horizons"])], rows)
+            + "\n\n" + source(rel))
+
+
 def block_default_pair() -> str:
     """Table 1 with the reach + pair-frame predictor beside today's default, both run here (bench_default
     --report '' --against): seeds 0-2 of every configuration, then seeds 3-9 of the three cheapest,
     and the ratio of means over every seed each configuration has."""
-    rel, base = "docs/bench/default_pair.json", "docs/bench/default_amd.json"
-    rel2, base2 = "docs/bench/default_pair_seeds3_9.json", "docs/bench/default_amd_seeds3_9.json"
-    d, b, d2, b2 = load(rel), load(base), load(rel2), load(base2)
-    assert d["overrides"] == d2["overrides"], "the two candidate artefacts must test the same change"
+    return default_candidate(["docs/bench/default_pair.json"], "docs/bench/default_pair_seeds3_9.json")
+
+
+def block_default_contact() -> str:
+    """Table 1 with predictor.contact: sweep, as block_default_pair (seeds 0-2 in two runs: the three cheapest
+    configurations, then the other three)."""
+    return default_candidate(["docs/bench/default_contact.json", "docs/bench/default_contact_big.json"],
+                             "docs/bench/default_contact_seeds3_9.json")
+
+
+def default_candidate(firsts: list[str], rel2: str) -> str:
+    """A candidate default's Table 1 rows: `firsts` are its artefacts of seeds 0-2 (each --against
+    default_amd.json), rel2 its seeds 3-9 (--against default_amd_seeds3_9.json)."""
+    base, base2 = "docs/bench/default_amd.json", "docs/bench/default_amd_seeds3_9.json"
+    parts, b, d2, b2 = [load(r) for r in firsts], load(base), load(rel2), load(base2)
+    d = {**parts[0], "rows_against": [row for p in parts for row in p["rows_against"]],
+         "wall_s": sum(p["wall_s"] for p in parts), "commit": ", ".join(dict.fromkeys(p["commit"] for p in parts))}
+    rel = ", ".join(firsts)
+    assert all(p["overrides"] == d2["overrides"] for p in parts), "the candidate artefacts must test the same change"
+    assert all(pathlib.PurePath(p["against"]).name == pathlib.PurePath(base).name for p in parts if p.get("against")), \
+        "seeds 0-2 must run against default_amd.json"
     more = {(r["scene"], r["actions"]): r for r in d2["rows_against"]}
     sets = ", ".join(f"`{k}: {v}`" for k, v in d["overrides"].items())
     rows = []
@@ -452,7 +550,7 @@ def block_default_pair() -> str:
             + rp.markdown_table(["objects / actions", "default, seeds 0-2", "with the change", "ratio of means",
                                  "default, seeds 3-9", "with the change", "ratio of means",
                                  "ratio of means, every seed"], rows)
-            + "\n\n" + source(base, rel, base2, rel2))
+            + "\n\n" + source(base, *firsts, base2, rel2))
 
 
 NUMBER = {"three": 3, "six": 6, "eight": 8}
@@ -554,7 +652,7 @@ def block_envs_75k(rel: str = "docs/bench/envs_75k.json") -> str:
 
 BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1": block_table1,
           "ablations": block_ablations, "machines": block_machines, "prediction": block_prediction, "ns_target": block_ns_target,
-          "offline": block_offline, "transfer": block_transfer, "default_prior": block_default_prior, "transfer_levers": block_transfer_levers, "transfer_pair": block_transfer_pair, "default_pair": block_default_pair, "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
+          "offline": block_offline, "transfer": block_transfer, "default_prior": block_default_prior, "transfer_levers": block_transfer_levers, "transfer_pair": block_transfer_pair, "default_pair": block_default_pair, "transfer_contact": block_transfer_contact, "default_contact": block_default_contact, "transfer_ns_contact": block_transfer_ns_contact, "hidden_spin": block_hidden_spin, "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
           "flood": block_flood, "envs": block_envs, "envs_hybrid": block_envs_hybrid,
           "envs_overlap": block_envs_overlap, "envs_75k": block_envs_75k,
           "envs_seeds8": block_envs_seeds8, "envs_75k_e4": lambda: block_envs_75k("docs/bench/envs_75k_e4.json"),
