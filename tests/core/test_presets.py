@@ -32,6 +32,7 @@ PAPER_AS_WRITTEN = {
     "predictor.prior": "none",  # the decoders predict the whole change
     "predictor.frame": "world",  # the features in the scene's frame
     "predictor.reach": 0.0,  # every pair has a relation
+    "predictor.contact": "none",  # the decoders take s_i and r_ij, no contact features
     "dqn.ns_target": "clipped",  # Eq. dqn
     "dqn.batch_size": 1024,
     "predictor.batch_size": 1024,
