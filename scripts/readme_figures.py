@@ -381,7 +381,7 @@ def block_transfer() -> str:
 
 def block_transfer_levers() -> str:
     rels = [("no prior (former default)", "docs/bench/transfer.json"),
-            ("prior (the default)", "docs/bench/transfer_prior.json"),
+            ("prior (then the default)", "docs/bench/transfer_prior.json"),
             ("prior + augment", "docs/bench/transfer_prior_augment.json"),
             ("prior + input_noise 0.05", "docs/bench/transfer_noise.json")]
     sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -394,7 +394,7 @@ def block_transfer_levers() -> str:
 def block_transfer_pair() -> str:
     """Today's default, reach + pair frame and reach + pair_mirror + 2 updates, all run on one machine (the
     lever columns above ran on another CPU model)."""
-    rels = [("prior (the default)", "docs/bench/transfer_amd_default.json"),
+    rels = [("prior (the default before contact)", "docs/bench/transfer_amd_default.json"),
             ("prior + reach 0.23 + frame pair", "docs/bench/transfer_pair.json"),
             ("prior + reach 0.23 + frame pair_mirror + 2 updates per step", "docs/bench/transfer_pair_mirror.json")]
     sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -439,8 +439,8 @@ CONTACT_PROBE = ("docs/bench/transfer_probe_pair_contact.json", "docs/bench/tran
 def block_transfer_contact() -> str:
     """Contact features (predictor.contact: sweep) beside today's default and reach + pair frame, all on one
     machine; the last column joins two probes (3-object agents only; non-stationary agents at 1500)."""
-    rels = [("prior (the default)", "docs/bench/transfer_amd_default.json"),
-            ("prior + contact sweep", "docs/bench/transfer_contact.json"),
+    rels = [("prior (the default before contact)", "docs/bench/transfer_amd_default.json"),
+            ("prior + contact sweep (the default)", "docs/bench/transfer_contact.json"),
             ("prior + reach 0.23 + frame pair", "docs/bench/transfer_pair.json")]
     sys.path.insert(0, str(ROOT / "benchmarks"))
     import bench_transfer

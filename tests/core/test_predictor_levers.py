@@ -28,6 +28,7 @@ def _batch(s, relation_offset=1):
 def test_defaults():
     c = AgentConfig().predictor
     assert c.prior == "free_flight" and c.augment == "none"  # the prior: chosen by measurement (README)
+    assert c.contact == "sweep" and c.prior_spin == "rolling" and c.frame == "world"  # contact: by measurement too
     for bad in ({"prior": "newton"}, {"augment": "flip"}):
         with pytest.raises(ValueError):
             PredictorConfig(**bad).validate()
@@ -322,18 +323,18 @@ def test_pair_frame_is_validated():
 
 def test_a_state_loads_only_with_the_frame_reach_and_contact_it_was_trained_with():
     s = _set("three_objects", "magnitude", 4)
-    old = _predictor(s).state_dict()
+    old = _predictor(s, contact="none").state_dict()
     for key in ("frame", "reach", "contact", "prior_spin"):  # as a checkpoint written before the options existed
         old.pop(key)
-    _predictor(s).load_state_dict(old)  # world frame, every pair, no contact features: loads
+    _predictor(s, contact="none").load_state_dict(old)  # world frame, every pair, no contact features: loads
     with pytest.raises(ValueError, match="trained with predictor.frame 'world', reach 0.0, contact 'none' and "
                                          "prior_spin 'rolling'"):
-        _predictor(s, frame="pair").load_state_dict(old)
+        _predictor(s, frame="pair", contact="none").load_state_dict(old)
     with pytest.raises(ValueError, match="config asks for frame 'world', reach 0.0, contact 'sweep' and "
                                          "prior_spin 'rolling'"):
-        _predictor(s, contact="sweep").load_state_dict(old)
+        _predictor(s).load_state_dict(old)  # today's default (contact sweep) refuses a state from before it
     with pytest.raises(ValueError, match="prior_spin 'none'"):
-        _predictor(s, prior_spin="none").load_state_dict(old)
+        _predictor(s, contact="none", prior_spin="none").load_state_dict(old)
     pair = _predictor(s, frame="pair", reach=0.23)
     q = _predictor(s, frame="pair", reach=0.23)
     q.load_state_dict(pair.state_dict())

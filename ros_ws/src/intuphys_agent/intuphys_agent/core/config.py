@@ -153,12 +153,13 @@ class PredictorConfig(_Config):
     sphere changes nothing and the sums do not grow with the object count (GNS's connectivity radius;
     not in the paper). 0.23 covers a push from rest (400 N on 0.25 kg: 0.22 m in a frame). Needs the
     prior 'free_flight': a sphere with no partner in reach gets the prior's change. 0: every pair."""
-    contact: str = "none"
-    """Per-pair inputs of the decoders that say where a contact falls (not in the paper): 'none'; 'sweep' =
-    both spheres moved on straight lines by their free-flight change over the frame (the push included),
-    the smallest gap between the surfaces, when in the frame it falls, the gap at the frame's end and the
+    contact: str = "sweep"
+    """Per-pair inputs of the decoders that say where a contact falls (not in the paper): 'sweep' = both
+    spheres moved on straight lines by their free-flight change over the frame (the push included), the
+    smallest gap between the surfaces, when in the frame it falls, the gap at the frame's end and the
     closing speed (features.contact_features): a contact inside a frame is a threshold in these, and each
-    is the same for a turned or mirrored scene and any object count."""
+    is the same for a turned or mirrored scene and any object count (the default by measurement: the
+    README's contact features and Table 1 with them); 'none' (the paper's decoder inputs)."""
 
     CONSTRAINTS = {**{name: COUNT for name in ("relation_dim", "hidden", "layers", "batch_size", "updates_per_step")},
                    "lr": POSITIVE, "grad_clip": NON_NEGATIVE, "input_noise": NON_NEGATIVE, "reach": NON_NEGATIVE, "train_loss": OneOf(("scaled", "paper", "mse")),
