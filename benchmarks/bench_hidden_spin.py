@@ -40,15 +40,10 @@ def slip(vel, spin, radii):
 
 def replay(world, cases, spins) -> np.ndarray:
     """[C, T, N, 3] positions pybullet gives from each case's start with the given spins [C, N, 3]."""
-    import pybullet
-
     out = []
     for c in range(len(cases)):
         world.set_state(cases.start_pos[c], cases.start_vel[c], spins[c])
-        for k, body in enumerate(world._bodies):
-            if np.any(cases.forces[c, k] != 0):
-                pybullet.applyExternalForce(body, -1, cases.forces[c, k].tolist(), cases.start_pos[c, k].tolist(),
-                                            pybullet.WORLD_FRAME, physicsClientId=world._client)
+        world.apply_forces(cases.forces[c], cases.start_pos[c])
         out.append(np.stack([world.frame_with_contacts()[0] for _ in range(cases.true_pos.shape[1])]))
     return np.stack(out)
 

@@ -73,15 +73,20 @@ class MultiPushWorld(World):
                 self.check_command(k, f[k])
         cid = self._client
         pos0, vel0 = self.state()
-        for k, body in enumerate(self._bodies):
-            if np.any(f[k] != 0):
-                pybullet.applyExternalForce(body, -1, f[k].tolist(), pos0[k].tolist(), pybullet.WORLD_FRAME,
-                                            physicsClientId=cid)
+        self.apply_forces(f, pos0)
         for _ in range(self.config.steps_per_frame):
             pybullet.stepSimulation(physicsClientId=cid)
         self.frame += 1
         pos1, vel1 = self.state()
         return pos0, vel0, pos1, vel1
+
+    def apply_forces(self, forces, at) -> None:
+        """Forces [N, 3] N (zero rows: none) on every sphere at its centre `at` [N, 3] m, for the next physics
+        step only, as World.push applies its one force."""
+        for k, body in enumerate(self._bodies):
+            if np.any(forces[k] != 0):
+                pybullet.applyExternalForce(body, -1, list(map(float, forces[k])), list(map(float, at[k])),
+                                            pybullet.WORLD_FRAME, physicsClientId=self._client)
 
     def sphere_contacts(self) -> set[tuple[int, int]]:
         """Pairs (i < j) of spheres in contact now (pybullet contact points between their bodies)."""
@@ -256,11 +261,7 @@ def nonstationary_cases(scene: str = "three_objects", count: int = 51, seed: int
             forces[rng.integers(n)] = acts[rng.integers(len(acts))]
             p0, v0 = w.state()
             w0 = w.spins()
-            cid = w._client
-            for k, body in enumerate(w._bodies):
-                if np.any(forces[k] != 0):
-                    pybullet.applyExternalForce(body, -1, forces[k].tolist(), p0[k].tolist(), pybullet.WORLD_FRAME,
-                                                physicsClientId=cid)
+            w.apply_forces(forces, p0)
             ps, vs, first = [], [], 0
             for t in range(1, horizon + 1):
                 p, v, seen = w.frame_with_contacts()

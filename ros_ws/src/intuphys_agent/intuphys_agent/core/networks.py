@@ -130,6 +130,7 @@ class PairDecoder(nn.Module):
     def __init__(self, state_dim: int, relation_dim: int, hidden: int, layers: int, out_dim: int = 3,
                  contact_dim: int = 0):
         super().__init__()
+        self.contact_dim = contact_dim
         self.sizes = (state_dim, relation_dim, 3, 3) + ((contact_dim,) if contact_dim else ())
         self.g = MLP(sum(self.sizes), hidden, out_dim, layers)
 
@@ -151,7 +152,8 @@ class PairDecoder(nn.Module):
         pair frame, each term turned back to the world before the sum), mirror (with rot: forces
         mirrored in the pair frame and each term mirrored back), contact [B, K, N-1, C] (with
         contact_dim C; invariant, so the same in every frame) -> [B, K, 3]."""
-        w_fs, w_fo = self.g.first_parts(*self.sizes)[2:4]
+        parts = self.g.first_parts(*self.sizes)
+        w_fs, w_fo = parts[2], parts[3]
         if rot is None:
             h = shared + (f_self @ w_fs.T).unsqueeze(2) + f_other @ w_fo.T  # h: [B, K, N-1, H]
         else:
@@ -160,8 +162,8 @@ class PairDecoder(nn.Module):
             if mirror:
                 f_self, f_other = f_self * _MIRROR, f_other * _MIRROR
             h = shared + f_self @ w_fs.T + f_other @ w_fo.T  # h: [B, K, N-1, H]
-        if len(self.sizes) > 4:
-            h = h + contact @ self.g.first_parts(*self.sizes)[4].T  # h: [B, K, N-1, H]
+        if self.contact_dim:
+            h = h + contact @ parts[4].T  # h: [B, K, N-1, H]
         out = self.g.rest(h)  # out: [B, K, N-1, 3]
         if rot is not None:
             out = to_world(out * _MIRROR if mirror else out, rot)  # out: [B, K, N-1, 3]
@@ -180,7 +182,7 @@ class PairDecoder(nn.Module):
             if mirror:
                 f_self, f_other = f_self * _MIRROR, f_other * _MIRROR
         s = s if s.dim() == 4 else s.unsqueeze(2).expand(-1, -1, n1, -1)  # s: [B, N, N-1, S]
-        parts = [s, r, f_self, f_other] + ([contact] if len(self.sizes) > 4 else [])
+        parts = [s, r, f_self, f_other] + ([contact] if self.contact_dim else [])
         x = torch.cat(parts, dim=-1)  # x: [B, N, N-1, S+D_r+6(+C)]
         out = self.g(x)  # out: [B, N, N-1, 3]
         if rot is not None:

@@ -253,7 +253,8 @@ class Predictor:
                 first, inverse = unique_states(pos, vel)
                 d, p = fz(pos[first], vel[first])
                 f = fz.scale_force(forces) if t == 0 else torch.zeros(b, n, 3)
-                ppos, pvel = self._prior(pos, vel, forces if t == 0 else np.zeros_like(pos))  # [B, N, 3] each
+                ppos, pvel = (self._prior(pos, vel, forces if t == 0 else np.zeros_like(pos))
+                              if self.config.prior != "none" or self.config.contact != "none" else (None, None))
                 dpos, dvel = self.net.forward_objects(d, p, torch.as_tensor(inverse), objects, f,
                                                       self._mask(pos[first], vel[first]),
                                                       self._contact(pos, ppos, objects.numpy()))  # [B, N, 3] each
