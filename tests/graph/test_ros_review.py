@@ -62,7 +62,12 @@ def test_an_idle_node_stops_on_sigterm_as_on_sigint(ros, tmp_path, pkg, name):
     p = Proc(pkg, name, "-p", f"checkpoint_dir:={ckpt}" if name != "simulator" else "frame_id:=world",
              log_dir=tmp_path)
     try:
-        spin_until_log(p, "waiting" if name == "simulator" else None, 30)
+        if name == "simulator":
+            spin_until_log(p, "waiting", 30)
+        else:
+            # A node that answers a service is past run_nodes' signal setup. A fixed 3 s wait was not: on
+            # a loaded machine (CI) an agent node was still importing torch, and SIGTERM's default killed it.
+            spin_until_spinning(p, name, 60)
         t0 = time.monotonic()
         p.popen.send_signal(signal.SIGTERM)
         p.popen.wait(5)
@@ -75,13 +80,34 @@ def test_an_idle_node_stops_on_sigterm_as_on_sigint(ros, tmp_path, pkg, name):
 
 
 def spin_until_log(proc, text, timeout):
-    """Wait for a line in the node's log (or, with None, for the node to have started: 3 s)."""
+    """Wait for a line in the node's log."""
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if text is None and time.monotonic() > deadline - timeout + 3:
-            return
-        if text is not None and text in proc.output():
+        if text in proc.output():
             return
         assert proc.alive(), proc.output()
         time.sleep(0.1)
     raise TimeoutError(f"no {text!r} in the log")
+
+
+def spin_until_spinning(proc, name, timeout):
+    """Wait until the node answers a parameter service call, i.e. its executor spins (past run_nodes'
+    signal setup, node construction and checkpoint loading)."""
+    from rcl_interfaces.srv import ListParameters
+    from rclpy.node import Node
+
+    watcher = Node("sigterm_watcher")
+    client = watcher.create_client(ListParameters, f"/{name}/list_parameters")
+    try:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            assert proc.alive(), proc.output()
+            if client.wait_for_service(timeout_sec=0.5):
+                future = client.call_async(ListParameters.Request())
+                rclpy.spin_until_future_complete(watcher, future, timeout_sec=2.0)
+                if future.done() and future.result() is not None:
+                    return
+        raise TimeoutError(f"{name} never answered /{name}/list_parameters")
+    finally:
+        watcher.destroy_client(client)
+        watcher.destroy_node()
