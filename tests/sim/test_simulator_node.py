@@ -187,7 +187,10 @@ def test_bad_parameters_fail_at_start_with_the_reason(sim, args, why):
 
 
 def test_a_flood_of_bad_commands_is_counted_cheaply_and_does_not_starve_a_valid_one(sim):
-    """10,000 bad commands in about a second, a valid one in the middle of them."""
+    """4,000 bad commands in well under a second, a valid one in the middle of them. How fast the
+    simulator drains them is DDS's delivery on a shared 2-core machine (seen from about 400 to 5000 per
+    second), so the waits are generous; what must hold is that the valid one gets through and that each
+    refusal costs O(1) (bounded log lines and state republications)."""
     import time
 
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -198,16 +201,16 @@ def test_a_flood_of_bad_commands_is_counted_cheaply_and_does_not_starve_a_valid_
                                     QoSProfile(depth=10_000, reliability=ReliabilityPolicy.RELIABLE))
     c.wait_ready()
     spin_until(c.node, lambda: flood.get_subscription_count() > 0, 10, "the flood's match")
-    n, t0 = 10_000, time.monotonic()
+    n, t0 = 4_000, time.monotonic()
     for k in range(n):
         bad = ForceCommand(interaction_id=k % 7, focus=9, relation=1)  # no object 9: refused whatever the id
         flood.publish(bad)
         if k == n // 2:
             c.send(0, 0, [400.0, 0.0, 0.0])
     sent_s = time.monotonic() - t0
-    spin_until(c.node, lambda: c.transitions, 20, "the valid command's transition during the flood")
+    spin_until(c.node, lambda: c.transitions, 60, "the valid command's transition during the flood")
     applied = time.monotonic() - t0
-    spin_until(c.node, lambda: c.states[-1].rejected_commands == n, 20, f"all {n} refusals counted")
+    spin_until(c.node, lambda: c.states[-1].rejected_commands == n, 60, f"all {n} refusals counted")
     took = time.monotonic() - t0
     print(f"\nflood: {n} bad commands sent in {sent_s:.2f} s; the valid one applied after {applied:.2f} s, "
           f"all refusals counted after {took:.2f} s; {len(c.states)} states received")
