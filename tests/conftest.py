@@ -29,3 +29,25 @@ def ros():
     rclpy.init()
     yield
     rclpy.shutdown()
+
+
+@pytest.fixture(scope="session")
+def graph_run300(tmp_path_factory):
+    """One recorded run of the real graph (installed `experiment`), 300 interactions, seed 1, shared by
+    the end-to-end tests and the offline-training tests (each graph start costs tens of seconds here):
+    (run folder, the runner's stdout). The recorder writes small chunks, so that a truncated copy
+    still holds whole chunks. Tests read it; one that must change it works on a copy."""
+    import subprocess
+
+    from rosutil import executable
+
+    tmp = tmp_path_factory.mktemp("e2e")
+    params = tmp / "params.yaml"
+    params.write_text("recorder:\n  ros__parameters:\n    chunk_size: 16384\n    flush_period: 0.5\n")
+    runs = tmp / "runs"
+    out = subprocess.run([str(executable("intuphys_agent", "experiment")), "--runs-dir", str(runs), "--quiet", "--max-interactions", "300", "--seed", "1",
+                          "--no-stop-at-full-coverage", "--params", str(params)],
+                         capture_output=True, text=True, timeout=240)
+    assert out.returncode == 0, out.stdout + out.stderr
+    (run_dir,) = [p for p in runs.iterdir() if p.is_dir()]
+    return run_dir, out.stdout

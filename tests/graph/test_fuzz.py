@@ -29,7 +29,7 @@ PER_TOPIC = 2100  # x 5 topics: >= 10,000 messages
 ROUND = 100  # messages per topic between two pauses, well inside the nodes' 1000-deep queues
 ORDER = [("intuphys_agent", "recorder"), ("intuphys_sim", "simulator"), ("intuphys_agent", "predictor"),
          ("intuphys_agent", "motivator"), ("intuphys_agent", "actor")]
-CAP = 400
+CAP = 200  # past the flood with room to spare (it ended near 65 interactions, on 2 vCPUs)
 
 
 def objects(n, pos=0.0, radius=0.075, mass=1.0):

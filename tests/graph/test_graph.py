@@ -6,6 +6,7 @@ this is exactly what `make run` does, on a small cap.
 import json
 import os
 import pathlib
+import shutil
 import signal
 import subprocess
 import time
@@ -20,7 +21,7 @@ from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
 
 from intuphys_agent.mcap_log import read_messages, topic_counts  # noqa: E402
-from rosutil import Proc, executable, spin_until  # noqa: E402
+from rosutil import executable  # noqa: E402
 
 TOPICS = ["/scene_state", "/force_command", "/transition", "/prediction_loss", "/intrinsic_reward",
           "/agent_status", "/markers", "/clock"]
@@ -40,10 +41,9 @@ def csv_rows(path):
     return list(csv.DictReader(open(path)))
 
 
-@pytest.fixture(scope="module")
-def run300(tmp_path_factory):
-    tmp = tmp_path_factory.mktemp("e2e")
-    return experiment(tmp, "--max-interactions", "300", "--seed", "1", "--no-stop-at-full-coverage")
+@pytest.fixture
+def run300(graph_run300):
+    return graph_run300
 
 
 def test_run_folder_is_complete(run300):
@@ -134,26 +134,29 @@ def _first_command_and_its_state(recording):
     return cmd, next(s for s in states if s.interaction_id == cmd.interaction_id)
 
 
-def test_resume_continues_without_repeating_coverage(tmp_path):
+def test_resume_continues_without_repeating_coverage(run300, tmp_path):
     import torch
     from intuphys_agent.core import AgentConfig
     from intuphys_agent.core.roles import ActorRole
     from intuphys_sim import validation
     from intuphys_sim.conversions import arrays
 
-    # Both sessions run to the cap: the agent may cover 3 x 27 in under 200 interactions.
-    run_dir, _ = experiment(tmp_path, "--max-interactions", "120", "--no-stop-at-full-coverage")
+    # The first session is run300's, copied: resume regenerates every path from the folder it is given,
+    # so the copy is a run folder of its own (one graph start fewer than a session of its own).
+    # Both sessions run to the cap: the agent may cover 3 x 27 in under 300 interactions.
+    run_dir = tmp_path / run300[0].name
+    shutil.copytree(run300[0], run_dir)
     first = csv_rows(run_dir / "metrics.csv")
     ckpt = run_dir / "checkpoints"
     before = {n: torch.load(ckpt / f"{n}.pt", weights_only=False) for n in ("actor", "predictor")}
-    run_dir2, _ = experiment(tmp_path, "--resume", str(run_dir), "--max-interactions", "200",
+    run_dir2, _ = experiment(tmp_path, "--resume", str(run_dir), "--max-interactions", "380",
                              "--no-stop-at-full-coverage")
     assert run_dir2 == run_dir
     rows = csv_rows(run_dir / "metrics.csv")
     after = rows[len(first):]
-    assert int(after[0]["interactions"]) > 120, "the actor resumed its interaction count"
+    assert int(after[0]["interactions"]) > 300, "the actor resumed its interaction count"
     assert float(after[0]["triples_tried"]) >= float(first[-1]["triples_tried"])
-    assert int(rows[-1]["interactions"]) == 200
+    assert int(rows[-1]["interactions"]) == 380
     assert "resumed from" in (run_dir / "logs" / "actor.log").read_text()
 
     # The counters alone would continue with a fresh Q network or empty buffers. The resumed actor's
@@ -173,100 +176,18 @@ def test_resume_continues_without_repeating_coverage(tmp_path):
     # the first session, with the DQN's step counts going on from the first session's.
     now = {n: torch.load(ckpt / f"{n}.pt", weights_only=False) for n in ("actor", "predictor")}
     a0, a1 = before["actor"]["buffer"], now["actor"]["buffer"]
-    assert (a0["total"], a1["total"]) == (120, 200)
+    assert (a0["total"], a1["total"]) == (300, 380)
     for o, n in enumerate(a0["sizes"]):
         for k in ("pos_", "vel_", "next_pos", "next_vel", "relation", "action", "reward", "reset"):
             np.testing.assert_array_equal(a1[k][o, :n], a0[k][o, :n], err_msg=f"actor buffer {k}, object {o}")
     p0, p1 = before["predictor"]["buffer"], now["predictor"]["buffer"]
-    assert (p0["total"], p1["total"]) == (120, 200)
+    assert (p0["total"], p1["total"]) == (300, 380)
     for k in ("before_pos", "after_pos", "after_vel", "focus", "relation", "force"):
-        np.testing.assert_array_equal(p1[k][:120], p0[k][:120], err_msg=f"prediction buffer {k}")
+        np.testing.assert_array_equal(p1[k][:300], p0[k][:300], err_msg=f"prediction buffer {k}")
     per_step = before["actor"]["config"]["dqn"]["updates_per_step"]
     updates = now["actor"]["learner"]["updates"]
-    assert updates == before["actor"]["learner"]["updates"] + per_step * 80 == per_step * 200
+    assert updates == before["actor"]["learner"]["updates"] + per_step * 80 == per_step * 380
     assert {float(s["step"]) for s in now["actor"]["learner"]["optimizer"]["state"].values()} == {updates}
-
-
-class LiveGraph:
-    """The five nodes as separate processes from one params file, and a monitor of agent_status."""
-
-    ORDER = [("intuphys_agent", "recorder"), ("intuphys_sim", "simulator"), ("intuphys_agent", "predictor"),
-             ("intuphys_agent", "motivator"), ("intuphys_agent", "actor")]
-
-    def __init__(self, tmp_path):
-        from intuphys_msgs.msg import AgentStatus
-        from rclpy.node import Node
-
-        self.tmp = tmp_path
-        self.params = tmp_path / "params.yaml"
-        ckpt = str(tmp_path / "ckpt")
-        self.params.write_text(yaml.safe_dump({
-            "actor": {"ros__parameters": {"checkpoint_dir": ckpt, "checkpoint_every": 20, "reward_timeout": 1.0}},
-            "predictor": {"ros__parameters": {"checkpoint_dir": ckpt, "checkpoint_every": 20}},
-            "recorder": {"ros__parameters": {"output": str(tmp_path / "bag")}},
-        }))
-        self.procs = {}
-        self.node = Node("fault_monitor")
-        self.status = []
-        self.node.create_subscription(AgentStatus, "agent_status", self.status.append, 100)
-        for pkg, name in self.ORDER:
-            self.start(pkg, name)
-
-    def start(self, pkg, name):
-        self.procs[name] = Proc(pkg, name, "--params-file", str(self.params), log_dir=self.tmp)
-
-    def wait_for(self, n, what):
-        spin_until(self.node, lambda: self.status and self.status[-1].interactions >= n, 60, what)
-        return self.status[-1].interactions
-
-    def stop(self):
-        for name in ("actor", "motivator", "predictor", "simulator", "recorder"):
-            if name in self.procs:
-                self.procs[name].stop()
-        self.node.destroy_node()
-
-    def transition_ids(self):
-        from intuphys_msgs.msg import Transition
-        from rclpy.serialization import deserialize_message
-
-        return [deserialize_message(m.data, Transition).interaction_id
-                for m in read_messages(self.tmp / "bag", topics=["/transition"])]
-
-
-def test_actor_killed_and_restarted_the_loop_goes_on(ros, tmp_path):
-    """SIGKILL the actor mid-run, restart it: no deadlock, nothing recorded is lost."""
-    g = LiveGraph(tmp_path)
-    try:
-        killed_at = g.wait_for(60, "60 interactions")
-        g.procs["actor"].stop(signal.SIGKILL)
-        time.sleep(1.0)
-        g.start("intuphys_agent", "actor")
-        g.wait_for(killed_at + 60, "60 more interactions after the restart")
-        log = g.procs["actor"].output()
-        assert "resumed from" in log
-        # It resumed from its last checkpoint (every 20 interactions), not from zero.
-        after = [s.interactions for s in g.status[g.status.index(next(s for s in g.status if s.interactions
-                                                                        >= killed_at)) + 1:]]
-        assert min(after) >= killed_at - 20
-    finally:
-        g.stop()
-    ids = g.transition_ids()
-    assert ids == list(range(len(ids))) and len(ids) >= killed_at + 60, "every transition recorded, in order"
-
-
-def test_predictor_killed_the_actor_detects_it_and_goes_on(ros, tmp_path):
-    """A lost reward (the predictor dies with the transition in hand): logged, recovered, no deadlock."""
-    g = LiveGraph(tmp_path)
-    try:
-        n = g.wait_for(40, "40 interactions")
-        g.procs["predictor"].stop(signal.SIGKILL)
-        spin_until(g.node, lambda: "going on without it" in g.procs["actor"].output(), 20,
-                   "the actor's log line about the missing reward")
-        g.start("intuphys_agent", "predictor")
-        g.wait_for(n + 40, "40 more interactions with the restarted predictor")
-        assert "resumed from" in g.procs["predictor"].output()
-    finally:
-        g.stop()
 
 
 @pytest.mark.parametrize("args, why", [

@@ -1,7 +1,8 @@
 """The kill matrix: SIGKILL each of the five nodes of a real run in turn (the installed
 `experiment` with --respawn restarts it) and check that the run still reaches full
 coverage, that nothing learned is lost beyond the last checkpoint, and that the
-recording holds every transition or names the gap.
+recording holds every transition or names the gap. (It replaced two tests that killed the actor
+and the predictor of a graph of separate processes: the checks of both are here.)
 
 One run of three_objects / 75 actions until full coverage, which the runner detects
 and stops at by itself: it cannot come before K = 450 interactions (it comes at about
@@ -95,6 +96,10 @@ def test_every_node_killed_in_turn_the_run_still_covers_and_the_recording_names_
     logs = {name: (run_dir / "logs" / f"{name}.log").read_text() for name in ORDER}
     for name in ("actor", "predictor", "motivator"):
         assert "resumed from" in logs[name], f"the restarted {name} started from its checkpoint"
+    # The interaction in flight when the predictor or the motivator died lost its reward: the actor
+    # (its log holds both of its processes) said so and went on, instead of waiting for good.
+    assert re.search(r"no (reward|next state) for interaction \d+ after .*going on without it", logs["actor"]), (
+        logs["actor"][-3000:])
     # Nothing the actor learned is lost beyond its last checkpoint, and it goes on from there.
     resumed = int(re.search(r"resumed from \S+: (\d+) interactions", logs["actor"]).group(1))
     assert resumed > killed_at["actor"] - 2 * EVERY, (resumed, killed_at["actor"])

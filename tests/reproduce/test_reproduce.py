@@ -18,20 +18,10 @@ from intuphys_agent import reproduction as rp  # noqa: E402
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
-@pytest.fixture(scope="module")
-def recorded_run(tmp_path_factory):
-    """~150 interactions of the real graph (installed `experiment`), recorded to MCAP."""
-    tmp = tmp_path_factory.mktemp("graph")
-    params = tmp / "params.yaml"
-    # small chunks, so a truncated copy still holds whole chunks
-    params.write_text("recorder:\n  ros__parameters:\n    chunk_size: 16384\n    flush_period: 0.5\n")
-    runs = tmp / "runs"
-    cmd = [str(executable("intuphys_agent", "experiment")), "--runs-dir", str(runs), "--quiet",
-           "--max-interactions", "150", "--seed", "3", "--params", str(params)]
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
-    assert out.returncode == 0, out.stdout + out.stderr
-    (run_dir,) = [p for p in runs.iterdir() if p.is_dir()]
-    return run_dir
+@pytest.fixture
+def recorded_run(graph_run300):
+    """300 interactions of the real graph (installed `experiment`), recorded to MCAP (tests/conftest.py)."""
+    return graph_run300[0]
 
 
 def train_offline(*args, timeout=180):
@@ -48,7 +38,7 @@ def test_offline_training_beats_untrained(recorded_run, tmp_path):
                       "--json", js)
     assert p.returncode == 0, p.stdout + p.stderr
     r = json.loads(js.read_text())
-    assert r["transitions"] == 150 and r["train"] + r["val"] == 150 and r["val"] == 30
+    assert r["transitions"] == 300 and r["train"] + r["val"] == 300 and r["val"] == 60
     assert r["after"]["pos_err_m"] < r["before"]["pos_err_m"]
     assert r["after"]["vel_err_ms"] < r["before"]["vel_err_ms"]
     assert f"{r['before']['pos_err_m']:.5f} m" in p.stdout and f"{r['after']['pos_err_m']:.5f} m" in p.stdout
@@ -103,7 +93,7 @@ def test_truncated_recording_is_used_with_a_warning(recorded_run, tmp_path):
     assert p.returncode == 0, p.stderr
     assert "warning" in p.stderr and "truncated" in p.stderr and str(cut) in p.stderr
     n = json.loads(js.read_text())["transitions"]
-    assert 0 < n < 150
+    assert 0 < n < 300
 
 
 @pytest.mark.parametrize("kind", ["garbage", "empty", "missing", "foreign", "header_only", "no_transitions"])
@@ -160,7 +150,7 @@ def test_damaged_chunk_keeps_the_prefix(recorded_run, tmp_path, capsys):
     # a damaged middle ends the readable prefix: used with a warning naming the file
     assert rc == 0, err
     assert "warning" in err and str(bad) in err
-    assert 0 < json.loads(js.read_text())["transitions"] < 150
+    assert 0 < json.loads(js.read_text())["transitions"] < 300
 
 
 # ------------------------------------------------------------------------------ evaluation sets
