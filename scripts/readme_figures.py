@@ -656,7 +656,8 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "flood": block_flood, "envs": block_envs, "envs_hybrid": block_envs_hybrid,
           "envs_overlap": block_envs_overlap, "envs_75k": block_envs_75k,
           "envs_seeds8": block_envs_seeds8, "envs_75k_e4": lambda: block_envs_75k("docs/bench/envs_75k_e4.json"),
-          "envs_75k_seed1": lambda: block_envs_75k("docs/bench/envs_75k_seed1.json")}
+          "envs_75k_seed1": lambda: block_envs_75k("docs/bench/envs_75k_seed1.json"),
+          "envs_75k_amd": lambda: block_envs_75k("docs/bench/envs_75k_amd.json")}
 PATTERN = re.compile(r"(<!-- generated:(\w+) -->\n)(.*?)(<!-- /generated:\2 -->)", re.S)
 
 
