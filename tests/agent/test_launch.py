@@ -374,6 +374,32 @@ def test_each_simulator_waits_for_the_transition_readers_the_launch_starts(args,
     assert [own_params(p)["transition_readers"] for p in sims] == [readers] * len(sims)
 
 
+@pytest.mark.parametrize("args, record", [([], 1), (["record:=false"], 0), (["record:=True", "envs:=2"], 1)])
+def test_every_learner_holds_its_first_messages_for_the_readers_the_launch_starts(args, record):
+    """prediction_loss: the motivator; intrinsic_reward: the actor; force_command: the simulator;
+    agent_status: nobody but the recorder, which reads every topic when started
+    (intuphys_sim.readers: a late reader of a volatile topic misses the first messages)."""
+    launch = launchshim.evaluate(AGENT_LAUNCH, args)
+    assert own_params(launch.process("predictor"))["loss_readers"] == 1 + record
+    assert own_params(launch.process("motivator"))["reward_readers"] == 1 + record
+    actor = own_params(launch.process("actor"))
+    assert (actor["command_readers"], actor["status_readers"]) == (1 + record, record)
+
+
+@pytest.mark.parametrize("argv, record", [([], 1), (["--no-record"], 0), (["--envs", "2"], 1)])
+def test_the_experiment_counts_its_monitor_among_the_readers(tmp_path, argv, record):
+    """The runner's monitor reads transition, prediction_loss and agent_status (its losses.csv and
+    progress): one more reader of each than the launch file's graph has."""
+    from intuphys_agent.experiment import node_params, parse_args
+
+    params = {k.rsplit("/", 1)[-1]: v["ros__parameters"]
+              for k, v in node_params(parse_args(argv), tmp_path, tmp_path / "rec").items() if k.startswith("/**/")}
+    assert params["simulator"]["transition_readers"] == 3 + record
+    assert params["predictor"]["loss_readers"] == 2 + record
+    assert params["motivator"]["reward_readers"] == 1 + record
+    assert (params["actor"]["command_readers"], params["actor"]["status_readers"]) == (1 + record, 1 + record)
+
+
 def test_record_argument_is_a_launch_condition():
     assert "recorder" not in {p.executable for p in launchshim.evaluate(AGENT_LAUNCH, ["record:=false"]).processes}
     with pytest.raises(InvalidConditionExpressionError):

@@ -138,6 +138,6 @@ def test_every_node_killed_in_turn_the_run_still_covers_and_the_recording_names_
     # that has not matched it yet would miss its first samples (reliable, volatile: no history for a late
     # match; seen once in CI on AMD EPYC, ids 85..98 after a restart at 85). The simulator takes commands
     # only once its transition_readers (predictor, motivator, monitor, recorder) have matched it.
-    assert "taking commands anyway" not in logs["simulator"], logs["simulator"][-2000:]
+    assert "publishing anyway" not in logs["simulator"], logs["simulator"][-2000:]
     assert all(first[-1][1] < k < second[0][0] or k in at_sim_restart for k in missing), (
         missing, first[-1], second[0], waits)

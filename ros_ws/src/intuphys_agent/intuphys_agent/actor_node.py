@@ -31,6 +31,10 @@ the DQN trains once per round, its batch holding the round's transitions
 transition, as each reward arrives; only the predictor trains per round). All environments serve one
 scene: a scene_state of another scene than the actor's is refused (with E = 1 the
 actor follows the simulator to another scene, as before).
+
+With `command_readers` / `status_readers` N > 0 the first command waits until
+force_command (of every environment) and agent_status have matched N readers each
+(intuphys_sim.readers), so that a recorder or a runner's monitor gets the first ones.
 """
 from __future__ import annotations
 
@@ -51,6 +55,7 @@ from intuphys_sim.conversions import arrays, vector3
 from intuphys_sim.health import NodeHealth
 from intuphys_sim.params import Range, Spec, declare
 from intuphys_sim.qos import COMMANDS, INBOX, LATCHED_INBOX, STREAM
+from intuphys_sim.readers import ReaderGate, readers_spec
 
 from .core import tensorboard_log
 from .core.roles import ActorRole, RoleCache
@@ -67,6 +72,8 @@ PARAMETERS = {
                             SECONDS, read_only=False),
     "exit_when_done": Spec(False, "exit (status 0) once done, so `ros2 launch` can end the run"),
     "tensorboard_dir": Spec("", "folder for the actor's TensorBoard scalars (dqn/loss, on no topic); '' = none"),
+    "command_readers": readers_spec("force_command", "simulator, recorder, ...; per environment"),
+    "status_readers": readers_spec("agent_status", "recorder, a runner's monitor, ..."),
     "status_window": Spec(100, "interactions averaged in agent_status mean_loss / mean_reward",
                           Range(1, integer=True)),
 }
@@ -141,9 +148,13 @@ class ActorNode(Node):
         self.done = False
         self.done_at: float | None = None
         self.health = NodeHealth(self, self.status)
-        self.status_pub = self.create_publisher(AgentStatus, "agent_status", STREAM)
+        # Gated (intuphys_sim.readers), and the first command waits until every gate is open (ready()),
+        # so nothing is ever held: the recorder and a runner's monitor get the first command and status.
+        self.status_pub = ReaderGate(self, self.create_publisher(AgentStatus, "agent_status", STREAM),
+                                     self.params["status_readers"])
         for env in self.envs:
-            env.cmd_pub = self.create_publisher(ForceCommand, self.topic(env, "force_command"), COMMANDS)
+            env.cmd_pub = ReaderGate(self, self.create_publisher(ForceCommand, self.topic(env, "force_command"),
+                                                                 COMMANDS), self.params["command_readers"])
             self.create_subscription(SceneState, self.topic(env, "scene_state"), lambda m, e=env: self.on_state(e, m),
                                      LATCHED_INBOX)
             self.create_subscription(IntrinsicReward, self.topic(env, "intrinsic_reward"),
@@ -353,7 +364,7 @@ class ActorNode(Node):
             if self.diag_sub is not None:
                 self.destroy_subscription(self.diag_sub)  # not needed on the per-interaction path
                 self.diag_sub = None
-            return waited > 0.5
+            return waited > 0.5 and all([e.cmd_pub.ready() for e in self.envs] + [self.status_pub.ready()])
         return False
 
     def act(self) -> None:

@@ -77,6 +77,7 @@ def node_params(args, run_dir: pathlib.Path, recording: pathlib.Path) -> dict:
     """The ROS parameter file of a run, one section per node (what the launch file passes)."""
     ckpt = str(run_dir / "checkpoints")
     agent = {"seed": args.seed, "checkpoint_dir": ckpt}
+    rec = int(not getattr(args, "no_record", False))
     params = {
         # The id file: a simulator restarted (--respawn) or resumed (--resume) continues after every id
         # its predecessor may have sent, even one that reached the recorder but not this runner.
@@ -84,11 +85,15 @@ def node_params(args, run_dir: pathlib.Path, recording: pathlib.Path) -> dict:
         # (re)started simulator takes commands only once all have matched its new publisher, so none
         # misses its first transitions.
         "simulator": {"scene": args.scene, "mode": args.mode, "id_file": str(run_dir / "state" / "simulator.id"),
-                      "transition_readers": 3 + (not getattr(args, "no_record", False))},
-        "predictor": dict(agent),
-        "motivator": {"checkpoint_dir": ckpt},
+                      "transition_readers": 3 + rec},
+        # The same for every stream topic (intuphys_sim.readers): prediction_loss is read by the
+        # motivator, the monitor and the recorder; intrinsic_reward by the actor and the recorder;
+        # force_command by the simulator and the recorder; agent_status by the monitor and the recorder.
+        "predictor": {**agent, "loss_readers": 2 + rec},
+        "motivator": {"checkpoint_dir": ckpt, "reward_readers": 1 + rec},
         "actor": {**agent, "action_set": args.actions, "mode": args.mode, "max_interactions": args.max_interactions,
-                  "stop_at_full_coverage": not args.no_stop_at_full_coverage},
+                  "stop_at_full_coverage": not args.no_stop_at_full_coverage,
+                  "command_readers": 1 + rec, "status_readers": 1 + rec},
         # The recording folder is this session's own: a recorder restarted on it (--respawn) adds
         # a file to it even if the one before had closed it cleanly.
         "recorder": {"output": str(recording), "append": True},

@@ -17,6 +17,9 @@ With `envs` E > 1 one motivator (one upper bound U) serves every environment
 (intuphys_sim.envs): it follows `env<k>/scene_state`, `env<k>/transition` and
 `env<k>/prediction_loss` for each k, each environment with its own gate, ids and held
 losses, and answers on `env<k>/intrinsic_reward`.
+
+With `reward_readers` N > 0 its rewards are held until intrinsic_reward has matched N
+readers (intuphys_sim.readers): a (re)started motivator's first rewards reach them all.
 """
 from __future__ import annotations
 
@@ -32,12 +35,14 @@ from intuphys_sim.conversions import arrays
 from intuphys_sim.health import NodeHealth
 from intuphys_sim.params import declare
 from intuphys_sim.qos import INBOX, LATCHED_INBOX, STREAM
+from intuphys_sim.readers import ReaderGate, readers_spec
 
 from .core.config import MotivatorConfig
 from .core.motivator import Motivator
 from .node_common import checkpoint_path, declare_common, run
 from .ros_params import declare_config
 
+REWARD_READERS = readers_spec("intrinsic_reward", "actor, recorder, ...")
 RECENT = 16  # transitions remembered (and losses held) for matching; the loop runs one at a time
 
 
@@ -70,7 +75,8 @@ class MotivatorNode(Node):
         else:
             self.count = 0
         self.outliers_logged = self.motivator.outliers
-        self.num_envs = declare(self, {"envs": environments.ENVS})["envs"]
+        own = declare(self, {"envs": environments.ENVS, "reward_readers": REWARD_READERS})
+        self.num_envs = own["envs"]
         self.envs = [Env(k) for k in range(self.num_envs)]
         self.health = NodeHealth(self, self.status)
         for env in self.envs:
@@ -82,7 +88,8 @@ class MotivatorNode(Node):
                                      INBOX)
             self.create_subscription(PredictionLoss, topic("prediction_loss"), lambda m, e=env: self.on_loss(e, m),
                                      INBOX)
-            env.pub = self.create_publisher(IntrinsicReward, topic("intrinsic_reward"), STREAM)
+            env.pub = ReaderGate(self, self.create_publisher(IntrinsicReward, topic("intrinsic_reward"), STREAM),
+                                 own["reward_readers"])
 
     def topic(self, env: Env, name: str) -> str:
         return environments.topic(self.num_envs, env.k, name)

@@ -35,9 +35,13 @@ from intuphys_sim.conversions import arrays, vector_array
 from intuphys_sim.health import NodeHealth
 from intuphys_sim.params import Spec, declare
 from intuphys_sim.qos import INBOX, LATCHED_INBOX, STREAM
+from intuphys_sim.readers import ReaderGate, readers_spec
 
 from .core.roles import PredictorRole, RoleCache
 from .node_common import checkpoint_path, declare_agent_config, declare_common, run
+
+LOSS_READERS = readers_spec("prediction_loss", "motivator, recorder, a runner's monitor, ...")
+
 
 class Env:
     """What the predictor keeps of one environment: its gate (its interaction ids), its scene's role."""
@@ -65,7 +69,8 @@ class PredictorNode(Node):
                 self.roles.add(self.role)
                 self.get_logger().info(f"resumed from {path} ({self.role.interactions} transitions learned)")
                 break
-        self.num_envs = declare(self, {"envs": environments.ENVS})["envs"]
+        own = declare(self, {"envs": environments.ENVS, "loss_readers": LOSS_READERS})
+        self.num_envs = own["envs"]
         self.untrained = 0  # transitions stored since the last training step (per_round)
         self.envs = [Env(k) for k in range(self.num_envs)]
         self.health = NodeHealth(self, self.status)
@@ -76,7 +81,8 @@ class PredictorNode(Node):
                                      LATCHED_INBOX)
             self.create_subscription(Transition, topic("transition"), lambda m, e=env: self.on_transition(e, m),
                                      INBOX)
-            env.pub = self.create_publisher(PredictionLoss, topic("prediction_loss"), STREAM)
+            env.pub = ReaderGate(self, self.create_publisher(PredictionLoss, topic("prediction_loss"), STREAM),
+                                 own["loss_readers"])
 
     def status(self):
         served = [e for e in self.envs if e.gate.scene is not None]

@@ -108,18 +108,42 @@ def simulators(context, params_file, respawn):
     return nodes
 
 
+def learners(context, params_file, preset, respawn):
+    """The predictor, the motivator and the actor. Each holds its first messages until their
+    readers have matched it (`loss_readers`, `reward_readers`, `command_readers`, `status_readers`,
+    see intuphys_sim.readers): the recorder, when started, is one of them on every topic."""
+    record = int(flag(context, "record"))
+    seed = LaunchConfiguration("seed")  # an int parameter: YAML is what it wants
+    envs = LaunchConfiguration("envs")
+    actor = Node(package="intuphys_agent", executable="actor", name="actor", output="screen",
+                 parameters=[params_file, preset, {"seed": seed, "checkpoint_dir": text("checkpoint_dir"),
+                                                   "action_set": text("actions"), "mode": text("mode"),
+                                                   "exit_when_done": True, "envs": envs,
+                                                   "command_readers": 1 + record, "status_readers": record}])
+    return [
+        Node(package="intuphys_agent", executable="predictor", name="predictor", output="screen",
+             parameters=[params_file, preset, {"seed": seed, "checkpoint_dir": text("checkpoint_dir"),
+                                               "envs": envs, "loss_readers": 1 + record}], **respawn),
+        # The motivator declares no seed (it draws no random numbers).
+        Node(package="intuphys_agent", executable="motivator", name="motivator", output="screen",
+             parameters=[params_file, preset, {"checkpoint_dir": text("checkpoint_dir"), "envs": envs,
+                                               "reward_readers": 1 + record}], **respawn),
+        actor,
+        # exit_when_done makes the actor exit (status 0) once it is done; without this the
+        # other nodes would keep the launch running for ever.
+        RegisterEventHandler(OnProcessExit(
+            target_action=actor,
+            on_exit=[EmitEvent(event=Shutdown(reason="actor done"))])),
+    ]
+
+
 def generate_launch_description():
     params_file = LaunchConfiguration("params_file")
     preset = PathJoinSubstitution([FindPackageShare("intuphys_agent"), "config", "presets",
                                    [LaunchConfiguration("preset"), ".yaml"]])
-    seed = LaunchConfiguration("seed")  # an int parameter: YAML is what it wants
-    # The actor has none: once it is done (or dead) the run is over, see the handler below.
+    # The actor has none: once it is done (or dead) the run is over, see the handler in learners().
     respawn = {"respawn": LaunchConfiguration("respawn"), "respawn_delay": 1.0}
     envs = LaunchConfiguration("envs")  # an int parameter: YAML is what it wants
-    actor = Node(package="intuphys_agent", executable="actor", name="actor", output="screen",
-                 parameters=[params_file, preset, {"seed": seed, "checkpoint_dir": text("checkpoint_dir"),
-                                           "action_set": text("actions"), "mode": text("mode"),
-                                           "exit_when_done": True, "envs": envs}])
     return LaunchDescription([
         DeclareLaunchArgument("scene", default_value="three_objects",
                               description="three_objects | six_objects | eight_objects | a scene .yaml"),
@@ -145,22 +169,11 @@ def generate_launch_description():
                               description="parallel environments: simulators in namespaces /env0 .. /env{E-1} "
                                           "(1: one simulator, no namespace)"),
         OpaqueFunction(function=simulators, args=[params_file, respawn]),
-        Node(package="intuphys_agent", executable="predictor", name="predictor", output="screen",
-             parameters=[params_file, preset, {"seed": seed, "checkpoint_dir": text("checkpoint_dir"),
-                                               "envs": envs}], **respawn),
-        # The motivator declares no seed (it draws no random numbers).
-        Node(package="intuphys_agent", executable="motivator", name="motivator", output="screen",
-             parameters=[params_file, preset, {"checkpoint_dir": text("checkpoint_dir"), "envs": envs}], **respawn),
-        actor,
+        OpaqueFunction(function=learners, args=[params_file, preset, respawn]),
         Node(package="intuphys_agent", executable="recorder", name="recorder", output="screen",
              parameters=[params_file, {"output": text("output"), "envs": envs}],
              condition=IfCondition(LaunchConfiguration("record")), **respawn),
         Node(package="intuphys_agent", executable="foxglove", name="foxglove", output="screen",
              parameters=[params_file, {"envs": envs}], condition=IfCondition(LaunchConfiguration("foxglove")),
              **respawn),
-        # exit_when_done makes the actor exit (status 0) once it is done; without this the
-        # other nodes would keep the launch running for ever.
-        RegisterEventHandler(OnProcessExit(
-            target_action=actor,
-            on_exit=[EmitEvent(event=Shutdown(reason="actor done"))])),
     ])

@@ -21,7 +21,7 @@ the reset is refused as stale instead of being applied to the reset state.
 
 With `transition_readers` N > 0 the simulator takes commands (and publishes its
 first state) only once its transition publisher has matched N readers, or after
-READERS_TIMEOUT. A restarted simulator is a new DDS writer: a reader that has not
+intuphys_sim.readers.READERS_TIMEOUT (its ReaderGate). A restarted simulator is a new DDS writer: a reader that has not
 matched it yet misses its first samples (reliable, volatile: no history for a late
 match), which is how a recorder lost a restarted simulator's first transitions.
 """
@@ -45,6 +45,7 @@ from .ids import IdFile
 from .node_utils import run_nodes
 from .params import OneOf, Range, Spec, declare
 from .qos import CLOCK, INBOX, LATCHED, STREAM
+from .readers import ReaderGate, readers_spec
 from .scenes import load_scene
 from .world import MODES, CommandError, World, WorldConfig
 
@@ -64,15 +65,13 @@ PARAMETERS = {
     "gui": Spec(False, "open pybullet's GUI window (needs a display) instead of DIRECT mode"),
     "first_interaction": Spec(0, "interaction id to wait for first (a restarted simulator continues a run's count)",
                               Range(0, integer=True)),
-    "transition_readers": Spec(0, "take commands only once the transition publisher has matched this many "
-                                  "readers (predictor, motivator, recorder, ...), at most 30 s, so that none misses "
-                                  "a restarted simulator's first transitions (0 = at once)", Range(0, integer=True)),
+    "transition_readers": readers_spec("transition", "predictor, motivator, recorder, ...; no command is taken "
+                                                      "until then"),
     "id_file": Spec("", "file that holds the next interaction id, written before each transition is published; "
                         "a simulator started on an existing one waits for max(first_interaction, its id), so a "
                         "restart never reuses an id its killed predecessor may have sent ('' = none)"),
 }
 REPUBLISH_PERIOD = 0.5  # [s] at most this often the state is republished after refused commands
-READERS_TIMEOUT = 30.0  # [s] after this the simulator starts without the transition_readers it waits for
 
 
 class SimulatorNode(Node):
@@ -100,33 +99,15 @@ class SimulatorNode(Node):
         self.get_logger().info(
             f"scene {w.scene.name!r} ({w.num_objects} spheres), mode {w.config.mode}, "
             f"max_force {w.config.max_force} N; waiting for interaction {self.expected_id}")
-        self.started = time.monotonic()
-        self.readers_timer = None
-        if not self.start():
-            self.get_logger().info(f"waiting for {p['transition_readers']} readers of transition before taking commands")
-            self.readers_timer = self.create_timer(0.05, self.start, clock=steady)
+        # The transition publisher's gate: force_command is subscribed (and the first state published)
+        # only once it opens, so no command is taken before every reader listens for its transition.
+        self.transitions = ReaderGate(self, self.transition_pub, p["transition_readers"], on_open=self.start)
 
-    def start(self) -> bool:
-        """Subscribe to force_command and publish the first state once transition has its readers
-        (or READERS_TIMEOUT has passed); True once started. Without the subscription no command can be
-        taken: the actor resends its command until one is."""
-        want, have = self.params["transition_readers"], self.transition_pub.get_subscription_count()
-        waited = time.monotonic() - self.started
-        if have < want and waited < READERS_TIMEOUT:
-            return False
-        if self.readers_timer is not None and have >= want:
-            self.get_logger().info(f"transition has {have} readers after {waited:.1f} s; taking commands")
-        if have < want:
-            self.get_logger().warning(f"transition has {have} of the {want} readers it waits for after {waited:.0f} s; "
-                                      "taking commands anyway (a reader that has not matched yet misses the first "
-                                      "transitions, and the recorder names them in its gap)")
-        if self.readers_timer is not None:
-            self.readers_timer.cancel()
-            self.destroy_timer(self.readers_timer)
-            self.readers_timer = None
+    def start(self) -> None:
+        """Subscribe to force_command and publish the first state (the transition gate is open).
+        Until then no command can be taken: the actor resends its command until one is."""
         self.create_subscription(ForceCommand, "force_command", self.on_command, INBOX)
         self.publish_state()
-        return True
 
     def stamp(self) -> Time:
         t = self.world.sim_time

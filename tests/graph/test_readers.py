@@ -1,0 +1,90 @@
+"""First messages reach every reader: the `<topic>_readers` gates (intuphys_sim.readers).
+
+A run's monitor once missed 13 of its first 300 prediction_loss messages and its recorder the
+first force_command: the streams are volatile, and those readers had not matched the
+publishers yet."""
+import time
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+from intuphys_msgs.msg import ForceCommand, PredictionLoss, SceneState, Transition  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from std_msgs.msg import Int32  # noqa: E402
+
+from intuphys_sim.qos import STREAM  # noqa: E402
+from intuphys_sim.readers import ReaderGate  # noqa: E402
+from rosutil import Proc, spin_until  # noqa: E402
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def spin_for(node, seconds):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.02)
+
+
+@pytest.mark.parametrize("want", [2, 2.0])
+def test_a_gate_holds_its_messages_in_order_until_its_readers_have_matched(ros, want):
+    node = Node("gate_test")
+    try:
+        gate = ReaderGate(node, node.create_publisher(Int32, "gated", STREAM), want)
+        first, second = [], []
+        node.create_subscription(Int32, "gated", lambda m: first.append(m.data), STREAM)
+        for k in range(3):
+            gate.publish(Int32(data=k))
+        spin_for(node, 0.5)
+        assert first == [] and not gate.is_open and len(gate.held) == 3
+        node.create_subscription(Int32, "gated", lambda m: second.append(m.data), STREAM)
+        gate.publish(Int32(data=3))
+        spin_until(node, lambda: len(first) == len(second) == 4, 10, "every message on both readers")
+        assert first == second == [0, 1, 2, 3] and gate.is_open and not gate.held
+    finally:
+        node.destroy_node()
+
+
+def test_a_gate_opens_after_its_timeout_and_a_zero_gate_at_once(ros):
+    node = Node("gate_test")
+    try:
+        got = []
+        node.create_subscription(Int32, "late", lambda m: got.append(m.data), STREAM)
+        gate = ReaderGate(node, node.create_publisher(Int32, "late", STREAM), 5, timeout=0.3)
+        gate.publish(Int32(data=7))
+        spin_until(node, lambda: got == [7], 10, "the held message, once the gate timed out")
+        assert gate.is_open
+        assert ReaderGate(node, node.create_publisher(Int32, "open", STREAM), 0).is_open
+    finally:
+        node.destroy_node()
+
+
+def test_a_predictor_holds_its_first_loss_until_loss_readers_have_matched(ros, tmp_path):
+    """The real node: loss_readers 2 (as YAML may type it, 2.0) and one reader: the first
+    transition is learned but its loss is held; a second reader gets it, and so does the first."""
+    procs = [Proc("intuphys_sim", "simulator", log_dir=tmp_path),
+             Proc("intuphys_agent", "predictor", "-p", "loss_readers:=2.0", log_dir=tmp_path)]
+    node = Node("readers_client")
+    try:
+        states, transitions, first, second = [], [], [], []
+        node.create_subscription(SceneState, "scene_state", states.append, LATCHED)
+        node.create_subscription(Transition, "transition", transitions.append, 100)
+        node.create_subscription(PredictionLoss, "prediction_loss", first.append, 100)
+        pub = node.create_publisher(ForceCommand, "force_command", 10)
+        spin_until(node, lambda: states and pub.get_subscription_count() > 0
+                   and node.count_subscribers("transition") >= 2, 60, "the simulator and the predictor")
+        spin_for(node, 1.0)  # the simulator's own match of the predictor's subscription
+        cmd = ForceCommand(interaction_id=0, focus=0, relation=1, action=0)
+        cmd.force.x = 100.0
+        pub.publish(cmd)
+        spin_until(node, lambda: transitions, 10, "the first transition")
+        spin_for(node, 2.0)
+        assert first == [], "the loss went out to one reader of the two it waits for"
+        node.create_subscription(PredictionLoss, "prediction_loss", second.append, 100)
+        spin_until(node, lambda: first and second, 20, "the held loss on both readers")
+        assert first[0].interaction_id == second[0].interaction_id == 0
+        assert "prediction_loss has 2 readers" in procs[1].output()
+    finally:
+        node.destroy_node()
+        for p in procs:
+            p.stop()
