@@ -193,3 +193,46 @@ def test_values_typed_as_yaml_reads_them_are_taken_as_meant(override, name, valu
         assert got == value and type(got) is type(value)
     finally:
         stop(node)
+
+
+def test_the_motivator_node_imports_no_torch():
+    """Its checkpoint is JSON, and intuphys_agent.core imports its torch parts on first use: no
+    2.5 s torch import at every motivator start. Broken by hand (core/__init__ eager again), this fails."""
+    import subprocess
+
+    src = ROOT / "ros_ws" / "src"
+    code = (f"import sys; sys.path[:0] = [{str(src / 'intuphys_agent')!r}, {str(src / 'intuphys_sim')!r}]; "
+            "import intuphys_agent.motivator_node; assert 'torch' not in sys.modules, 'torch imported'")
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_the_motivator_resumes_from_json_and_from_an_earlier_torch_checkpoint(tmp_path):
+    import json
+
+    import torch
+    from intuphys_agent.motivator_node import MotivatorNode
+
+    ckpt = tmp_path / "ckpt"
+    ckpt.mkdir()
+    # what the node wrote before its checkpoint became JSON (torch.save of the same dict)
+    torch.save({"motivator": {"running_max": 2.5, "second_max": 1.5, "outliers": 1}, "count": 40},
+               ckpt / "motivator.pt")
+    node = start(MotivatorNode, overrides=[f"checkpoint_dir:={ckpt}"])
+    try:
+        assert (node.motivator.running_max, node.motivator.second_max, node.motivator.outliers, node.count) == (
+            2.5, 1.5, 1, 40)
+        node.motivator.reward(3.25)  # a new running max: phi(loss) = loss by default
+        node.count += 1
+    finally:
+        stop(node)  # destroy_node writes the last checkpoint
+    state = json.loads((ckpt / "motivator.json").read_text())
+    assert state["count"] == 41 and state["motivator"]["running_max"] == node.motivator.running_max
+    node = start(MotivatorNode, overrides=[f"checkpoint_dir:={ckpt}"])  # the JSON file wins over the .pt
+    try:
+        assert node.count == 41 and node.motivator.running_max == state["motivator"]["running_max"] > 2.5
+    finally:
+        stop(node)
+    (ckpt / "motivator.json").write_text("{not json")
+    with pytest.raises(ValueError, match="motivator.json: not a motivator checkpoint"):
+        start(MotivatorNode, overrides=[f"checkpoint_dir:={ckpt}"])
+    rclpy.shutdown()

@@ -260,7 +260,7 @@ def test_the_dqn_step_is_torchs_adam_step_to_the_bit_also_after_a_checkpoint(cli
     ref._adam_step = ref.optimizer.step  # torch's own step
     for b in batches[:6]:
         fast.train_step(b), ref.train_step(b)
-    assert fast._adam_fast is not None  # the shortcut was taken
+    assert fast._adam._lists is not None  # the shortcut was taken
     path = tmp_path / "dqn.pt"
     torch.save(fast.state_dict(), path)
     fast = learner()

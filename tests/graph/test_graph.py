@@ -49,7 +49,7 @@ def run300(graph_run300):
 def test_run_folder_is_complete(run300):
     run_dir, stdout = run300
     for name in ("params.yaml", "metrics.csv", "losses.csv", "coverage.png", "loss.png", "report.md",
-                 "summary.json", "checkpoints/actor.pt", "checkpoints/predictor.pt", "checkpoints/motivator.pt",
+                 "summary.json", "checkpoints/actor.pt", "checkpoints/predictor.pt", "checkpoints/motivator.json",
                  "recording/metadata.yaml"):
         assert (run_dir / name).exists(), name
     summary = json.loads((run_dir / "summary.json").read_text())

@@ -73,7 +73,7 @@ def test_an_idle_node_stops_on_sigterm_as_on_sigint(ros, tmp_path, pkg, name):
         p.popen.wait(5)
         assert p.popen.returncode == 0 and time.monotonic() - t0 < 5
         if name == "motivator":
-            assert (ckpt / "motivator.pt").is_file(), "its last checkpoint was written on the way out"
+            assert (ckpt / "motivator.json").is_file(), "its last checkpoint was written on the way out"
         assert "Failed to publish log message to rosout" not in p.output()
     finally:
         p.stop()  # SIGINT, then SIGKILL: no node outlives a failed test

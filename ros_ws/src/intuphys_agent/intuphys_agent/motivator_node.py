@@ -20,12 +20,15 @@ losses, and answers on `env<k>/intrinsic_reward`.
 
 With `reward_readers` N > 0 its rewards are held until intrinsic_reward has matched N
 readers (intuphys_sim.readers): a (re)started motivator's first rewards reach them all.
+
+Its checkpoint is `motivator.json` in checkpoint_dir: four numbers, so the node never imports
+torch (2.5 s of CPU at every start on the test machines). A `motivator.pt` written by an
+earlier version (torch.save) is still resumed from when there is no JSON file.
 """
 from __future__ import annotations
 
 import collections
-
-import torch
+import json
 from intuphys_msgs.msg import IntrinsicReward, PredictionLoss, SceneState, Transition
 from rclpy.node import Node
 
@@ -66,12 +69,14 @@ class MotivatorNode(Node):
         # Named motivator.* as in AgentConfig, so one params file reads the same for every node.
         self.motivator = Motivator(declare_config(self, MotivatorConfig(), prefix="motivator."))
         self.params = declare_common(self)
-        self.ckpt = checkpoint_path(self.params, self.NODE_NAME)
-        if self.ckpt and self.params["resume"] and self.ckpt.is_file():
-            state = torch.load(self.ckpt, weights_only=False)
+        legacy = checkpoint_path(self.params, self.NODE_NAME)  # motivator.pt, from torch.save
+        self.ckpt = legacy.with_suffix(".json") if legacy else None
+        found = next((f for f in (self.ckpt, legacy) if f and f.is_file()), None) if self.params["resume"] else None
+        if found:
+            state = self.read(found)
             self.motivator.load_state_dict(state["motivator"])
-            self.count = state["count"]
-            self.get_logger().info(f"resumed from {self.ckpt} (U = {self.motivator.upper_bound:.4g})")
+            self.count = int(state["count"])
+            self.get_logger().info(f"resumed from {found} (U = {self.motivator.upper_bound:.4g})")
         else:
             self.count = 0
         self.outliers_logged = self.motivator.outliers
@@ -178,11 +183,23 @@ class MotivatorNode(Node):
         if self.ckpt and self.count % self.params["checkpoint_every"] == 0:
             self.save()
 
+    @staticmethod
+    def read(path):
+        if path.suffix == ".pt":
+            import torch  # only for a checkpoint of an earlier version
+
+            return torch.load(path, weights_only=False)
+        try:
+            return json.loads(path.read_text())
+        except (OSError, ValueError) as err:
+            raise ValueError(f"{path}: not a motivator checkpoint ({err}); move it away to start afresh") from err
+
     def save(self) -> None:
         self.ckpt.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.ckpt.with_suffix(".pt.tmp")
-        torch.save({"motivator": self.motivator.state_dict(), "count": self.count}, tmp)
-        tmp.replace(self.ckpt)
+        tmp = self.ckpt.with_suffix(".json.tmp")
+        state = {"motivator": self.motivator.state_dict(), "count": self.count}
+        tmp.write_text(json.dumps(state, indent=1, default=lambda x: x.item()))  # numpy scalars as numbers
+        tmp.replace(self.ckpt)  # atomic: a kill leaves the last complete checkpoint
 
     def destroy_node(self):
         if self.ckpt:

@@ -8,6 +8,7 @@ import numpy as np
 import torch
 
 from .actions import Choice, distinct_argmax
+from .adam import FusedAdam, zero_grad
 from .config import DQNConfig
 from .features import Featurizer, PairIndex, unique_states
 from .networks import ObjectQNetwork
@@ -129,7 +130,7 @@ class DQNLearner:
         self.clipped_targets = 0  # non-stationary targets that reached exactly 1 while R < 1
         self.bootstrapped_targets = 0  # non-stationary targets with no reset (the ones that bootstrap)
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=c.lr, fused=True)  # one kernel: 2.7x faster here
-        self._adam_fast = None  # _adam_step's lists, made after Adam's first step
+        self._adam = FusedAdam()  # optimizer.step() by its kernel, without torch._dynamo (core/adam.py)
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.updates = 0
 
@@ -219,8 +220,7 @@ class DQNLearner:
         q, inverse = self._q(batch.pos, batch.vel)  # q: [U, N, N-1, A]
         slot = self.pairs.slot(batch.focus, batch.relation)
         loss = q_loss(q, inverse, batch.focus, slot, batch.action, y, self.config)
-        for param in self.net.parameters():  # zero_grad(set_to_none=True) without its per-call profiler hook
-            param.grad = None
+        zero_grad(self.net.parameters())
         loss.backward()
         if self.config.grad_clip:
             torch.nn.utils.clip_grad_norm_(self.net.parameters(), self.config.grad_clip)
@@ -229,38 +229,8 @@ class DQNLearner:
         return float(loss.detach())
 
     def _adam_step(self) -> None:
-        """optimizer.step(), with the wrapper's per-step Python (hooks, grouping the tensors by device:
-        about 0.2 ms of a 2 ms step here) done once: the same fused kernel on the same state tensors,
-        so the same bits (tests/core/test_dqn_motivator.py). Any other optimizer or setting, Adam
-        before it has made its state, or a parameter without a gradient: optimizer.step()."""
-        fast = self._adam_fast
-        grads = [p.grad for p in fast[0]] if fast and fast[-1] is self.optimizer else None
-        if grads is None or any(g is None for g in grads):
-            self.optimizer.step()
-            self._adam_fast = self._fused_adam_lists()
-            return
-        params, exp_avgs, exp_avg_sqs, steps, group, _ = fast
-        beta1, beta2 = group["betas"]
-        torch._foreach_add_(steps, 1)  # what torch.optim.adam._fused_adam does, then its kernel
-        torch._fused_adam_(params, grads, exp_avgs, exp_avg_sqs, [], steps, amsgrad=False, lr=group["lr"],
-                           beta1=beta1, beta2=beta2, weight_decay=0.0, eps=group["eps"], maximize=False,
-                           grad_scale=None, found_inf=None)
-
-    def _fused_adam_lists(self):
-        """(params, exp_avgs, exp_avg_sqs, steps, group, optimizer) for _adam_step, or None where its
-        shortcut would not be optimizer.step() exactly."""
-        opt = self.optimizer
-        if type(opt) is not torch.optim.Adam or len(opt.param_groups) != 1:
-            return None
-        group = opt.param_groups[0]
-        state = [opt.state.get(p) for p in group["params"]]
-        plain = (group.get("fused") and not group.get("amsgrad") and not group.get("maximize")
-                 and not group.get("weight_decay") and not group.get("differentiable")
-                 and not group.get("capturable") and not isinstance(group["lr"], torch.Tensor))
-        if not plain or not all(state) or any(p.is_complex() for p in group["params"]):
-            return None
-        return (list(group["params"]), [s["exp_avg"] for s in state], [s["exp_avg_sq"] for s in state],
-                [s["step"] for s in state], group, opt)
+        """optimizer.step() to the bit, by its fused kernel (core/adam.py)."""
+        self._adam.step(self.optimizer)
 
     def state_dict(self) -> dict:
         return {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(), "updates": self.updates}
@@ -268,5 +238,5 @@ class DQNLearner:
     def load_state_dict(self, state: dict) -> None:
         self.net.load_state_dict(state["net"])
         self.optimizer.load_state_dict(state["optimizer"])
-        self._adam_fast = None  # the loaded state is new tensors: found again on the next step
+        self._adam.reset()  # the loaded state is new tensors: found again on the next step
         self.updates = int(state["updates"])

@@ -6,6 +6,7 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
+from .adam import FusedAdam, zero_grad
 from .config import PredictorConfig
 from .features import CONTACT_DIM, Featurizer, contact_features, pair_mask, unique_states
 from .networks import GraphPhysicsNetwork
@@ -79,6 +80,7 @@ class Predictor:
                                        CONTACT_DIM if c.contact == "sweep" else 0)
         # fused: one kernel for all parameters, 2.7x faster than the per-tensor loop on this CPU.
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=c.lr, fused=True)
+        self._adam = FusedAdam()
         self.updates = 0
 
     # -- core computation -------------------------------------------------------------
@@ -223,11 +225,11 @@ class Predictor:
             c = self.featurizer.config
             ep, ev = ep * c.position_scale, ev * c.velocity_scale  # [m], [m/s]
             loss = (ep + ev).sum(1).mean() if self.config.train_loss == "paper" else (ep ** 2 + ev ** 2).sum(1).mean()
-        self.optimizer.zero_grad(set_to_none=True)
+        zero_grad(self.net.parameters())
         loss.backward()
         if self.config.grad_clip > 0:
             torch.nn.utils.clip_grad_norm_(self.net.parameters(), self.config.grad_clip)
-        self.optimizer.step()
+        self._adam.step(self.optimizer)  # optimizer.step() to the bit, without torch._dynamo (core/adam.py)
         self.updates += 1
         return float(loss.detach())
 
@@ -283,4 +285,5 @@ class Predictor:
                              "its weights mean something else there; load it with the options it was trained with")
         self.net.load_state_dict(state["net"])
         self.optimizer.load_state_dict(state["optimizer"])
+        self._adam.reset()  # the loaded state is new tensors
         self.updates = int(state["updates"])
