@@ -5,6 +5,7 @@ interactions (the paper's cap; not stopped at full coverage) on this machine, ti
     python benchmarks/bench_75k.py                       # E = 8, predictor_per_round, train_overlap (~15 min)
     python benchmarks/bench_75k.py --envs 4 --no-overlap --json ''
     python benchmarks/bench_75k.py --tiny --json /tmp/75k.json   # seconds: the script runs
+    python benchmarks/bench_75k.py --set predictor.contact=none --cap 6000 --json /tmp/none.json
 
 One process, core.agent.run_loop_many (bench_envs.one), the rate read every 1/40 of the run, so a
 reader sees whether it holds as the buffers fill. The target is 15 minutes (83 interactions/s).
@@ -15,6 +16,8 @@ import argparse
 import pathlib
 import sys
 import time
+
+import yaml
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -33,16 +36,25 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cap", type=int, default=75_000)
     ap.add_argument("--tiny", action="store_true", help="seconds: tiny networks, 3 objects, 9 actions, 200 interactions")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="an AgentConfig field (dotted, YAML value), e.g. predictor.contact=none; repeatable")
     ap.add_argument("--json", default=str(ROOT / "docs" / "bench" / "envs_75k.json"), help="'' for none")
     args = ap.parse_args(argv)
     scene, actions, overrides = "eight_objects", "75", {}
+    for item in args.set:
+        field, sep, value = item.partition("=")
+        if not sep:
+            ap.error(f"--set {item!r}: expected FIELD=VALUE")
+        overrides[field] = yaml.safe_load(value)
     if args.tiny:
-        scene, actions, args.cap, overrides = "three_objects", "9", 200, bench_envs.TINY
+        scene, actions, args.cap = "three_objects", "9", 200
+        overrides = {**bench_envs.TINY, **overrides}
     job = {"scene": scene, "actions": actions, "envs": args.envs, "mode": args.mode, "seed": args.seed,
            "cap": args.cap, "mark": args.cap, "to_full": False, "stop_at_full": False,
            "overlap": not args.no_overlap, "overrides": overrides}
     print(f"machine: {machine()}; {scene} |A|={actions}, E={args.envs} {args.mode}, "
-          f"train_overlap {not args.no_overlap}, {args.cap} interactions", flush=True)
+          f"train_overlap {not args.no_overlap}, {args.cap} interactions"
+          + "".join(f", {k}={v}" for k, v in overrides.items() if k not in bench_envs.TINY), flush=True)
     t0 = time.perf_counter()
     run = bench_envs.one(job)
     minutes = run["seconds"] / 60

@@ -10,10 +10,11 @@ from .core.config import AgentConfig
 from .ros_params import declare_config
 
 COMMON = {
-    "checkpoint_dir": Spec("", "folder of this node's checkpoint (<dir>/<node>.pt); '' = no checkpoints"),
+    "checkpoint_dir": Spec("", "folder of this node's checkpoint (<dir>/<node>.pt; the motivator's "
+                               "<dir>/motivator.json); '' = no checkpoints"),
     "checkpoint_every": Spec(500, "interactions between checkpoints (also written on shutdown)",
                              Range(1, integer=True)),
-    "resume": Spec(True, "start from <checkpoint_dir>/<node>.pt if it exists"),
+    "resume": Spec(True, "start from this node's checkpoint in checkpoint_dir if it exists"),
 }
 
 
