@@ -26,6 +26,7 @@ import bench_envs  # noqa: E402  (puts the workspace packages on the path)
 from common import machine, write_json  # noqa: E402
 
 TARGET_MINUTES = 15.0
+TARGET_INTERACTIONS = 75_000
 
 
 def main(argv=None) -> int:
@@ -64,9 +65,13 @@ def main(argv=None) -> int:
             pts.append((n, t))
     segments = [{"from": a[0], "to": b[0], "interactions_per_s": (b[0] - a[0]) / (b[1] - a[1])}
                 for a, b in zip(pts, pts[1:]) if b[1] > a[1]]
-    met = run["interactions"] >= args.cap and minutes <= TARGET_MINUTES
+    # The target is for the paper's cap: a shorter run says only what its rate projects.
+    met = run["interactions"] >= TARGET_INTERACTIONS and minutes <= TARGET_MINUTES
+    verdict = ("met" if met else "NOT met") if args.cap >= TARGET_INTERACTIONS else (
+        f"not measured: a {args.cap}-interaction run; its rate projects 75,000 in "
+        f"{TARGET_INTERACTIONS / run['interactions_per_s'] / 60:.1f} min")
     print(f"{run['interactions']} interactions in {minutes:.1f} min ({run['interactions_per_s']:.1f}/s; "
-          f"target {TARGET_MINUTES:.0f} min: {'met' if met else 'NOT met'}); full coverage at {run['full_at']}")
+          f"target {TARGET_MINUTES:.0f} min: {verdict}); full coverage at {run['full_at']}")
     if segments:
         rates = [s["interactions_per_s"] for s in segments]
         print(f"rate per 1/40 of the run: first {rates[0]:.1f}/s, last {rates[-1]:.1f}/s, "
