@@ -37,17 +37,10 @@ def graph_run300(tmp_path_factory):
     the end-to-end tests and the offline-training tests (each graph start costs tens of seconds here):
     (run folder, the runner's stdout). The recorder writes small chunks, so that a truncated copy
     still holds whole chunks. Tests read it; one that must change it works on a copy."""
-    import subprocess
-
-    from rosutil import executable
+    from rosutil import experiment
 
     tmp = tmp_path_factory.mktemp("e2e")
     params = tmp / "params.yaml"
     params.write_text("recorder:\n  ros__parameters:\n    chunk_size: 16384\n    flush_period: 0.5\n")
-    runs = tmp / "runs"
-    out = subprocess.run([str(executable("intuphys_agent", "experiment")), "--runs-dir", str(runs), "--quiet", "--max-interactions", "300", "--seed", "1",
-                          "--no-stop-at-full-coverage", "--params", str(params)],
-                         capture_output=True, text=True, timeout=240)
-    assert out.returncode == 0, out.stdout + out.stderr
-    (run_dir,) = [p for p in runs.iterdir() if p.is_dir()]
-    return run_dir, out.stdout
+    return experiment(tmp / "runs", "--max-interactions", "300", "--seed", "1", "--no-stop-at-full-coverage",
+                      "--params", params)

@@ -23,6 +23,16 @@ def executable(pkg: str, name: str) -> pathlib.Path:
     return path
 
 
+def experiment(runs_dir: pathlib.Path, *args, timeout=240):
+    """One run of the installed `experiment` into runs_dir (which must hold no other run):
+    (its run folder, the runner's stdout); a failed run fails the test with the runner's output."""
+    cmd = [str(executable("intuphys_agent", "experiment")), "--runs-dir", str(runs_dir), "--quiet", *map(str, args)]
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    assert out.returncode == 0, out.stdout + out.stderr
+    (run_dir,) = [p for p in pathlib.Path(runs_dir).iterdir() if p.is_dir()]
+    return run_dir, out.stdout
+
+
 class Proc:
     """A node process with its output captured to a file; stopped with SIGINT, then SIGKILL."""
 

@@ -21,18 +21,10 @@ from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
 
 from intuphys_agent.mcap_log import read_messages, topic_counts  # noqa: E402
-from rosutil import executable  # noqa: E402
+from rosutil import executable, experiment  # noqa: E402
 
 TOPICS = ["/scene_state", "/force_command", "/transition", "/prediction_loss", "/intrinsic_reward",
           "/agent_status", "/markers", "/clock"]
-
-
-def experiment(tmp_path, *args, timeout=240):
-    cmd = [str(executable("intuphys_agent", "experiment")), "--runs-dir", str(tmp_path), "--quiet", *args]
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
-    assert out.returncode == 0, out.stdout + out.stderr
-    (run_dir,) = [p for p in tmp_path.iterdir() if p.is_dir()]
-    return run_dir, out.stdout
 
 
 def csv_rows(path):
@@ -41,13 +33,8 @@ def csv_rows(path):
     return list(csv.DictReader(open(path)))
 
 
-@pytest.fixture
-def run300(graph_run300):
-    return graph_run300
-
-
-def test_run_folder_is_complete(run300):
-    run_dir, stdout = run300
+def test_run_folder_is_complete(graph_run300):
+    run_dir, stdout = graph_run300
     for name in ("params.yaml", "metrics.csv", "losses.csv", "coverage.png", "loss.png", "report.md",
                  "summary.json", "checkpoints/actor.pt", "checkpoints/predictor.pt", "checkpoints/motivator.json",
                  "recording/metadata.yaml"):
@@ -59,8 +46,8 @@ def test_run_folder_is_complete(run300):
     assert "report:" in stdout
 
 
-def test_coverage_rises_and_loss_falls(run300):
-    run_dir, _ = run300
+def test_coverage_rises_and_loss_falls(graph_run300):
+    run_dir, _ = graph_run300
     rows = csv_rows(run_dir / "metrics.csv")
     triples = [float(r["triples_tried"]) for r in rows]
     assert triples[-1] > triples[0] and triples[-1] > 0.5
@@ -74,8 +61,8 @@ def test_coverage_rises_and_loss_falls(run300):
     assert np.percentile(losses[-100:], 25) < 0.5 * np.median(losses[:50])
 
 
-def test_mcap_holds_every_topic_with_matching_counts(run300):
-    run_dir, _ = run300
+def test_mcap_holds_every_topic_with_matching_counts(graph_run300):
+    run_dir, _ = graph_run300
     counts = topic_counts(run_dir / "recording")
     assert set(TOPICS) <= set(counts)
     # 300 interactions learned; a reward lost under load (the actor logs it and goes on) costs one
@@ -96,8 +83,8 @@ def _decode(run_dir, topic):
         return [m for _, _, _, m in reader.iter_decoded_messages(topics=[topic])]
 
 
-def test_mcap_decodes_with_mcap_ros2_and_rosbags(run300):
-    run_dir, _ = run300
+def test_mcap_decodes_with_mcap_ros2_and_rosbags(graph_run300):
+    run_dir, _ = graph_run300
     rewards = _decode(run_dir, "/intrinsic_reward")
     assert all(0.0 <= r.reward <= 1.0 for r in rewards)
     with AnyReader([run_dir / "recording"]) as reader:
@@ -107,10 +94,10 @@ def test_mcap_decodes_with_mcap_ros2_and_rosbags(run300):
     assert msgs[5].command.interaction_id == 5
 
 
-def test_one_time_base_and_no_status_outside_its_range(run300):
+def test_one_time_base_and_no_status_outside_its_range(graph_run300):
     """Every stamp of the recording is simulation time (AgentStatus used the wall clock), and the
     final agent_status is not published a second time with last_reward NaN."""
-    run_dir, _ = run300
+    run_dir, _ = graph_run300
     stamps = {}
     for topic in ("/scene_state", "/force_command", "/transition", "/prediction_loss", "/intrinsic_reward",
                   "/agent_status"):
@@ -134,18 +121,18 @@ def _first_command_and_its_state(recording):
     return cmd, next(s for s in states if s.interaction_id == cmd.interaction_id)
 
 
-def test_resume_continues_without_repeating_coverage(run300, tmp_path):
+def test_resume_continues_without_repeating_coverage(graph_run300, tmp_path):
     import torch
     from intuphys_agent.core import AgentConfig
     from intuphys_agent.core.roles import ActorRole
     from intuphys_sim import validation
     from intuphys_sim.conversions import arrays
 
-    # The first session is run300's, copied: resume regenerates every path from the folder it is given,
+    # The first session is graph_run300's, copied: resume regenerates every path from the folder it is given,
     # so the copy is a run folder of its own (one graph start fewer than a session of its own).
     # Both sessions run to the cap: the agent may cover 3 x 27 in under 300 interactions.
-    run_dir = tmp_path / run300[0].name
-    shutil.copytree(run300[0], run_dir)
+    run_dir = tmp_path / graph_run300[0].name
+    shutil.copytree(graph_run300[0], run_dir)
     first = csv_rows(run_dir / "metrics.csv")
     ckpt = run_dir / "checkpoints"
     before = {n: torch.load(ckpt / f"{n}.pt", weights_only=False) for n in ("actor", "predictor")}
