@@ -650,6 +650,28 @@ def block_envs_75k(rel: str = "docs/bench/envs_75k.json") -> str:
             f"Full coverage {full}.\n\n" + source(rel))
 
 
+def block_envs_75k_contact_pair(rel: str = "docs/bench/envs_75k_contact_pair.json") -> str:
+    d = load(rel)
+    runs = d["runs"]
+    first = runs[0]
+    rows = ["| run | `predictor.contact` | interactions | seconds | interactions/s | 75,000 at that rate |",
+            "|---|---|---|---|---|---|"]
+    for k, r in enumerate(runs, 1):
+        x = r["run"]
+        rows.append(f"| {k} | {r['contact']} | {x['interactions']} | {fmt(x['seconds'], 1)} | "
+                    f"{fmt(x['interactions_per_s'], 1)} | {fmt(75000 / x['interactions_per_s'] / 60, 1)} min |")
+    by = {c: [r["run"]["interactions_per_s"] for r in runs if r["contact"] == c] for c in ("sweep", "none")}
+    med = {c: statistics.median(v) for c, v in by.items()}
+    return (f"`benchmarks/bench_75k.py --set predictor.contact=C --cap {first['run']['cap']}` (commit {first['commit']}; "
+            f"{first['machine']}, {first['date'][:10]}; the four runs one after the other, in the order below, "
+            f"nothing else running): 8 objects / 75 actions, E = {first['args']['envs']}, "
+            f"`parallel_updates: {first['args']['mode']}`, `train_overlap: true`, seed {first['args']['seed']}.\n\n"
+            + "\n".join(rows) + "\n\n"
+            f"Median interactions/s: sweep {fmt(med['sweep'], 1)} ({fmt(min(by['sweep']), 1)}..{fmt(max(by['sweep']), 1)}), "
+            f"none {fmt(med['none'], 1)} ({fmt(min(by['none']), 1)}..{fmt(max(by['none']), 1)}); "
+            f"sweep / none {fmt(med['sweep'] / med['none'], 2)}.\n\n" + source(rel))
+
+
 BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1": block_table1,
           "ablations": block_ablations, "machines": block_machines, "prediction": block_prediction, "ns_target": block_ns_target,
           "offline": block_offline, "transfer": block_transfer, "default_prior": block_default_prior, "transfer_levers": block_transfer_levers, "transfer_pair": block_transfer_pair, "default_pair": block_default_pair, "transfer_contact": block_transfer_contact, "default_contact": block_default_contact, "transfer_ns_contact": block_transfer_ns_contact, "hidden_spin": block_hidden_spin, "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
@@ -657,7 +679,9 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "envs_overlap": block_envs_overlap, "envs_75k": block_envs_75k,
           "envs_seeds8": block_envs_seeds8, "envs_75k_e4": lambda: block_envs_75k("docs/bench/envs_75k_e4.json"),
           "envs_75k_seed1": lambda: block_envs_75k("docs/bench/envs_75k_seed1.json"),
-          "envs_75k_amd": lambda: block_envs_75k("docs/bench/envs_75k_amd.json")}
+          "envs_75k_amd": lambda: block_envs_75k("docs/bench/envs_75k_amd.json"),
+          "envs_75k_contact_pair": block_envs_75k_contact_pair,
+          "envs_75k_amd_1221": lambda: block_envs_75k("docs/bench/envs_75k_amd_1221.json")}
 PATTERN = re.compile(r"(<!-- generated:(\w+) -->\n)(.*?)(<!-- /generated:\2 -->)", re.S)
 
 
