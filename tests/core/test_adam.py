@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from intuphys_agent.core import AgentConfig
-from intuphys_agent.core.adam import DIRECT, FusedAdam, zero_grad
+from intuphys_agent.core.adam import DIRECT, FusedAdam, clip_grad_norm, zero_grad
 from intuphys_agent.core.roles import ActorRole, PredictorRole
 
 SRC = pathlib.Path(__file__).resolve().parents[2] / "ros_ws" / "src"
@@ -33,6 +33,24 @@ def steps(model, opt, step, n, frozen=()):
         step(opt)
         losses.append(float(loss.detach()))
     return losses
+
+
+@pytest.mark.parametrize("max_norm", [1e-3, 0.5, 1e6])  # clipped hard, clipped, not clipped (coefficient 1)
+@pytest.mark.parametrize("missing", [False, True])
+def test_clip_grad_norm_is_torchs_to_the_bit(max_norm, missing):
+    a, b, raw = net(0), net(0), net(0)
+    for model in (a, b, raw):
+        loss = (model(torch.randn(11, 5, generator=torch.Generator().manual_seed(2))) ** 3).sum()
+        loss.backward()
+        if missing:
+            list(model.parameters())[1].grad = None  # a parameter without a gradient is left out
+    want = torch.nn.utils.clip_grad_norm_(a.parameters(), max_norm)
+    got = clip_grad_norm(list(b.parameters()), max_norm)
+    assert torch.equal(got, want)
+    for p, q, r in zip(a.parameters(), b.parameters(), raw.parameters()):
+        assert (p.grad is None and q.grad is None) or torch.equal(p.grad, q.grad)
+        if q.grad is not None:  # clipped below the norm, untouched above it
+            assert torch.equal(q.grad, r.grad) == (max_norm > float(want))
 
 
 @pytest.mark.parametrize("case", ["plain", "a parameter without a gradient first", "lr changed midway"])

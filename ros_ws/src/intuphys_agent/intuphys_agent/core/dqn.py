@@ -8,7 +8,7 @@ import numpy as np
 import torch
 
 from .actions import Choice, distinct_argmax
-from .adam import FusedAdam, zero_grad
+from .adam import FusedAdam, clip_grad_norm, zero_grad
 from .config import DQNConfig
 from .features import Featurizer, PairIndex, unique_states
 from .networks import ObjectQNetwork
@@ -129,6 +129,7 @@ class DQNLearner:
                                   c.init_logit_std, c.activation, encoder if c.encoder == "predictor" else None)
         self.clipped_targets = 0  # non-stationary targets that reached exactly 1 while R < 1
         self.bootstrapped_targets = 0  # non-stationary targets with no reset (the ones that bootstrap)
+        self._params = list(self.net.parameters())  # once: each step zeroes and clips these
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=c.lr, fused=True)  # one kernel: 2.7x faster here
         self._adam = FusedAdam()  # optimizer.step() by its kernel, without torch._dynamo (core/adam.py)
         self.rng = rng if rng is not None else np.random.default_rng(0)
@@ -220,10 +221,10 @@ class DQNLearner:
         q, inverse = self._q(batch.pos, batch.vel)  # q: [U, N, N-1, A]
         slot = self.pairs.slot(batch.focus, batch.relation)
         loss = q_loss(q, inverse, batch.focus, slot, batch.action, y, self.config)
-        zero_grad(self.net.parameters())
+        zero_grad(self._params)
         loss.backward()
         if self.config.grad_clip:
-            torch.nn.utils.clip_grad_norm_(self.net.parameters(), self.config.grad_clip)
+            clip_grad_norm(self._params, self.config.grad_clip)
         self._adam_step()
         self.updates += 1
         return float(loss.detach())

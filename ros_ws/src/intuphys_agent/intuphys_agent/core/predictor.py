@@ -6,7 +6,7 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
-from .adam import FusedAdam, zero_grad
+from .adam import FusedAdam, clip_grad_norm, zero_grad
 from .config import PredictorConfig
 from .features import CONTACT_DIM, Featurizer, contact_features, pair_mask, unique_states
 from .networks import GraphPhysicsNetwork
@@ -79,6 +79,7 @@ class Predictor:
         self.net = GraphPhysicsNetwork(self.num_objects, c.relation_dim, c.hidden, c.layers, c.frame,
                                        CONTACT_DIM if c.contact == "sweep" else 0)
         # fused: one kernel for all parameters, 2.7x faster than the per-tensor loop on this CPU.
+        self._params = list(self.net.parameters())  # once: each step zeroes and clips these
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=c.lr, fused=True)
         self._adam = FusedAdam()
         self.updates = 0
@@ -225,10 +226,10 @@ class Predictor:
             c = self.featurizer.config
             ep, ev = ep * c.position_scale, ev * c.velocity_scale  # [m], [m/s]
             loss = (ep + ev).sum(1).mean() if self.config.train_loss == "paper" else (ep ** 2 + ev ** 2).sum(1).mean()
-        zero_grad(self.net.parameters())
+        zero_grad(self._params)
         loss.backward()
         if self.config.grad_clip > 0:
-            torch.nn.utils.clip_grad_norm_(self.net.parameters(), self.config.grad_clip)
+            clip_grad_norm(self._params, self.config.grad_clip)
         self._adam.step(self.optimizer)  # optimizer.step() to the bit, without torch._dynamo (core/adam.py)
         self.updates += 1
         return float(loss.detach())
