@@ -366,19 +366,23 @@ def test_a_respawned_or_resumed_simulator_gets_an_id_file_to_continue_the_ids(ar
         assert parent.is_dir() and parent.name.startswith("intuphys-ids-") and not any(parent.iterdir())
 
 
-@pytest.mark.parametrize("args, readers", [([], 3), (["record:=false"], 2), (["record:=True", "envs:=2"], 3)])
+@pytest.mark.parametrize("args, readers", [([], 3), (["record:=false"], 2), (["record:=True", "envs:=2"], 3),
+                                           (["foxglove:=true"], 4)])
 def test_each_simulator_waits_for_the_transition_readers_the_launch_starts(args, readers):
-    """predictor, motivator and (with record) the recorder: a respawned simulator takes commands only
-    once they have matched its new transition publisher (simulator parameter transition_readers)."""
+    """predictor, motivator and (with record, foxglove) the recorder, the foxglove node: a respawned
+    simulator takes commands only once they have matched its new transition publisher (simulator
+    parameter transition_readers)."""
     sims = [p for p in launchshim.evaluate(AGENT_LAUNCH, args).processes if p.executable == "simulator"]
     assert [own_params(p)["transition_readers"] for p in sims] == [readers] * len(sims)
 
 
-@pytest.mark.parametrize("args, record", [([], 1), (["record:=false"], 0), (["record:=True", "envs:=2"], 1)])
+@pytest.mark.parametrize("args, record", [([], 1), (["record:=false"], 0), (["record:=True", "envs:=2"], 1),
+                                          (["foxglove:=true"], 2), (["record:=false", "foxglove:=True"], 1)])
 def test_every_learner_holds_its_first_messages_for_the_readers_the_launch_starts(args, record):
     """prediction_loss: the motivator; intrinsic_reward: the actor; force_command: the simulator;
-    agent_status: nobody but the recorder, which reads every topic when started
-    (intuphys_sim.readers: a late reader of a volatile topic misses the first messages)."""
+    agent_status: nobody but the recorder and the foxglove node, which read every topic when started
+    (intuphys_sim.readers: a late reader of a volatile topic misses the first messages; a gate counts
+    readers, whichever they are, so every reader the launch starts is counted)."""
     launch = launchshim.evaluate(AGENT_LAUNCH, args)
     assert own_params(launch.process("predictor"))["loss_readers"] == 1 + record
     assert own_params(launch.process("motivator"))["reward_readers"] == 1 + record
@@ -386,10 +390,12 @@ def test_every_learner_holds_its_first_messages_for_the_readers_the_launch_start
     assert (actor["command_readers"], actor["status_readers"]) == (1 + record, record)
 
 
-@pytest.mark.parametrize("argv, record", [([], 1), (["--no-record"], 0), (["--envs", "2"], 1)])
+@pytest.mark.parametrize("argv, record", [([], 1), (["--no-record"], 0), (["--envs", "2"], 1), (["--foxglove"], 2),
+                                          (["--no-record", "--foxglove"], 1)])
 def test_the_experiment_counts_its_monitor_among_the_readers(tmp_path, argv, record):
     """The runner's monitor reads transition, prediction_loss and agent_status (its losses.csv and
-    progress): one more reader of each than the launch file's graph has."""
+    progress): one more reader of each than the launch file's graph has. The foxglove node reads every
+    topic: left out of the count, it and the recorder opened agent_status before the monitor matched."""
     from intuphys_agent.experiment import node_params, parse_args
 
     params = {k.rsplit("/", 1)[-1]: v["ros__parameters"]

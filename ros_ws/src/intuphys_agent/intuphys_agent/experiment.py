@@ -77,7 +77,10 @@ def node_params(args, run_dir: pathlib.Path, recording: pathlib.Path) -> dict:
     """The ROS parameter file of a run, one section per node (what the launch file passes)."""
     ckpt = str(run_dir / "checkpoints")
     agent = {"seed": args.seed, "checkpoint_dir": ckpt}
-    rec = int(not getattr(args, "no_record", False))
+    # Readers on every topic: the recorder and (--foxglove) the foxglove node. A gate opens on a count of
+    # readers, whichever they are, so every reader the run starts must be in it: with the foxglove node
+    # left out, it and the recorder opened agent_status before this runner's monitor had matched it.
+    rec = int(not getattr(args, "no_record", False)) + int(bool(getattr(args, "foxglove", False)))
     params = {
         # The id file: a simulator restarted (--respawn) or resumed (--resume) continues after every id
         # its predecessor may have sent, even one that reached the recorder but not this runner.

@@ -70,6 +70,13 @@ def flag(context, name: str) -> bool:
     return LaunchConfiguration(name).perform(context).strip().lower() in ("true", "1")
 
 
+def every_topic_readers(context) -> int:
+    """The readers of every topic that this launch starts: the recorder and the foxglove node, each
+    when its argument is true. A publisher's gate opens on a count of readers, whichever they are,
+    so a reader the launch starts but the count leaves out could open it before another has matched."""
+    return int(flag(context, "record")) + int(flag(context, "foxglove"))
+
+
 def id_folder(context):
     """Where the simulators keep their next interaction id (the simulator's id_file), so that one
     respawned after a crash continues the ids instead of starting again at 0: checkpoint_dir when
@@ -92,13 +99,13 @@ def simulators(context, params_file, respawn):
 
     envs = number_of_envs(context)
     ids = id_folder(context)
-    # The predictor, the motivator and the recorder: a (re)started simulator takes commands only once
-    # all have matched its transition publisher, so none misses its first transitions.
-    record = flag(context, "record")
+    # The predictor, the motivator, the recorder and the foxglove node: a (re)started simulator takes
+    # commands only once all have matched its transition publisher, so none misses its first transitions.
+    record = every_topic_readers(context)
     nodes = []
     for k in range(envs):
         extra = {} if envs == 1 else {"namespace": f"env{k}"}
-        own = {"scene": text("scene"), "mode": text("mode"), "transition_readers": 2 + int(record)}
+        own = {"scene": text("scene"), "mode": text("mode"), "transition_readers": 2 + record}
         if envs > 1:
             own["publish_clock"] = k == 0
         if ids:
@@ -111,8 +118,8 @@ def simulators(context, params_file, respawn):
 def learners(context, params_file, preset, respawn):
     """The predictor, the motivator and the actor. Each holds its first messages until their
     readers have matched it (`loss_readers`, `reward_readers`, `command_readers`, `status_readers`,
-    see intuphys_sim.readers): the recorder, when started, is one of them on every topic."""
-    record = int(flag(context, "record"))
+    see intuphys_sim.readers): the recorder and the foxglove node, when started, read every topic."""
+    record = every_topic_readers(context)
     seed = LaunchConfiguration("seed")  # an int parameter: YAML is what it wants
     envs = LaunchConfiguration("envs")
     actor = Node(package="intuphys_agent", executable="actor", name="actor", output="screen",
