@@ -80,7 +80,7 @@ def node_params(args, run_dir: pathlib.Path, recording: pathlib.Path) -> dict:
     # Readers on every topic: the recorder and (--foxglove) the foxglove node. A gate opens on a count of
     # readers, whichever they are, so every reader the run starts must be in it: with the foxglove node
     # left out, it and the recorder opened agent_status before this runner's monitor had matched it.
-    rec = int(not getattr(args, "no_record", False)) + int(bool(getattr(args, "foxglove", False)))
+    everywhere = int(not getattr(args, "no_record", False)) + int(bool(getattr(args, "foxglove", False)))
     params = {
         # The id file: a simulator restarted (--respawn) or resumed (--resume) continues after every id
         # its predecessor may have sent, even one that reached the recorder but not this runner.
@@ -88,15 +88,15 @@ def node_params(args, run_dir: pathlib.Path, recording: pathlib.Path) -> dict:
         # (re)started simulator takes commands only once all have matched its new publisher, so none
         # misses its first transitions.
         "simulator": {"scene": args.scene, "mode": args.mode, "id_file": str(run_dir / "state" / "simulator.id"),
-                      "transition_readers": 3 + rec},
+                      "transition_readers": 3 + everywhere},
         # The same for every stream topic (intuphys_sim.readers): prediction_loss is read by the
         # motivator, the monitor and the recorder; intrinsic_reward by the actor and the recorder;
         # force_command by the simulator and the recorder; agent_status by the monitor and the recorder.
-        "predictor": {**agent, "loss_readers": 2 + rec},
-        "motivator": {"checkpoint_dir": ckpt, "reward_readers": 1 + rec},
+        "predictor": {**agent, "loss_readers": 2 + everywhere},
+        "motivator": {"checkpoint_dir": ckpt, "reward_readers": 1 + everywhere},
         "actor": {**agent, "action_set": args.actions, "mode": args.mode, "max_interactions": args.max_interactions,
                   "stop_at_full_coverage": not args.no_stop_at_full_coverage,
-                  "command_readers": 1 + rec, "status_readers": 1 + rec},
+                  "command_readers": 1 + everywhere, "status_readers": 1 + everywhere},
         # The recording folder is this session's own: a recorder restarted on it (--respawn) adds
         # a file to it even if the one before had closed it cleanly.
         "recorder": {"output": str(recording), "append": True},

@@ -101,11 +101,11 @@ def simulators(context, params_file, respawn):
     ids = id_folder(context)
     # The predictor, the motivator, the recorder and the foxglove node: a (re)started simulator takes
     # commands only once all have matched its transition publisher, so none misses its first transitions.
-    record = every_topic_readers(context)
+    everywhere = every_topic_readers(context)
     nodes = []
     for k in range(envs):
         extra = {} if envs == 1 else {"namespace": f"env{k}"}
-        own = {"scene": text("scene"), "mode": text("mode"), "transition_readers": 2 + record}
+        own = {"scene": text("scene"), "mode": text("mode"), "transition_readers": 2 + everywhere}
         if envs > 1:
             own["publish_clock"] = k == 0
         if ids:
@@ -119,22 +119,22 @@ def learners(context, params_file, preset, respawn):
     """The predictor, the motivator and the actor. Each holds its first messages until their
     readers have matched it (`loss_readers`, `reward_readers`, `command_readers`, `status_readers`,
     see intuphys_sim.readers): the recorder and the foxglove node, when started, read every topic."""
-    record = every_topic_readers(context)
+    everywhere = every_topic_readers(context)
     seed = LaunchConfiguration("seed")  # an int parameter: YAML is what it wants
     envs = LaunchConfiguration("envs")
     actor = Node(package="intuphys_agent", executable="actor", name="actor", output="screen",
                  parameters=[params_file, preset, {"seed": seed, "checkpoint_dir": text("checkpoint_dir"),
                                                    "action_set": text("actions"), "mode": text("mode"),
                                                    "exit_when_done": True, "envs": envs,
-                                                   "command_readers": 1 + record, "status_readers": record}])
+                                                   "command_readers": 1 + everywhere, "status_readers": everywhere}])
     return [
         Node(package="intuphys_agent", executable="predictor", name="predictor", output="screen",
              parameters=[params_file, preset, {"seed": seed, "checkpoint_dir": text("checkpoint_dir"),
-                                               "envs": envs, "loss_readers": 1 + record}], **respawn),
+                                               "envs": envs, "loss_readers": 1 + everywhere}], **respawn),
         # The motivator declares no seed (it draws no random numbers).
         Node(package="intuphys_agent", executable="motivator", name="motivator", output="screen",
              parameters=[params_file, preset, {"checkpoint_dir": text("checkpoint_dir"), "envs": envs,
-                                               "reward_readers": 1 + record}], **respawn),
+                                               "reward_readers": 1 + everywhere}], **respawn),
         actor,
         # exit_when_done makes the actor exit (status 0) once it is done; without this the
         # other nodes would keep the launch running for ever.

@@ -21,9 +21,10 @@ the reset is refused as stale instead of being applied to the reset state.
 
 With `transition_readers` N > 0 the simulator takes commands (and publishes its
 first state) only once its transition publisher has matched N readers, or after
-intuphys_sim.readers.READERS_TIMEOUT (its ReaderGate). A restarted simulator is a new DDS writer: a reader that has not
-matched it yet misses its first samples (reliable, volatile: no history for a late
-match), which is how a recorder lost a restarted simulator's first transitions.
+intuphys_sim.readers.READERS_TIMEOUT (its ReaderGate). A restarted simulator is a new
+DDS writer: a reader that has not matched it yet misses its first samples (reliable,
+volatile: no history for a late match), which is how a recorder lost a restarted
+simulator's first transitions.
 """
 from __future__ import annotations
 
@@ -89,7 +90,7 @@ class SimulatorNode(Node):
         self.last_published = 0.0
         self.health = NodeHealth(self, self.status)
         self.state_pub = self.create_publisher(SceneState, "scene_state", LATCHED)
-        self.transition_pub = self.create_publisher(Transition, "transition", STREAM)
+        transition_pub = self.create_publisher(Transition, "transition", STREAM)  # gated below
         self.marker_pub = self.create_publisher(MarkerArray, "markers", LATCHED)
         self.clock_pub = self.create_publisher(Clock, "/clock", CLOCK) if p["publish_clock"] else None
         self.create_service(Trigger, "reset", self.on_reset)
@@ -101,7 +102,7 @@ class SimulatorNode(Node):
             f"max_force {w.config.max_force} N; waiting for interaction {self.expected_id}")
         # The transition publisher's gate: force_command is subscribed (and the first state published)
         # only once it opens, so no command is taken before every reader listens for its transition.
-        self.transitions = ReaderGate(self, self.transition_pub, p["transition_readers"], on_open=self.start)
+        self.transitions = ReaderGate(self, transition_pub, p["transition_readers"], on_open=self.start)
 
     def start(self) -> None:
         """Subscribe to force_command and publish the first state (the transition gate is open).
@@ -183,7 +184,7 @@ class SimulatorNode(Node):
         msg.header.stamp, msg.header.frame_id = self.stamp(), self.frame_id
         if self.ids:  # before publishing: a kill between the two skips an id (a named gap), never reuses it
             self.ids.write(cmd.interaction_id + 1)
-        self.transition_pub.publish(msg)
+        self.transitions.publish(msg)  # open: no command is taken before
         self.expected_id += 1
         self.publish_state()
 

@@ -78,8 +78,8 @@ class Predictor:
         c = self.config
         self.net = GraphPhysicsNetwork(self.num_objects, c.relation_dim, c.hidden, c.layers, c.frame,
                                        CONTACT_DIM if c.contact == "sweep" else 0)
-        # fused: one kernel for all parameters, 2.7x faster than the per-tensor loop on this CPU.
         self._params = list(self.net.parameters())  # once: each step zeroes and clips these
+        # fused: one kernel for all parameters, 2.7x faster than the per-tensor loop on this CPU.
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=c.lr, fused=True)
         self._adam = FusedAdam()
         self.updates = 0
