@@ -59,6 +59,24 @@ def test_a_gate_opens_after_its_timeout_and_a_zero_gate_at_once(ros):
         node.destroy_node()
 
 
+def test_a_full_gate_drops_its_oldest_and_counts_them(ros):
+    """Bounded memory, no silent loss: beyond held_max the oldest go, counted, and the newest go out."""
+    node = Node("gate_test")
+    try:
+        gate = ReaderGate(node, node.create_publisher(Int32, "full", STREAM), 1, held_max=3)
+        for k in range(5):
+            gate.publish(Int32(data=k))
+        assert gate.dropped == 2 and [m.data for m in gate.held] == [2, 3, 4]
+        got = []
+        node.create_subscription(Int32, "full", lambda m: got.append(m.data), STREAM)
+        spin_until(node, lambda: gate.is_open, 10, "the gate's own poll, once its reader matched")
+        gate.publish(Int32(data=5))
+        spin_until(node, lambda: got == [2, 3, 4, 5], 10, "the newest held messages, in order")
+        assert gate.dropped == 2
+    finally:
+        node.destroy_node()
+
+
 def test_a_predictor_holds_its_first_loss_until_loss_readers_have_matched(ros, tmp_path):
     """The real node: loss_readers 2 (as YAML may type it, 2.0) and one reader: the first
     transition is learned but its loss is held; a second reader gets it, and so does the first."""

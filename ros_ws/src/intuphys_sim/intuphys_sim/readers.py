@@ -27,7 +27,7 @@ from .params import Range, Spec
 
 READERS_TIMEOUT = 30.0  # [s] after this a gate opens without the readers it waits for
 POLL = 0.05  # [s] between two looks at the publisher's match count while it waits
-HELD_MAX = 1000  # messages held at most (the lockstep graph holds a few); beyond, the oldest go
+HELD_MAX = 1000  # messages held at most (the lockstep graph holds a few); beyond, the oldest go, counted
 
 
 def readers_spec(topic: str, who: str) -> Spec:
@@ -40,11 +40,14 @@ def readers_spec(topic: str, who: str) -> Spec:
 class ReaderGate:
     """Wraps `publisher`: `publish()` holds messages until `want` readers have matched it (or
     `timeout` seconds since the gate was made), then publishes them in order; `on_open` is called
-    once, when the gate opens."""
+    once, when the gate opens. More than `held_max` held messages drop the oldest: `dropped` counts them,
+    and the gate says how many when it opens (a memory bound, never a silent loss)."""
 
-    def __init__(self, node, publisher, want: int, *, timeout: float = READERS_TIMEOUT, on_open=None):
+    def __init__(self, node, publisher, want: int, *, timeout: float = READERS_TIMEOUT, on_open=None,
+                 held_max: int = HELD_MAX):
         self.node, self.pub, self.want, self.timeout, self.on_open = node, publisher, int(want), timeout, on_open
-        self.held: collections.deque = collections.deque(maxlen=HELD_MAX)
+        self.held: collections.deque = collections.deque(maxlen=int(held_max))
+        self.dropped = 0
         self.started = time.monotonic()
         self.is_open = False
         self.timer = None
@@ -78,6 +81,9 @@ class ReaderGate:
             self.timer.cancel()
             self.node.destroy_timer(self.timer)
             self.timer = None
+        if self.dropped:
+            log.warning(f"{self.topic}: {self.dropped} of the first messages were dropped while the gate held "
+                        f"them (it holds at most {self.held.maxlen}, the newest); their readers never get them")
         while self.held:
             self.pub.publish(self.held.popleft())
         if self.on_open is not None:
@@ -88,4 +94,5 @@ class ReaderGate:
         if self.ready():
             self.pub.publish(msg)
         else:
+            self.dropped += len(self.held) == self.held.maxlen  # the deque drops its oldest to take this one
             self.held.append(msg)
