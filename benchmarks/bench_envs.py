@@ -32,6 +32,9 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from common import machine, write_json  # noqa: E402
 
 MODES = ("per_transition", "per_round", "predictor_per_round")  # the order of the rows
+# Where a run spends its interactions: when it has tried these fractions of the K triples. Full coverage
+# is 1.0; a parallel setting can be faster to the first ones and still lose it all in the tail.
+MILESTONES = (0.5, 0.8, 0.9, 0.95, 1.0)
 TINY = {"predictor.hidden": 16, "predictor.relation_dim": 8, "predictor.batch_size": 32,
         "dqn.hidden": 16, "dqn.relation_dim": 8, "dqn.batch_size": 32,
         "buffers.prediction_capacity": 1000, "buffers.actor_capacity": 300}
@@ -54,6 +57,7 @@ def one(job: dict) -> dict:
               for _ in range(job["envs"])]
     agent = Agent(cfg, worlds[0].initial_position, worlds[0].radii, worlds[0].masses)
     mark, at_mark = job["mark"], [None]
+    milestones = {}  # fraction of the K triples tried -> interaction count when it was first reached
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
 
@@ -65,6 +69,11 @@ def one(job: dict) -> dict:
     def watch(info):
         if at_mark[0] is None and agent.interactions >= mark:
             at_mark[0] = time.perf_counter() - t0
+        if info.new_triple:
+            tried = agent.coverage.triple_fraction()
+            for f in MILESTONES:
+                if tried >= f:
+                    milestones.setdefault(f, agent.interactions)
         if agent.interactions % every == 0 and agent.interactions != points[-1][0]:  # once a round
             points.append((agent.interactions, time.perf_counter() - t0))
 
@@ -81,6 +90,7 @@ def one(job: dict) -> dict:
            "interactions_per_s_at_mark": None if at_mark[0] is None else mark / at_mark[0],
            "interactions_per_s_second_half": second_half_rate(points + [(res.interactions, seconds)]),
            "points": points,
+           "milestones": {str(f): n for f, n in sorted(milestones.items())},
            "predictor_updates": agent.predictor.updates, "dqn_updates": agent.learner.updates,
            "loadavg_1min": [load0, os.getloadavg()[0]]}
     full = "-" if res.full_at is None else f"{res.full_at} ({res.full_at / k:.2f} K)"
@@ -160,9 +170,27 @@ def aggregate(runs: list[dict]) -> list[dict]:
                "speedup_over_E1": statistics.median(thr) / statistics.median(thr1) if thr1 else None,
                "speedup_over_E1_no_overlap": statistics.median(thr) / statistics.median(thr0) if thr0 else None,
                "full_over_K_vs_E1": (statistics.median([x for x in full if x is not None]) / statistics.median(k1)
-                                     if k1 and any(x is not None for x in full) else None)}
+                                     if k1 and any(x is not None for x in full) else None),
+               "milestones": _milestones(rs, base)}
         rows.append(row)
     return rows
+
+
+def _milestones(rs: list[dict], base: list[dict]) -> dict:
+    """Per MILESTONES fraction: mean interactions to it over the runs that reached it, the same for E = 1
+    (same train_overlap), their ratio, and the mean decisions (rounds of E choices) to it."""
+    out = {}
+    for f in MILESTONES:
+        key = str(f)
+        mine = [r["milestones"][key] for r in rs if key in r.get("milestones", {})]
+        ones = [r["milestones"][key] for r in base if key in r.get("milestones", {})]
+        if not mine:
+            continue
+        e = rs[0]["envs"]
+        out[key] = {"mean": statistics.fmean(mine), "n": len(mine),
+                    "rounds_mean": statistics.fmean(-(-n // e) for n in mine),
+                    "over_E1": statistics.fmean(mine) / statistics.fmean(ones) if ones else None}
+    return out
 
 
 def targets(rows: list[dict]) -> dict:

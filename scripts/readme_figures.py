@@ -672,6 +672,33 @@ def block_envs_75k_contact_pair(rel: str = "docs/bench/envs_75k_contact_pair.jso
             f"sweep / none {fmt(med['sweep'] / med['none'], 2)}.\n\n" + source(rel))
 
 
+def block_envs_tail(rel: str = "docs/bench/envs_tail.json") -> str:
+    """Where the parallel settings spend their extra interactions: bench_envs's milestones of the triples tried."""
+    d = load(rel)
+    rows3 = [r for r in d["rows"] if r["scene"] == "three_objects"]
+    fracs = [f for f in rows3[0]["milestones"]]
+    head = ["E", "parallel_updates", "runs"] + [f"{round(float(f) * 100)} % of K tried" for f in fracs] + [
+        "rounds to full coverage"]
+    rows = []
+    for r in rows3:
+        m = r["milestones"]
+        cells = []
+        for f in fracs:
+            x = m.get(f)
+            cells.append("-" if x is None else fmt(x["mean"], 0) + ("" if r["envs"] == 1 or x["over_E1"] is None
+                                                                 else f" ({fmt(x['over_E1'], 2)}x)"))
+        full = m.get("1.0")
+        rows.append([str(r["envs"]), r["mode"] if r["envs"] > 1 else "(one environment)", str(r["runs"])] + cells
+                    + ["-" if full is None else fmt(full["rounds_mean"], 0)])
+    seeds = d["args"]["seeds3"]
+    return (f"`benchmarks/bench_envs.py --skip8 --envs 1,4 --modes {d['args']['modes']} --seeds3 {seeds}` "
+            f"(commit {d['commit']}; {d['machine']}, {d['date'][:10]}; the default predictor; beside other work, "
+            f"so its times are not read): 3 objects / {rows3[0]['actions']} actions, K = "
+            f"{3 * 2 * int(rows3[0]['actions'])}. Mean interactions until the given share of the K triples had "
+            f"been tried (x E = 1: over one environment's mean), and the mean rounds of E choices to full "
+            f"coverage:\n\n" + rp.markdown_table(head, rows) + "\n\n" + source(rel))
+
+
 BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1": block_table1,
           "ablations": block_ablations, "machines": block_machines, "prediction": block_prediction, "ns_target": block_ns_target,
           "offline": block_offline, "transfer": block_transfer, "default_prior": block_default_prior, "transfer_levers": block_transfer_levers, "transfer_pair": block_transfer_pair, "default_pair": block_default_pair, "transfer_contact": block_transfer_contact, "default_contact": block_default_contact, "transfer_ns_contact": block_transfer_ns_contact, "hidden_spin": block_hidden_spin, "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
@@ -681,7 +708,8 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "envs_75k_seed1": lambda: block_envs_75k("docs/bench/envs_75k_seed1.json"),
           "envs_75k_amd": lambda: block_envs_75k("docs/bench/envs_75k_amd.json"),
           "envs_75k_contact_pair": block_envs_75k_contact_pair,
-          "envs_75k_amd_1221": lambda: block_envs_75k("docs/bench/envs_75k_amd_1221.json")}
+          "envs_75k_amd_1221": lambda: block_envs_75k("docs/bench/envs_75k_amd_1221.json"),
+          "envs_tail": block_envs_tail}
 PATTERN = re.compile(r"(<!-- generated:(\w+) -->\n)(.*?)(<!-- /generated:\2 -->)", re.S)
 
 
