@@ -462,6 +462,47 @@ def block_transfer_contact() -> str:
             + source(*(rel for _, rel in rels), *CONTACT_PROBE))
 
 
+COUNT_PROBES = ("docs/bench/transfer_probe_counts_pair_contact.json",
+                "docs/bench/transfer_probe_counts_pair_contact_seeds12.json")
+
+
+def block_transfer_counts() -> str:
+    """Zero-shot to other object counts with reach + pair frame + contact sweep: one probe with the 3-object
+    agents and the 6- and 8-object agents of seed 0, one with the 6- and 8-object agents of seeds 1 and 2
+    (the same sets, predictor and machine), their runs aggregated together as bench_transfer does."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import bench_transfer
+
+    a, b = (load(rel) for rel in COUNT_PROBES)
+    assert a["profile"]["overrides"] == b["profile"]["overrides"], "the two probes test different predictors"
+    assert a["sets"] == b["sets"], "the two probes evaluated different sets"
+    assert a["machine"]["cpu"] == b["machine"]["cpu"], "the two probes ran on different CPU models"
+    runs = a["runs"] + b["runs"]
+    keys = [(r["key"], r["seed"]) for r in runs]
+    assert len(keys) == len(set(keys)), "a run is in both probes"
+    agg = bench_transfer.aggregate(runs)
+    zs = bench_transfer.targets(agg)["zero_shot_over_in_distribution"]
+    counts = {"three_objects": 3, "six_objects": 6, "eight_objects": 8}
+    head = ["trained on (seeds)"] + [f"{n} objects, {g}" for n in counts.values() for g in ("action set", "box")]
+    rows = []
+    for ta, na in counts.items():
+        cell = agg[f"{ta}/stationary/27/agent"]["3000"]
+        rows.append([f"{na} objects ({', '.join(map(str, cell['seeds']))})"]
+                    + [bench_transfer.fmt(bench_transfer._med(cell, "scene", f"{tb}/{g}", "pos_pushed_m"), 1000)
+                       for tb in counts for g in ("action_set", "box")])
+    pairs = ", ".join(f"{k.split(' @ ')[0]} {v:.2f}" for k, v in zs["per_pair"].items())
+    overrides = " ".join(f"--set {k}={v}" for k, v in a["profile"]["overrides"].items())
+    return (f"`bench_transfer.py --budgets 3000 --selectors agent --skip ns {overrides}` with `--count-seeds 0`, "
+            f"then `--count-seeds 1 2 --skip three ns` ({a['machine']['cpu']}, {a['machine']['nproc']} vCPUs, "
+            f"{a['started_utc'][:10]}; commits {a['git']['commit']}, {b['git']['commit']}): the agents' predictors "
+            f"after 3000 interactions on the 27 actions, pushed sphere position error [mm], median (min..max) over "
+            f"seeds, on every scene's resting layout (off the diagonal: zero-shot):\n\n"
+            + rp.markdown_table(head, rows) + "\n\n"
+            f"Zero-shot over in-distribution (box pushes, ratio of medians): {pairs}; worst "
+            f"{zs['value']:.2f} (target: at most 2): {'met' if zs['value'] <= 2.0 else 'not met'}.\n\n"
+            + source(*COUNT_PROBES))
+
+
 NS_PROBES = [("prior + reach 0.23 + frame pair", "docs/bench/transfer_pair.json"),
              ("+ contact sweep", "docs/bench/transfer_probe_ns_pair_contact.json"),
              ("+ contact sweep + prior_spin none", "docs/bench/transfer_probe_ns_pair_contact_slide.json"),
@@ -709,7 +750,7 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "envs_75k_amd": lambda: block_envs_75k("docs/bench/envs_75k_amd.json"),
           "envs_75k_contact_pair": block_envs_75k_contact_pair,
           "envs_75k_amd_1221": lambda: block_envs_75k("docs/bench/envs_75k_amd_1221.json"),
-          "envs_tail": block_envs_tail}
+          "envs_tail": block_envs_tail, "transfer_counts": block_transfer_counts}
 PATTERN = re.compile(r"(<!-- generated:(\w+) -->\n)(.*?)(<!-- /generated:\2 -->)", re.S)
 
 
