@@ -558,10 +558,17 @@ def block_default_contact() -> str:
                              "docs/bench/default_contact_seeds3_9.json")
 
 
-def default_candidate(firsts: list[str], rel2: str) -> str:
+def block_default_pair_contact() -> str:
+    """Table 1's three cheapest configurations with reach + pair frame on top of today's default (contact
+    features), against the contact artefacts' candidate runs (today's default, the same seeds)."""
+    return default_candidate(["docs/bench/default_pair_contact.json"], "docs/bench/default_pair_contact_seeds3_9.json",
+                             "docs/bench/default_contact.json", "docs/bench/default_contact_seeds3_9.json")
+
+
+def default_candidate(firsts: list[str], rel2: str, base: str = "docs/bench/default_amd.json",
+                      base2: str = "docs/bench/default_amd_seeds3_9.json") -> str:
     """A candidate default's Table 1 rows: `firsts` are its artefacts of seeds 0-2 (each --against
-    default_amd.json), rel2 its seeds 3-9 (--against default_amd_seeds3_9.json)."""
-    base, base2 = "docs/bench/default_amd.json", "docs/bench/default_amd_seeds3_9.json"
+    `base`, whose runs were today's default), rel2 its seeds 3-9 (--against `base2`)."""
     parts, b, d2, b2 = [load(r) for r in firsts], load(base), load(rel2), load(base2)
     d = {**parts[0], "rows_against": [row for p in parts for row in p["rows_against"]],
          "wall_s": sum(p["wall_s"] for p in parts), "commit": ", ".join(dict.fromkeys(p["commit"] for p in parts))}
@@ -750,7 +757,8 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "envs_75k_amd": lambda: block_envs_75k("docs/bench/envs_75k_amd.json"),
           "envs_75k_contact_pair": block_envs_75k_contact_pair,
           "envs_75k_amd_1221": lambda: block_envs_75k("docs/bench/envs_75k_amd_1221.json"),
-          "envs_tail": block_envs_tail, "transfer_counts": block_transfer_counts}
+          "envs_tail": block_envs_tail, "transfer_counts": block_transfer_counts,
+          "default_pair_contact": block_default_pair_contact}
 PATTERN = re.compile(r"(<!-- generated:(\w+) -->\n)(.*?)(<!-- /generated:\2 -->)", re.S)
 
 
