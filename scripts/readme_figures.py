@@ -462,6 +462,26 @@ def block_transfer_contact() -> str:
             + source(*(rel for _, rel in rels), *CONTACT_PROBE))
 
 
+def block_transfer_small_budgets(rel: str = "docs/bench/transfer_small_budgets.json") -> str:
+    """Curiosity against random choices and the count sweep before the agent has tried every triple."""
+    import math
+
+    d = load(rel)
+    rows = []
+    for pol, per in d["ratios"].items():
+        for b, sets in sorted(per.items(), key=lambda kv: int(kv[0])):
+            off = [v for g, v in sets.items() if not g.endswith("/action_set")]
+            geo = math.exp(sum(map(math.log, off)) / len(off))
+            rows.append([pol.split("/")[0], b, fmt(sets["three_objects/action_set"], 2), fmt(geo, 2),
+                         f"{fmt(min(off), 2)}..{fmt(max(off), 2)}"])
+    return (f"`{d['command']}` ({d['machine']['cpu']}, {d['machine']['nproc']} vCPUs, {d['started_utc'][:10]}, "
+            f"commit {d['git']['commit']}; seeds {', '.join(map(str, d['profile']['seeds']))}; today's default "
+            f"predictor): the other policy's error over the agent's, pushed sphere position, medians over seeds "
+            f"(above 1: curiosity's data taught the better predictor):\n\n"
+            + rp.markdown_table(["data", "interactions", "action set", "transfer sets, geometric mean",
+                                 "transfer sets, min..max"], rows) + "\n\n" + source(rel))
+
+
 COUNT_PROBES = ("docs/bench/transfer_probe_counts_pair_contact.json",
                 "docs/bench/transfer_probe_counts_pair_contact_seeds12.json")
 
@@ -758,7 +778,8 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "envs_75k_contact_pair": block_envs_75k_contact_pair,
           "envs_75k_amd_1221": lambda: block_envs_75k("docs/bench/envs_75k_amd_1221.json"),
           "envs_tail": block_envs_tail, "transfer_counts": block_transfer_counts,
-          "default_pair_contact": block_default_pair_contact}
+          "default_pair_contact": block_default_pair_contact,
+          "transfer_small_budgets": block_transfer_small_budgets}
 PATTERN = re.compile(r"(<!-- generated:(\w+) -->\n)(.*?)(<!-- /generated:\2 -->)", re.S)
 
 
