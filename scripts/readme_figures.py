@@ -702,6 +702,31 @@ def block_envs_seeds8() -> str:
     return block_envs("docs/bench/envs_seeds8.json", "free_flight")
 
 
+def block_envs8_e4(rel: str = "docs/bench/envs8_e4_contact.json",
+                   table1: str = "docs/bench/default_contact_big.json") -> str:
+    """8 objects / 75 actions, E = 4 predictor_per_round to full coverage with today's default predictor, per
+    seed beside the same seed's one-environment run of Table 1 (bench_default's candidate: today's default)."""
+    d, t = load(rel), load(table1)
+    assert t["overrides"] == {"predictor.contact": "sweep"}, "the Table 1 runs must be today's default"
+    one = {r["seed"]: r["full_at"] for r in t["runs"]
+           if r["kind"] == "candidate" and (r["scene"], r["actions"]) == ("eight_objects", "75")}
+    runs = sorted((r for r in d["runs"] if r["envs"] == 4 and r["to_full"]), key=lambda r: r["seed"])
+    assert runs and all(r["seed"] in one for r in runs), "every seed needs its Table 1 run"
+    rows = [[str(r["seed"]), str(one[r["seed"]]), str(r["full_at"]) if r["full_at"] else "not reached",
+             fmt(r["full_at"] / one[r["seed"]], 2) if r["full_at"] else "-"] for r in runs]
+    full = [r["full_at"] for r in runs]
+    ratio = (statistics.mean(full) / statistics.mean(one[r["seed"]] for r in runs)) if all(full) else None
+    tag = " + train_overlap" if runs[0].get("overlap") else ""
+    return (f"`benchmarks/bench_envs.py --skip3 --envs 4 --modes predictor_per_round --seeds8 "
+            f"{d['args']['seeds8']} --coverage8 4{' --overlap on' if tag else ''}` (commit {d['commit']}; "
+            f"{d['machine']}, {d['date'][:10]}; today's default predictor): 8 objects / 75 actions, E = 4, "
+            f"`predictor_per_round`{tag} (the same choices as without it), interactions to full coverage per seed, "
+            f"beside the same seed's one-environment run of Table 1 (`{table1}`):\n\n"
+            + rp.markdown_table(["seed", "E = 1 (Table 1)", "E = 4", "ratio"], rows) + "\n\n"
+            + ("" if ratio is None else f"Ratio of means: {fmt(ratio, 3)} (issue 14's rule: at most 1.10).\n\n")
+            + source(table1, rel))
+
+
 def block_envs_75k(rel: str = "docs/bench/envs_75k.json") -> str:
     d = load(rel)
     r, a = d["run"], d["args"]
@@ -779,7 +804,7 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "envs_75k_amd_1221": lambda: block_envs_75k("docs/bench/envs_75k_amd_1221.json"),
           "envs_tail": block_envs_tail, "transfer_counts": block_transfer_counts,
           "default_pair_contact": block_default_pair_contact,
-          "transfer_small_budgets": block_transfer_small_budgets}
+          "transfer_small_budgets": block_transfer_small_budgets, "envs8_e4": block_envs8_e4}
 PATTERN = re.compile(r"(<!-- generated:(\w+) -->\n)(.*?)(<!-- /generated:\2 -->)", re.S)
 
 
