@@ -174,6 +174,14 @@ def test_bench_envs_tiny_runs_and_writes_its_json(tmp_path):
     for run in r["runs"]:
         twins.setdefault((run["envs"], run["mode"], run["seed"]), []).append((run["interactions"], run["coverage"]))
     assert all(len(t) == 2 and t[0] == t[1] for t in twins.values())
+    # milestones: the interaction at which each share of the K triples was first tried, in order, and
+    # full coverage's milestone is full_at itself
+    for run in r["runs"]:
+        m = [run["milestones"][str(f)] for f in bench_envs.MILESTONES if str(f) in run["milestones"]]
+        assert m and m == sorted(m) and m[-1] <= run["interactions"]
+        assert run["milestones"].get("1.0") == run["full_at"]
+        assert run["milestones"]["0.5"] >= run["K"] / 2  # one new triple per interaction at most
+    assert all(row["milestones"]["0.5"]["n"] == row["runs"] for row in r["rows"])
 
 
 def test_bench_75k_tiny_runs_to_its_cap(tmp_path):
