@@ -55,6 +55,8 @@ SELECTORS = ("agent", "random", "sweep")
 FORCE_GROUPS = ("action_set", "box", "down", "magnitude", "cube")
 LAYOUT_GROUPS = ("jitter_1cm", "jitter_3cm", "jitter_5cm", "rotated", "mirrored", "masses_radii")
 COUNT_FORCES = ("action_set", "box")  # the sets every object count gets
+# The transfer sets of the curiosity-against-random target: every 3-object set but the action set itself
+TRANSFER_SETS = [f"three_objects/{g}" for g in FORCE_GROUPS + LAYOUT_GROUPS if g != "action_set"]
 
 PROFILES = {
     # budgets: interactions at which every 3-object stationary run is evaluated (it runs to the largest),
@@ -362,17 +364,18 @@ def targets(agg: dict) -> dict:
                     zs[f"{COUNTS[ta]}->{COUNTS[tb]} @ {bb}"] = x["median"] / y["median"]
     if zs:
         out["zero_shot_over_in_distribution"] = {"value": max(zs.values()), "per_pair": zs, "target": 2.0}
-    transfer = [f"three_objects/{g}" for g in ("box", "down", "magnitude", "cube", *LAYOUT_GROUPS)]
-    rat = ratios(agg, transfer)
+    rat = ratios(agg, TRANSFER_SETS)
     if b in rat.get("random/agent", {}):
         per = rat["random/agent"][b]
-        # the geometric mean over the transfer sets (every set but the action set itself)
-        out["random_over_agent"] = {"value": float(np.exp(np.mean(np.log(list(per.values()))))), "per_set": per,
-                                    "target": 2.0}
+        out["random_over_agent"] = {"value": geometric_mean(per.values()), "per_set": per, "target": 2.0}
     for k, v in out.items():
         if isinstance(v, dict) and "target" in v:
             v["met"] = bool(v["value"] >= v["target"]) if k == "random_over_agent" else bool(v["value"] <= v["target"])
     return out
+
+
+def geometric_mean(values) -> float:
+    return float(np.exp(np.mean(np.log(list(values)))))
 
 
 def report(results: dict) -> str:

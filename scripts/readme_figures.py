@@ -464,15 +464,16 @@ def block_transfer_contact() -> str:
 
 def block_transfer_small_budgets(rel: str = "docs/bench/transfer_small_budgets.json") -> str:
     """Curiosity against random choices and the count sweep before the agent has tried every triple."""
-    import math
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import bench_transfer
 
     d = load(rel)
     rows = []
     for pol, per in d["ratios"].items():
         for b, sets in sorted(per.items(), key=lambda kv: int(kv[0])):
-            off = [v for g, v in sets.items() if not g.endswith("/action_set")]
-            geo = math.exp(sum(map(math.log, off)) / len(off))
-            rows.append([pol.split("/")[0], b, fmt(sets["three_objects/action_set"], 2), fmt(geo, 2),
+            off = [sets[g] for g in bench_transfer.TRANSFER_SETS]
+            rows.append([pol.split("/")[0], b, fmt(sets["three_objects/action_set"], 2),
+                         fmt(bench_transfer.geometric_mean(off), 2),
                          f"{fmt(min(off), 2)}..{fmt(max(off), 2)}"])
     return (f"`{d['command']}` ({d['machine']['cpu']}, {d['machine']['nproc']} vCPUs, {d['started_utc'][:10]}, "
             f"commit {d['git']['commit']}; seeds {', '.join(map(str, d['profile']['seeds']))}; today's default "
@@ -502,7 +503,7 @@ def block_transfer_counts() -> str:
     assert len(keys) == len(set(keys)), "a run is in both probes"
     agg = bench_transfer.aggregate(runs)
     zs = bench_transfer.targets(agg)["zero_shot_over_in_distribution"]
-    counts = {"three_objects": 3, "six_objects": 6, "eight_objects": 8}
+    counts = bench_transfer.COUNTS
     head = ["trained on (seeds)"] + [f"{n} objects, {g}" for n in counts.values() for g in ("action set", "box")]
     rows = []
     for ta, na in counts.items():
