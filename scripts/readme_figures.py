@@ -550,6 +550,52 @@ def block_transfer_ns_contact() -> str:
             + "\n\n" + source(*(rel for _, rel in NS_PROBES)))
 
 
+NS_CARRIED = [("today's default (`prior_spin: rolling`)", "docs/bench/transfer_ns_rolling.json"),
+              ("`prior_spin: carried`", "docs/bench/transfer_ns_carried.json")]
+
+
+def block_transfer_ns_carried() -> str:
+    """The non-stationary agents with the spin restarted each frame and carried, the same seeds, cases and
+    budgets, run the same day; medians over seeds with the range, and issue 10's rollout targets."""
+    key = "three_objects/non_stationary/9/agent"
+    runs = [(label, rel, load(rel)) for label, rel in NS_CARRIED]
+    first = runs[0][2]
+    for _, rel, d in runs:  # the rows must be comparable: same sets, seeds and machine
+        assert d["profile"]["ns_seeds"] == first["profile"]["ns_seeds"], rel
+        assert d["profile"]["ns_budgets"] == first["profile"]["ns_budgets"], rel
+        assert d["sets"]["rollout_cases"] == first["sets"]["rollout_cases"], rel
+        assert d["machine"]["cpu"] == first["machine"]["cpu"], rel
+    hs = first["sets"]["rollout_cases"]["horizons"]
+    rows, last = [], {}
+    for label, _, d in runs:
+        for budget in map(str, d["profile"]["ns_budgets"]):
+            ro = d["aggregate"][key][budget]["rollout"]
+            cell = lambda s, k=1.0, digits=3: (f"{k * s['median']:.{digits}f} ({k * s['min']:.{digits}f}.."  # noqa: E731
+                                               f"{k * s['max']:.{digits}f})")
+            rows.append([f"{label} @ {budget}", *(cell(ro["pos_err_m"][hs.index(h)]) for h in hs),
+                         cell(ro["interpenetration_pred_all_frames"], 100.0, 1)])
+            last[label] = (budget, ro)
+    budget, ro = last[runs[-1][0]]
+    med = lambda i: ro["pos_err_m"][hs.index(i)]["median"]  # noqa: E731
+    pen = 100.0 * ro["interpenetration_pred_all_frames"]["median"]
+    verdict = lambda ok: "met" if ok else "not met"  # noqa: E731
+    targets = (f"Issue 10's rollout targets, `prior_spin: carried` at {budget} interactions (medians): "
+               f"{med(10):.3f} m at 10 frames (target: at most 0.02): {verdict(med(10) <= 0.02)}; "
+               f"{med(45):.3f} m at 45 frames (target: at most 0.10): {verdict(med(45) <= 0.10)}; "
+               f"{pen:.1f} % of frames interpenetrating (target: at most 2 %): {verdict(pen <= 2.0)}.")
+    m = first["machine"]
+    head = (f"`bench_transfer.py --skip three counts --ns-budgets "
+            f"{' '.join(map(str, first['profile']['ns_budgets']))}`, with `--set predictor.prior_spin=carried` for "
+            f"the second ({m['cpu']}, {m['nproc']} vCPUs, {first['started_utc'][:10]}; commits "
+            f"{', '.join(d['git']['commit'] for _, _, d in runs)}): the non-stationary agents (3 objects, 9 actions, "
+            f"seeds {', '.join(map(str, first['profile']['ns_seeds']))}), all spheres' position error [m] after h "
+            f"frames on the 51 colliding cases, median (min..max) over seeds, and the predicted frames that "
+            f"interpenetrate [%] (pybullet: "
+            f"{100 * ro['interpenetration_true_all_frames']['median']:.1f} %):\n\n")
+    return (head + rp.markdown_table(["predictor @ interactions", *(f"h={h}" for h in hs), "interpenetrating %"], rows)
+            + "\n\n" + targets + "\n\n" + source(*(rel for _, rel in NS_CARRIED)))
+
+
 def block_hidden_spin() -> str:
     rel = "docs/bench/hidden_spin.json"
     d = load(rel)
@@ -795,7 +841,7 @@ def block_envs_tail(rel: str = "docs/bench/envs_tail.json") -> str:
 
 BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1": block_table1,
           "ablations": block_ablations, "machines": block_machines, "prediction": block_prediction, "ns_target": block_ns_target,
-          "offline": block_offline, "transfer": block_transfer, "default_prior": block_default_prior, "transfer_levers": block_transfer_levers, "transfer_pair": block_transfer_pair, "default_pair": block_default_pair, "transfer_contact": block_transfer_contact, "default_contact": block_default_contact, "transfer_ns_contact": block_transfer_ns_contact, "hidden_spin": block_hidden_spin, "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
+          "offline": block_offline, "transfer": block_transfer, "default_prior": block_default_prior, "transfer_levers": block_transfer_levers, "transfer_pair": block_transfer_pair, "default_pair": block_default_pair, "transfer_contact": block_transfer_contact, "default_contact": block_default_contact, "transfer_ns_contact": block_transfer_ns_contact, "hidden_spin": block_hidden_spin, "transfer_ns_carried": block_transfer_ns_carried, "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
           "flood": block_flood, "envs": block_envs, "envs_hybrid": block_envs_hybrid,
           "envs_overlap": block_envs_overlap, "envs_75k": block_envs_75k,
           "envs_seeds8": block_envs_seeds8, "envs_75k_e4": lambda: block_envs_75k("docs/bench/envs_75k_e4.json"),

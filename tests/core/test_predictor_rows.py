@@ -45,7 +45,7 @@ def test_distinct_rows_give_the_same_loss_and_gradient_as_one_sample_at_a_time(c
     pred.net.zero_grad()
     total = 0.0
     for k in range(len(batch.focus)):
-        one = type(batch)(*[a[k:k + 1] for a in batch])
+        one = type(batch)(*[None if a is None else a[k:k + 1] for a in batch])
         e1, v1 = pred._errors(one)
         (e1 + v1).sum().backward()
         total += float((e1 + v1).sum().detach())

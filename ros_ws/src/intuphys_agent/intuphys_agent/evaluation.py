@@ -208,7 +208,11 @@ def batch_errors(predictor, batch) -> dict:
     info = predictor.loss(batch)
     forces = np.zeros_like(batch.before_pos)
     forces[np.arange(len(batch.focus)), batch.focus] = batch.force
-    ppos, pvel = predictor.predict(batch.before_pos, batch.before_vel, forces, frames=1)
+    if getattr(predictor, "carries_spin", False):  # the transitions' own start spins (PredictionBatch.before_roll)
+        ppos, pvel = (a[:, 0] for a in predictor.rollout(batch.before_pos, batch.before_vel, forces, 1,
+                                                          batch.before_roll))
+    else:
+        ppos, pvel = predictor.predict(batch.before_pos, batch.before_vel, forces, frames=1)
     return {"pos_err_m": float(info.pos_err.mean()), "vel_err_ms": float(info.vel_err.mean()),
             "pos_err_all_m": float(np.linalg.norm(ppos - batch.after_pos, axis=-1).mean()),
             "vel_err_all_ms": float(np.linalg.norm(pvel - batch.after_vel, axis=-1).mean()),
@@ -305,14 +309,17 @@ def rollout_errors(predictor, cases: RolloutCases, horizons: Sequence[int] = HOR
     compare with the ground truth at each horizon; plus interpenetration rates."""
     t_max = max(horizons)
     pos, vel = cases.start_pos.copy(), cases.start_vel.copy()
-    zero = np.zeros_like(cases.forces)
-    pred_p, pred_v = [], []
-    for t in range(t_max):
-        pos, vel = predictor.predict(pos, vel, cases.forces if t == 0 else zero, frames=1)
-        pred_p.append(pos)
-        pred_v.append(vel)
-    pred_p = np.stack(pred_p, 1)  # [C, T, N, 3]
-    pred_v = np.stack(pred_v, 1)
+    if getattr(predictor, "carries_spin", False):  # its prior's spin state goes from frame to frame
+        pred_p, pred_v = predictor.rollout(pos, vel, cases.forces, t_max)  # [C, T, N, 3] each
+    else:
+        zero = np.zeros_like(cases.forces)
+        pred_p, pred_v = [], []
+        for t in range(t_max):
+            pos, vel = predictor.predict(pos, vel, cases.forces if t == 0 else zero, frames=1)
+            pred_p.append(pos)
+            pred_v.append(vel)
+        pred_p = np.stack(pred_p, 1)  # [C, T, N, 3]
+        pred_v = np.stack(pred_v, 1)
     tp, tv = cases.true_pos[:, :t_max], cases.true_vel[:, :t_max]
     ep = np.linalg.norm(pred_p - tp, axis=-1)  # [C, T, N]
     ev = np.linalg.norm(pred_v - tv, axis=-1)

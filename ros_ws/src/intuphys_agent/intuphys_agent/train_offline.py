@@ -151,7 +151,7 @@ def load_transitions(paths, warn=None) -> tuple[PredictionBatch, dict, list[dict
 
 
 def subset(batch: PredictionBatch, idx: np.ndarray) -> PredictionBatch:
-    return PredictionBatch(*(np.asarray(a)[idx] for a in batch))
+    return PredictionBatch(*(None if a is None else np.asarray(a)[idx] for a in batch))
 
 
 def split(batch: PredictionBatch, val_fraction: float, seed: int) -> tuple[PredictionBatch, PredictionBatch]:
@@ -308,7 +308,6 @@ def run(args) -> dict:
 
     t0 = time.perf_counter()
     batch, scene, infos = load_transitions(args.bag)
-    train_set, val_set = split(batch, args.val_fraction, args.seed)
     if args.init:
         if not args.init.is_file():
             raise OfflineDataError(f"{args.init}: no such checkpoint")
@@ -320,10 +319,12 @@ def run(args) -> dict:
             raise OfflineDataError(f"{args.init}: checkpoint of another scene than {infos[0]['path']}")
     else:
         data = {"seed": args.seed, "scene": infos[0]["scene_name"] or "recorded",
-                "buffers.prediction_capacity": max(args.buffer_capacity, len(train_set.focus))}
+                "buffers.prediction_capacity": max(args.buffer_capacity, len(batch.focus))}
         if args.lr:
             data["predictor.lr"] = args.lr
         role = PredictorRole(AgentConfig.from_dict(data), scene["initial_position"], scene["radii"], scene["masses"])
+    # prior_spin 'carried': each transition's start spin from the recording's order, before the split
+    train_set, val_set = split(role.with_spins(batch), args.val_fraction, args.seed)
     set_torch_threads(role.config.train_threads)
     before = batch_errors(role.predictor, val_set)
     lr0 = [g["lr"] for g in role.predictor.optimizer.param_groups]
@@ -337,7 +338,7 @@ def run(args) -> dict:
     after = batch_errors(role.predictor, val_set)
     # The checkpoint holds what was learned from: the training transitions go into the role's buffer.
     for k in range(len(train_set.focus)):
-        role.store(*(a[k] for a in train_set))
+        role.store(*(None if a is None else a[k] for a in train_set))
     role.save(args.out)
     out = {"bags": infos, "transitions": len(batch.focus), "train": len(train_set.focus), "val": len(val_set.focus),
            "epochs": args.epochs, "patience": args.patience, "lr_patience": args.lr_patience,

@@ -20,10 +20,11 @@ class PredictionBuffer:
 
     Bytes per transition: 4 * (12 N + 3) + 2 * 2 (four [N, 3] float32 states, a float32
     force, two int16 indices), i.e. 160 B for 3 objects and 400 B for 8, so the paper's
-    2.5e6 transitions take 0.40 GB (3 objects) to 1.0 GB (8 objects).
+    2.5e6 transitions take 0.40 GB (3 objects) to 1.0 GB (8 objects). With `spin` (the predictor's
+    prior_spin 'carried') each transition also keeps its start spin, [N, 2] float32: 8 N B more.
     """
 
-    def __init__(self, capacity: int, num_objects: int):
+    def __init__(self, capacity: int, num_objects: int, spin: bool = False):
         if capacity < 1:
             raise ValueError(f"capacity must be >= 1, got {capacity}")
         self.capacity = int(capacity)
@@ -36,6 +37,8 @@ class PredictionBuffer:
         self.focus = np.zeros(self.capacity, np.int16)
         self.relation = np.zeros(self.capacity, np.int16)
         self.force = np.zeros((self.capacity, 3), np.float32)
+        self.before_roll = np.zeros((self.capacity, n, 2), np.float32) if spin else None
+        self._arrays = self._ARRAYS + (("before_roll",) if spin else ())
         self.pos = 0  # next write index
         self.size = 0
         self.total = 0  # transitions ever added
@@ -47,8 +50,9 @@ class PredictionBuffer:
     def __len__(self) -> int:
         return self.size
 
-    def add(self, before_pos, before_vel, after_pos, after_vel, focus, relation, force) -> int:
-        """Store one transition; returns its slot index."""
+    def add(self, before_pos, before_vel, after_pos, after_vel, focus, relation, force, before_roll=None) -> int:
+        """Store one transition (before_roll [N, 2] m/s: its start spin, kept when the buffer has `spin`;
+        None: none); returns its slot index."""
         i = self.pos
         self.before_pos[i] = before_pos
         self.before_vel[i] = before_vel
@@ -57,6 +61,8 @@ class PredictionBuffer:
         self.focus[i] = focus
         self.relation[i] = relation
         self.force[i] = force
+        if self.before_roll is not None:
+            self.before_roll[i] = 0.0 if before_roll is None else before_roll
         self.pos = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
         self.total += 1
@@ -71,7 +77,8 @@ class PredictionBuffer:
         return PredictionBatch(self.before_pos[idx].astype(np.float64), self.before_vel[idx].astype(np.float64),
                                self.after_pos[idx].astype(np.float64), self.after_vel[idx].astype(np.float64),
                                self.focus[idx].astype(np.int64), self.relation[idx].astype(np.int64),
-                               self.force[idx].astype(np.float64))
+                               self.force[idx].astype(np.float64),
+                               None if self.before_roll is None else self.before_roll[idx].astype(np.float64))
 
     def newest(self, k: int = 1) -> np.ndarray:
         """Slot indices [k'] of the k newest transitions, newest first (k' = min(k, size))."""
@@ -99,16 +106,19 @@ class PredictionBuffer:
     def state_dict(self) -> dict:
         # Only the filled slots: a ring that has not wrapped holds them in 0..size-1, so a
         # checkpoint after 200 interactions is kilobytes, not the 0.4 GB of the whole capacity.
-        return {k: getattr(self, k)[: self.size].copy() for k in self._ARRAYS} | {
+        return {k: getattr(self, k)[: self.size].copy() for k in self._arrays} | {
             "pos": self.pos, "size": self.size, "total": self.total, "capacity": self.capacity}
 
     def load_state_dict(self, state: dict) -> None:
         capacity = int(state.get("capacity", len(state["focus"])))
+        spin = self.before_roll is not None
         if capacity != self.capacity:
-            self.__init__(capacity, self.num_objects)
+            self.__init__(capacity, self.num_objects, spin)
         size = int(state["size"])
         for k in self._ARRAYS:
             getattr(self, k)[:size] = state[k][:size]
+        if spin:  # a state saved without spins: every transition starts without spin
+            self.before_roll[:size] = state["before_roll"][:size] if "before_roll" in state else 0.0
         self.pos, self.size, self.total = int(state["pos"]), size, int(state["total"])
 
 

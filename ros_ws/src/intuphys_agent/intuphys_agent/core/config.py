@@ -130,8 +130,11 @@ class PredictorConfig(_Config):
     prior_spin: str = "rolling"
     """The spin the free-flight prior gives every sphere at a frame's start, which the paper's state (Eq. 1)
     does not carry: 'rolling' (no slip; the contact point at rest) or 'none' (not spinning: a moving sphere
-    slides until friction makes it roll, as a sphere just pushed does; benchmarks/bench_hidden_spin.py).
-    Both are the same for spheres at rest, so the stationary problem's predictions do not change."""
+    slides until friction makes it roll, as a sphere just pushed does; benchmarks/bench_hidden_spin.py);
+    'carried' (a spin state the prior carries from frame to frame: none after a reset or in a state
+    whose history is unknown, then the spin its own floor friction leaves, through a rollout's frames and
+    through the transitions of one episode in training). All three are the same for spheres at rest, so
+    the stationary problem's predictions do not change."""
     augment: str = "none"
     """Training batches turned about the gravity axis (not in the paper): 'none'; 'rotate' = each batch by
     one random angle, states, forces, targets and the object-centric origin alike; 'rotate_mirror' = and
@@ -163,7 +166,7 @@ class PredictorConfig(_Config):
 
     CONSTRAINTS = {**{name: COUNT for name in ("relation_dim", "hidden", "layers", "batch_size", "updates_per_step")},
                    "lr": POSITIVE, "grad_clip": NON_NEGATIVE, "input_noise": NON_NEGATIVE, "reach": NON_NEGATIVE, "train_loss": OneOf(("scaled", "paper", "mse")),
-                   "prior": OneOf(("none", "free_flight")), "prior_spin": OneOf(("rolling", "none")), "augment": OneOf(("none", "rotate", "rotate_mirror")), "frame": OneOf(("world", "pair", "pair_mirror")),
+                   "prior": OneOf(("none", "free_flight")), "prior_spin": OneOf(("rolling", "none", "carried")), "augment": OneOf(("none", "rotate", "rotate_mirror")), "frame": OneOf(("world", "pair", "pair_mirror")),
                    "contact": OneOf(("none", "sweep"))}
 
     def validate(self) -> None:

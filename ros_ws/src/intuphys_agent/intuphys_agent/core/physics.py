@@ -24,7 +24,8 @@ CONTACT_MARGIN = 1e-3  # m: a sphere whose centre is within radius + this of the
 
 def free_flight(pos, vel, forces, radii, masses, frames: int = 1, friction: float = FRICTION,
                 gravity: float = GRAVITY, time_step: float = TIME_STEP, steps_per_frame: int = STEPS_PER_FRAME,
-                contact_margin: float = CONTACT_MARGIN, spin: str = "rolling") -> tuple[np.ndarray, np.ndarray]:
+                contact_margin: float = CONTACT_MARGIN, spin: str = "rolling", roll=None,
+                return_roll: bool = False):
     """(pos, vel) after `frames` frames; pos, vel, forces [..., N, 3] (m, m/s, N), radii, masses [..., N].
 
     Per physics step, as pybullet orders it: v += (g + F / m) dt (the push in the first step of the first
@@ -33,7 +34,9 @@ def free_flight(pos, vel, forces, radii, masses, frames: int = 1, friction: floa
     spin; effective slip mass 2 m / 7) towards rolling; then x += v dt. A rolling sphere keeps its speed
     (no rolling friction). The state has no spin, so `spin` says what the spheres start with: 'rolling'
     (no slip) or 'none' (not spinning: a moving sphere slides, its slip is v_xy). The two agree for
-    spheres at rest."""
+    spheres at rest. `roll` [..., N, 2] m/s, when given, is the spin itself, as the horizontal velocity
+    at which each sphere's spin would roll it (`spin` is then ignored); with `return_roll` the result is
+    (pos, vel, roll) with the spin the spheres end with, so that a rollout can carry it frame to frame."""
     pos = np.array(pos, np.float64)
     vel = np.array(vel, np.float64)
     f = np.broadcast_to(np.asarray(forces, np.float64), pos.shape)
@@ -42,7 +45,10 @@ def free_flight(pos, vel, forces, radii, masses, frames: int = 1, friction: floa
     dt = float(time_step)
     if spin not in ("rolling", "none"):
         raise ValueError(f"spin must be 'rolling' or 'none', got {spin!r}")
-    slip = np.zeros_like(vel[..., :2]) if spin == "rolling" else vel[..., :2].copy()  # contact-point velocity
+    if roll is not None:
+        slip = vel[..., :2] - np.broadcast_to(np.asarray(roll, np.float64), vel[..., :2].shape)
+    else:
+        slip = np.zeros_like(vel[..., :2]) if spin == "rolling" else vel[..., :2].copy()  # contact-point velocity
     for step in range(int(frames) * int(steps_per_frame)):
         vel[..., 2] += gravity * dt
         if step == 0:
@@ -58,6 +64,8 @@ def free_flight(pos, vel, forces, radii, masses, frames: int = 1, friction: floa
         vel[..., :2] -= dv[..., None] * unit
         slip = slip - 3.5 * dv[..., None] * unit
         pos = pos + vel * dt
+    if return_roll:
+        return pos, vel, vel[..., :2] - slip
     return pos, vel
 
 

@@ -23,6 +23,7 @@ class PredictionBatch(NamedTuple):
     focus: np.ndarray  # [B] int
     relation: np.ndarray  # [B] int
     force: np.ndarray  # [B, 3] N
+    before_roll: np.ndarray | None = None  # [B, N, 2] m/s: the spin each sphere starts with (prior_spin 'carried')
 
 
 class LossInfo(NamedTuple):
@@ -52,13 +53,15 @@ def unique_rows(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return ordered[new], inverse
 
 
-def as_batch(before_pos, before_vel, after_pos, after_vel, focus, relation, force) -> PredictionBatch:
+def as_batch(before_pos, before_vel, after_pos, after_vel, focus, relation, force,
+             before_roll=None) -> PredictionBatch:
     """One transition or many as a PredictionBatch (adds the batch axis if missing)."""
     bp = np.asarray(before_pos, np.float64)
     one = bp.ndim == 2
     f = (lambda a, dt=np.float64: np.asarray(a, dt)[None] if one else np.asarray(a, dt))
     return PredictionBatch(f(bp), f(before_vel), f(after_pos), f(after_vel),
-                           f(focus, np.int64).reshape(-1), f(relation, np.int64).reshape(-1), f(force).reshape(-1, 3))
+                           f(focus, np.int64).reshape(-1), f(relation, np.int64).reshape(-1), f(force).reshape(-1, 3),
+                           None if before_roll is None else f(before_roll))
 
 
 class Predictor:
@@ -101,14 +104,39 @@ class Predictor:
         return pair_mask(pos, vel, self.featurizer.radii, self.net.pairs, self.config.reach,
                          TIME_STEP * STEPS_PER_FRAME)
 
-    def _prior(self, pos, vel, forces, objects=None) -> tuple[np.ndarray, np.ndarray]:
+    @property
+    def carries_spin(self) -> bool:
+        """True when the prior's spin is a state carried from frame to frame (PredictorConfig.prior_spin), and
+        anything uses the prior (prior 'free_flight' or the contact features, which sweep its motion)."""
+        c = self.config
+        return c.prior_spin == "carried" and (c.prior != "none" or c.contact != "none")
+
+    def _prior(self, pos, vel, forces, objects=None, roll=None, return_roll: bool = False):
         """The prior's change (dpos, dvel) [m, m/s] of the objects given ([..., K, 3] states and forces;
-        `objects` [..., K] their indices, for radii and masses; None: all N, in order)."""
+        `objects` [..., K] their indices, for radii and masses; None: all N, in order); `roll` [..., K, 2]
+        m/s their spin with prior_spin 'carried' (None: no spin). With return_roll also the spin they
+        end the frame with ([..., K, 2]; for 'rolling' and 'none' what the next frame assumes again)."""
         fz = self.featurizer
         radii = fz.radii if objects is None else fz.radii[objects]
         masses = fz.masses if objects is None else fz.masses[objects]
-        p1, v1 = free_flight(pos, vel, forces, radii, masses, spin=self.config.prior_spin)
-        return p1 - pos, v1 - vel
+        if self.carries_spin:
+            roll = np.zeros(np.shape(vel)[:-1] + (2,)) if roll is None else roll
+            p1, v1, roll1 = free_flight(pos, vel, forces, radii, masses, roll=roll, return_roll=True)
+        else:
+            p1, v1 = free_flight(pos, vel, forces, radii, masses, spin=self.config.prior_spin)
+            roll1 = v1[..., :2] if self.config.prior_spin == "rolling" else np.zeros_like(v1[..., :2])
+        return (p1 - pos, v1 - vel, roll1) if return_roll else (p1 - pos, v1 - vel)
+
+    def next_roll(self, batch: PredictionBatch) -> np.ndarray:
+        """[B, N, 2] m/s: the spin the prior gives each sphere at the end of each transition, from the spin
+        it started with (batch.before_roll, None: none). The network's correction of the velocities (the
+        contacts) acts at the spheres' centres, so it leaves their spin as the prior left it. Without
+        prior_spin 'carried', zeros: nothing is carried."""
+        if not self.carries_spin:
+            return np.zeros(batch.before_pos.shape[:-1] + (2,))
+        forces = np.zeros_like(batch.before_pos)  # [B, N, 3] N
+        forces[np.arange(len(batch.focus)), batch.focus] = batch.force
+        return self._prior(batch.before_pos, batch.before_vel, forces, roll=batch.before_roll, return_roll=True)[2]
 
     def _contact(self, pos, motion, objects):
         """[R, K, N-1, C] contact features of rows (PredictorConfig.contact), None when off: pos [R, N, 3] m,
@@ -119,9 +147,10 @@ class Predictor:
         return contact_features(pos, motion, self.featurizer.radii, self.net.pairs, objects,
                                 TIME_STEP * STEPS_PER_FRAME, c.position_scale, c.velocity_scale)
 
-    def _row_priors(self, pos, vel, rows):
+    def _row_priors(self, pos, vel, rows, roll=None):
         """The prior's change per distinct row of _errors (rows [R, 6]: state, pushed object, object asked,
-        force; pos, vel [U, N, 3] the distinct states): of the object asked (dpos, dvel [R, 3] m, m/s) and,
+        force; pos, vel [U, N, 3] the distinct states, roll [U, N, 2] their spin or None): of the object asked
+        (dpos, dvel [R, 3] m, m/s) and,
         with contact features, of the pushed object (dpos [R, 3] m; else None). Per row, not per sample:
         free flight moves each sphere on its own, and a stationary batch of 1024 has a few dozen rows."""
         u, pushed, asked = (rows[:, k].astype(np.int64) for k in range(3))
@@ -130,17 +159,18 @@ class Predictor:
         f[:, 0] = np.where((asked == pushed)[:, None], rows[:, 3:6], 0.0)
         if objs.shape[1] == 2:
             f[:, 1] = rows[:, 3:6]
-        ppos, pvel = self._prior(pos[u[:, None], objs], vel[u[:, None], objs], f, objs)  # [R, 1 or 2, 3] each
+        ppos, pvel = self._prior(pos[u[:, None], objs], vel[u[:, None], objs], f, objs,
+                                 None if roll is None else roll[u[:, None], objs])  # [R, 1 or 2, 3] each
         return ppos[:, 0], pvel[:, 0], (ppos[:, 1] if objs.shape[1] == 2 else None)
 
-    def _row_contact(self, pos, vel, rows, pushed_motion):
+    def _row_contact(self, pos, vel, rows, pushed_motion, roll=None):
         """Contact features of _errors' distinct rows [R, 1, N-1, C] (None when off), from the distinct states
         pos, vel [U, N, 3] and the pushed sphere's free-flight change per row [R, 3] (_row_priors): every
         state's unpushed motion is computed once, and the pushed sphere's replaces its own per row."""
         if self.config.contact == "none":
             return None
         u, pushed = rows[:, 0].astype(np.int64), rows[:, 1].astype(np.int64)
-        motion = self._prior(pos, vel, np.zeros_like(pos))[0][u]  # motion: [R, N, 3] m
+        motion = self._prior(pos, vel, np.zeros_like(pos), roll=roll)[0][u]  # motion: [R, N, 3] m
         motion[np.arange(len(rows)), pushed] = pushed_motion
         return self._contact(pos[u], motion, rows[:, 2:3].astype(np.int64))  # [R, 1, N-1, C]
 
@@ -154,7 +184,9 @@ class Predictor:
         (duplicates' contributions are summed) as computing every row.
         """
         fz = self.featurizer
-        first, inverse = unique_states(batch.before_pos, batch.before_vel)
+        roll = batch.before_roll if self.carries_spin else None  # [B, N, 2] or None
+        first, inverse = unique_states(batch.before_pos, batch.before_vel if roll is None else
+                                       np.concatenate([batch.before_vel, roll], -1))  # a state is its spin too
         d, p = fz(batch.before_pos[first], batch.before_vel[first])  # d: [U, N, 8], p: [U, N, 3]
         rot = self._augmentation() if augment else None
         if rot is not None:  # the scene turned with its origin: object-centric positions and velocities too
@@ -171,12 +203,13 @@ class Predictor:
         if rot is not None:
             forces = forces @ rot.T  # [R, N, 3]
         states = batch.before_pos[first], batch.before_vel[first]  # [U, N, 3] each
-        priors = (self._row_priors(*states, rows) if self.config.prior != "none" or self.config.contact != "none"
+        roll_u = None if roll is None else roll[first]  # [U, N, 2] or None
+        priors = (self._row_priors(*states, rows, roll_u) if self.config.prior != "none" or self.config.contact != "none"
                   else None)  # ([R, 3], [R, 3], [R, 3] or None)
         dpos, dvel = self.net.forward_objects(
             d, p, torch.as_tensor(rows[:, 0].astype(np.int64)),
             torch.as_tensor(rows[:, 2:3].astype(np.int64)), forces, self._mask(*states),
-            None if priors is None else self._row_contact(*states, rows, priors[2]))  # [R, 1, 3] each
+            None if priors is None else self._row_contact(*states, rows, priors[2], roll_u))  # [R, 1, 3] each
         gather = torch.as_tensor(row_of.reshape(-1))
         dpos = dpos[gather, 0].view(b, 2, 3)  # [B, 2, 3]
         dvel = dvel[gather, 0].view(b, 2, 3)  # [B, 2, 3]
@@ -239,8 +272,17 @@ class Predictor:
 
         pos, vel [N, 3] or [B, N, 3] (m, m/s, world frame); forces [N, 3] or [B, N, 3] in N on
         any number of objects, applied in the first frame only (a push lasts one frame).
-        Returns the predicted (pos, vel) after `frames`, same shape as the input.
+        Returns the predicted (pos, vel) after `frames`, same shape as the input. With prior_spin
+        'carried' the spheres start without spin and the prior carries it through the frames.
         """
+        if frames < 1:
+            return np.array(pos, np.float64), np.array(vel, np.float64)
+        pos, vel = (a[..., -1, :, :] for a in self.rollout(pos, vel, forces, frames))
+        return pos, vel
+
+    def rollout(self, pos, vel, forces, frames: int = 1, roll=None) -> tuple[np.ndarray, np.ndarray]:
+        """Every frame of `predict`'s rollout: (pos, vel) [T, N, 3] or [B, T, N, 3] for frames 1..T;
+        roll [N, 2] or [B, N, 2] m/s: the spin the spheres start with (prior_spin 'carried'; None: none)."""
         pos = np.asarray(pos, np.float64)
         one = pos.ndim == 2
         pos = pos[None] if one else pos.copy()
@@ -251,13 +293,20 @@ class Predictor:
         fz = self.featurizer
         b, n = pos.shape[:2]
         objects = torch.arange(n).expand(b, n)  # [B, N]: every object
+        if roll is not None and self.carries_spin:
+            roll = np.broadcast_to(np.asarray(roll, np.float64), (b, n, 2))
+        else:
+            roll = None
+        out_p, out_v = [], []
         with torch.inference_mode():
             for t in range(frames):
-                first, inverse = unique_states(pos, vel)
+                first, inverse = unique_states(pos, vel if roll is None else np.concatenate([vel, roll], -1))
                 d, p = fz(pos[first], vel[first])
                 f = fz.scale_force(forces) if t == 0 else torch.zeros(b, n, 3)
-                ppos, pvel = (self._prior(pos, vel, forces if t == 0 else np.zeros_like(pos))
-                              if self.config.prior != "none" or self.config.contact != "none" else (None, None))
+                ppos, pvel, roll = (self._prior(pos, vel, forces if t == 0 else np.zeros_like(pos), roll=roll,
+                                                return_roll=True)
+                                    if self.config.prior != "none" or self.config.contact != "none"
+                                    else (None, None, None))
                 dpos, dvel = self.net.forward_objects(d, p, torch.as_tensor(inverse), objects, f,
                                                       self._mask(pos[first], vel[first]),
                                                       self._contact(pos, ppos, objects.numpy()))  # [B, N, 3] each
@@ -265,6 +314,11 @@ class Predictor:
                     pos, vel = pos + ppos, vel + pvel
                 pos = pos + dpos.double().numpy() * fz.config.position_scale
                 vel = vel + dvel.double().numpy() * fz.config.velocity_scale
+                if not self.carries_spin:
+                    roll = None  # each frame starts again from prior_spin's assumption
+                out_p.append(pos)
+                out_v.append(vel)
+        pos, vel = np.stack(out_p, 1), np.stack(out_v, 1)  # [B, T, N, 3] each
         return (pos[0], vel[0]) if one else (pos, vel)
 
     # -- persistence ------------------------------------------------------------------

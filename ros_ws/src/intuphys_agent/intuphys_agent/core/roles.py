@@ -10,6 +10,7 @@ The in-process `Agent` (core.agent) composes the same parts.
 """
 from __future__ import annotations
 
+import collections
 import os
 import pathlib
 import random
@@ -24,7 +25,7 @@ from .config import AgentConfig
 from .coverage import Coverage
 from .dqn import DQNLearner
 from .features import Featurizer
-from .predictor import LossInfo, Predictor, as_batch
+from .predictor import LossInfo, PredictionBatch, Predictor, as_batch
 from .seeding import denormals_flushed, seed_everything, set_torch_threads
 
 
@@ -103,19 +104,81 @@ class PredictorRole(_Role):
     def __init__(self, config: AgentConfig, initial_position, radii, masses, rng=None, featurizer=None):
         super().__init__(config, initial_position, radii, masses, rng, featurizer)
         self.predictor = Predictor(self.featurizer, config.predictor)
-        self.buffer = PredictionBuffer(config.buffers.prediction_capacity, self.num_objects)
+        self.buffer = PredictionBuffer(config.buffers.prediction_capacity, self.num_objects,
+                                       spin=self.predictor.carries_spin)
         self.last_train_loss = float("nan")
+        # prior_spin 'carried': the spin the prior left each recent after-state with, keyed by that state's
+        # bytes. A transition whose before-state is one of them continues that episode (the non-stationary
+        # problem; any of E environments); any other (a reset, the stationary problem's resting state, a
+        # first message) starts without spin. No environment index is needed, so nodes and replays alike
+        # get the same spins from the same transitions in the same order. The value is the transition
+        # itself until a later one asks for it (then its end spin [N, 2]): the stationary problem, whose
+        # after-states never come back, pays a dictionary entry, not a prior step.
+        self._spins: collections.OrderedDict[bytes, object] = collections.OrderedDict()
+
+    SPIN_MEMORY = 1024  # after-states remembered (far more than environments that run at once)
+
+    @staticmethod
+    def _state_key(pos, vel) -> bytes:
+        return np.ascontiguousarray(np.concatenate([np.ravel(pos), np.ravel(vel)]), np.float64).tobytes()
+
+    def start_spin(self, before_pos, before_vel) -> np.ndarray | None:
+        """The spin [N, 2] (or [B, N, 2] for [B, N, 3] states) m/s that the prior starts these states with:
+        what it left the same state with at the end of a stored transition, else none; None without
+        prior_spin 'carried'."""
+        if not self.predictor.carries_spin:
+            return None
+        bp, bv = np.asarray(before_pos, np.float64), np.asarray(before_vel, np.float64)
+        if bp.ndim != 2:
+            return np.stack([self.start_spin(p, v) for p, v in zip(bp, bv)])
+        key = self._state_key(bp, bv)
+        end = self._spins.get(key)
+        if end is None:
+            return np.zeros((bp.shape[0], 2))
+        if isinstance(end, PredictionBatch):  # first asked for: the prior's end spin of that transition
+            end = self._spins[key] = self.predictor.next_roll(end)[0]
+        return end.copy()
+
+    def _remember(self, one: PredictionBatch) -> None:
+        """Keep a stored transition (one, with its start spin) for the episode it may continue."""
+        self._spins[self._state_key(one.after_pos[0], one.after_vel[0])] = one
+        while len(self._spins) > self.SPIN_MEMORY:
+            self._spins.popitem(last=False)
 
     def evaluate(self, before_pos, before_vel, after_pos, after_vel, focus, relation, force) -> LossInfo:
         """The paper's loss of one or many transitions under the current network (no training)."""
         set_torch_threads(self.config.act_threads)
-        return self.predictor.loss(as_batch(before_pos, before_vel, after_pos, after_vel, focus, relation, force))
+        return self.predictor.loss(as_batch(before_pos, before_vel, after_pos, after_vel, focus, relation, force,
+                                            self.start_spin(before_pos, before_vel)))
 
-    def store(self, before_pos, before_vel, after_pos, after_vel, focus, relation, force) -> int:
-        """Add a transition to the prediction buffer; returns its buffer index."""
-        index = self.buffer.add(before_pos, before_vel, after_pos, after_vel, focus, relation, force)
+    def store(self, before_pos, before_vel, after_pos, after_vel, focus, relation, force, before_roll=None) -> int:
+        """Add a transition to the prediction buffer; returns its buffer index. With prior_spin 'carried'
+        it keeps the transition's start spin (before_roll [N, 2] m/s, None: start_spin's), and remembers
+        the spin its after-state ends with."""
+        roll = self.start_spin(before_pos, before_vel)
+        if roll is not None and before_roll is not None:
+            roll = np.asarray(before_roll, np.float64)
+        index = self.buffer.add(before_pos, before_vel, after_pos, after_vel, focus, relation, force, roll)
+        if roll is not None:
+            self._remember(as_batch(before_pos, before_vel, after_pos, after_vel, focus, relation, force, roll))
         self.interactions += 1
         return index
+
+    def with_spins(self, batch):
+        """A recorded sequence of transitions (a PredictionBatch, in the order they happened) with the start
+        spin of each, as store would give them one by one (train_offline); the batch itself without
+        prior_spin 'carried'. Leaves this role's own memory of spins as it was."""
+        if not self.predictor.carries_spin:
+            return batch
+        saved, self._spins = self._spins, collections.OrderedDict()
+        try:
+            rolls = np.zeros(batch.before_pos.shape[:-1] + (2,))
+            for k in range(len(batch.focus)):
+                rolls[k] = self.start_spin(batch.before_pos[k], batch.before_vel[k])
+                self._remember(as_batch(*(a[k] for a in batch[:7]), rolls[k]))
+        finally:
+            self._spins = saved
+        return batch._replace(before_roll=rolls)
 
     def observe(self, before_pos, before_vel, after_pos, after_vel, focus, relation, force) -> LossInfo:
         """Loss first (so it measures how surprising the push was), then store and train."""
@@ -145,11 +208,15 @@ class PredictorRole(_Role):
         return self.last_train_loss
 
     def state_dict(self) -> dict:
-        return {"predictor": self.predictor.state_dict(), "buffer": self.buffer.state_dict()}
+        return {"predictor": self.predictor.state_dict(), "buffer": self.buffer.state_dict(),
+                "spins": [(k, tuple(v) if isinstance(v, PredictionBatch) else v) for k, v in self._spins.items()]}
 
     def load_state_dict(self, state: dict) -> None:
         self.predictor.load_state_dict(state["predictor"])
         self.buffer.load_state_dict(state["buffer"])
+        # a resumed episode keeps its spin
+        self._spins = collections.OrderedDict((k, PredictionBatch(*v) if isinstance(v, tuple) else v)
+                                              for k, v in state.get("spins", []))
 
 
 class ActorRole(_Role):
