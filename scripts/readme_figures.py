@@ -440,7 +440,7 @@ def block_transfer_contact() -> str:
     """Contact features (predictor.contact: sweep) beside today's default and reach + pair frame, all on one
     machine; the last column joins two probes (3-object agents only; non-stationary agents at 1500)."""
     rels = [("prior (the default before contact)", "docs/bench/transfer_amd_default.json"),
-            ("prior + contact sweep (the default)", "docs/bench/transfer_contact.json"),
+            ("prior + contact sweep (the default, with prior_spin rolling)", "docs/bench/transfer_contact.json"),
             ("prior + reach 0.23 + frame pair", "docs/bench/transfer_pair.json")]
     sys.path.insert(0, str(ROOT / "benchmarks"))
     import bench_transfer
@@ -550,7 +550,7 @@ def block_transfer_ns_contact() -> str:
             + "\n\n" + source(*(rel for _, rel in NS_PROBES)))
 
 
-NS_CARRIED = [("today's default (`prior_spin: rolling`)", "docs/bench/transfer_ns_rolling.json"),
+NS_CARRIED = [("`prior_spin: rolling` (the default before)", "docs/bench/transfer_contact.json"),
               ("`prior_spin: carried`", "docs/bench/transfer_ns_carried.json")]
 
 
@@ -562,7 +562,7 @@ def block_transfer_ns_carried() -> str:
     first = runs[0][2]
     for _, rel, d in runs:  # the rows must be comparable: same sets, seeds and machine
         assert d["profile"]["ns_seeds"] == first["profile"]["ns_seeds"], rel
-        assert d["profile"]["ns_budgets"] == first["profile"]["ns_budgets"], rel
+        assert set(first["profile"]["ns_budgets"]) <= set(d["profile"]["ns_budgets"]), rel
         assert d["sets"]["rollout_cases"] == first["sets"]["rollout_cases"], rel
         assert d["machine"]["cpu"] == first["machine"]["cpu"], rel
     hs = first["sets"]["rollout_cases"]["horizons"]
@@ -572,8 +572,10 @@ def block_transfer_ns_carried() -> str:
             ro = d["aggregate"][key][budget]["rollout"]
             cell = lambda s, k=1.0, digits=3: (f"{k * s['median']:.{digits}f} ({k * s['min']:.{digits}f}.."  # noqa: E731
                                                f"{k * s['max']:.{digits}f})")
+            box = d["aggregate"][key][budget]["trained"]["three_objects/box"]
             rows.append([f"{label} @ {budget}", *(cell(ro["pos_err_m"][hs.index(h)]) for h in hs),
-                         cell(ro["interpenetration_pred_all_frames"], 100.0, 1)])
+                         cell(ro["interpenetration_pred_all_frames"], 100.0, 1), cell(ro["vel_err_ms"][0]),
+                         f"{cell(box['pos_pushed_m'], 1000.0, 2)} / {cell(box['vel_pushed_ms'])}"])
             last[label] = (budget, ro)
     budget, ro = last[runs[-1][0]]
     med = lambda i: ro["pos_err_m"][hs.index(i)]["median"]  # noqa: E731
@@ -584,15 +586,18 @@ def block_transfer_ns_carried() -> str:
                f"{med(45):.3f} m at 45 frames (target: at most 0.10): {verdict(med(45) <= 0.10)}; "
                f"{pen:.1f} % of frames interpenetrating (target: at most 2 %): {verdict(pen <= 2.0)}.")
     m = first["machine"]
-    head = (f"`bench_transfer.py --skip three counts --ns-budgets "
-            f"{' '.join(map(str, first['profile']['ns_budgets']))}`, with `--set predictor.prior_spin=carried` for "
-            f"the second ({m['cpu']}, {m['nproc']} vCPUs, {first['started_utc'][:10]}; commits "
-            f"{', '.join(d['git']['commit'] for _, _, d in runs)}): the non-stationary agents (3 objects, 9 actions, "
-            f"seeds {', '.join(map(str, first['profile']['ns_seeds']))}), all spheres' position error [m] after h "
-            f"frames on the 51 colliding cases, median (min..max) over seeds, and the predicted frames that "
+    runs_of = "; ".join(f"{label}: `{d['command'].split('bench_transfer.py', 1)[-1].strip() or 'the full run'}`, "
+                        f"commit {d['git']['commit']}, {d['started_utc'][:10]}" for label, _, d in runs)
+    head = (f"`bench_transfer.py` on {m['cpu']}, {m['nproc']} vCPUs ({runs_of}): the non-stationary agents "
+            f"(3 objects, 9 actions, seeds {', '.join(map(str, first['profile']['ns_seeds']))}), all spheres' "
+            f"position error [m] after h "
+            f"frames on the 51 colliding cases, median (min..max) over seeds; the predicted frames that "
             f"interpenetrate [%] (pybullet: "
-            f"{100 * ro['interpenetration_true_all_frames']['median']:.1f} %):\n\n")
-    return (head + rp.markdown_table(["predictor @ interactions", *(f"h={h}" for h in hs), "interpenetrating %"], rows)
+            f"{100 * ro['interpenetration_true_all_frames']['median']:.1f} %); all spheres' velocity error after "
+            f"one frame of the rollouts [m/s]; and the same predictor on one-frame pushes from rest inside the "
+            f"action box, pushed sphere, position [mm] / velocity [m/s]:\n\n")
+    return (head + rp.markdown_table(["predictor @ interactions", *(f"h={h}" for h in hs), "interpenetrating %",
+                                      "velocity, h=1", "box"], rows)
             + "\n\n" + targets + "\n\n" + source(*(rel for _, rel in NS_CARRIED)))
 
 

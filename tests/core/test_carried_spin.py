@@ -175,3 +175,13 @@ def test_carried_is_rolling_exactly_in_the_stationary_problem_and_not_beyond(mod
     else:
         assert [c for _, c in losses["rolling"]][:1] == [c for _, c in losses["carried"]][:1]
         assert [x for x, _ in losses["rolling"]] != [x for x, _ in losses["carried"]]
+
+
+def test_the_default_carries_and_the_paper_preset_does_not():
+    from intuphys_agent.core.presets import preset_overrides
+
+    scene = _Scene()
+    fz = Featurizer(scene.initial_position, scene.radii, scene.masses)
+    assert Predictor(fz, AgentConfig().predictor).carries_spin  # by measurement: the README's carried spin
+    paper = AgentConfig.from_dict(preset_overrides("paper")).predictor
+    assert paper.prior == "none" and paper.contact == "none" and not Predictor(fz, paper).carries_spin

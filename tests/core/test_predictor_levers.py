@@ -28,7 +28,7 @@ def _batch(s, relation_offset=1):
 def test_defaults():
     c = AgentConfig().predictor
     assert c.prior == "free_flight" and c.augment == "none"  # the prior: chosen by measurement (README)
-    assert c.contact == "sweep" and c.prior_spin == "rolling" and c.frame == "world"  # contact: by measurement too
+    assert c.contact == "sweep" and c.prior_spin == "carried" and c.frame == "world"  # contact, spin: by measurement too
     for bad in ({"prior": "newton"}, {"augment": "flip"}):
         with pytest.raises(ValueError):
             PredictorConfig(**bad).validate()
@@ -36,15 +36,20 @@ def test_defaults():
 
 def test_free_flight_prior_with_a_silent_network_is_the_free_flight_model():
     s = _set("three_objects", "magnitude", 20)
-    p = _predictor(s, prior="free_flight")
+    p = _predictor(s, prior="free_flight", prior_spin="rolling")
     for dec in (p.net.pos_decoder, p.net.vel_decoder):  # outputs exactly 0
         torch.nn.init.zeros_(dec.g.rest[-1].weight)
         torch.nn.init.zeros_(dec.g.rest[-1].bias)
     pos, vel = p.predict(s.before_pos, s.before_vel, s.forces, frames=3)
     fpos, fvel = free_flight(s.before_pos, s.before_vel, s.forces, s.radii, s.masses, frames=1)
-    for _ in range(2):
+    for _ in range(2):  # 'rolling': every frame starts again without slip
         fpos, fvel = free_flight(fpos, fvel, 0.0, s.radii, s.masses, frames=1)
     assert np.allclose(pos, fpos, atol=1e-12) and np.allclose(vel, fvel, atol=1e-12)
+    carried = _predictor(s, prior="free_flight")  # the default: the spin goes on, from none at the start
+    carried.net.load_state_dict(p.net.state_dict())
+    cpos, cvel = carried.predict(s.before_pos, s.before_vel, s.forces, frames=3)
+    fpos, fvel = free_flight(s.before_pos, s.before_vel, s.forces, s.radii, s.masses, frames=3, spin="none")
+    assert np.allclose(cpos, fpos, atol=1e-12) and np.allclose(cvel, fvel, atol=1e-12)
     # and its loss is the free-flight model's error (the residual it would learn)
     info = p.loss(_batch(s))
     b = _batch(s)
@@ -326,15 +331,20 @@ def test_a_state_loads_only_with_the_frame_reach_and_contact_it_was_trained_with
     old = _predictor(s, contact="none").state_dict()
     for key in ("frame", "reach", "contact", "prior_spin"):  # as a checkpoint written before the options existed
         old.pop(key)
-    _predictor(s, contact="none").load_state_dict(old)  # world frame, every pair, no contact features: loads
+    # world frame, every pair, no contact features, the spin restarted every frame: loads
+    _predictor(s, contact="none", prior_spin="rolling").load_state_dict(old)
     with pytest.raises(ValueError, match="trained with predictor.frame 'world', reach 0.0, contact 'none' and "
                                          "prior_spin 'rolling'"):
-        _predictor(s, frame="pair", contact="none").load_state_dict(old)
+        _predictor(s, frame="pair", contact="none", prior_spin="rolling").load_state_dict(old)
     with pytest.raises(ValueError, match="config asks for frame 'world', reach 0.0, contact 'sweep' and "
-                                         "prior_spin 'rolling'"):
-        _predictor(s).load_state_dict(old)  # today's default (contact sweep) refuses a state from before it
+                                         "prior_spin 'carried'"):
+        _predictor(s).load_state_dict(old)  # today's default (contact sweep, carried spin) refuses a state from before it
     with pytest.raises(ValueError, match="prior_spin 'none'"):
         _predictor(s, contact="none", prior_spin="none").load_state_dict(old)
+    with pytest.raises(ValueError, match="config asks for .* prior_spin 'carried'"):
+        _predictor(s, contact="none").load_state_dict(old)
+    # without the prior and the contact features (the paper preset) the spin means nothing: any loads
+    _predictor(s, prior="none", contact="none").load_state_dict(old)
     pair = _predictor(s, frame="pair", reach=0.23)
     q = _predictor(s, frame="pair", reach=0.23)
     q.load_state_dict(pair.state_dict())

@@ -127,14 +127,15 @@ class PredictorConfig(_Config):
     impulse / mass, gravity, floor friction, no sphere-sphere contacts), so they learn only the residual,
     contacts and the model's own errors (the default by measurement: the README's transfer levers and
     Table 1 with the prior); or 'none' (the whole change, the paper's)."""
-    prior_spin: str = "rolling"
+    prior_spin: str = "carried"
     """The spin the free-flight prior gives every sphere at a frame's start, which the paper's state (Eq. 1)
     does not carry: 'rolling' (no slip; the contact point at rest) or 'none' (not spinning: a moving sphere
     slides until friction makes it roll, as a sphere just pushed does; benchmarks/bench_hidden_spin.py);
     'carried' (a spin state the prior carries from frame to frame: none after a reset or in a state
     whose history is unknown, then the spin its own floor friction leaves, through a rollout's frames and
-    through the transitions of one episode in training). All three are the same for spheres at rest, so
-    the stationary problem's predictions do not change."""
+    through the transitions of one episode in training; the default by measurement: the README's carried
+    spin). All three are the same for spheres at rest, so the stationary problem's predictions do not
+    change."""
     augment: str = "none"
     """Training batches turned about the gravity axis (not in the paper): 'none'; 'rotate' = each batch by
     one random angle, states, forces, targets and the object-centric origin alike; 'rotate_mirror' = and

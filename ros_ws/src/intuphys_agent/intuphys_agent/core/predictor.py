@@ -333,7 +333,8 @@ class Predictor:
         c = self.config
         got = (state.get("frame", "world"), float(state.get("reach", 0.0)), state.get("contact", "none"),
                state.get("prior_spin", "rolling"))
-        if got != (c.frame, float(c.reach), c.contact, c.prior_spin):
+        uses_prior = c.prior != "none" or c.contact != "none"  # else the spin means nothing (the paper preset)
+        if got != (c.frame, float(c.reach), c.contact, c.prior_spin if uses_prior else got[3]):
             raise ValueError(f"this predictor state was trained with predictor.frame {got[0]!r}, reach {got[1]}, "
                              f"contact {got[2]!r} and prior_spin {got[3]!r}, but the config asks for frame "
                              f"{c.frame!r}, reach {c.reach}, contact {c.contact!r} and prior_spin {c.prior_spin!r}: "
