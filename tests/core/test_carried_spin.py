@@ -63,9 +63,9 @@ def test_free_flight_roll_is_the_spin_and_carries_over_frames():
 def test_the_carried_spin_follows_pybullets():
     """Sphere 0 slides away at 2 m/s without spin, 12 frames in pybullet: it spins up and rolls from about
     the 7th frame. The carried spin (as the velocity it would roll at) follows pybullet's angular velocity
-    within 0.15 m/s in every frame (pybullet's rolling drag slows it after it rolls) and says 'rolling' when pybullet's sphere rolls; the positions
-    are the free-flight model's, whose friction is a few percent weaker than pybullet's and which leaves
-    out pybullet's rolling drag: the residual the network learns."""
+    within 0.15 m/s in every frame (pybullet's rolling drag slows it after it rolls), and it says 'rolling'
+    when pybullet's sphere rolls. The positions are the free-flight model's, whose friction is a few percent
+    weaker than pybullet's and which leaves out pybullet's rolling drag: the residual the network learns."""
     scene = _Scene()
     pos, vel = _moving(scene)
     true_roll, true_v = [], []

@@ -150,9 +150,9 @@ class Predictor:
     def _row_priors(self, pos, vel, rows, roll=None):
         """The prior's change per distinct row of _errors (rows [R, 6]: state, pushed object, object asked,
         force; pos, vel [U, N, 3] the distinct states, roll [U, N, 2] their spin or None): of the object asked
-        (dpos, dvel [R, 3] m, m/s) and,
-        with contact features, of the pushed object (dpos [R, 3] m; else None). Per row, not per sample:
-        free flight moves each sphere on its own, and a stationary batch of 1024 has a few dozen rows."""
+        (dpos, dvel [R, 3] m, m/s) and, with contact features, of the pushed object (dpos [R, 3] m; else None).
+        Per row, not per sample: free flight moves each sphere on its own, and a stationary batch of 1024 has
+        a few dozen rows."""
         u, pushed, asked = (rows[:, k].astype(np.int64) for k in range(3))
         objs = np.stack([asked, pushed], 1) if self.config.contact != "none" else asked[:, None]  # [R, 1 or 2]
         f = np.zeros(objs.shape + (3,))  # [R, 1 or 2, 3] N
