@@ -551,7 +551,9 @@ def block_transfer_ns_contact() -> str:
 
 
 NS_CARRIED = [("`prior_spin: rolling` (the default before)", "docs/bench/transfer_contact.json"),
-              ("`prior_spin: carried`", "docs/bench/transfer_ns_carried.json")]
+              ("`prior_spin: carried`", "docs/bench/transfer_ns_carried.json"),
+              ("`prior_spin: carried` + `reach: 0.23` + `frame: pair` (opt-in)",
+               "docs/bench/transfer_ns_carried_pair.json")]
 
 
 def block_transfer_ns_carried() -> str:
@@ -577,14 +579,18 @@ def block_transfer_ns_carried() -> str:
                          cell(ro["interpenetration_pred_all_frames"], 100.0, 1), cell(ro["vel_err_ms"][0]),
                          f"{cell(box['pos_pushed_m'], 1000.0, 2)} / {cell(box['vel_pushed_ms'])}"])
             last[label] = (budget, ro)
-    budget, ro = last[runs[-1][0]]
-    med = lambda i: ro["pos_err_m"][hs.index(i)]["median"]  # noqa: E731
-    pen = 100.0 * ro["interpenetration_pred_all_frames"]["median"]
     verdict = lambda ok: "met" if ok else "not met"  # noqa: E731
-    targets = (f"Issue 10's rollout targets, `prior_spin: carried` at {budget} interactions (medians): "
-               f"{med(10):.3f} m at 10 frames (target: at most 0.02): {verdict(med(10) <= 0.02)}; "
-               f"{med(45):.3f} m at 45 frames (target: at most 0.10): {verdict(med(45) <= 0.10)}; "
-               f"{pen:.1f} % of frames interpenetrating (target: at most 2 %): {verdict(pen <= 2.0)}.")
+    lines = []
+    for label, _, d in runs[1:]:  # the carried rows, at each budget
+        for budget in map(str, d["profile"]["ns_budgets"]):
+            ro = d["aggregate"][key][budget]["rollout"]
+            med = lambda i, ro=ro: ro["pos_err_m"][hs.index(i)]["median"]  # noqa: E731
+            pen = 100.0 * ro["interpenetration_pred_all_frames"]["median"]
+            lines.append(f"- {label} @ {budget}: {med(10):.3f} m at 10 frames (target: at most 0.02): "
+                         f"{verdict(med(10) <= 0.02)}; {med(45):.3f} m at 45 frames (target: at most 0.10): "
+                         f"{verdict(med(45) <= 0.10)}; {pen:.1f} % of frames interpenetrating (target: at most "
+                         f"2 %): {verdict(pen <= 2.0)}")
+    targets = "Issue 10's rollout targets (medians over the seeds):\n\n" + "\n".join(lines)
     m = first["machine"]
     runs_of = "; ".join(f"{label}: `{d['command'].split('bench_transfer.py', 1)[-1].strip() or 'the full run'}`, "
                         f"commit {d['git']['commit']}, {d['started_utc'][:10]}" for label, _, d in runs)
