@@ -208,11 +208,9 @@ def batch_errors(predictor, batch) -> dict:
     info = predictor.loss(batch)
     forces = np.zeros_like(batch.before_pos)
     forces[np.arange(len(batch.focus)), batch.focus] = batch.force
-    if getattr(predictor, "carries_spin", False):  # the transitions' own start spins (PredictionBatch.before_roll)
-        ppos, pvel = (a[:, 0] for a in predictor.rollout(batch.before_pos, batch.before_vel, forces, 1,
-                                                          batch.before_roll))
-    else:
-        ppos, pvel = predictor.predict(batch.before_pos, batch.before_vel, forces, frames=1)
+    # one frame from the transitions' own start spins (PredictionBatch.before_roll; prior_spin 'carried')
+    ppos, pvel = (a[:, 0] for a in predictor.rollout(batch.before_pos, batch.before_vel, forces, 1,
+                                                      batch.before_roll))
     return {"pos_err_m": float(info.pos_err.mean()), "vel_err_ms": float(info.vel_err.mean()),
             "pos_err_all_m": float(np.linalg.norm(ppos - batch.after_pos, axis=-1).mean()),
             "vel_err_all_ms": float(np.linalg.norm(pvel - batch.after_vel, axis=-1).mean()),
@@ -309,9 +307,9 @@ def rollout_errors(predictor, cases: RolloutCases, horizons: Sequence[int] = HOR
     compare with the ground truth at each horizon; plus interpenetration rates."""
     t_max = max(horizons)
     pos, vel = cases.start_pos.copy(), cases.start_vel.copy()
-    if getattr(predictor, "carries_spin", False):  # its prior's spin state goes from frame to frame
+    if hasattr(predictor, "rollout"):  # a core Predictor: its own rollout, which carries the prior's spin
         pred_p, pred_v = predictor.rollout(pos, vel, cases.forces, t_max)  # [C, T, N, 3] each
-    else:
+    else:  # a reference model: frame by frame
         zero = np.zeros_like(cases.forces)
         pred_p, pred_v = [], []
         for t in range(t_max):

@@ -116,7 +116,9 @@ class PredictorRole(_Role):
         # after-states never come back, pays a dictionary entry, not a prior step.
         self._spins: collections.OrderedDict[bytes, object] = collections.OrderedDict()
 
-    SPIN_MEMORY = 1024  # after-states remembered (far more than environments that run at once)
+    # After-states remembered. Only each environment's newest is ever continued, so this is far more than
+    # the environments that run at once, and it bounds what a stationary run's checkpoint carries.
+    SPIN_MEMORY = 64
 
     @staticmethod
     def _state_key(pos, vel) -> bytes:
@@ -155,9 +157,11 @@ class PredictorRole(_Role):
         """Add a transition to the prediction buffer; returns its buffer index. With prior_spin 'carried'
         it keeps the transition's start spin (before_roll [N, 2] m/s, None: start_spin's), and remembers
         the spin its after-state ends with."""
-        roll = self.start_spin(before_pos, before_vel)
-        if roll is not None and before_roll is not None:
-            roll = np.asarray(before_roll, np.float64)
+        if not self.predictor.carries_spin:
+            roll = None
+        else:
+            roll = (self.start_spin(before_pos, before_vel) if before_roll is None
+                    else np.asarray(before_roll, np.float64))
         index = self.buffer.add(before_pos, before_vel, after_pos, after_vel, focus, relation, force, roll)
         if roll is not None:
             self._remember(as_batch(before_pos, before_vel, after_pos, after_vel, focus, relation, force, roll))
@@ -209,14 +213,13 @@ class PredictorRole(_Role):
 
     def state_dict(self) -> dict:
         return {"predictor": self.predictor.state_dict(), "buffer": self.buffer.state_dict(),
-                "spins": [(k, tuple(v) if isinstance(v, PredictionBatch) else v) for k, v in self._spins.items()]}
+                "spins": list(self._spins.items())}
 
     def load_state_dict(self, state: dict) -> None:
         self.predictor.load_state_dict(state["predictor"])
         self.buffer.load_state_dict(state["buffer"])
         # a resumed episode keeps its spin
-        self._spins = collections.OrderedDict((k, PredictionBatch(*v) if isinstance(v, tuple) else v)
-                                              for k, v in state.get("spins", []))
+        self._spins = collections.OrderedDict(state.get("spins", []))
 
 
 class ActorRole(_Role):
