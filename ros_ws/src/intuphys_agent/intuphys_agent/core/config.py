@@ -235,8 +235,14 @@ class DQNConfig(_Config):
     (not in the paper). It keeps the softmax from saturating: without it one entry of the
     8-object/27-action Q took all the mass, its gradient underflowed and the agent repeated it forever."""
 
+    gradient: str = "written"
+    """How a training step's gradient is computed: 'written' (core/qgrad.py: autograd's own kernels called
+    in autograd's order, without its graph; the same bits, and faster where the step is all overhead, as in
+    the stationary problem) or 'autograd'. The shared encoder (encoder 'predictor') always uses autograd."""
+
     CONSTRAINTS = {**{name: COUNT for name in ("relation_dim", "hidden", "layers", "batch_size", "updates_per_step")},
                    "lr": POSITIVE, "normalize": OneOf(("all", "action", "none")),
+                   "gradient": OneOf(("written", "autograd")),
                    "encoder": OneOf(("own", "predictor")), "ns_target": OneOf(("clipped", "saturating")),
                    "activation": OneOf(("relu", "leaky_relu", "silu", "elu")), "gamma": UNIT, "epsilon": UNIT,
                    **{name: NON_NEGATIVE for name in ("init_logit_std", "logit_penalty", "grad_clip")}}

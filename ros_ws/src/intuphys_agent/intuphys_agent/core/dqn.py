@@ -7,6 +7,7 @@ from typing import NamedTuple
 import numpy as np
 import torch
 
+from . import qgrad
 from .actions import Choice, distinct_argmax
 from .adam import FusedAdam, clip_grad_norm, zero_grad
 from .config import DQNConfig
@@ -66,14 +67,19 @@ def logit_spread(q: torch.Tensor, mode: str = "all") -> torch.Tensor:
     return ((q - q.mean(dim=dims, keepdim=True)) ** 2).mean()
 
 
+def entry_index(shape, inverse, focus, slot, action) -> torch.Tensor:
+    """Flat indices [B] into Q.reshape(-1) (Q of shape [U, N, N-1, A]) of the entries [inverse, focus, slot, action]."""
+    _, n, n1, a = shape
+    flat = ((np.asarray(inverse) * n + np.asarray(focus)) * n1 + np.asarray(slot)) * a + np.asarray(action)  # [B]
+    return torch.as_tensor(flat)
+
+
 def q_loss(q: torch.Tensor, inverse, focus, slot, action, y: torch.Tensor, config: DQNConfig) -> torch.Tensor:
     """The DQN's training loss from the raw Q of the distinct states q [U, N, N-1, A]: mean squared
     error of the sampled normalized entries (state inverse [B], focus [B], slot [B], action [B])
     against y [B], plus config.logit_penalty * logit_spread(q)."""
     nq = normalize_q(q, config.normalize, config.scale_by_count)  # nq: [U, N, N-1, A]
-    _, n, n1, a = q.shape
-    flat = ((np.asarray(inverse) * n + np.asarray(focus)) * n1 + np.asarray(slot)) * a + np.asarray(action)  # [B]
-    pred = nq.reshape(-1).index_select(0, torch.as_tensor(flat))  # pred: [B]; nq[inverse, focus, slot, action]
+    pred = nq.reshape(-1).index_select(0, entry_index(q.shape, inverse, focus, slot, action))  # pred: [B]
     loss = torch.mean((pred - y) ** 2)
     if config.logit_penalty:
         loss = loss + config.logit_penalty * logit_spread(q, config.normalize)
@@ -130,6 +136,7 @@ class DQNLearner:
         self.clipped_targets = 0  # non-stationary targets that reached exactly 1 while R < 1
         self.bootstrapped_targets = 0  # non-stationary targets with no reset (the ones that bootstrap)
         self._params = list(self.net.parameters())  # once: each step zeroes and clips these
+        self._written = c.gradient == "written" and qgrad.supported(self.net)  # else autograd (core/qgrad.py)
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=c.lr, fused=True)  # one kernel: 2.7x faster here
         self._adam = FusedAdam()  # optimizer.step() by its kernel, without torch._dynamo (core/adam.py)
         self.rng = rng if rng is not None else np.random.default_rng(0)
@@ -218,11 +225,20 @@ class DQNLearner:
         `reward` overrides batch.reward (fresh rewards from the current predictor).
         """
         y = torch.as_tensor(self.targets(batch, reward), dtype=torch.float32)  # [B]
-        q, inverse = self._q(batch.pos, batch.vel)  # q: [U, N, N-1, A]
         slot = self.pairs.slot(batch.focus, batch.relation)
-        loss = q_loss(q, inverse, batch.focus, slot, batch.action, y, self.config)
-        zero_grad(self._params)
-        loss.backward()
+        if self._written:
+            pos, vel = np.asarray(batch.pos), np.asarray(batch.vel)
+            first, inverse = unique_states(pos, vel)
+            d, p = self.featurizer(pos[first], vel[first])  # d: [U, N, 8], p: [U, N, 3]
+            index = entry_index((len(first), *self.shape), inverse, batch.focus, slot, batch.action)  # [B]
+            loss, grads = qgrad.loss_and_grads(self.net, d, p, index, y, self.config)
+            for param in self._params:
+                param.grad = grads[param]
+        else:
+            q, inverse = self._q(batch.pos, batch.vel)  # q: [U, N, N-1, A]
+            loss = q_loss(q, inverse, batch.focus, slot, batch.action, y, self.config)
+            zero_grad(self._params)
+            loss.backward()
         if self.config.grad_clip:
             clip_grad_norm(self._params, self.config.grad_clip)
         self._adam_step()

@@ -1,0 +1,157 @@
+"""The DQN's training loss (dqn.q_loss) and its gradient, written out: the same aten kernels, on the
+same tensors, in the order autograd's backward of that loss runs them, so the same bits
+(tests/core/test_qgrad.py), without recording a graph or walking it.
+
+Why: a stationary DQN step encodes one state (N (N-1) pair rows), so what it costs is mostly the
+overhead around small kernels, and the DQN's `updates_per_step` steps per interaction are the
+critical path of the loop (issue 14; README, *Many simulators*). The arithmetic is autograd's:
+- Linear (addmm(b, x, W^T)): dW = g^T x (AddmmBackward0's mat2 gradient for a column-major W^T),
+  db = sum_0 g, dx = g W; no dx for the encoder's first layer, whose input is data.
+- Activations: their own aten backward kernels (silu_backward, threshold_backward, ...).
+- Normalized Q (paper Eq. normQ): softmax backward by _softmax_backward_data, then the count n.
+- The loss: mean-square of the sampled entries (an index_add of their gradients), plus
+  logit_penalty times the logits' spread; the three gradients reaching Q (spread, spread's mean,
+  softmax) are summed in autograd's order.
+Covers an ObjectQNetwork with its own encoder and any DQNConfig; `supported` says when. The shared
+encoder (DQNConfig.encoder 'predictor') trains through autograd as before.
+"""
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from .networks import MLP, ObjectQNetwork
+
+_aten = torch.ops.aten
+
+
+def _act_backward(act: nn.Module, grad: torch.Tensor, pre: torch.Tensor, post: torch.Tensor) -> torch.Tensor:
+    """The gradient through activation `act` at pre-activation `pre` (output `post`), as autograd forms it."""
+    if isinstance(act, nn.SiLU):
+        return _aten.silu_backward(grad, pre)
+    if isinstance(act, nn.ReLU):
+        return _aten.threshold_backward(grad, post, 0)
+    if isinstance(act, nn.LeakyReLU):
+        return _aten.leaky_relu_backward(grad, pre, act.negative_slope, False)
+    if isinstance(act, nn.ELU):
+        return _aten.elu_backward(grad, act.alpha, 1, 1, False, pre)
+    raise TypeError(f"no written-out backward for {type(act).__name__}")
+
+
+_ACTIVATIONS = (nn.SiLU, nn.ReLU, nn.LeakyReLU, nn.ELU)
+
+
+def _layers(mlp: MLP) -> list[tuple[nn.Linear, nn.Module | None]]:
+    """(linear, the activation after it or None) for every layer of an MLP."""
+    mods = [mlp.first, *mlp.rest]
+    out = []
+    for k, m in enumerate(mods):
+        if isinstance(m, nn.Linear):
+            nxt = mods[k + 1] if k + 1 < len(mods) else None
+            out.append((m, nxt if isinstance(nxt, _ACTIVATIONS) else None))
+    return out
+
+
+def supported(net: nn.Module) -> bool:
+    """True for an ObjectQNetwork with its own encoder and activations this module can differentiate."""
+    if not isinstance(net, ObjectQNetwork) or hasattr(net, "_shared"):
+        return False
+    for mlp in (net.encoder.f_r, net.head):
+        mods = [mlp.first, *mlp.rest]
+        if not all(isinstance(m, (nn.Linear, *_ACTIVATIONS)) for m in mods):
+            return False
+        if type(mods[-1]) is not nn.Linear or any(isinstance(m, nn.LeakyReLU) and m.inplace for m in mods):
+            return False
+    return True
+
+
+def _mlp_forward(mlp: MLP, x: torch.Tensor):
+    """MLP(x) and, per layer, (linear, activation, input, pre-activation, output) for the backward."""
+    saved = []
+    for lin, act in _layers(mlp):
+        pre = F.linear(x, lin.weight, lin.bias)  # pre: [..., out]
+        post = act(pre) if act is not None else pre  # post: [..., out]
+        saved.append((lin, act, x, pre, post))
+        x = post
+    return x, saved
+
+
+def _mlp_backward(saved, grad: torch.Tensor, grads: dict, input_grad: bool) -> torch.Tensor | None:
+    """Backward through _mlp_forward's layers from the output gradient; fills grads[param]."""
+    for k in range(len(saved) - 1, -1, -1):
+        lin, act, x, pre, post = saved[k]
+        if act is not None:
+            grad = _act_backward(act, grad, pre, post)  # grad: [..., out]
+        g2 = grad.reshape(-1, grad.shape[-1])  # g2: [R, out]
+        x2 = x.reshape(-1, x.shape[-1])  # x2: [R, in]
+        grads[lin.weight] = g2.t().mm(x2)  # [out, in]
+        grads[lin.bias] = g2.sum(0)  # [out]
+        if k == 0 and not input_grad:
+            return None
+        grad = g2.mm(lin.weight).view(x.shape)  # grad: [..., in]
+    return grad
+
+
+def loss_and_grads(net: ObjectQNetwork, d: torch.Tensor, p: torch.Tensor, flat_index: torch.Tensor,
+                   y: torch.Tensor, config) -> tuple[torch.Tensor, dict]:
+    """dqn.q_loss of net's Q on the distinct states d [U, N, 8], p [U, N, 3] at the sampled entries
+    flat_index [B] (into Q.reshape(-1)) against y [B], and {parameter: gradient} of that loss."""
+    enc = net.encoder
+    pairs = enc.pairs
+    n, u = pairs.n, d.shape[0]
+    recv, send = pairs.recv_t, pairs.send_t
+    grads: dict = {}
+    with torch.no_grad():
+        # forward, as ObjectQNetwork.forward and q_loss compute it
+        x = torch.cat([d[:, recv], d[:, send], p[:, send] - p[:, recv]], dim=-1)  # x: [U, P, 2F+3]
+        r_rows, enc_saved = _mlp_forward(enc.f_r, x)  # r_rows: [U, P, D_r]
+        r = r_rows.view(u, n, n - 1, enc.relation_dim)  # r: [U, N, N-1, D_r]
+        e = r.sum(dim=2)  # e: [U, N, D_r]
+        s = torch.cat([d, e], dim=-1)  # s: [U, N, F+D_r]
+        xh = torch.cat([s.unsqueeze(2).expand(-1, -1, n - 1, -1), r], dim=-1)  # xh: [U, N, N-1, F+2 D_r]
+        q, head_saved = _mlp_forward(net.head, xh)  # q: [U, N, N-1, A]
+        mode = config.normalize
+        if mode == "all":
+            logits = q.flatten(start_dim=-3)  # logits: [U, N (N-1) A]
+        else:
+            logits = q  # logits: [U, N, N-1, A]
+        if mode == "none":
+            nq, count = q, 1
+        else:
+            soft = torch.softmax(logits, dim=-1)  # soft: like logits
+            count = logits.shape[-1]
+            nq = soft.view(q.shape) * count if config.scale_by_count else soft.view(q.shape)  # nq: [U, N, N-1, A]
+        pred = nq.reshape(-1).index_select(0, flat_index)  # pred: [B]
+        diff = pred - y  # diff: [B]
+        loss = torch.mean(diff ** 2)
+        spread_dims = (-3, -2, -1) if mode == "all" else (-1,)
+        penalty = config.logit_penalty and mode != "none"
+        if penalty:
+            dev = q - q.mean(dim=spread_dims, keepdim=True)  # dev: [U, N, N-1, A]
+            loss = loss + config.logit_penalty * (dev ** 2).mean()
+
+        # backward, in autograd's order: the penalty's branch (created last) first
+        g_q = None
+        if penalty:
+            g_spread = torch.ones((), dtype=q.dtype) * config.logit_penalty
+            g_dev = (g_spread.expand(dev.shape) / dev.numel()) * (2 * dev.pow(1))  # g_dev: [U, N, N-1, A]
+            reduced = 1
+            for dim in spread_dims:
+                reduced *= q.shape[dim]
+            g_mean = (-g_dev).sum(dim=spread_dims, keepdim=True)  # g_mean: [U, 1, 1, 1] or [U, N, N-1, 1]
+            g_q = g_dev + g_mean.expand(q.shape) / reduced  # g_q: [U, N, N-1, A]
+        g_diff = (torch.ones((), dtype=q.dtype).expand(diff.shape) / diff.numel()) * (2 * diff.pow(1))  # [B]
+        g_nq = torch.zeros(nq.numel(), dtype=q.dtype).index_add_(0, flat_index, g_diff).view(q.shape)
+        if mode == "none":
+            g_loss_q = g_nq  # [U, N, N-1, A]
+        else:
+            g_soft = (g_nq * count if config.scale_by_count else g_nq).view(logits.shape)  # like logits
+            g_loss_q = _aten._softmax_backward_data(g_soft, soft, -1, soft.dtype).view(q.shape)  # [U, N, N-1, A]
+        g_q = g_loss_q if g_q is None else g_q + g_loss_q  # g_q: [U, N, N-1, A]
+        g_xh = _mlp_backward(head_saved, g_q, grads, input_grad=True)  # g_xh: [U, N, N-1, F+2 D_r]
+        width = s.shape[-1]
+        g_s = g_xh[..., :width].sum(2)  # g_s: [U, N, F+D_r]
+        g_r = g_xh[..., width:] + g_s[..., d.shape[-1]:].unsqueeze(2).expand(r.shape)  # g_r: [U, N, N-1, D_r]
+        _mlp_backward(enc_saved, g_r.reshape(r_rows.shape), grads, input_grad=False)
+    return loss, grads
