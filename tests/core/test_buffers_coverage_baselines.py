@@ -102,3 +102,36 @@ def test_buffer_checkpoints_hold_only_the_filled_slots():
     assert len(ab2) == 10 and np.array_equal(ab2.pos_[:, :4], ab.pos_[:, :4])
     rng1, rng2 = np.random.default_rng(0), np.random.default_rng(0)
     assert all(np.array_equal(x, y) for x, y in zip(ab.sample(16, rng1), ab2.sample(16, rng2)))
+
+
+def test_actor_buffer_hands_out_one_stored_state_as_a_view_with_the_same_values():
+    from intuphys_agent.core.features import unique_states
+
+    n, rng = 3, np.random.default_rng(4)
+    start, vel0 = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))  # float64: stored as float32
+    buf = ActorBuffer(30, n)
+    for t in range(12):  # object 0's ring wraps
+        buf.add(start, vel0, t % 2, 2, t % 4, t / 12, start + 1, vel0, False, t)
+    obj, slot = buf.sample_slots(64, np.random.default_rng(1), include_latest=True)
+    view = buf.get(obj, slot)
+    assert view.pos.strides[0] == 0 and not view.pos.flags.writeable  # not B copies of the state
+    np.testing.assert_array_equal(view.pos, buf.pos_[obj, slot])  # the values a copy would have
+    np.testing.assert_array_equal(view.vel, buf.vel_[obj, slot])
+    assert view.pos.dtype == buf.pos_.dtype == np.float32
+    first, inverse = unique_states(view.pos, view.vel)
+    assert first.tolist() == [0] and not inverse.any()
+    again = ActorBuffer(30, n)  # a checkpoint knows it too
+    again.load_state_dict(buf.state_dict())
+    assert again.one_state is not None and again.get(obj, slot).pos.strides[0] == 0
+
+    # One other state (a velocity that differs in its last bit) and the buffer copies from then on.
+    other = vel0.astype(np.float32).copy()
+    other[2, 2] = np.nextafter(other[2, 2], np.float32(np.inf))
+    buf.add(start, other, 1, 0, 0, 0.0, start, vel0, False)
+    obj, slot = buf.sample_slots(200, np.random.default_rng(2), include_latest=True)
+    mixed = buf.get(obj, slot)
+    assert buf.one_state is None and mixed.pos.strides[0] != 0
+    np.testing.assert_array_equal(mixed.vel, buf.vel_[obj, slot])
+    assert len(unique_states(mixed.pos, mixed.vel)[0]) == 2
+    again.load_state_dict(buf.state_dict())
+    assert again.one_state is None and again.mixed

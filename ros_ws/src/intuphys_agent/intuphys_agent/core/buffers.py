@@ -155,9 +155,23 @@ class ActorBuffer:
         # (object, slot) of the newest experiences, newest last: include_latest of a round of E
         # environments puts all E into a batch. Bounded: a round is at most a few hundred.
         self.recent: collections.deque = collections.deque([], maxlen=self.RECENT)
+        # The stationary problem stores one before-state for every experience. While that holds, `get`
+        # hands out that state broadcast over the batch (a view, the same values) instead of copying it
+        # B times, and unique_states sees at once that it is one state: a tenth of a DQN step's time.
+        self.one_state: tuple[np.ndarray, np.ndarray] | None = None  # (pos [N, 3], vel [N, 3]) float32
+        self.mixed = False  # some stored before-states differ (then one_state is None for good)
 
     def __len__(self) -> int:
         return int(self.sizes.sum())
+
+    def _note_state(self, o: int, s: int) -> None:
+        if self.mixed:
+            return
+        pos, vel = self.pos_[o, s], self.vel_[o, s]
+        if self.one_state is None:
+            self.one_state = (pos.copy(), vel.copy())
+        elif not (np.array_equal(pos, self.one_state[0]) and np.array_equal(vel, self.one_state[1])):
+            self.one_state, self.mixed = None, True
 
     def add(self, pos, vel, focus, relation, action, reward, next_pos, next_vel, reset, transition=-1) -> None:
         o = int(focus)
@@ -171,6 +185,7 @@ class ActorBuffer:
         self.reward[o, s] = reward
         self.reset[o, s] = reset
         self.transition[o, s] = transition
+        self._note_state(o, s)
         self.head[o] = (s + 1) % self.per_object
         self.sizes[o] = min(self.sizes[o] + 1, self.per_object)
         self.total += 1
@@ -210,7 +225,12 @@ class ActorBuffer:
         conversion changes a value). next_state False leaves next_pos, next_vel None: the stationary
         target is R alone, and those two copies were a third of a DQN step's sampling."""
         nxt = (self.next_pos[obj, slot], self.next_vel[obj, slot]) if next_state else (None, None)
-        return ActorBatch(self.pos_[obj, slot], self.vel_[obj, slot], np.asarray(obj, np.int64),
+        if self.one_state is not None:  # every stored before-state is this one: a read-only view of it
+            b = len(obj)
+            pos, vel = (np.broadcast_to(x, (b,) + x.shape) for x in self.one_state)  # [B, N, 3] each
+        else:
+            pos, vel = self.pos_[obj, slot], self.vel_[obj, slot]  # [B, N, 3] each
+        return ActorBatch(pos, vel, np.asarray(obj, np.int64),
                           self.relation[obj, slot].astype(np.int64), self.action[obj, slot].astype(np.int64),
                           self.reward[obj, slot].astype(np.float64), *nxt, self.reset[obj, slot].copy())
 
@@ -248,3 +268,12 @@ class ActorBuffer:
         self.recent = collections.deque((tuple(int(x) for x in r) for r in recent), maxlen=self.RECENT)
         self.stratified = bool(state["stratified"])
         self.per_object = self.relation.shape[1]
+        held = [(self.pos_[o, :k], self.vel_[o, :k]) for o, k in enumerate(self.sizes.tolist()) if k]
+        self.one_state, self.mixed = None, False
+        if held:
+            first = (held[0][0][0].copy(), held[0][1][0].copy())
+            if all(np.array_equal(p, np.broadcast_to(first[0], p.shape))
+                   and np.array_equal(v, np.broadcast_to(first[1], v.shape)) for p, v in held):
+                self.one_state = first
+            else:
+                self.mixed = True

@@ -154,6 +154,8 @@ def unique_states(pos: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, np.ndar
     """
     if len(pos) == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    if pos.strides[0] == 0 and vel.strides[0] == 0:  # one state broadcast over the batch (ActorBuffer.get)
+        return np.zeros(1, np.int64), np.zeros(len(pos), np.int64)
     if (pos == pos[0]).all() and (vel == vel[0]).all():  # the stationary case, without the copy below
         return np.zeros(1, np.int64), np.zeros(len(pos), np.int64)
     # float64 rows whatever the input: the order of the distinct states (np.unique sorts the bytes) is
