@@ -554,17 +554,21 @@ NS_CARRIED = [("`prior_spin: rolling` (the default before)", "docs/bench/transfe
               ("`prior_spin: carried`", "docs/bench/transfer_ns_carried.json"),
               ("`prior_spin: carried` + `reach: 0.23` + `frame: pair` (opt-in)",
                "docs/bench/transfer_ns_carried_pair.json")]
+# The default (carried) again, to twice the budget: does more non-stationary play reach the rollout targets?
+NS_LONGER = [NS_CARRIED[1], ("the default (`prior_spin: carried`), to 20000", "docs/bench/transfer_ns_20000.json")]
 
 
-def block_transfer_ns_carried() -> str:
+def block_transfer_ns_carried(table=None) -> str:
     """The non-stationary agents with the spin restarted each frame and carried, the same seeds, cases and
-    budgets, run the same day; medians over seeds with the range, and issue 10's rollout targets."""
+    budgets, run the same day; medians over seeds with the range, and issue 10's rollout targets (for every
+    row after the first)."""
+    table = NS_CARRIED if table is None else table
     key = "three_objects/non_stationary/9/agent"
-    runs = [(label, rel, load(rel)) for label, rel in NS_CARRIED]
+    runs = [(label, rel, load(rel)) for label, rel in table]
     first = runs[0][2]
     for _, rel, d in runs:  # the rows must be comparable: same sets, seeds and machine
         assert d["profile"]["ns_seeds"] == first["profile"]["ns_seeds"], rel
-        assert set(first["profile"]["ns_budgets"]) <= set(d["profile"]["ns_budgets"]), rel
+        assert set(first["profile"]["ns_budgets"]) & set(d["profile"]["ns_budgets"]), rel
         assert d["sets"]["rollout_cases"] == first["sets"]["rollout_cases"], rel
         assert d["machine"]["cpu"] == first["machine"]["cpu"], rel
     hs = first["sets"]["rollout_cases"]["horizons"]
@@ -604,7 +608,7 @@ def block_transfer_ns_carried() -> str:
             f"action box, pushed sphere, position [mm] / velocity [m/s]:\n\n")
     return (head + rp.markdown_table(["predictor @ interactions", *(f"h={h}" for h in hs), "interpenetrating %",
                                       "velocity, h=1", "box"], rows)
-            + "\n\n" + targets + "\n\n" + source(*(rel for _, rel in NS_CARRIED)))
+            + "\n\n" + targets + "\n\n" + source(*(rel for _, rel in table)))
 
 
 def block_hidden_spin() -> str:
@@ -801,26 +805,51 @@ def block_envs_75k(rel: str = "docs/bench/envs_75k.json") -> str:
             f"Full coverage {full}.\n\n" + source(rel))
 
 
-def block_envs_75k_contact_pair(rel: str = "docs/bench/envs_75k_contact_pair.json") -> str:
+def block_envs_75k_pair(rel: str, field: str, key: str, values: tuple[str, str]) -> str:
+    """Four capped bench_75k runs, two settings of one config field in turn (bench_75k --set field=value)."""
     d = load(rel)
     runs = d["runs"]
     first = runs[0]
-    rows = ["| run | `predictor.contact` | interactions | seconds | interactions/s | 75,000 at that rate |",
+    rows = [f"| run | `{field}` | interactions | seconds | interactions/s | 75,000 at that rate |",
             "|---|---|---|---|---|---|"]
     for k, r in enumerate(runs, 1):
         x = r["run"]
-        rows.append(f"| {k} | {r['contact']} | {x['interactions']} | {fmt(x['seconds'], 1)} | "
+        rows.append(f"| {k} | {r[key]} | {x['interactions']} | {fmt(x['seconds'], 1)} | "
                     f"{fmt(x['interactions_per_s'], 1)} | {fmt(75000 / x['interactions_per_s'] / 60, 1)} min |")
-    by = {c: [r["run"]["interactions_per_s"] for r in runs if r["contact"] == c] for c in ("sweep", "none")}
+    by = {c: [r["run"]["interactions_per_s"] for r in runs if r[key] == c] for c in values}
     med = {c: statistics.median(v) for c, v in by.items()}
-    return (f"`benchmarks/bench_75k.py --set predictor.contact=C --cap {first['run']['cap']}` (commit {first['commit']}; "
+    a, b = values
+    return (f"`benchmarks/bench_75k.py --set {field}={key[0].upper()} --cap {first['run']['cap']}` (commit {first['commit']}; "
             f"{first['machine']}, {first['date'][:10]}; the four runs one after the other, in the order below, "
             f"nothing else running): 8 objects / 75 actions, E = {first['args']['envs']}, "
             f"`parallel_updates: {first['args']['mode']}`, `train_overlap: true`, seed {first['args']['seed']}.\n\n"
             + "\n".join(rows) + "\n\n"
-            f"Median interactions/s: sweep {fmt(med['sweep'], 1)} ({fmt(min(by['sweep']), 1)}..{fmt(max(by['sweep']), 1)}), "
-            f"none {fmt(med['none'], 1)} ({fmt(min(by['none']), 1)}..{fmt(max(by['none']), 1)}); "
-            f"sweep / none {fmt(med['sweep'] / med['none'], 2)}.\n\n" + source(rel))
+            f"Median interactions/s: {a} {fmt(med[a], 1)} ({fmt(min(by[a]), 1)}..{fmt(max(by[a]), 1)}), "
+            f"{b} {fmt(med[b], 1)} ({fmt(min(by[b]), 1)}..{fmt(max(by[b]), 1)}); "
+            f"{a} / {b} {fmt(med[a] / med[b], 2)}.\n\n" + source(rel))
+
+
+def block_envs_75k_contact_pair(rel: str = "docs/bench/envs_75k_contact_pair.json") -> str:
+    return block_envs_75k_pair(rel, "predictor.contact", "contact", ("sweep", "none"))
+
+
+def block_envs_75k_gradient_pair(rel: str = "docs/bench/envs_75k_gradient_pair.json") -> str:
+    return block_envs_75k_pair(rel, "dqn.gradient", "gradient", ("written", "autograd"))
+
+
+def block_dqn_step(rel: str = "docs/bench/dqn_step.json") -> str:
+    """bench_dqn_step: one DQN step with the written gradient and with autograd, interleaved."""
+    d = load(rel)
+    rows = ["| objects | actions | written [ms] | autograd [ms] | autograd / written (IQR) | steps | losses the same |",
+            "|---|---|---|---|---|---|---|"]
+    for r in d["rows"]:
+        rows.append(f"| {r['scene'].split('_')[0]} | {r['actions']} | {fmt(r['written_ms'], 3)} | {fmt(r['autograd_ms'], 3)} | "
+                    f"{fmt(r['autograd_over_written'], 2)} ({fmt(r['ratio_iqr'][0], 2)}..{fmt(r['ratio_iqr'][1], 2)}) | "
+                    f"{r['steps']} | {'yes' if r['same_losses'] else 'no'} |")
+    return (f"`benchmarks/bench_dqn_step.py` (commit {d['commit']}; {d['machine']}, {d['date'][:10]}; one torch thread, "
+            f"nothing else running): the default DQN after a 200-interaction default run, both gradients stepping "
+            f"the same batches, one after the other, step by step; medians, and the median and quartiles of the "
+            f"per-step ratio:\n\n" + "\n".join(rows) + "\n\n" + source(rel))
 
 
 def block_envs_tail(rel: str = "docs/bench/envs_tail.json") -> str:
@@ -858,6 +887,9 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "envs_seeds8": block_envs_seeds8, "envs_75k_e4": lambda: block_envs_75k("docs/bench/envs_75k_e4.json"),
           "envs_75k_seed1": lambda: block_envs_75k("docs/bench/envs_75k_seed1.json"),
           "envs_75k_amd": lambda: block_envs_75k("docs/bench/envs_75k_amd.json"),
+          "envs_75k_gradient_pair": block_envs_75k_gradient_pair, "dqn_step": block_dqn_step,
+          "transfer_ns_20000": lambda: block_transfer_ns_carried(NS_LONGER),
+          "envs_75k_amd_1222": lambda: block_envs_75k("docs/bench/envs_75k_amd_1222.json"),
           "envs_75k_contact_pair": block_envs_75k_contact_pair,
           "envs_75k_amd_1221": lambda: block_envs_75k("docs/bench/envs_75k_amd_1221.json"),
           "envs_tail": block_envs_tail, "transfer_counts": block_transfer_counts,

@@ -135,3 +135,17 @@ def test_the_shared_encoder_trains_through_autograd():
     assert qgrad.supported(ObjectQNetwork(3, 4, 8, 16, 2, 0.0, "silu"))
     with pytest.raises(ValueError, match="gradient must be one of"):
         DQNConfig(gradient="manual").validate()
+
+
+def test_bench_dqn_step_tiny_times_both_and_finds_the_same_losses(tmp_path):
+    import json
+    import pathlib
+    import sys
+
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "benchmarks"))
+    import bench_dqn_step
+
+    out = tmp_path / "step.json"
+    assert bench_dqn_step.main(["--tiny", "--json", str(out)]) == 0
+    (row,) = json.loads(out.read_text())["rows"]
+    assert row["same_losses"] and row["steps"] == 20 and row["written_ms"] > 0 and row["autograd_ms"] > 0
