@@ -11,6 +11,7 @@ bit (the script checks it): only the time differs. Medians in ms, one torch thre
 from __future__ import annotations
 
 import argparse
+import copy
 import dataclasses
 import pathlib
 import sys
@@ -46,7 +47,8 @@ def one(scene: str, actions: str, warm: int, batches: int, reps: int, overrides:
     auto = DQNLearner(written.featurizer, written.num_actions,
                       dataclasses.replace(written.config, gradient="autograd"), stationary=written.stationary)
     auto.net.load_state_dict(written.net.state_dict())
-    auto.optimizer.load_state_dict(written.optimizer.state_dict())
+    # a copy: Optimizer.load_state_dict keeps the very tensors it is given, so both would step one state
+    auto.optimizer.load_state_dict(copy.deepcopy(written.optimizer.state_dict()))
     assert written._written and not auto._written
     rng = np.random.default_rng(1)
     dc = written.config
