@@ -888,6 +888,7 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "envs_75k_seed1": lambda: block_envs_75k("docs/bench/envs_75k_seed1.json"),
           "envs_75k_amd": lambda: block_envs_75k("docs/bench/envs_75k_amd.json"),
           "envs_75k_gradient_pair": block_envs_75k_gradient_pair, "dqn_step": block_dqn_step,
+          "transfer_ns_20000": lambda: block_transfer_ns_carried(NS_LONGER),
           "envs_75k_amd_1222": lambda: block_envs_75k("docs/bench/envs_75k_amd_1222.json"),
           "envs_75k_contact_pair": block_envs_75k_contact_pair,
           "envs_75k_amd_1221": lambda: block_envs_75k("docs/bench/envs_75k_amd_1221.json"),
