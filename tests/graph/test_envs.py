@@ -241,7 +241,9 @@ def status_count(run_dir) -> int:
         return topic_counts(run_dir / "recording").get("/agent_status", 0)
 
 GRAPH_NODES = {"/actor", "/predictor", "/motivator", "/recorder", "/env0/simulator", "/env1/simulator"}
-CAP = 500  # past full coverage (about 190 to 290 interactions here, seed 0)
+# Past full coverage with room: in the live graph the count depends on when rewards arrive (190 to 290
+# on the Intel machine; 336 and once over 500 on the AMD one, 2026-12-22), and this file tests counting.
+CAP = 800
 KILL_AFTER = 120  # interactions of both environments before env1's simulator is killed
 
 
