@@ -146,11 +146,16 @@ class DQNLearner:
     def shape(self) -> tuple[int, int, int]:
         return (self.num_objects, self.num_objects - 1, self.num_actions)
 
-    def _q(self, pos, vel):
-        """Q [U, N, N-1, A] of the distinct states and the inverse map [B]."""
+    def _features(self, pos, vel):
+        """Features d [U, N, 8], p [U, N, 3] of the distinct states and the inverse map [B]."""
         pos, vel = np.asarray(pos), np.asarray(vel)  # float32 (a buffer's) or float64: the featurizer casts
         first, inverse = unique_states(pos, vel)
         d, p = self.featurizer(pos[first], vel[first])
+        return d, p, inverse
+
+    def _q(self, pos, vel):
+        """Q [U, N, N-1, A] of the distinct states and the inverse map [B]."""
+        d, p, inverse = self._features(pos, vel)
         return self.net(d, p), inverse
 
     def q_values(self, pos, vel) -> np.ndarray:
@@ -227,10 +232,8 @@ class DQNLearner:
         y = torch.as_tensor(self.targets(batch, reward), dtype=torch.float32)  # [B]
         slot = self.pairs.slot(batch.focus, batch.relation)
         if self._written:
-            pos, vel = np.asarray(batch.pos), np.asarray(batch.vel)
-            first, inverse = unique_states(pos, vel)
-            d, p = self.featurizer(pos[first], vel[first])  # d: [U, N, 8], p: [U, N, 3]
-            index = entry_index((len(first), *self.shape), inverse, batch.focus, slot, batch.action)  # [B]
+            d, p, inverse = self._features(batch.pos, batch.vel)  # d: [U, N, 8], p: [U, N, 3]
+            index = entry_index((len(d), *self.shape), inverse, batch.focus, slot, batch.action)  # [B]
             loss, grads = qgrad.loss_and_grads(self.net, d, p, index, y, self.config)
             for param in self._params:
                 param.grad = grads[param]
