@@ -130,6 +130,8 @@ def evaluate(model, sets: dict, num_objects: int) -> dict:
             scene = load_scene(cases.scene)
             m = model.for_scene(None, cases.radii, np.array([o.mass for o in scene.objects]))
         out["rollout"] = ev.rollout_errors(m, cases)
+        if hasattr(m, "rollout"):  # a trained predictor: how much of its error the push's frame makes
+            out["rollout"].update(ev.rollout_parts(m, cases))
     return out
 
 
@@ -428,11 +430,27 @@ def report(results: dict) -> str:
         ro = r["rollout"]
         rows.append([name, *[f"{x:.3f}" for x in ro["pos_err_m"]],
                      f"{100 * ro['interpenetration_pred_all_frames']:.1f}"])
+    floor = results.get("rollout_floor")
+    if floor:
+        rows.append(["pybullet, start spin unknown", *[f"{x:.3f}" for x in floor["pos_err_m"]], "-"])
     if hs:
         tp = refs[next(iter(refs))]["rollout"]["interpenetration_true_all_frames"]
         lines += [f"\nnon-stationary rollouts (51-case set): all spheres, position error [m] after h frames; "
                   f"interpenetrating predicted frames [%] (pybullet: {100 * tp:.1f} %)",
                   table(["predictor @ interactions", *[f"h={h}" for h in hs], "interpen. %"], rows)]
+    parts = []
+    for key, cells in agg.items():
+        for b, cell in sorted(cells.items(), key=lambda kv: int(kv[0])):
+            ro = cell.get("rollout") or {}
+            for m, what in (("first_frame_only_pos_err_m", "push frame only"), ("after_first_frame_pos_err_m",
+                                                                                "later frames only")):
+                if m in ro:
+                    parts.append([f"{key.split('/', 1)[1]} @ {b}, {what}", *[fmt(x, 1, 3) for x in ro[m]]])
+    if parts and hs:
+        lines += ["\nwhere the rollout error comes from: 'push frame only' = the predictor's first frame, then pybullet "
+                  "(with its own spin); 'later frames only' = pybullet's first frame, then the predictor (carrying "
+                  "pybullet's spin); all spheres, position error [m]",
+                  table(["predictor @ interactions, part", *[f"h={h}" for h in hs]], parts)]
     rat = ratios(agg, fg + lg)
     for name, by_b in rat.items():
         for b, gs in sorted(by_b.items(), key=lambda kv: int(kv[0])):
@@ -640,6 +658,7 @@ def main(argv=None) -> int:
           f"{sum(len(s) for g in sets['groups'].values() for s in g)} pushes, {len(sets['cases'])} rollout cases",
           flush=True)
     refs = {"no change": evaluate(_ref("nochange"), sets, 3), "free flight": evaluate(_ref("free"), sets, 3)}
+    floor = ev_floor(sets["cases"])
     runs = []
     if prof["workers"] == 0:
         _init(sets)
@@ -664,7 +683,8 @@ def main(argv=None) -> int:
                                                      *(argv if argv is not None else sys.argv[1:])]),
                "started_utc": started.isoformat(timespec="seconds"), "machine": mach, "git": git,
                "profile": prof, "set_seed": SET_SEED, "ns_seed": NS_SEED, "sets_s": sets_s,
-               "sets": describe_sets(sets), "references": refs, "runs": runs, "aggregate": agg}
+               "sets": describe_sets(sets), "references": refs, "rollout_floor": floor, "runs": runs,
+               "aggregate": agg}
     results["targets"] = targets(agg)
     results["ratios"] = ratios(agg, [g for g in sets["groups"] if g.startswith("three_objects/")])
     results["wall_s"] = time.perf_counter() - t0
@@ -676,6 +696,13 @@ def main(argv=None) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=1, default=_jsonable))
     return 1 if any("error" in r for r in runs) else 0
+
+
+def ev_floor(cases) -> dict:
+    """evaluation.pybullet_rollout_floor of the rollout cases (the same for every predictor)."""
+    from intuphys_agent import evaluation as ev
+
+    return ev.pybullet_rollout_floor(cases)
 
 
 def _ref(kind: str):

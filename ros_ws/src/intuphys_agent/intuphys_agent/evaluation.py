@@ -342,6 +342,72 @@ def rollout_errors(predictor, cases: RolloutCases, horizons: Sequence[int] = HOR
     return out
 
 
+def pybullet_frames(scene: str, pos, vel, spin, forces, frames: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """pybullet's frames 1..T from states pos, vel, spin [C, N, 3] (m, m/s, rad/s), with forces [C, N, 3] N in
+    the first physics step (None: no push): (pos, vel, spin) [C, T, N, 3] each, in a fresh non-stationary World
+    of the scene (no reset: the caller's cases stay in bounds). From a case's start it repeats the case's
+    ground truth to within 1e-14 m (set_state turns each sphere to the identity orientation: a sphere's contacts
+    do not depend on it, the rounding of pybullet's sums does)."""
+    c, n = np.shape(pos)[:2]
+    out = np.zeros((3, c, frames, n, 3))
+    with MultiPushWorld(load_scene(scene), WorldConfig(mode=NON_STATIONARY)) as w:
+        for k in range(c):
+            w.set_state(pos[k], vel[k], spin[k])
+            if forces is not None:
+                w.apply_forces(forces[k], pos[k])
+            for t in range(frames):
+                for _ in range(w.config.steps_per_frame):
+                    pybullet.stepSimulation(physicsClientId=w._client)
+                out[0, k, t], out[1, k, t] = w.state()
+                out[2, k, t] = w.spins()
+    return out[0], out[1], out[2]
+
+
+def spin_to_roll(spin, radii) -> np.ndarray:
+    """[..., N, 2] m/s: the horizontal velocity at which spin [..., N, 3] rad/s would roll spheres of radii
+    [..., N] m (core.physics.free_flight's `roll`; the inverse of physics.rolling_spin)."""
+    spin = np.asarray(spin, np.float64)
+    r = np.asarray(radii, np.float64)
+    return np.stack([spin[..., 1] * r, -spin[..., 0] * r], -1)
+
+
+def _mean_pos_err(pred_p, true_p, horizons) -> list[float]:
+    e = np.linalg.norm(pred_p - true_p, axis=-1).mean(-1)  # [C, T]: mean over the spheres
+    return [float(e[:, h - 1].mean()) for h in horizons]
+
+
+def rollout_parts(predictor, cases: RolloutCases, horizons: Sequence[int] = HORIZONS) -> dict:
+    """Where a core Predictor's rollout error comes from, on the cases rollout_errors uses (all spheres,
+    position [m], mean over spheres and cases, at each horizon):
+    'first_frame_only': pybullet continued from the predictor's frame-1 state (with pybullet's own spin
+    at frame 1): the error if only the push's frame, where the collision starts, were predicted;
+    'after_first_frame': the predictor rolled out from pybullet's frame-1 state, carrying pybullet's spin
+    there (prior_spin 'carried'; the others read no spin): the error of the later frames alone.
+    The two need not add up to the whole rollout's error; each is 0 where its part is exact."""
+    t_max = max(horizons)
+    _, _, spin1 = pybullet_frames(cases.scene, cases.start_pos, cases.start_vel, cases.start_spin, cases.forces, 1)
+    spin1 = spin1[:, 0]  # [C, N, 3] rad/s: the true spin after the push's frame
+    pred_p, pred_v = predictor.rollout(cases.start_pos, cases.start_vel, cases.forces, 1)  # [C, 1, N, 3] each
+    cont_p, _, _ = pybullet_frames(cases.scene, pred_p[:, 0], pred_v[:, 0], spin1, None, t_max - 1)
+    first_only = np.concatenate([pred_p, cont_p], 1)  # [C, T, N, 3]
+    p1, v1 = cases.true_pos[:, 0], cases.true_vel[:, 0]  # [C, N, 3]: the true state at frame 1
+    later_p, _ = predictor.rollout(p1, v1, np.zeros_like(p1), t_max - 1, roll=spin_to_roll(spin1, cases.radii))
+    after_first = np.concatenate([p1[:, None], later_p], 1)  # [C, T, N, 3]
+    tp = cases.true_pos[:, :t_max]
+    return {"horizons": list(map(int, horizons)), "first_frame_only_pos_err_m": _mean_pos_err(first_only, tp, horizons),
+            "after_first_frame_pos_err_m": _mean_pos_err(after_first, tp, horizons)}
+
+
+def pybullet_rollout_floor(cases: RolloutCases, horizons: Sequence[int] = HORIZONS) -> dict:
+    """Reference: pybullet itself from each case's start without its spin (which the paper's state, Eq. 1, does
+    not carry; prior_spin 'carried' starts a case without one too): all spheres' position error [m] at each
+    horizon, what a model with exact physics but the paper's state would make."""
+    zero = np.zeros_like(cases.start_spin)
+    p, _, _ = pybullet_frames(cases.scene, cases.start_pos, cases.start_vel, zero, cases.forces, max(horizons))
+    return {"horizons": list(map(int, horizons)), "pos_err_m": _mean_pos_err(p, cases.true_pos[:, :max(horizons)],
+                                                                            horizons)}
+
+
 # ---------------------------------------------------------------------------- (c) transfer sets (issue 10)
 # Generalization ("transfer") sets: one-frame pushes the agent never tried, on layouts and object counts it
 # never saw, every case generated here by pybullet (a fresh MultiPushWorld on the set's scene), never taken
