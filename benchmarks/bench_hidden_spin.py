@@ -38,16 +38,6 @@ def slip(vel, spin, radii):
     return np.linalg.norm(contact[..., :2], axis=-1)
 
 
-def replay(world, cases, spins) -> np.ndarray:
-    """[C, T, N, 3] positions pybullet gives from each case's start with the given spins [C, N, 3]."""
-    out = []
-    for c in range(len(cases)):
-        world.set_state(cases.start_pos[c], cases.start_vel[c], spins[c])
-        world.apply_forces(cases.forces[c], cases.start_pos[c])
-        out.append(np.stack([world.frame_with_contacts()[0] for _ in range(cases.true_pos.shape[1])]))
-    return np.stack(out)
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=51)
@@ -56,20 +46,18 @@ def main(argv=None) -> int:
 
     from intuphys_agent import evaluation as ev
     from intuphys_agent.core.physics import rolling_spin
-    from intuphys_sim.scenes import load_scene
-    from intuphys_sim.world import NON_STATIONARY, WorldConfig
 
     cases = ev.nonstationary_cases("three_objects", args.cases, NS_SEED, "9")
     r = cases.radii
     variants = {"true spin (replay check)": cases.start_spin, "rolling at its velocity": rolling_spin(cases.start_vel, r),
                 "no spin": np.zeros_like(cases.start_spin)}
     rows = {}
-    with ev.MultiPushWorld(load_scene("three_objects"), WorldConfig(mode=NON_STATIONARY, max_force=400.0)) as w:
-        for name, spins in variants.items():
-            pos = replay(w, cases, spins)  # [C, T, N, 3]
-            e = np.linalg.norm(pos - cases.true_pos, axis=-1).mean(-1)  # [C, T]: mean over spheres
-            rows[name] = {"pos_err_m": [float(e[:, h - 1].mean()) for h in HORIZONS],
-                          "pos_err_median_m": [float(np.median(e[:, h - 1])) for h in HORIZONS]}
+    for name, spins in variants.items():
+        pos, _, _ = ev.pybullet_frames(cases.scene, cases.start_pos, cases.start_vel, spins, cases.forces,
+                                       cases.true_pos.shape[1])  # pos: [C, T, N, 3]
+        e = np.linalg.norm(pos - cases.true_pos, axis=-1).mean(-1)  # [C, T]: mean over spheres
+        rows[name] = {"pos_err_m": [float(e[:, h - 1].mean()) for h in HORIZONS],
+                      "pos_err_median_m": [float(np.median(e[:, h - 1])) for h in HORIZONS]}
     speed = np.linalg.norm(cases.start_vel[..., :2], axis=-1)  # [C, N]
     s = slip(cases.start_vel, cases.start_spin, r)  # [C, N]
     moving = speed > 0.05

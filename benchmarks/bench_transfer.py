@@ -430,9 +430,6 @@ def report(results: dict) -> str:
         ro = r["rollout"]
         rows.append([name, *[f"{x:.3f}" for x in ro["pos_err_m"]],
                      f"{100 * ro['interpenetration_pred_all_frames']:.1f}"])
-    floor = results.get("rollout_floor")
-    if floor:
-        rows.append(["pybullet, start spin unknown", *[f"{x:.3f}" for x in floor["pos_err_m"]], "-"])
     if hs:
         tp = refs[next(iter(refs))]["rollout"]["interpenetration_true_all_frames"]
         lines += [f"\nnon-stationary rollouts (51-case set): all spheres, position error [m] after h frames; "
@@ -658,7 +655,6 @@ def main(argv=None) -> int:
           f"{sum(len(s) for g in sets['groups'].values() for s in g)} pushes, {len(sets['cases'])} rollout cases",
           flush=True)
     refs = {"no change": evaluate(_ref("nochange"), sets, 3), "free flight": evaluate(_ref("free"), sets, 3)}
-    floor = ev_floor(sets["cases"])
     runs = []
     if prof["workers"] == 0:
         _init(sets)
@@ -683,8 +679,7 @@ def main(argv=None) -> int:
                                                      *(argv if argv is not None else sys.argv[1:])]),
                "started_utc": started.isoformat(timespec="seconds"), "machine": mach, "git": git,
                "profile": prof, "set_seed": SET_SEED, "ns_seed": NS_SEED, "sets_s": sets_s,
-               "sets": describe_sets(sets), "references": refs, "rollout_floor": floor, "runs": runs,
-               "aggregate": agg}
+               "sets": describe_sets(sets), "references": refs, "runs": runs, "aggregate": agg}
     results["targets"] = targets(agg)
     results["ratios"] = ratios(agg, [g for g in sets["groups"] if g.startswith("three_objects/")])
     results["wall_s"] = time.perf_counter() - t0
@@ -696,13 +691,6 @@ def main(argv=None) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=1, default=_jsonable))
     return 1 if any("error" in r for r in runs) else 0
-
-
-def ev_floor(cases) -> dict:
-    """evaluation.pybullet_rollout_floor of the rollout cases (the same for every predictor)."""
-    from intuphys_agent import evaluation as ev
-
-    return ev.pybullet_rollout_floor(cases)
 
 
 def _ref(kind: str):

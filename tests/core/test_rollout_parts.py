@@ -1,5 +1,5 @@
-"""evaluation.rollout_parts and pybullet_rollout_floor: where a non-stationary rollout's error comes from
-(the push's frame or the frames after it), and what exact physics without the start spin makes."""
+"""evaluation.rollout_parts: where a non-stationary rollout's error comes from, the push's frame or the frames
+after it (benchmarks/bench_hidden_spin.py gives what exact physics without the start spin makes)."""
 import numpy as np
 import pytest
 
@@ -61,10 +61,3 @@ def test_a_first_frame_error_is_the_first_frame_parts_alone(cases):
     assert first[0] == pytest.approx(0.002)  # every sphere 2 mm off at frame 1
     assert all(e > 0 for e in first)  # and pybullet carries it on
     assert parts["after_first_frame_pos_err_m"] == [0.0] * 7  # the later frames are exact
-
-
-def test_the_floor_without_the_start_spin(cases):
-    floor = ev.pybullet_rollout_floor(cases)
-    assert floor["horizons"] == list(ev.HORIZONS) and len(floor["pos_err_m"]) == 7
-    assert floor["pos_err_m"][-1] > 0  # the spheres of these cases spin at the start: not knowing it costs
-    assert floor["pos_err_m"][-1] < 0.2 * float(np.linalg.norm(cases.true_pos[:, -1] - cases.start_pos, axis=-1).mean())

@@ -398,16 +398,6 @@ def rollout_parts(predictor, cases: RolloutCases, horizons: Sequence[int] = HORI
             "after_first_frame_pos_err_m": _mean_pos_err(after_first, tp, horizons)}
 
 
-def pybullet_rollout_floor(cases: RolloutCases, horizons: Sequence[int] = HORIZONS) -> dict:
-    """Reference: pybullet itself from each case's start without its spin (which the paper's state, Eq. 1, does
-    not carry; prior_spin 'carried' starts a case without one too): all spheres' position error [m] at each
-    horizon, what a model with exact physics but the paper's state would make."""
-    zero = np.zeros_like(cases.start_spin)
-    p, _, _ = pybullet_frames(cases.scene, cases.start_pos, cases.start_vel, zero, cases.forces, max(horizons))
-    return {"horizons": list(map(int, horizons)), "pos_err_m": _mean_pos_err(p, cases.true_pos[:, :max(horizons)],
-                                                                            horizons)}
-
-
 # ---------------------------------------------------------------------------- (c) transfer sets (issue 10)
 # Generalization ("transfer") sets: one-frame pushes the agent never tried, on layouts and object counts it
 # never saw, every case generated here by pybullet (a fresh MultiPushWorld on the set's scene), never taken
