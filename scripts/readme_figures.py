@@ -611,6 +611,42 @@ def block_transfer_ns_carried(table=None) -> str:
             + "\n\n" + targets + "\n\n" + source(*(rel for _, rel in table)))
 
 
+NS_PARTS = "docs/bench/transfer_ns_parts.json"
+
+
+def block_transfer_ns_parts() -> str:
+    """Where the default's rollout error comes from (evaluation.rollout_parts): the whole rollout, the push's
+    frame alone (then pybullet), the later frames alone (pybullet's first frame, then the predictor); the
+    run repeats the committed carried run (transfer_ns_carried.json), so its whole-rollout rows must equal
+    that run's, and bench_hidden_spin's spin-unknown row is the floor of a model of the paper's state."""
+    key = "three_objects/non_stationary/9/agent"
+    d, ref, hs_d = load(NS_PARTS), load(NS_CARRIED[1][1]), load("docs/bench/hidden_spin.json")
+    hs = d["sets"]["rollout_cases"]["horizons"]
+    assert d["sets"]["rollout_cases"] == ref["sets"]["rollout_cases"] and hs_d["horizons"] == hs
+    cols = [h for h in hs if h > 1]
+    rows = []
+    for budget in map(str, d["profile"]["ns_budgets"]):
+        ro = d["aggregate"][key][budget]["rollout"]
+        assert ro["pos_err_m"] == ref["aggregate"][key][budget]["rollout"]["pos_err_m"], (
+            f"the rerun's {budget} differs from transfer_ns_carried.json")
+        for label, m in (("whole rollout", "pos_err_m"), ("push frame only", "first_frame_only_pos_err_m"),
+                         ("later frames only", "after_first_frame_pos_err_m")):
+            rows.append([f"{budget}, {label}", *(f"{ro[m][hs.index(h)]['median']:.3f} ({ro[m][hs.index(h)]['min']:.3f}.."
+                                                 f"{ro[m][hs.index(h)]['max']:.3f})" for h in cols)])
+    floor = hs_d["rows"]["no spin"]["pos_err_m"]
+    rows.append(["pybullet from the start without its spin (`hidden_spin`)", *(f"{floor[hs.index(h)]:.3f}" for h in cols)])
+    m = d["machine"]
+    head = (f"`bench_transfer.py {d['command'].split('bench_transfer.py', 1)[-1].strip()}` (commit {d['git']['commit']}, "
+            f"{d['started_utc'][:10]}, {m['cpu']}, {m['nproc']} vCPUs): the default predictor (`prior_spin: carried`) "
+            f"of the non-stationary agents, seeds {', '.join(map(str, d['profile']['ns_seeds']))}, on the 51 colliding "
+            "cases; all spheres' position error [m] after h frames, median (min..max) over seeds. *Push frame only*: "
+            "the predictor's first frame, where the collision starts, then pybullet (with its own spin there); "
+            "*later frames only*: pybullet's first frame, then the predictor, carrying pybullet's spin. The whole "
+            "rollout's rows are the committed `transfer_ns_carried` run's, to the last digit:\n\n")
+    return (head + rp.markdown_table(["interactions, part", *(f"h={h}" for h in cols)], rows)
+            + "\n\n" + source(NS_PARTS, NS_CARRIED[1][1], "docs/bench/hidden_spin.json"))
+
+
 def block_hidden_spin() -> str:
     rel = "docs/bench/hidden_spin.json"
     d = load(rel)
@@ -889,6 +925,7 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "envs_75k_amd": lambda: block_envs_75k("docs/bench/envs_75k_amd.json"),
           "envs_75k_gradient_pair": block_envs_75k_gradient_pair, "dqn_step": block_dqn_step,
           "transfer_ns_20000": lambda: block_transfer_ns_carried(NS_LONGER),
+          "transfer_ns_parts": block_transfer_ns_parts,
           "envs_75k_amd_1222": lambda: block_envs_75k("docs/bench/envs_75k_amd_1222.json"),
           "envs_75k_contact_pair": block_envs_75k_contact_pair,
           "envs_75k_amd_1221": lambda: block_envs_75k("docs/bench/envs_75k_amd_1221.json"),

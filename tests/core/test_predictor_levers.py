@@ -132,7 +132,7 @@ def test_input_noise_perturbs_the_horizontal_inputs_once_per_state_and_keeps_the
     b = b._replace(before_pos=np.repeat(b.before_pos[:1], len(s), 0), before_vel=np.repeat(b.before_vel[:1], len(s), 0))
     seen = []
     real = p._errors
-    p._errors = lambda batch, augment=False: (seen.append(batch), real(batch, augment))[1]
+    p._errors = lambda batch, augment=False, **kw: (seen.append(batch), real(batch, augment, **kw))[1]
     p.train_step(b)
     (nb,) = seen
     dpos, dvel = nb.before_pos - b.before_pos, nb.before_vel - b.before_vel
@@ -144,7 +144,7 @@ def test_input_noise_perturbs_the_horizontal_inputs_once_per_state_and_keeps_the
     q = _predictor(s)
     seen.clear()
     real_q = q._errors
-    q._errors = lambda batch, augment=False: (seen.append(batch), real_q(batch, augment))[1]
+    q._errors = lambda batch, augment=False, **kw: (seen.append(batch), real_q(batch, augment, **kw))[1]
     q.train_step(b)
     assert seen[0] is b  # off by default: the batch itself
 
@@ -352,3 +352,30 @@ def test_a_state_loads_only_with_the_frame_reach_and_contact_it_was_trained_with
         _predictor(s, frame="pair").load_state_dict(pair.state_dict())
     with pytest.raises(ValueError, match="frame 'pair', reach 0.23"):  # same weights, another function
         _predictor(s, frame="pair_mirror", reach=0.23).load_state_dict(pair.state_dict())
+
+
+@pytest.mark.parametrize("scene", ["three_objects", "six_objects"])
+def test_train_objects_all_adds_every_other_objects_error_and_keeps_the_reward(scene):
+    s = _set(scene, "magnitude", 10)
+    n = len(s.radii)
+    p = _predictor(s)
+    b = _batch(s)
+    with torch.no_grad():
+        two = [e.numpy() for e in p._errors(b)]  # [B, 2] each
+        every = [e.numpy() for e in p._errors(b, every_object=True)]  # [B, N] each
+    for e2, en in zip(two, every):
+        assert en.shape == (len(s), n) and np.array_equal(en[:, :2], e2)  # focus and relation first, unchanged
+    # column 2 + j: the j-th other object in index order, whose row is the relation's of the same push
+    for j in range(n - 2):
+        other = np.array([[o for o in range(n) if o not in (f, r)][j] for f, r in zip(b.focus, b.relation)])
+        with torch.no_grad():
+            as_relation = [e.numpy() for e in p._errors(b._replace(relation=other))]
+        for en, er in zip(every, as_relation):
+            np.testing.assert_allclose(en[:, 2 + j], er[:, 1], rtol=0, atol=1e-6)
+    q = _predictor(s, train_objects="all")
+    assert np.array_equal(q.loss(b).loss, p.loss(b).loss)  # the reward stays the paper's: focus and relation
+    lp, lq = p.train_step(b), q.train_step(b)
+    assert lq > lp  # the same weights, N terms per sample instead of 2
+    assert not all(torch.equal(a, c) for a, c in zip(p.net.parameters(), q.net.parameters()))
+    with pytest.raises(ValueError, match="train_objects"):
+        PredictorConfig(train_objects="every").validate()

@@ -116,6 +116,10 @@ class PredictorConfig(_Config):
     so the model learns what it has just seen before the next reward is computed."""
     grad_clip: float = 10.0
     """Max global gradient norm (0: no clipping)."""
+    train_objects: str = "focus_relation"
+    """Whose errors the training loss sums: 'focus_relation' (the paper's: the pushed object and the relation
+    object of each transition) or 'all' (every object's: the others' motion, at rest or rolling and hit, is
+    in every transition too; not in the paper). The reward is always the paper's focus and relation."""
     train_loss: str = "scaled"
     """Training objective over focus and relation: 'scaled' = ||dpos error|| / position_scale +
     ||dvel error|| / velocity_scale (ours: both terms of order 1), 'paper' = the paper's loss formula
@@ -167,6 +171,7 @@ class PredictorConfig(_Config):
 
     CONSTRAINTS = {**{name: COUNT for name in ("relation_dim", "hidden", "layers", "batch_size", "updates_per_step")},
                    "lr": POSITIVE, "grad_clip": NON_NEGATIVE, "input_noise": NON_NEGATIVE, "reach": NON_NEGATIVE, "train_loss": OneOf(("scaled", "paper", "mse")),
+                   "train_objects": OneOf(("focus_relation", "all")),
                    "prior": OneOf(("none", "free_flight")), "prior_spin": OneOf(("rolling", "none", "carried")), "augment": OneOf(("none", "rotate", "rotate_mirror")), "frame": OneOf(("world", "pair", "pair_mirror")),
                    "contact": OneOf(("none", "sweep"))}
 

@@ -40,6 +40,13 @@ def _norm(x: torch.Tensor) -> torch.Tensor:
     return torch.sqrt((x * x).sum(-1) + 1e-12)
 
 
+def _others(objects: np.ndarray, n: int) -> np.ndarray:
+    """[B, N-2]: per row of objects [B, 2] (focus, relation: distinct), the other objects in index order."""
+    keep = np.ones((len(objects), n), bool)  # [B, N]
+    keep[np.arange(len(objects))[:, None], objects] = False
+    return np.nonzero(keep)[1].reshape(len(objects), n - 2)
+
+
 def unique_rows(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """np.unique(key, axis=0, return_inverse=True), 10x faster: a lexsort of the columns instead
     of a sort of the rows' bytes (which took 40% of a 3-object training step)."""
@@ -174,8 +181,9 @@ class Predictor:
         motion[np.arange(len(rows)), pushed] = pushed_motion
         return self._contact(pos[u], motion, rows[:, 2:3].astype(np.int64))  # [R, 1, N-1, C]
 
-    def _errors(self, batch: PredictionBatch, augment: bool = False):
-        """Scaled errors of focus and relation: (pos [B, 2], vel [B, 2]).
+    def _errors(self, batch: PredictionBatch, augment: bool = False, every_object: bool = False):
+        """Scaled errors of focus and relation: (pos [B, 2], vel [B, 2]); with every_object, of focus,
+        relation and then every other object in index order: (pos [B, N], vel [B, N]).
 
         The network's rows are computed once per distinct (state, pushed object, force,
         object asked for): in the stationary problem a batch of 1024 draws on at most
@@ -194,9 +202,12 @@ class Predictor:
             p = p @ rot.T  # p: [U, N, 3]
         b = len(batch.focus)
         objects = np.stack([batch.focus, batch.relation], axis=1)  # [B, 2]
-        key = np.concatenate([np.repeat(np.stack([inverse, batch.focus], 1)[:, None], 2, 1), objects[..., None],
-                              np.repeat(batch.force[:, None], 2, 1)], -1).reshape(2 * b, 6)  # [2B, 6]
-        rows, row_of = unique_rows(key)  # rows: [R, 6], row_of: [2B]
+        if every_object:  # the others after focus and relation, so columns 0-1 stay the paper's two
+            objects = np.concatenate([objects, _others(objects, self.num_objects)], 1)  # [B, N]
+        k = objects.shape[1]
+        key = np.concatenate([np.repeat(np.stack([inverse, batch.focus], 1)[:, None], k, 1), objects[..., None],
+                              np.repeat(batch.force[:, None], k, 1)], -1).reshape(k * b, 6)  # [KB, 6]
+        rows, row_of = unique_rows(key)  # rows: [R, 6], row_of: [KB]
         r = len(rows)
         forces = torch.zeros(r, self.num_objects, 3)  # [R, N, 3]
         forces[torch.arange(r), torch.as_tensor(rows[:, 1].astype(np.int64))] = fz.scale_force(rows[:, 3:])
@@ -211,18 +222,18 @@ class Predictor:
             torch.as_tensor(rows[:, 2:3].astype(np.int64)), forces, self._mask(*states),
             None if priors is None else self._row_contact(*states, rows, priors[2], roll_u))  # [R, 1, 3] each
         gather = torch.as_tensor(row_of.reshape(-1))
-        dpos = dpos[gather, 0].view(b, 2, 3)  # [B, 2, 3]
-        dvel = dvel[gather, 0].view(b, 2, 3)  # [B, 2, 3]
+        dpos = dpos[gather, 0].view(b, k, 3)  # [B, K, 3]
+        dvel = dvel[gather, 0].view(b, k, 3)  # [B, K, 3]
         idx = np.arange(b)[:, None]
-        true_dpos = batch.after_pos[idx, objects] - batch.before_pos[idx, objects]  # [B, 2, 3] m
-        true_dvel = batch.after_vel[idx, objects] - batch.before_vel[idx, objects]  # [B, 2, 3] m/s
+        true_dpos = batch.after_pos[idx, objects] - batch.before_pos[idx, objects]  # [B, K, 3] m
+        true_dvel = batch.after_vel[idx, objects] - batch.before_vel[idx, objects]  # [B, K, 3] m/s
         if self.config.prior != "none":  # the decoders learn the residual over the prior
-            ppos, pvel = priors[0][row_of].reshape(b, 2, 3), priors[1][row_of].reshape(b, 2, 3)  # [B, 2, 3] each
+            ppos, pvel = priors[0][row_of].reshape(b, k, 3), priors[1][row_of].reshape(b, k, 3)  # [B, K, 3] each
             true_dpos, true_dvel = true_dpos - ppos, true_dvel - pvel
         tpos, tvel = fz.scale_delta(true_dpos, true_dvel)  # [B, 2, 3] each
         if rot is not None:
             tpos, tvel = tpos @ rot.T, tvel @ rot.T
-        return _norm(dpos - tpos), _norm(dvel - tvel)  # [B, 2] each
+        return _norm(dpos - tpos), _norm(dvel - tvel)  # [B, K] each
 
     def loss(self, batch: PredictionBatch) -> LossInfo:
         """Paper's loss (Sec. "Position & Velocity Decoders") per sample, without training."""
@@ -252,7 +263,8 @@ class Predictor:
         self.net.train()
         if self.config.input_noise > 0:
             batch = self._noisy(batch)
-        ep, ev = self._errors(batch, augment=self.config.augment != "none")  # ep, ev: [B, 2], scaled
+        ep, ev = self._errors(batch, augment=self.config.augment != "none",
+                              every_object=self.config.train_objects == "all")  # ep, ev: [B, 2 or N], scaled
         if self.config.train_loss == "scaled":
             loss = (ep + ev).sum(1).mean()
         else:
