@@ -614,37 +614,52 @@ def block_transfer_ns_carried(table=None) -> str:
 NS_PARTS = "docs/bench/transfer_ns_parts.json"
 
 
-def block_transfer_ns_parts() -> str:
-    """Where the default's rollout error comes from (evaluation.rollout_parts): the whole rollout, the push's
-    frame alone (then pybullet), the later frames alone (pybullet's first frame, then the predictor); the
-    run repeats the committed carried run (transfer_ns_carried.json), so its whole-rollout rows must equal
-    that run's, and bench_hidden_spin's spin-unknown row is the floor of a model of the paper's state."""
+NS_ALL_OBJECTS = "docs/bench/transfer_ns_all_objects.json"
+
+
+def block_transfer_ns_parts(rels=(("the default", NS_PARTS),), against: str | None = NS_CARRIED[1][1]) -> str:
+    """Where the rollout error comes from (evaluation.rollout_parts): the whole rollout, the push's frame alone
+    (then pybullet), the later frames alone (pybullet's first frame, then the predictor), per run of `rels`
+    (label, artefact) at each budget; bench_hidden_spin's spin-unknown row is the floor of a model of the
+    paper's state. With `against`, the first run repeats that committed run, and its whole-rollout rows
+    must equal it."""
     key = "three_objects/non_stationary/9/agent"
-    d, ref, hs_d = load(NS_PARTS), load(NS_CARRIED[1][1]), load("docs/bench/hidden_spin.json")
+    runs, hs_d = [(label, load(rel)) for label, rel in rels], load("docs/bench/hidden_spin.json")
+    d = runs[0][1]
     hs = d["sets"]["rollout_cases"]["horizons"]
-    assert d["sets"]["rollout_cases"] == ref["sets"]["rollout_cases"] and hs_d["horizons"] == hs
+    assert hs_d["horizons"] == hs
+    for _, r in runs:
+        assert r["sets"]["rollout_cases"] == d["sets"]["rollout_cases"] and r["machine"]["cpu"] == d["machine"]["cpu"]
+        assert r["profile"]["ns_seeds"] == d["profile"]["ns_seeds"]
+    ref = load(against) if against else None
     cols = [h for h in hs if h > 1]
     rows = []
     for budget in map(str, d["profile"]["ns_budgets"]):
-        ro = d["aggregate"][key][budget]["rollout"]
-        assert ro["pos_err_m"] == ref["aggregate"][key][budget]["rollout"]["pos_err_m"], (
-            f"the rerun's {budget} differs from transfer_ns_carried.json")
-        for label, m in (("whole rollout", "pos_err_m"), ("push frame only", "first_frame_only_pos_err_m"),
-                         ("later frames only", "after_first_frame_pos_err_m")):
-            rows.append([f"{budget}, {label}", *(f"{ro[m][hs.index(h)]['median']:.3f} ({ro[m][hs.index(h)]['min']:.3f}.."
-                                                 f"{ro[m][hs.index(h)]['max']:.3f})" for h in cols)])
+        for n_run, (run_label, r) in enumerate(runs):
+            ro = r["aggregate"][key][budget]["rollout"]
+            if ref is not None and n_run == 0:
+                assert ro["pos_err_m"] == ref["aggregate"][key][budget]["rollout"]["pos_err_m"], (
+                    f"the rerun's {budget} differs from {against}")
+            for label, m in (("whole rollout", "pos_err_m"), ("push frame only", "first_frame_only_pos_err_m"),
+                             ("later frames only", "after_first_frame_pos_err_m")):
+                name = f"{budget}, {label}" if len(runs) == 1 else f"{run_label} @ {budget}, {label}"
+                rows.append([name, *(f"{ro[m][hs.index(h)]['median']:.3f} ({ro[m][hs.index(h)]['min']:.3f}.."
+                                     f"{ro[m][hs.index(h)]['max']:.3f})" for h in cols)])
     floor = hs_d["rows"]["no spin"]["pos_err_m"]
     rows.append(["pybullet from the start without its spin (`hidden_spin`)", *(f"{floor[hs.index(h)]:.3f}" for h in cols)])
     m = d["machine"]
-    head = (f"`bench_transfer.py {d['command'].split('bench_transfer.py', 1)[-1].strip()}` (commit {d['git']['commit']}, "
-            f"{d['started_utc'][:10]}, {m['cpu']}, {m['nproc']} vCPUs): the default predictor (`prior_spin: carried`) "
-            f"of the non-stationary agents, seeds {', '.join(map(str, d['profile']['ns_seeds']))}, on the 51 colliding "
-            "cases; all spheres' position error [m] after h frames, median (min..max) over seeds. *Push frame only*: "
-            "the predictor's first frame, where the collision starts, then pybullet (with its own spin there); "
-            "*later frames only*: pybullet's first frame, then the predictor, carrying pybullet's spin. The whole "
-            "rollout's rows are the committed `transfer_ns_carried` run's, to the last digit:\n\n")
+    what = "; ".join(f"{label}: `bench_transfer.py {r['command'].split('bench_transfer.py', 1)[-1].strip()}`, commit "
+                     f"{r['git']['commit']}, {r['started_utc'][:10]}" for label, r in runs)
+    head = (f"{what} ({m['cpu']}, {m['nproc']} vCPUs): the predictors of the non-stationary agents, seeds "
+            f"{', '.join(map(str, d['profile']['ns_seeds']))}, on the 51 colliding cases; all spheres' position "
+            "error [m] after h frames, median (min..max) over seeds. *Push frame only*: the predictor's first frame, "
+            "where the collision starts, then pybullet (with its own spin there); *later frames only*: pybullet's "
+            "first frame, then the predictor, carrying pybullet's spin."
+            + (f" The whole rollout's rows of the first are the committed `{pathlib.Path(against).stem}` run's, to "
+               "the last digit" if against else "") + ":\n\n")
     return (head + rp.markdown_table(["interactions, part", *(f"h={h}" for h in cols)], rows)
-            + "\n\n" + source(NS_PARTS, NS_CARRIED[1][1], "docs/bench/hidden_spin.json"))
+            + "\n\n" + source(*(rel for _, rel in rels), *([against] if against else []),
+                              "docs/bench/hidden_spin.json"))
 
 
 def block_hidden_spin() -> str:
