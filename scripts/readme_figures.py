@@ -614,7 +614,8 @@ def block_transfer_ns_carried(table=None) -> str:
 NS_PARTS = "docs/bench/transfer_ns_parts.json"
 
 
-NS_ALL_OBJECTS = "docs/bench/transfer_ns_all_objects.json"
+# predictor.train_objects: 'all' (opt-in) beside the default, the same seeds, cases and budgets
+NS_TRAIN_OBJECTS = [("the default", NS_PARTS), ("`train_objects: all` (opt-in)", "docs/bench/transfer_ns_all_objects.json")]
 
 
 def block_transfer_ns_parts(rels=(("the default", NS_PARTS),), against: str | None = NS_CARRIED[1][1]) -> str:
@@ -940,7 +941,8 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "envs_75k_amd": lambda: block_envs_75k("docs/bench/envs_75k_amd.json"),
           "envs_75k_gradient_pair": block_envs_75k_gradient_pair, "dqn_step": block_dqn_step,
           "transfer_ns_20000": lambda: block_transfer_ns_carried(NS_LONGER),
-          "transfer_ns_parts": block_transfer_ns_parts,
+          "transfer_ns_parts": lambda: block_transfer_ns_parts(NS_TRAIN_OBJECTS),
+          "transfer_ns_all_objects": lambda: block_transfer_ns_carried(NS_TRAIN_OBJECTS),
           "envs_75k_amd_1222": lambda: block_envs_75k("docs/bench/envs_75k_amd_1222.json"),
           "envs_75k_contact_pair": block_envs_75k_contact_pair,
           "envs_75k_amd_1221": lambda: block_envs_75k("docs/bench/envs_75k_amd_1221.json"),
