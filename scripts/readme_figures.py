@@ -618,7 +618,7 @@ NS_PARTS = "docs/bench/transfer_ns_parts.json"
 NS_TRAIN_OBJECTS = [("the default", NS_PARTS), ("`train_objects: all` (opt-in)", "docs/bench/transfer_ns_all_objects.json")]
 
 
-def block_transfer_ns_parts(rels=(("the default", NS_PARTS),), against: str | None = NS_CARRIED[1][1]) -> str:
+def block_transfer_ns_parts(rels, against: str | None = NS_CARRIED[1][1]) -> str:
     """Where the rollout error comes from (evaluation.rollout_parts): the whole rollout, the push's frame alone
     (then pybullet), the later frames alone (pybullet's first frame, then the predictor), per run of `rels`
     (label, artefact) at each budget; bench_hidden_spin's spin-unknown row is the floor of a model of the
@@ -643,8 +643,7 @@ def block_transfer_ns_parts(rels=(("the default", NS_PARTS),), against: str | No
                     f"the rerun's {budget} differs from {against}")
             for label, m in (("whole rollout", "pos_err_m"), ("push frame only", "first_frame_only_pos_err_m"),
                              ("later frames only", "after_first_frame_pos_err_m")):
-                name = f"{budget}, {label}" if len(runs) == 1 else f"{run_label} @ {budget}, {label}"
-                rows.append([name, *(f"{ro[m][hs.index(h)]['median']:.3f} ({ro[m][hs.index(h)]['min']:.3f}.."
+                rows.append([f"{run_label} @ {budget}, {label}", *(f"{ro[m][hs.index(h)]['median']:.3f} ({ro[m][hs.index(h)]['min']:.3f}.."
                                      f"{ro[m][hs.index(h)]['max']:.3f})" for h in cols)])
     floor = hs_d["rows"]["no spin"]["pos_err_m"]
     rows.append(["pybullet from the start without its spin (`hidden_spin`)", *(f"{floor[hs.index(h)]:.3f}" for h in cols)])

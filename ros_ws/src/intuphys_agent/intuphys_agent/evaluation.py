@@ -350,15 +350,13 @@ def pybullet_frames(scene: str, pos, vel, spin, forces, frames: int) -> tuple[np
     do not depend on it, the rounding of pybullet's sums does)."""
     c, n = np.shape(pos)[:2]
     out = np.zeros((3, c, frames, n, 3))
+    none = np.zeros((n, 3))
     with MultiPushWorld(load_scene(scene), WorldConfig(mode=NON_STATIONARY)) as w:
         for k in range(c):
             w.set_state(pos[k], vel[k], spin[k])
-            if forces is not None:
-                w.apply_forces(forces[k], pos[k])
             for t in range(frames):
-                for _ in range(w.config.steps_per_frame):
-                    pybullet.stepSimulation(physicsClientId=w._client)
-                out[0, k, t], out[1, k, t] = w.state()
+                push = forces[k] if forces is not None and t == 0 else none
+                _, _, out[0, k, t], out[1, k, t] = w.push_many(push)
                 out[2, k, t] = w.spins()
     return out[0], out[1], out[2]
 

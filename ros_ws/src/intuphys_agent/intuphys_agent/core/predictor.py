@@ -230,7 +230,7 @@ class Predictor:
         if self.config.prior != "none":  # the decoders learn the residual over the prior
             ppos, pvel = priors[0][row_of].reshape(b, k, 3), priors[1][row_of].reshape(b, k, 3)  # [B, K, 3] each
             true_dpos, true_dvel = true_dpos - ppos, true_dvel - pvel
-        tpos, tvel = fz.scale_delta(true_dpos, true_dvel)  # [B, 2, 3] each
+        tpos, tvel = fz.scale_delta(true_dpos, true_dvel)  # [B, K, 3] each
         if rot is not None:
             tpos, tvel = tpos @ rot.T, tvel @ rot.T
         return _norm(dpos - tpos), _norm(dvel - tvel)  # [B, K] each
