@@ -329,20 +329,26 @@ def test_pair_frame_is_validated():
 def test_a_state_loads_only_with_the_frame_reach_and_contact_it_was_trained_with():
     s = _set("three_objects", "magnitude", 4)
     old = _predictor(s, contact="none").state_dict()
-    for key in ("frame", "reach", "contact", "prior_spin"):  # as a checkpoint written before the options existed
+    for key in ("frame", "reach", "contact", "prior_spin", "prior_damping"):  # as written before the options
         old.pop(key)
-    # world frame, every pair, no contact features, the spin restarted every frame: loads
+    # world frame, every pair, no contact features, the spin restarted every frame, no damping: loads
     _predictor(s, contact="none", prior_spin="rolling").load_state_dict(old)
-    with pytest.raises(ValueError, match="trained with predictor.frame 'world', reach 0.0, contact 'none' and "
-                                         "prior_spin 'rolling'"):
+    with pytest.raises(ValueError, match="trained with predictor.frame 'world', reach 0.0, contact 'none', "
+                                         "prior_spin 'rolling' and prior_damping False"):
         _predictor(s, frame="pair", contact="none", prior_spin="rolling").load_state_dict(old)
-    with pytest.raises(ValueError, match="config asks for frame 'world', reach 0.0, contact 'sweep' and "
-                                         "prior_spin 'carried'"):
+    with pytest.raises(ValueError, match="config asks for frame 'world', reach 0.0, contact 'sweep', "
+                                         "prior_spin 'carried' and prior_damping False"):
         _predictor(s).load_state_dict(old)  # today's default (contact sweep, carried spin) refuses a state from before it
     with pytest.raises(ValueError, match="prior_spin 'none'"):
         _predictor(s, contact="none", prior_spin="none").load_state_dict(old)
     with pytest.raises(ValueError, match="config asks for .* prior_spin 'carried'"):
         _predictor(s, contact="none").load_state_dict(old)
+    with pytest.raises(ValueError, match="prior_damping True"):  # the prior's motion differs, so the residual does
+        _predictor(s, contact="none", prior_spin="rolling", prior_damping=True).load_state_dict(old)
+    damped = _predictor(s, prior_damping=True)
+    _predictor(s, prior_damping=True).load_state_dict(damped.state_dict())
+    with pytest.raises(ValueError, match="trained with .* prior_damping True"):
+        _predictor(s).load_state_dict(damped.state_dict())
     # without the prior and the contact features (the paper preset) the spin means nothing: any loads
     _predictor(s, prior="none", contact="none").load_state_dict(old)
     pair = _predictor(s, frame="pair", reach=0.23)

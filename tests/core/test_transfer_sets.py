@@ -221,7 +221,9 @@ def test_bench_tiny_runs_end_to_end(tmp_path):
     assert len(a["rollout"]["pos_err_m"]) == len(ev.HORIZONS)
     for part in ("first_frame_only_pos_err_m", "after_first_frame_pos_err_m"):  # ev.rollout_parts, per seed
         assert len(a["rollout"][part]) == len(ev.HORIZONS) and a["rollout"][part][-1]["n"] == 1
-    assert set(r["references"]) == {"no change", "free flight"}
+    assert set(r["references"]) == {"no change", "free flight", "free flight, damped"}
+    refs_ns = {k: v["rollout"]["pos_err_m"][-1] for k, v in r["references"].items()}  # 45 frames [m]
+    assert refs_ns["free flight, damped"] < refs_ns["free flight"]  # pybullet's damping is part of free motion
     assert r["references"]["no change"]["scene"]["three_objects/box"]["pos_pushed_rel"] == pytest.approx(1.0)
     assert "box_pushed_mm" in r["targets"] and "random_over_agent" in r["targets"]
     t75 = r["targets"]["box_pushed_ms_75_actions"]

@@ -689,15 +689,18 @@ class NoChange:
 
 class FreeFlight:
     """Reference: impulse / mass and the floor, no sphere-sphere contacts (core.physics.free_flight: each
-    sphere alone on the plane, pybullet's order of a step, Coulomb floor friction towards rolling)."""
+    sphere alone on the plane, pybullet's order of a step, Coulomb floor friction towards rolling); with
+    `damping` physics.DAMPING also pybullet's velocity damping, so that what is left is the contacts."""
 
-    def __init__(self, radii=None, masses=None, friction: float = physics.FRICTION):
+    def __init__(self, radii=None, masses=None, friction: float = physics.FRICTION, damping: float = 0.0):
         self.radii = None if radii is None else np.asarray(radii, np.float64)
         self.masses = None if masses is None else np.asarray(masses, np.float64)
         self.friction = float(friction)
+        self.damping = float(damping)
 
     def for_scene(self, initial_position, radii, masses) -> "FreeFlight":
-        return FreeFlight(radii, masses, self.friction)
+        return FreeFlight(radii, masses, self.friction, self.damping)
 
     def predict(self, pos, vel, forces, frames: int = 1):
-        return physics.free_flight(pos, vel, forces, self.radii, self.masses, frames, self.friction)
+        return physics.free_flight(pos, vel, forces, self.radii, self.masses, frames, self.friction,
+                                   damping=self.damping)

@@ -140,6 +140,12 @@ class PredictorConfig(_Config):
     through the transitions of one episode in training; the default by measurement: the README's carried
     spin). All three are the same for spheres at rest, so the stationary problem's predictions do not
     change."""
+    prior_damping: bool = False
+    """Put pybullet's velocity damping into the free-flight prior (core.physics.DAMPING: each step the force
+    -m v (k1 + k2 |v|) and the like torque on the spin, k1 = k2 = 0.04, pybullet's default, which the
+    simulator keeps): a lone sphere's motion is then exact to about 1e-8 m over 45 frames, so the network
+    learns only the contacts. False (the default, Table 1's): the network learns the damping too. It changes
+    the stationary problem's predictions as well: a pushed sphere is damped from the push's step on."""
     augment: str = "none"
     """Training batches turned about the gravity axis (not in the paper): 'none'; 'rotate' = each batch by
     one random angle, states, forces, targets and the object-centric origin alike; 'rotate_mirror' = and

@@ -7,9 +7,13 @@ over (PredictorConfig.prior = 'free_flight'). Its constants are the simulator's 
 -9.81 m/s^2, lateral friction 0.5 on the spheres and on the plane, no rolling friction, no restitution.
 Bullet combines the two bodies' frictions as their product, so the friction between a sphere and the
 floor is 0.25 (measured: a 400 N push along x loses 0.0109 m/s per step, 0.25 g dt).
-Not modelled: pybullet also slows a rolling sphere, by about 0.006 v^2 m/s per frame at v m/s (measured
-here from 0.5 to 4 m/s; its contact with the plane, not a friction coefficient of the scene), which the
-predictor's network learns with the rest of the residual.
+pybullet also damps every body's velocity: each step its Featherstone base gets the force
+-m v (k1 + k2 |v|) and the torque -I w (k1 + k2 |w|), with k1 = k2 = 0.04, pybullet's default for a body
+created by createMultiBody, which the simulator does not change (Bullet's btMultiBody.cpp). On a rolling
+sphere that is about 0.006 v^2 m/s per frame at v m/s, more for a smaller sphere (the spin's |w| = v / r).
+`damping` models it (pass DAMPING): then a lone sphere's 45 frames of rolling, sliding or being pushed
+along the floor repeat pybullet's to about 1e-8 m. The default (0) leaves it out, as the free-flight prior
+and the reference row always have, for the network to learn with the rest of the residual.
 """
 from __future__ import annotations
 
@@ -19,13 +23,14 @@ TIME_STEP = 1.0 / 240.0  # s
 STEPS_PER_FRAME = 8
 GRAVITY = -9.81  # m/s^2
 FRICTION = 0.5 * 0.5  # sphere x plane: Bullet's combined friction is the product
+DAMPING = 0.04  # pybullet's linear and angular damping of a multibody (k1 = k2), as the simulator leaves it
 CONTACT_MARGIN = 1e-3  # m: a sphere whose centre is within radius + this of the floor touches it
 
 
 def free_flight(pos, vel, forces, radii, masses, frames: int = 1, friction: float = FRICTION,
                 gravity: float = GRAVITY, time_step: float = TIME_STEP, steps_per_frame: int = STEPS_PER_FRAME,
                 contact_margin: float = CONTACT_MARGIN, spin: str = "rolling", roll=None,
-                return_roll: bool = False):
+                return_roll: bool = False, damping: float = 0.0):
     """(pos, vel) after `frames` frames; pos, vel, forces [..., N, 3] (m, m/s, N), radii, masses [..., N].
 
     Per physics step, as pybullet orders it: v += (g + F / m) dt (the push in the first step of the first
@@ -36,7 +41,9 @@ def free_flight(pos, vel, forces, radii, masses, frames: int = 1, friction: floa
     (no slip) or 'none' (not spinning: a moving sphere slides, its slip is v_xy). The two agree for
     spheres at rest. `roll` [..., N, 2] m/s, when given, is the spin itself, as the horizontal velocity
     at which each sphere's spin would roll it (`spin` is then ignored); with `return_roll` the result is
-    (pos, vel, roll) with the spin the spheres end with, so that a rollout can carry it frame to frame."""
+    (pos, vel, roll) with the spin the spheres end with, so that a rollout can carry it frame to frame.
+    `damping` k (pybullet's DAMPING; 0: none) first slows, per step, v by dt k (1 + |v|) v and the spin
+    (as its roll velocity u, |w| = |u| / r) by dt k (1 + |u| / r) u, from the step's starting state."""
     pos = np.array(pos, np.float64)
     vel = np.array(vel, np.float64)
     f = np.broadcast_to(np.asarray(forces, np.float64), pos.shape)
@@ -49,7 +56,15 @@ def free_flight(pos, vel, forces, radii, masses, frames: int = 1, friction: floa
         slip = vel[..., :2] - np.broadcast_to(np.asarray(roll, np.float64), vel[..., :2].shape)
     else:
         slip = np.zeros_like(vel[..., :2]) if spin == "rolling" else vel[..., :2].copy()  # contact-point velocity
+    k = float(damping)
     for step in range(int(frames) * int(steps_per_frame)):
+        if k:
+            # Bullet's damping forces join gravity in the step's free acceleration (before the contacts)
+            roll = vel[..., :2] - slip  # [..., N, 2] m/s
+            dvel = -dt * k * (1.0 + np.linalg.norm(vel, axis=-1, keepdims=True)) * vel  # dvel: [..., N, 3]
+            droll = -dt * k * (1.0 + np.linalg.norm(roll, axis=-1, keepdims=True) / r[..., None]) * roll  # [..., N, 2]
+            vel = vel + dvel
+            slip = slip + dvel[..., :2] - droll
         vel[..., 2] += gravity * dt
         if step == 0:
             vel += f / m * dt

@@ -10,7 +10,7 @@ from .adam import FusedAdam, clip_grad_norm, zero_grad
 from .config import PredictorConfig
 from .features import CONTACT_DIM, Featurizer, contact_features, pair_mask, unique_states
 from .networks import GraphPhysicsNetwork
-from .physics import STEPS_PER_FRAME, TIME_STEP, free_flight
+from .physics import DAMPING, STEPS_PER_FRAME, TIME_STEP, free_flight
 
 
 class PredictionBatch(NamedTuple):
@@ -126,11 +126,12 @@ class Predictor:
         fz = self.featurizer
         radii = fz.radii if objects is None else fz.radii[objects]
         masses = fz.masses if objects is None else fz.masses[objects]
+        damping = DAMPING if self.config.prior_damping else 0.0
         if self.carries_spin:
             roll = np.zeros(np.shape(vel)[:-1] + (2,)) if roll is None else roll
-            p1, v1, roll1 = free_flight(pos, vel, forces, radii, masses, roll=roll, return_roll=True)
+            p1, v1, roll1 = free_flight(pos, vel, forces, radii, masses, roll=roll, return_roll=True, damping=damping)
         else:
-            p1, v1 = free_flight(pos, vel, forces, radii, masses, spin=self.config.prior_spin)
+            p1, v1 = free_flight(pos, vel, forces, radii, masses, spin=self.config.prior_spin, damping=damping)
             roll1 = v1[..., :2] if self.config.prior_spin == "rolling" else np.zeros_like(v1[..., :2])
         return (p1 - pos, v1 - vel, roll1) if return_roll else (p1 - pos, v1 - vel)
 
@@ -338,19 +339,22 @@ class Predictor:
         # frame and reach have no weights, so the net's state dict loads whatever they are: record them.
         return {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(), "updates": self.updates,
                 "frame": self.config.frame, "reach": self.config.reach, "contact": self.config.contact,
-                "prior_spin": self.config.prior_spin}
+                "prior_spin": self.config.prior_spin, "prior_damping": self.config.prior_damping}
 
     def load_state_dict(self, state: dict) -> None:
         # a state without them predates the options: world frame, every pair, no contact features
         c = self.config
         got = (state.get("frame", "world"), float(state.get("reach", 0.0)), state.get("contact", "none"),
-               state.get("prior_spin", "rolling"))
-        uses_prior = c.prior != "none" or c.contact != "none"  # else the spin means nothing (the paper preset)
-        if got != (c.frame, float(c.reach), c.contact, c.prior_spin if uses_prior else got[3]):
+               state.get("prior_spin", "rolling"), bool(state.get("prior_damping", False)))
+        uses_prior = c.prior != "none" or c.contact != "none"  # else spin and damping mean nothing (the paper preset)
+        want = (c.frame, float(c.reach), c.contact, c.prior_spin if uses_prior else got[3],
+                bool(c.prior_damping) if uses_prior else got[4])
+        if got != want:
             raise ValueError(f"this predictor state was trained with predictor.frame {got[0]!r}, reach {got[1]}, "
-                             f"contact {got[2]!r} and prior_spin {got[3]!r}, but the config asks for frame "
-                             f"{c.frame!r}, reach {c.reach}, contact {c.contact!r} and prior_spin {c.prior_spin!r}: "
-                             "its weights mean something else there; load it with the options it was trained with")
+                             f"contact {got[2]!r}, prior_spin {got[3]!r} and prior_damping {got[4]}, but the config "
+                             f"asks for frame {c.frame!r}, reach {c.reach}, contact {c.contact!r}, prior_spin "
+                             f"{c.prior_spin!r} and prior_damping {c.prior_damping}: its weights mean something "
+                             "else there; load it with the options it was trained with")
         self.net.load_state_dict(state["net"])
         self.optimizer.load_state_dict(state["optimizer"])
         self._adam.reset()  # the loaded state is new tensors
