@@ -558,10 +558,11 @@ NS_CARRIED = [("`prior_spin: rolling` (the default before)", "docs/bench/transfe
 NS_LONGER = [NS_CARRIED[1], ("the default (`prior_spin: carried`), to 20000", "docs/bench/transfer_ns_20000.json")]
 
 
-def block_transfer_ns_carried(table=None) -> str:
+def block_transfer_ns_carried(table=None, ref_rows=()) -> str:
     """The non-stationary agents with the spin restarted each frame and carried, the same seeds, cases and
     budgets, run the same day; medians over seeds with the range, and issue 10's rollout targets (for every
-    row after the first)."""
+    row after the first). `ref_rows`: reference rows of the last run's artefact (bench_transfer's
+    'references', no learning) appended under the runs."""
     table = NS_CARRIED if table is None else table
     key = "three_objects/non_stationary/9/agent"
     runs = [(label, rel, load(rel)) for label, rel in table]
@@ -583,6 +584,12 @@ def block_transfer_ns_carried(table=None) -> str:
                          cell(ro["interpenetration_pred_all_frames"], 100.0, 1), cell(ro["vel_err_ms"][0]),
                          f"{cell(box['pos_pushed_m'], 1000.0, 2)} / {cell(box['vel_pushed_ms'])}"])
             last[label] = (budget, ro)
+    for name in ref_rows:  # one value each: the references do not depend on a seed
+        ref = runs[-1][2]["references"][name]
+        ro_ref, box = ref["rollout"], ref["scene"]["three_objects/box"]  # no Featurizer: its "trained" is empty
+        rows.append([f"reference: {name}", *(f"{ro_ref['pos_err_m'][hs.index(h)]:.3f}" for h in hs),
+                     f"{100 * ro_ref['interpenetration_pred_all_frames']:.1f}", f"{ro_ref['vel_err_ms'][0]:.3f}",
+                     f"{1000 * box['pos_pushed_m']:.2f} / {box['vel_pushed_ms']:.3f}"])
     verdict = lambda ok: "met" if ok else "not met"  # noqa: E731
     lines = []
     for label, _, d in runs[1:]:  # the carried rows, at each budget
@@ -616,6 +623,9 @@ NS_PARTS = "docs/bench/transfer_ns_parts.json"
 
 # predictor.train_objects: 'all' (opt-in) beside the default, the same seeds, cases and budgets
 NS_TRAIN_OBJECTS = [("the default", NS_PARTS), ("`train_objects: all` (opt-in)", "docs/bench/transfer_ns_all_objects.json")]
+
+# predictor.prior_damping: true (opt-in) beside the default, the same seeds, cases and budgets
+NS_DAMPING = [("the default", NS_PARTS), ("`prior_damping: true` (opt-in)", "docs/bench/transfer_ns_damping.json")]
 
 
 def block_transfer_ns_parts(rels, against: str | None = NS_CARRIED[1][1]) -> str:
@@ -691,6 +701,51 @@ def block_default_contact() -> str:
                              "docs/bench/default_contact_seeds3_9.json")
 
 
+THREE_DAMPING = [("the default", "docs/bench/transfer_three_default.json"),
+                 ("`prior_damping: true`", "docs/bench/transfer_three_damping.json")]
+
+
+def block_transfer_three_damping() -> str:
+    """One-frame pushes from rest, the 3-object agents and random data at 3000 interactions, the default and
+    prior_damping run one after the other: pushed sphere, median over seeds, and curiosity's advantage."""
+    runs = [(label, rel, load(rel)) for label, rel in THREE_DAMPING]
+    first = runs[0][2]
+    for _, rel, d in runs:
+        assert d["profile"]["seeds"] == first["profile"]["seeds"] and d["sets"] == first["sets"], rel
+        assert d["machine"]["cpu"] == first["machine"]["cpu"], rel
+    groups = ["box", "down", "cube", "jitter_5cm", "masses_radii"]
+    rows = []
+    for label, _, d in runs:
+        b = str(d["targets"]["budget"])
+        for sel in ("agent", "random"):
+            sc = d["aggregate"][f"three_objects/stationary/27/{sel}"][b]["scene"]
+            rows.append([f"{label}, {sel} @ {b}", *(f"{1000 * sc['three_objects/' + g]['pos_pushed_m']['median']:.2f} / "
+                                                    f"{sc['three_objects/' + g]['vel_pushed_ms']['median']:.3f}"
+                                                    for g in groups)])
+        rows.append([f"{label}: random / agent (geometric mean over the transfer sets)",
+                     f"{d['targets']['random_over_agent']['value']:.2f}", *([""] * (len(groups) - 1))])
+    refs = first["references"]
+    for name in ("free flight", "free flight, damped"):
+        sc = refs[name]["scene"]
+        rows.append([f"reference: {name}", *(f"{1000 * sc['three_objects/' + g]['pos_pushed_m']:.2f} / "
+                                             f"{sc['three_objects/' + g]['vel_pushed_ms']:.3f}" for g in groups)])
+    m = first["machine"]
+    what = "; ".join(f"{label}: `{d['command'].split('bench_transfer.py', 1)[-1].strip()}`, commit {d['git']['commit']}, "
+                     f"{d['started_utc'][:16].replace('T', ' ')}" for label, _, d in runs)
+    head = (f"`bench_transfer.py` ({m['cpu']}, {m['nproc']} vCPUs; {what}; seeds "
+            f"{', '.join(map(str, first['profile']['seeds']))}, 27 actions): one-frame pushes from rest, pushed "
+            "sphere, position [mm] / velocity [m/s], median over seeds:\n\n")
+    return (head + rp.markdown_table(["predictor", *groups], rows) + "\n\n"
+            + source(*(rel for _, rel in THREE_DAMPING)))
+
+
+def block_default_damping() -> str:
+    """Table 1's three cheapest configurations with predictor.prior_damping on top of today's default (the
+    contact features' candidate runs), seeds 0-2 and 3-9; the other three were not run: 6 / 27 is already out."""
+    return default_candidate(["docs/bench/default_damping.json"], "docs/bench/default_damping_seeds3_9.json",
+                             base="docs/bench/default_contact.json", base2="docs/bench/default_contact_seeds3_9.json")
+
+
 def block_default_pair_contact() -> str:
     """Table 1's three cheapest configurations with reach + pair frame on top of today's default (contact
     features), against the contact artefacts' candidate runs (today's default, the same seeds)."""
@@ -708,7 +763,7 @@ def default_candidate(firsts: list[str], rel2: str, base: str = "docs/bench/defa
     rel = ", ".join(firsts)
     assert all(p["overrides"] == d2["overrides"] for p in parts), "the candidate artefacts must test the same change"
     assert all(pathlib.PurePath(p["against"]).name == pathlib.PurePath(base).name for p in parts if p.get("against")), \
-        "seeds 0-2 must run against default_amd.json"
+        f"seeds 0-2 must run against {pathlib.PurePath(base).name}"
     more = {(r["scene"], r["actions"]): r for r in d2["rows_against"]}
     sets = ", ".join(f"`{k}: {v}`" for k, v in d["overrides"].items())
     rows = []
@@ -942,6 +997,10 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "transfer_ns_20000": lambda: block_transfer_ns_carried(NS_LONGER),
           "transfer_ns_parts": lambda: block_transfer_ns_parts(NS_TRAIN_OBJECTS),
           "transfer_ns_all_objects": lambda: block_transfer_ns_carried(NS_TRAIN_OBJECTS),
+          "transfer_ns_damping": lambda: block_transfer_ns_carried(NS_DAMPING, ("free flight", "free flight, damped")),
+          "transfer_ns_damping_parts": lambda: block_transfer_ns_parts(NS_DAMPING[1:], against=None),
+          "default_damping": block_default_damping,
+          "transfer_three_damping": block_transfer_three_damping,
           "envs_75k_amd_1222": lambda: block_envs_75k("docs/bench/envs_75k_amd_1222.json"),
           "envs_75k_contact_pair": block_envs_75k_contact_pair,
           "envs_75k_amd_1221": lambda: block_envs_75k("docs/bench/envs_75k_amd_1221.json"),

@@ -71,3 +71,25 @@ def test_no_damping_is_the_old_model_to_the_bit_and_resting_spheres_stay():
     p, v = free_flight(pos, rest, 0.0, r, m, 3, damping=DAMPING)
     np.testing.assert_array_equal(p[:, :2], pos[:, :2])
     np.testing.assert_array_equal(v[:, :2], 0.0)
+
+
+@pytest.mark.parametrize("prior_spin", ["carried", "rolling"])
+def test_prior_damping_gives_the_predictor_the_damped_prior(lone_spheres, prior_spin):
+    from intuphys_agent.core.config import PredictorConfig
+    from intuphys_agent.core.features import Featurizer
+    from intuphys_agent.core.predictor import Predictor
+
+    pos, vel, spin, forces, r, m, true_p, true_v = lone_spheres
+    fz = Featurizer(pos, r, m)
+    damped = Predictor(fz, PredictorConfig(prior_damping=True, prior_spin=prior_spin))
+    plain = Predictor(fz, PredictorConfig(prior_spin=prior_spin))
+    roll = ev.spin_to_roll(spin, r) if prior_spin == "carried" else None
+    dp, dv = damped._prior(pos, vel, forces, roll=roll)
+    kw = {"roll": roll} if roll is not None else {"spin": prior_spin}
+    want_p, want_v = free_flight(pos, vel, forces, r, m, damping=DAMPING, **kw)
+    np.testing.assert_array_equal(dp, want_p - pos)
+    np.testing.assert_array_equal(dv, want_v - vel)
+    pp, _ = plain._prior(pos, vel, forces, roll=roll)
+    assert np.abs(pp - dp)[:, :2].max() > 1e-4  # the default prior is the undamped one
+    if prior_spin == "carried":  # and with the spin it carries, the damped prior is pybullet's frame 1
+        np.testing.assert_allclose((pos + dp)[:, :2], true_p[0, :, :2], rtol=0, atol=1e-5)  # as above
