@@ -664,8 +664,8 @@ def block_transfer_ns_parts(rels, against: str | None = NS_CARRIED[1][1]) -> str
             f"{', '.join(map(str, d['profile']['ns_seeds']))}, on the 51 colliding cases; all spheres' position "
             "error [m] after h frames, median (min..max) over seeds. *Push frame only*: the predictor's first frame, "
             "where the collision starts, then pybullet (with its own spin there); *later frames only*: pybullet's "
-            "first frame, then the predictor, carrying pybullet's spin."
-            + (f" The whole rollout's rows of the first are the committed `{pathlib.Path(against).stem}` run's, to "
+            "first frame, then the predictor, carrying pybullet's spin"
+            + (f". The whole rollout's rows of the first are the committed `{pathlib.Path(against).stem}` run's, to "
                "the last digit" if against else "") + ":\n\n")
     return (head + rp.markdown_table(["interactions, part", *(f"h={h}" for h in cols)], rows)
             + "\n\n" + source(*(rel for _, rel in rels), *([against] if against else []),
