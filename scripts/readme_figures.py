@@ -591,14 +591,17 @@ def block_transfer_ns_carried(table=None, ref_rows=()) -> str:
                      f"{100 * ro_ref['interpenetration_pred_all_frames']:.1f}", f"{ro_ref['vel_err_ms'][0]:.3f}",
                      f"{1000 * box['pos_pushed_m']:.2f} / {box['vel_pushed_ms']:.3f}"])
     verdict = lambda ok: "met" if ok else "not met"  # noqa: E731
+
+    def near(x, target):  # one more digit where three would print the target for a value just above it
+        return f"{x:.4f}" if x > target and float(f"{x:.3f}") <= target else f"{x:.3f}"
     lines = []
     for label, _, d in runs[1:]:  # the carried rows, at each budget
         for budget in map(str, d["profile"]["ns_budgets"]):
             ro = d["aggregate"][key][budget]["rollout"]
             med = lambda i, ro=ro: ro["pos_err_m"][hs.index(i)]["median"]  # noqa: E731
             pen = 100.0 * ro["interpenetration_pred_all_frames"]["median"]
-            lines.append(f"- {label} @ {budget}: {med(10):.3f} m at 10 frames (target: at most 0.02): "
-                         f"{verdict(med(10) <= 0.02)}; {med(45):.3f} m at 45 frames (target: at most 0.10): "
+            lines.append(f"- {label} @ {budget}: {near(med(10), 0.02)} m at 10 frames (target: at most 0.02): "
+                         f"{verdict(med(10) <= 0.02)}; {near(med(45), 0.10)} m at 45 frames (target: at most 0.10): "
                          f"{verdict(med(45) <= 0.10)}; {pen:.1f} % of frames interpenetrating (target: at most "
                          f"2 %): {verdict(pen <= 2.0)}")
     targets = "Issue 10's rollout targets (medians over the seeds):\n\n" + "\n".join(lines)
@@ -751,6 +754,13 @@ def block_default_pair_contact() -> str:
     features), against the contact artefacts' candidate runs (today's default, the same seeds)."""
     return default_candidate(["docs/bench/default_pair_contact.json"], "docs/bench/default_pair_contact_seeds3_9.json",
                              "docs/bench/default_contact.json", "docs/bench/default_contact_seeds3_9.json")
+
+
+def block_default_all_objects() -> str:
+    """Table 1's three cheapest configurations with predictor.train_objects: all on top of today's default (the
+    contact features' candidate runs), seeds 0-2 and 3-9."""
+    return default_candidate(["docs/bench/default_all_objects.json"], "docs/bench/default_all_objects_seeds3_9.json",
+                             base="docs/bench/default_contact.json", base2="docs/bench/default_contact_seeds3_9.json")
 
 
 def default_candidate(firsts: list[str], rel2: str, base: str = "docs/bench/default_amd.json",
@@ -1000,6 +1010,7 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "transfer_ns_damping": lambda: block_transfer_ns_carried(NS_DAMPING, ("free flight", "free flight, damped")),
           "transfer_ns_damping_parts": lambda: block_transfer_ns_parts(NS_DAMPING[1:], against=None),
           "default_damping": block_default_damping,
+          "default_all_objects": block_default_all_objects,
           "transfer_three_damping": block_transfer_three_damping,
           "envs_75k_amd_1222": lambda: block_envs_75k("docs/bench/envs_75k_amd_1222.json"),
           "envs_75k_contact_pair": block_envs_75k_contact_pair,
