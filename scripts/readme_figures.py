@@ -630,6 +630,10 @@ NS_TRAIN_OBJECTS = [("the default", NS_PARTS), ("`train_objects: all` (opt-in)",
 # predictor.prior_damping: true (opt-in) beside the default, the same seeds, cases and budgets
 NS_DAMPING = [("the default", NS_PARTS), ("`prior_damping: true` (opt-in)", "docs/bench/transfer_ns_damping.json")]
 
+# both opt-ins together, beside each alone (3000 and 10000 only: the rows at 1500 are the others')
+NS_DAMPING_ALL = [("`prior_damping: true`", NS_DAMPING[1][1]), ("`train_objects: all`", NS_TRAIN_OBJECTS[1][1]),
+                  ("both", "docs/bench/transfer_ns_damping_all_objects.json")]
+
 
 def block_transfer_ns_parts(rels, against: str | None = NS_CARRIED[1][1]) -> str:
     """Where the rollout error comes from (evaluation.rollout_parts): the whole rollout, the push's frame alone
@@ -1009,6 +1013,8 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "transfer_ns_all_objects": lambda: block_transfer_ns_carried(NS_TRAIN_OBJECTS),
           "transfer_ns_damping": lambda: block_transfer_ns_carried(NS_DAMPING, ("free flight", "free flight, damped")),
           "transfer_ns_damping_parts": lambda: block_transfer_ns_parts(NS_DAMPING[1:], against=None),
+          "transfer_ns_damping_all_objects": lambda: block_transfer_ns_carried(NS_DAMPING_ALL),
+          "transfer_ns_damping_all_objects_parts": lambda: block_transfer_ns_parts(NS_DAMPING_ALL[2:], against=None),
           "default_damping": block_default_damping,
           "default_all_objects": block_default_all_objects,
           "transfer_three_damping": block_transfer_three_damping,
