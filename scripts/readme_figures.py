@@ -760,11 +760,117 @@ def block_default_pair_contact() -> str:
                              "docs/bench/default_contact.json", "docs/bench/default_contact_seeds3_9.json")
 
 
+def block_default_damping_all_objects() -> str:
+    """Table 1's three cheapest configurations with prior_damping and train_objects: all together."""
+    return default_candidate(["docs/bench/default_damping_all_objects.json"],
+                             "docs/bench/default_damping_all_objects_seeds3_9.json",
+                             base="docs/bench/default_contact.json", base2="docs/bench/default_contact_seeds3_9.json")
+
+
 def block_default_all_objects() -> str:
     """Table 1's three cheapest configurations with predictor.train_objects: all on top of today's default (the
     contact features' candidate runs), seeds 0-2 and 3-9."""
     return default_candidate(["docs/bench/default_all_objects.json"], "docs/bench/default_all_objects_seeds3_9.json",
                              base="docs/bench/default_contact.json", base2="docs/bench/default_contact_seeds3_9.json")
+
+
+def pooled_ratio(r: dict, m: dict | None):
+    """Ratio of means over every seed of one configuration (its row of seeds 0-2, `m` its row of seeds 3-9 or
+    None), on the seeds both sides reached full coverage; and those (candidate, baseline) pairs."""
+    base_all = r["baseline"] + (m["baseline"] if m else [])
+    cand_all = r["candidate"] + (m["candidate"] if m else [])
+    both = [(x, y) for x, y in zip(cand_all, base_all) if x is not None and y is not None]
+    return (statistics.mean(x for x, _ in both) / statistics.mean(y for _, y in both) if both else None), both
+
+
+def worst_pooled(firsts: list[str], rel2: str) -> tuple[str, float, int]:
+    """A candidate's worst Table 1 configuration over every seed: (objects / actions, ratio, seeds)."""
+    rows = [row for rel in firsts for row in load(rel)["rows_against"]]
+    more = {(r["scene"], r["actions"]): r for r in load(rel2)["rows_against"]}
+    out = []
+    for r in rows:
+        ratio, both = pooled_ratio(r, more.get((r["scene"], r["actions"])))
+        if ratio is not None:
+            out.append((f"{SCENE_N[r['scene']]} / {r['actions']}", ratio, len(both)))
+    return max(out, key=lambda t: t[1])
+
+
+# Issue 10's targets at a glance: where each artefact behind the table comes from
+GLANCE_ONE_FRAME = "docs/bench/transfer_three_default.json"  # today's default, agent and random at 3000
+GLANCE_ZERO_SHOT = "docs/bench/transfer_contact.json"  # today's default's counts (the contact features)
+GLANCE_NS = [("the default", NS_PARTS), ("the default", NS_LONGER[1][1])]
+GLANCE_NS_OPT = ("`prior_damping: true` + `train_objects: all`", NS_DAMPING_ALL[2][1],
+                 (["docs/bench/default_damping_all_objects.json"], "docs/bench/default_damping_all_objects_seeds3_9.json"))
+GLANCE_ZERO_OPT = ("`reach: 0.23` + `frame: pair`",
+                   (["docs/bench/default_pair_contact.json"], "docs/bench/default_pair_contact_seeds3_9.json"))
+GLANCE_CURIOSITY = ["docs/bench/transfer_three_default.json", "docs/bench/transfer_three_damping.json",
+                    "docs/bench/transfer_contact.json", "docs/bench/transfer_pair.json",
+                    "docs/bench/transfer_pair_mirror.json", "docs/bench/transfer_prior.json",
+                    "docs/bench/transfer_prior_augment.json"]
+
+
+def block_transfer_targets() -> str:
+    """One line per issue 10 target: today's default, and the opt-in options that meet it where one does, with
+    their Table 1 (the worst of the three cheapest configurations over ten seeds). Every figure is read from
+    the artefacts of the blocks further down; nothing here is measured anew."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import bench_transfer
+
+    ok = lambda met: "**met**" if met else "not met"  # noqa: E731
+    one = load(GLANCE_ONE_FRAME)
+    t, budget = one["targets"], one["targets"]["budget"]
+    key = "three_objects/non_stationary/9/agent"
+
+    def ns(rel, budget):
+        d = load(rel)
+        ro = d["aggregate"][key][str(budget)]["rollout"]
+        hs = d["sets"]["rollout_cases"]["horizons"]
+        return (ro["pos_err_m"][hs.index(10)]["median"], ro["pos_err_m"][hs.index(45)]["median"],
+                ro["interpenetration_pred_all_frames"]["median"])
+
+    def table1(firsts_rel2):
+        cfg, ratio, n = worst_pooled(*firsts_rel2)
+        return f"worst {cfg}: {ratio:.2f} over {n} seeds ({ok(ratio <= 1.10).replace('met', 'within the rule')})"
+
+    ns_default = [(rel, b, ns(rel, b)) for _, rel in GLANCE_NS for b in [max(load(rel)["profile"]["ns_budgets"])]]
+    opt_label, opt_rel, opt_t1 = GLANCE_NS_OPT
+    ob = max(load(opt_rel)["profile"]["ns_budgets"])
+    opt = ns(opt_rel, ob)
+
+    def ns_cell(i, target, scale=1.0, unit="m", digits=3):
+        return "; ".join(f"@ {b}: {scale * v[i]:.{digits}f} {unit}, {ok(v[i] <= target)}" for _, b, v in ns_default)
+
+    zs_default = load(GLANCE_ZERO_SHOT)["targets"]["zero_shot_over_in_distribution"]["value"]
+    a, b = (load(rel) for rel in COUNT_PROBES)
+    zs_opt = bench_transfer.targets(bench_transfer.aggregate(a["runs"] + b["runs"]))["zero_shot_over_in_distribution"]["value"]
+    curious = [(rel, load(rel)["targets"]["random_over_agent"]["value"]) for rel in GLANCE_CURIOSITY]
+    best_rel, best = max(curious, key=lambda c: c[1])
+    rows = [
+        [f"inside the action box, off the set: pushed sphere at most 1 mm and 0.05 m/s (3 objects, {budget})",
+         f"{t['box_pushed_mm']['value']:.2f} mm / {t['box_pushed_ms']['value']:.3f} m/s, "
+         f"{ok(t['box_pushed_mm']['met'] and t['box_pushed_ms']['met'])}", "-", "-"],
+        [f"on the action set: at most 0.5 mm ({budget})",
+         f"{t['action_set_pushed_mm']['value']:.2f} mm, {ok(t['action_set_pushed_mm']['met'])}", "-", "-"],
+        ["zero-shot to another object count: at most 2x the in-distribution error (worst pair)",
+         f"{zs_default:.2f}x, {ok(zs_default <= 2.0)}", f"{GLANCE_ZERO_OPT[0]}: {zs_opt:.2f}x, {ok(zs_opt <= 2.0)}",
+         table1(GLANCE_ZERO_OPT[1])],
+        ["non-stationary rollouts, 10 frames: at most 0.02 m", ns_cell(0, 0.02),
+         f"{opt_label} @ {ob}: {opt[0]:.3f} m, {ok(opt[0] <= 0.02)}", table1(opt_t1)],
+        ["non-stationary rollouts, 45 frames: at most 0.10 m", ns_cell(1, 0.10),
+         f"{opt_label} @ {ob}: {opt[1]:.3f} m, {ok(opt[1] <= 0.10)}", table1(opt_t1)],
+        ["predicted frames interpenetrating: at most 2 %", ns_cell(2, 0.02, 100.0, "%", 1),
+         f"{opt_label} @ {ob}: {100 * opt[2]:.1f} %, {ok(opt[2] <= 0.02)}", table1(opt_t1)],
+        [f"curiosity's data against random data: at least 2x on the transfer sets ({budget})",
+         f"{t['random_over_agent']['value']:.2f}x, {ok(t['random_over_agent']['met'])}",
+         f"none of {len(curious)} measured predictors; the best {best:.2f}x (`{pathlib.PurePath(best_rel).name}`)", "-"],
+    ]
+    return ("Medians over seeds, on this project's AMD EPYC runs; each figure is one of the blocks below. "
+            "*Table 1 with them*: the options' worst ratio of means of interactions to full coverage against today's "
+            "default (the rule: at most 1.10), over the three cheapest configurations:\n\n"
+            + rp.markdown_table(["target", "today's default", "opt-in options", "Table 1 with them"], rows) + "\n\n"
+            + source(GLANCE_ONE_FRAME, *(rel for rel, _, _ in ns_default), GLANCE_ZERO_SHOT, *COUNT_PROBES, opt_rel,
+                     *GLANCE_ZERO_OPT[1][0], GLANCE_ZERO_OPT[1][1], *opt_t1[0], opt_t1[1],
+                     *(rel for rel in GLANCE_CURIOSITY if rel != GLANCE_ONE_FRAME and rel != GLANCE_ZERO_SHOT)))
 
 
 def default_candidate(firsts: list[str], rel2: str, base: str = "docs/bench/default_amd.json",
@@ -783,10 +889,7 @@ def default_candidate(firsts: list[str], rel2: str, base: str = "docs/bench/defa
     rows = []
     for r in d["rows_against"]:
         m = more.get((r["scene"], r["actions"]))
-        base_all = r["baseline"] + (m["baseline"] if m else [])
-        cand_all = r["candidate"] + (m["candidate"] if m else [])
-        both = [(x, y) for x, y in zip(cand_all, base_all) if x is not None and y is not None]
-        pooled = statistics.mean(x for x, _ in both) / statistics.mean(y for _, y in both) if both else None
+        pooled, both = pooled_ratio(r, m)
         rows.append([f"{SCENE_N[r['scene']]} / {r['actions']}", per_seed(r["baseline"]), per_seed(r["candidate"]),
                      f"{r['ratio']:.3f}" if r["ratio"] is not None else "-",
                      per_seed(m["baseline"]) if m else "-", per_seed(m["candidate"]) if m else "-",
@@ -1017,6 +1120,8 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "transfer_ns_damping_all_objects_parts": lambda: block_transfer_ns_parts(NS_DAMPING_ALL[2:], against=None),
           "default_damping": block_default_damping,
           "default_all_objects": block_default_all_objects,
+          "default_damping_all_objects": block_default_damping_all_objects,
+          "transfer_targets": block_transfer_targets,
           "transfer_three_damping": block_transfer_three_damping,
           "envs_75k_amd_1222": lambda: block_envs_75k("docs/bench/envs_75k_amd_1222.json"),
           "envs_75k_contact_pair": block_envs_75k_contact_pair,
