@@ -873,17 +873,23 @@ def block_transfer_targets() -> str:
                      *(rel for rel in GLANCE_CURIOSITY if rel != GLANCE_ONE_FRAME and rel != GLANCE_ZERO_SHOT)))
 
 
-def default_candidate(firsts: list[str], rel2: str, base: str = "docs/bench/default_amd.json",
+def default_candidate(firsts: list[str], rel2: str, base: str | list[str] = "docs/bench/default_amd.json",
                       base2: str = "docs/bench/default_amd_seeds3_9.json") -> str:
     """A candidate default's Table 1 rows: `firsts` are its artefacts of seeds 0-2 (each --against
-    `base`, whose runs were today's default), rel2 its seeds 3-9 (--against `base2`)."""
-    parts, b, d2, b2 = [load(r) for r in firsts], load(base), load(rel2), load(base2)
+    `base`, whose runs were today's default, or against the matching one of a list of bases), rel2 its
+    seeds 3-9 (--against `base2`)."""
+    bases = base if isinstance(base, list) else [base] * len(firsts)
+    assert len(bases) == len(firsts), "one base per artefact of seeds 0-2"
+    parts, d2, b2 = [load(r) for r in firsts], load(rel2), load(base2)
+    bs = [load(r) for r in dict.fromkeys(bases)]
+    b = {**bs[0], "wall_s": sum(x["wall_s"] for x in bs), "commit": ", ".join(dict.fromkeys(x["commit"] for x in bs)),
+         "date": ", ".join(dict.fromkeys(x["date"][:10] for x in bs))}
     d = {**parts[0], "rows_against": [row for p in parts for row in p["rows_against"]],
          "wall_s": sum(p["wall_s"] for p in parts), "commit": ", ".join(dict.fromkeys(p["commit"] for p in parts))}
-    rel = ", ".join(firsts)
     assert all(p["overrides"] == d2["overrides"] for p in parts), "the candidate artefacts must test the same change"
-    assert all(pathlib.PurePath(p["against"]).name == pathlib.PurePath(base).name for p in parts if p.get("against")), \
-        f"seeds 0-2 must run against {pathlib.PurePath(base).name}"
+    assert all(pathlib.PurePath(p["against"]).name == pathlib.PurePath(bb).name
+               for p, bb in zip(parts, bases) if p.get("against")), \
+        f"seeds 0-2 must run against {', '.join(pathlib.PurePath(bb).name for bb in bases)}"
     more = {(r["scene"], r["actions"]): r for r in d2["rows_against"]}
     sets = ", ".join(f"`{k}: {v}`" for k, v in d["overrides"].items())
     rows = []
@@ -895,7 +901,7 @@ def default_candidate(firsts: list[str], rel2: str, base: str = "docs/bench/defa
                      per_seed(m["baseline"]) if m else "-", per_seed(m["candidate"]) if m else "-",
                      f"{m['ratio']:.3f}" if m and m["ratio"] is not None else "-",
                      f"**{pooled:.3f}** ({len(both)} seeds)" if pooled is not None else "-"])
-    return (f"`benchmarks/bench_default.py` ({d['machine']}; seeds 0-2: today's default {b['date'][:10]}, commit "
+    return (f"`benchmarks/bench_default.py` ({d['machine']}; seeds 0-2: today's default {b['date']}, commit "
             f"{b['commit']}, {b['wall_s'] / 60:.0f} min, with the change commit {d['commit']}, {d['wall_s'] / 60:.0f} min; "
             f"seeds 3-9: commit {d2['commit']}, {b2['wall_s'] / 60:.0f} + {d2['wall_s'] / 60:.0f} min): our agent's "
             f"Table 1 runs (cap 75000), today's default and with {sets}, same seeds; interactions to full "
@@ -903,7 +909,7 @@ def default_candidate(firsts: list[str], rel2: str, base: str = "docs/bench/defa
             + rp.markdown_table(["objects / actions", "default, seeds 0-2", "with the change", "ratio of means",
                                  "default, seeds 3-9", "with the change", "ratio of means",
                                  "ratio of means, every seed"], rows)
-            + "\n\n" + source(base, *firsts, base2, rel2))
+            + "\n\n" + source(*dict.fromkeys(bases), *firsts, base2, rel2))
 
 
 NUMBER = {"three": 3, "six": 6, "eight": 8}
