@@ -85,7 +85,7 @@ def test_the_graph_variant_differs_only_in_its_named_exceptions():
     full = preset_overrides("paper")
     assert {k for k in full if graph[k] != full[k]} == set(GRAPH_EXCEPTIONS["paper"]) == {"dqn.encoder"}
     assert preset_overrides("none") == {}
-    with pytest.raises(ValueError, match="unknown preset 'papr'; known: none, paper"):
+    with pytest.raises(ValueError, match="unknown preset 'papr'; known: none, paper, rollouts"):
         preset_overrides("papr")
 
 
@@ -93,7 +93,7 @@ def test_the_committed_preset_files_are_generated_from_the_core():
     from intuphys_agent.ros_params import preset_file_text
 
     folder = ROOT / "ros_ws" / "src" / "intuphys_agent" / "config" / "presets"
-    for name in ("none", "paper"):
+    for name in ("none", "paper", "rollouts"):
         assert (folder / f"{name}.yaml").read_text() == preset_file_text(name), name
 
 
@@ -163,3 +163,22 @@ def test_saturating_target_is_increasing_in_reward_and_below_one():
     # small R and V': the paper's sum, to first order
     assert td_target([0.01], [False], [0.02], 0.9, "saturating")[0] == pytest.approx(0.01 + 0.9 * 0.02, abs=2e-4)
     assert td_target([0.3], [True], [1.0], 0.9, "saturating")[0] == 0.3  # a reset: R alone
+
+
+def test_the_rollouts_preset_is_the_two_measured_options_and_reaches_only_the_predictor():
+    """`rollouts`: prior_damping and train_objects: all (the README's "Both options together"), written
+    here a second time; in the graph both are the predictor node's parameters."""
+    from intuphys_agent.core.presets import PRESETS, ROLLOUTS
+    from intuphys_agent.ros_params import preset_params
+
+    want = {"predictor.prior_damping": True, "predictor.train_objects": "all"}
+    assert preset_overrides("rollouts") == preset_overrides("rollouts", graph=True) == want
+    cfg = AgentConfig.from_dict(want).predictor
+    assert cfg.prior_damping is True and cfg.train_objects == "all"
+    default = AgentConfig().predictor
+    assert default.prior_damping is False and default.train_objects == "focus_relation"  # opt-in
+    assert all(s.basis.startswith("measured: ") and "docs/bench/" in s.basis for s in ROLLOUTS.values())
+    for rel in {s.basis.split("(")[-1].rstrip(")") for s in ROLLOUTS.values()}:
+        assert (ROOT / rel).is_file(), rel
+    assert preset_params("rollouts") == {"predictor": want}
+    assert set(PRESETS) == {"paper", "rollouts"}

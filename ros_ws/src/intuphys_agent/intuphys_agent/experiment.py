@@ -39,6 +39,7 @@ import yaml
 
 from intuphys_sim import envs as environments
 
+from .core.presets import PRESETS
 from .ros_params import preset_params, read_sections, section_key
 
 NODES = [("intuphys_agent", "recorder"), ("intuphys_sim", "simulator"), ("intuphys_agent", "predictor"),
@@ -53,9 +54,9 @@ def parse_args(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--max-interactions", type=int, default=20000, help="interaction cap [20000]")
     ap.add_argument("--no-stop-at-full-coverage", action="store_true", help="run to the cap")
-    ap.add_argument("--preset", default="none", choices=["none", "paper"],
+    ap.add_argument("--preset", default="none", choices=["none", *PRESETS],
                     help="none | paper: the paper's method (core/presets.py; the graph keeps the DQN's own "
-                         "encoder), applied before --params [none]")
+                         "encoder) | rollouts: our opt-in options for long rollouts; applied before --params [none]")
     ap.add_argument("--params", type=pathlib.Path,
                     help="extra ROS parameter file (/**/node: ros__parameters: ...; a bare `node:` key too)")
     ap.add_argument("--envs", type=int, default=1, metavar="E",

@@ -12,7 +12,8 @@ Every node reads the same ROS parameter file (sections keyed /**/<node>, so they
 apply in any namespace; the default is share/intuphys_agent/config/intuphys.yaml); the launch arguments
 override scene, mode, action set and seed on top of it. preset:=paper applies
 config/presets/paper.yaml (the paper's method, core/presets.py, with the DQN's own
-encoder: the graph cannot share the predictor's) on top of params_file. The launch ends when
+encoder: the graph cannot share the predictor's) on top of params_file; preset:=rollouts our
+opt-in options for long rollouts (predictor.prior_damping and train_objects: all). The launch ends when
 the actor is done (its interaction cap or full coverage): the actor exits and
 the whole launch shuts down. With respawn true, launch restarts any other node
 that dies (1 s later). With foxglove true, the foxglove node serves every topic
@@ -167,7 +168,8 @@ def generate_launch_description():
         DeclareLaunchArgument("foxglove", default_value="false",
                               description="serve the topics live to Foxglove at ws://127.0.0.1:8765"),
         DeclareLaunchArgument("preset", default_value="none",
-                              description="none | paper: a preset of core/presets.py, applied on top of params_file"),
+                              description="none | paper | rollouts: a preset of core/presets.py, applied on top of "
+                                          "params_file"),
         DeclareLaunchArgument(
             "params_file",
             default_value=PathJoinSubstitution([FindPackageShare("intuphys_agent"), "config", "intuphys.yaml"]),

@@ -1,4 +1,5 @@
-"""Named AgentConfig presets: the paper's method as Choi & Yoon (2019) write it.
+"""Named AgentConfig presets: the paper's method as Choi & Yoon (2019) write it (`paper`), and our
+opt-in options for long rollouts (`rollouts`).
 
 A preset is a flat dict of dotted AgentConfig fields ("dqn.normalize": "action"); every
 field not named keeps our default. Each entry of PAPER carries its basis: what the
@@ -63,7 +64,18 @@ PAPER: dict[str, Setting] = {
     "max_force": Setting(400.0, "paper: max force 400 N (Normalized Action Space)"),
 }
 
-PRESETS: dict[str, dict[str, Setting]] = {"paper": PAPER}
+# Our opt-in options for rollouts that hold (issue 10), each with the measurement that chose it. Not
+# the default: the README's "Both options together" gives what they cost on Table 1.
+ROLLOUTS: dict[str, Setting] = {
+    "predictor.prior_damping": Setting(True, "measured: pybullet's velocity damping in the free-flight prior; "
+                                       "a lone sphere's 45 frames exact to 1e-8 m (docs/bench/transfer_ns_damping.json)"),
+    "predictor.train_objects": Setting("all", "measured: every object's loss trains, not only the focus and "
+                                       "relation objects'; with the damping, all three non-stationary rollout "
+                                       "targets met at 10000 interactions "
+                                       "(docs/bench/transfer_ns_damping_all_objects.json)"),
+}
+
+PRESETS: dict[str, dict[str, Setting]] = {"paper": PAPER, "rollouts": ROLLOUTS}
 
 # The ROS graph runs the actor and the predictor in separate processes, so it cannot read the
 # predictor's encoder at every step: there, the preset keeps the DQN's own encoder.
