@@ -630,8 +630,10 @@ NS_TRAIN_OBJECTS = [("the default", NS_PARTS), ("`train_objects: all` (opt-in)",
 # predictor.prior_damping: true (opt-in) beside the default, the same seeds, cases and budgets
 NS_DAMPING = [("the default", NS_PARTS), ("`prior_damping: true` (opt-in)", "docs/bench/transfer_ns_damping.json")]
 
-# both opt-ins together, beside each alone (3000 and 10000 only: the rows at 1500 are the others')
+# both opt-ins together (the `rollouts` preset), beside each alone: its 1500 (the reproduction's budget) was
+# run on its own after 3000 and 10000, the same seeds and cases
 NS_DAMPING_ALL = [("`prior_damping: true`", NS_DAMPING[1][1]), ("`train_objects: all`", NS_TRAIN_OBJECTS[1][1]),
+                  ("both", "docs/bench/transfer_ns_damping_all_objects_1500.json"),
                   ("both", "docs/bench/transfer_ns_damping_all_objects.json")]
 
 
@@ -652,8 +654,10 @@ def block_transfer_ns_parts(rels, against: str | None = NS_CARRIED[1][1]) -> str
     ref = load(against) if against else None
     cols = [h for h in hs if h > 1]
     rows = []
-    for budget in map(str, d["profile"]["ns_budgets"]):
+    for budget in map(str, sorted({b for _, r in runs for b in r["profile"]["ns_budgets"]})):
         for n_run, (run_label, r) in enumerate(runs):
+            if budget not in r["aggregate"][key]:  # a run of other budgets
+                continue
             ro = r["aggregate"][key][budget]["rollout"]
             if ref is not None and n_run == 0:
                 assert ro["pos_err_m"] == ref["aggregate"][key][budget]["rollout"]["pos_err_m"], (
@@ -799,7 +803,7 @@ def worst_pooled(firsts: list[str], rel2: str) -> tuple[str, float, int]:
 GLANCE_ONE_FRAME = "docs/bench/transfer_three_default.json"  # today's default, agent and random at 3000
 GLANCE_ZERO_SHOT = "docs/bench/transfer_contact.json"  # today's default's counts (the contact features)
 GLANCE_NS = [("the default", NS_PARTS), ("the default", NS_LONGER[1][1])]
-GLANCE_NS_OPT = ("`prior_damping: true` + `train_objects: all`", NS_DAMPING_ALL[2][1],
+GLANCE_NS_OPT = ("`prior_damping: true` + `train_objects: all`", NS_DAMPING_ALL[3][1],
                  (["docs/bench/default_damping_all_objects.json"], "docs/bench/default_damping_all_objects_seeds3_9.json"))
 GLANCE_ZERO_OPT = ("`reach: 0.23` + `frame: pair`",
                    (["docs/bench/default_pair_contact.json"], "docs/bench/default_pair_contact_seeds3_9.json"))
