@@ -764,11 +764,17 @@ def block_default_pair_contact() -> str:
                              "docs/bench/default_contact.json", "docs/bench/default_contact_seeds3_9.json")
 
 
+# the `rollouts` preset's Table 1 artefacts: (seeds 0-2 of the cheapest three, of the larger three), seeds 3-9
+DAMPING_ALL_T1 = (["docs/bench/default_damping_all_objects.json", "docs/bench/default_damping_all_objects_big.json"],
+                  "docs/bench/default_damping_all_objects_seeds3_9.json")
+
+
 def block_default_damping_all_objects() -> str:
-    """Table 1's three cheapest configurations with prior_damping and train_objects: all together."""
-    return default_candidate(["docs/bench/default_damping_all_objects.json"],
-                             "docs/bench/default_damping_all_objects_seeds3_9.json",
-                             base="docs/bench/default_contact.json", base2="docs/bench/default_contact_seeds3_9.json")
+    """Table 1 with prior_damping and train_objects: all together (the `rollouts` preset): every configuration's
+    seeds 0-2 (the three larger ones against default_contact_big.json), the three cheapest's seeds 3-9."""
+    return default_candidate(DAMPING_ALL_T1[0], DAMPING_ALL_T1[1],
+                             base=["docs/bench/default_contact.json", "docs/bench/default_contact_big.json"],
+                             base2="docs/bench/default_contact_seeds3_9.json")
 
 
 def block_default_all_objects() -> str:
@@ -803,8 +809,7 @@ def worst_pooled(firsts: list[str], rel2: str) -> tuple[str, float, int]:
 GLANCE_ONE_FRAME = "docs/bench/transfer_three_default.json"  # today's default, agent and random at 3000
 GLANCE_ZERO_SHOT = "docs/bench/transfer_contact.json"  # today's default's counts (the contact features)
 GLANCE_NS = [("the default", NS_PARTS), ("the default", NS_LONGER[1][1])]
-GLANCE_NS_OPT = ("`prior_damping: true` + `train_objects: all`", NS_DAMPING_ALL[3][1],
-                 (["docs/bench/default_damping_all_objects.json"], "docs/bench/default_damping_all_objects_seeds3_9.json"))
+GLANCE_NS_OPT = ("`prior_damping: true` + `train_objects: all`", NS_DAMPING_ALL[3][1], DAMPING_ALL_T1)
 GLANCE_ZERO_OPT = ("`reach: 0.23` + `frame: pair`",
                    (["docs/bench/default_pair_contact.json"], "docs/bench/default_pair_contact_seeds3_9.json"))
 GLANCE_CURIOSITY = ["docs/bench/transfer_three_default.json", "docs/bench/transfer_three_damping.json",
@@ -870,7 +875,8 @@ def block_transfer_targets() -> str:
     ]
     return ("Medians over seeds, on this project's AMD EPYC runs; each figure is one of the blocks below. "
             "*Table 1 with them*: the options' worst ratio of means of interactions to full coverage against today's "
-            "default (the rule: at most 1.10), over the three cheapest configurations:\n\n"
+            "default (the rule: at most 1.10), over every configuration the options were run on (the three cheapest "
+            "with ten seeds; the rollout options also the three larger, with three):\n\n"
             + rp.markdown_table(["target", "today's default", "opt-in options", "Table 1 with them"], rows) + "\n\n"
             + source(GLANCE_ONE_FRAME, *(rel for rel, _, _ in ns_default), GLANCE_ZERO_SHOT, *COUNT_PROBES, opt_rel,
                      *GLANCE_ZERO_OPT[1][0], GLANCE_ZERO_OPT[1][1], *opt_t1[0], opt_t1[1],
@@ -1038,11 +1044,13 @@ def block_envs_75k(rel: str = "docs/bench/envs_75k.json") -> str:
             f"Full coverage {full}.\n\n" + source(rel))
 
 
-def block_envs_75k_pair(rel: str, field: str, key: str, values: tuple[str, str]) -> str:
-    """Four capped bench_75k runs, two settings of one config field in turn (bench_75k --set field=value)."""
+def block_envs_75k_pair(rel: str, field: str, key: str, values: tuple[str, str], command: str | None = None) -> str:
+    """Capped bench_75k runs, two settings of one config field in turn (bench_75k --set field=value, or
+    `command` as given)."""
     d = load(rel)
     runs = d["runs"]
     first = runs[0]
+    command = command or f"--set {field}={key[0].upper()}"
     rows = [f"| run | `{field}` | interactions | seconds | interactions/s | 75,000 at that rate |",
             "|---|---|---|---|---|---|"]
     for k, r in enumerate(runs, 1):
@@ -1052,8 +1060,8 @@ def block_envs_75k_pair(rel: str, field: str, key: str, values: tuple[str, str])
     by = {c: [r["run"]["interactions_per_s"] for r in runs if r[key] == c] for c in values}
     med = {c: statistics.median(v) for c, v in by.items()}
     a, b = values
-    return (f"`benchmarks/bench_75k.py --set {field}={key[0].upper()} --cap {first['run']['cap']}` (commit {first['commit']}; "
-            f"{first['machine']}, {first['date'][:10]}; the four runs one after the other, in the order below, "
+    return (f"`benchmarks/bench_75k.py {command} --cap {first['run']['cap']}` (commit {first['commit']}; "
+            f"{first['machine']}, {first['date'][:10]}; the {({4: 'four', 6: 'six'}).get(len(runs), len(runs))} runs one after the other, in the order below, "
             f"nothing else running): 8 objects / 75 actions, E = {first['args']['envs']}, "
             f"`parallel_updates: {first['args']['mode']}`, `train_overlap: true`, seed {first['args']['seed']}.\n\n"
             + "\n".join(rows) + "\n\n"
@@ -1064,6 +1072,12 @@ def block_envs_75k_pair(rel: str, field: str, key: str, values: tuple[str, str])
 
 def block_envs_75k_contact_pair(rel: str = "docs/bench/envs_75k_contact_pair.json") -> str:
     return block_envs_75k_pair(rel, "predictor.contact", "contact", ("sweep", "none"))
+
+
+def block_envs_75k_rollouts_pair(rel: str = "docs/bench/envs_75k_rollouts_pair.json") -> str:
+    """The cost per interaction of the `rollouts` preset: today's default and the preset in turn."""
+    return block_envs_75k_pair(rel, "preset", "preset", ("rollouts", "none"),
+                               "[--set predictor.prior_damping=true --set predictor.train_objects=all]")
 
 
 def block_envs_75k_gradient_pair(rel: str = "docs/bench/envs_75k_gradient_pair.json") -> str:
@@ -1131,6 +1145,7 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "default_damping": block_default_damping,
           "default_all_objects": block_default_all_objects,
           "default_damping_all_objects": block_default_damping_all_objects,
+          "envs_75k_rollouts_pair": block_envs_75k_rollouts_pair,
           "transfer_targets": block_transfer_targets,
           "transfer_three_damping": block_transfer_three_damping,
           "envs_75k_amd_1222": lambda: block_envs_75k("docs/bench/envs_75k_amd_1222.json"),
