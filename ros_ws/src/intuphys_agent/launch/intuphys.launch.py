@@ -6,6 +6,7 @@
     ros2 launch intuphys_agent intuphys.launch.py respawn:=true
     ros2 launch intuphys_agent intuphys.launch.py foxglove:=true
     ros2 launch intuphys_agent intuphys.launch.py preset:=paper
+    ros2 launch intuphys_agent intuphys.launch.py preset:=rollouts
     ros2 launch intuphys_agent intuphys.launch.py envs:=2
 
 Every node reads the same ROS parameter file (sections keyed /**/<node>, so they
