@@ -820,7 +820,7 @@ GLANCE_CURIOSITY = ["docs/bench/transfer_three_default.json", "docs/bench/transf
 
 def block_transfer_targets() -> str:
     """One line per issue 10 target: today's default, and the opt-in options that meet it where one does, with
-    their Table 1 (the worst of the three cheapest configurations over ten seeds). Every figure is read from
+    their Table 1 (the worst configuration they were run on, over its seeds). Every figure is read from
     the artefacts of the blocks further down; nothing here is measured anew."""
     sys.path.insert(0, str(ROOT / "benchmarks"))
     import bench_transfer
