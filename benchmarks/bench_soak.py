@@ -36,7 +36,7 @@ sys.path[:0] = [str(ROOT / "benchmarks"), str(ROOT / "tests")]
 os.environ["ROS_DOMAIN_ID"] = str(200 + os.getpid() % 30)
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-from common import machine  # noqa: E402
+from common import commit_fields, machine  # noqa: E402
 
 FRACTIONS = (0.1, 0.5, 0.9, 1.0)
 
@@ -197,10 +197,9 @@ def main():
     print("  " + " ".join(f"{f'{10 * k}-{10 * k + 10}%':>8s}" for k in range(10)))
     print("  " + " ".join(f"{r:8.1f}" if r is not None else f"{'-':>8s}" for r in rates))
 
-    git = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
     result = {
         "benchmark": "bench_soak", "date": datetime.datetime.now().isoformat(timespec="seconds"),
-        "machine": machine(), "commit": git.stdout.strip() or None,
+        "machine": machine(), **commit_fields(),
         "args": {k: str(v) if isinstance(v, pathlib.Path) else v for k, v in vars(args).items()},
         "interactions": total, "loop_seconds": round(wall, 1) if wall else None,
         "experiment_summary": experiment,

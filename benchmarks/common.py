@@ -35,13 +35,19 @@ def git(*args, cwd=None) -> str:
 
 
 def git_commit() -> str:
-    import subprocess
+    """The short commit of HEAD now ('' without git)."""
+    return git("rev-parse", "--short", "HEAD")
 
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=10,
-                              cwd=os.path.dirname(os.path.abspath(__file__))).stdout.strip()
-    except Exception:  # noqa: BLE001
-        return ""
+
+# A benchmark runs for minutes to hours while commits may land: its artefact names the code it ran,
+# which is the commit when it started (read at import, before any measurement), not when it wrote.
+STARTED_AT_COMMIT = git_commit()
+
+
+def commit_fields() -> dict:
+    """The artefact's commit: the one the run started at, and the one at writing only where they differ."""
+    now = git_commit()
+    return {"commit": STARTED_AT_COMMIT, **({"commit_at_write": now} if now != STARTED_AT_COMMIT else {})}
 
 
 def write_json(path, benchmark: str, args, data: dict) -> None:
@@ -52,7 +58,7 @@ def write_json(path, benchmark: str, args, data: dict) -> None:
     import pathlib
 
     out = {"benchmark": benchmark, "date": datetime.datetime.now().isoformat(timespec="seconds"),
-           "machine": machine(), "commit": git_commit(), "args": {k: str(v) for k, v in vars(args).items()}, **data}
+           "machine": machine(), **commit_fields(), "args": {k: str(v) for k, v in vars(args).items()}, **data}
     p = pathlib.Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     p.write_text(json.dumps(out, indent=1))
