@@ -138,6 +138,31 @@ def test_role_checkpoints_of_the_nodes_restore_the_dqn_and_buffers(world, tmp_pa
     assert actor.act(pos, vel) == agent.actor_role.act(pos, vel)
 
 
+def _dotted(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        out.update(_dotted(v, f"{prefix}{k}.") if isinstance(v, dict) else {prefix + k: v})
+    return out
+
+
+def test_a_role_checkpoint_records_only_the_fields_its_node_declares(world, tmp_path):
+    """The actor node does not declare predictor.* (the predictor node does): its role holds their
+    defaults, and actor.pt must not present them as the run's predictor settings."""
+    from intuphys_agent.ros_params import flatten
+
+    agent = make(world, seed=5, **{"predictor.train_objects": "all", "dqn.lr": 5e-4})
+    for role, cls, name in ((agent.actor_role, ActorRole, "actor"), (agent.predictor_role, PredictorRole, "predictor")):
+        path = role.save(tmp_path / f"{name}.pt")
+        saved = _dotted(torch.load(path, weights_only=False)["config"])
+        declared = {k for k in flatten(AgentConfig()) if not k.startswith(cls.UNUSED)}
+        assert set(saved) == declared, name
+        full = _dotted(agent.config.to_dict())
+        assert saved == {k: full[k] for k in declared}, name
+        assert ("predictor.train_objects" in saved) == (name == "predictor")
+        assert ("dqn.lr" in saved) == (name == "actor")
+        cls.load(path)  # the fields left out load as defaults
+
+
 @pytest.mark.parametrize("selector", ["agent", "ucb1"])
 def test_a_checkpoint_written_before_the_first_interaction_loads(world, tmp_path, selector):
     """The actor node saves its role on shutdown once it has the scene, maybe before any reward came:

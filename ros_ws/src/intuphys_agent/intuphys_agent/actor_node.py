@@ -119,7 +119,7 @@ class ActorNode(Node):
 
     def __init__(self):
         super().__init__(self.NODE_NAME)
-        self.config = declare_agent_config(self, skip_prefixes=("predictor.", "motivator.", "train_overlap"))
+        self.config = declare_agent_config(self, skip_prefixes=ActorRole.UNUSED)
         if self.config.dqn.encoder == "predictor":
             # The paper's shared encoder lives in the predictor node's process; the graph has no way
             # to share its weights every step, so the no-ROS loop is the one place it runs.

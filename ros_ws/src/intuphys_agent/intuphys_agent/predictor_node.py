@@ -55,7 +55,7 @@ class PredictorNode(Node):
 
     def __init__(self):
         super().__init__(self.NODE_NAME)
-        self.config = declare_agent_config(self, skip_prefixes=("dqn.", "motivator.", "ucb_c", "selector", "train_overlap"))
+        self.config = declare_agent_config(self, skip_prefixes=PredictorRole.UNUSED)
         self.params = declare_common(self)
         self.initial = declare(self, {"initial_checkpoint": Spec("", "start from this predictor checkpoint (e.g. "
                                                                  "from train_offline) if no run checkpoint")})[

@@ -54,8 +54,27 @@ def _set_rng_state(rng: np.random.Generator, state: dict) -> None:
     random.setstate(state["py_rng"])
 
 
+def _without(config: dict, prefixes: tuple[str, ...], prefix: str = "") -> dict:
+    """The nested config dict without the dotted fields that start with one of the prefixes."""
+    out = {}
+    for key, value in config.items():
+        name = prefix + key
+        if isinstance(value, dict):
+            value = _without(value, prefixes, name + ".")
+            if value:
+                out[key] = value
+        elif not name.startswith(prefixes):
+            out[key] = value
+    return out
+
+
 class _Role:
     """Shared persistence: the scene arrays, config and a state dict saved atomically."""
+
+    UNUSED: tuple[str, ...] = ()
+    """Dotted AgentConfig prefixes this role never reads: its node does not declare them as parameters,
+    so they hold defaults, not the run's values, and its checkpoint leaves them out (a reader of
+    actor.pt must not take the defaults for the predictor node's settings); they load as defaults."""
 
     def __init__(self, config: AgentConfig, initial_position, radii, masses, rng=None, featurizer=None):
         """`rng`/`featurizer` are shared when one process holds both roles (core.agent.Agent);
@@ -78,7 +97,7 @@ class _Role:
     def save(self, path) -> pathlib.Path:
         path = pathlib.Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        state = {"kind": type(self).__name__, "config": self.config.to_dict(), "scene": self.scene,
+        state = {"kind": type(self).__name__, "config": _without(self.config.to_dict(), self.UNUSED), "scene": self.scene,
                  "interactions": self.interactions, **_rng_state(self.rng), **self.state_dict()}
         tmp = path.with_suffix(path.suffix + ".tmp")
         torch.save(state, tmp)
@@ -100,6 +119,8 @@ class _Role:
 
 class PredictorRole(_Role):
     """The predictor node's core: loss of each new transition before training on it, store, train."""
+
+    UNUSED = ("dqn.", "motivator.", "ucb_c", "selector", "train_overlap")
 
     def __init__(self, config: AgentConfig, initial_position, radii, masses, rng=None, featurizer=None):
         super().__init__(config, initial_position, radii, masses, rng, featurizer)
@@ -224,6 +245,8 @@ class PredictorRole(_Role):
 
 class ActorRole(_Role):
     """The actor node's core: greedy choice, experience store, DQN training, coverage."""
+
+    UNUSED = ("predictor.", "motivator.", "train_overlap")
 
     def __init__(self, config: AgentConfig, initial_position, radii, masses, rng=None, featurizer=None,
                  encoder=None):
