@@ -304,6 +304,30 @@ def test_the_launch_gives_each_node_only_parameters_it_declares(name):
         destroy(n)
 
 
+@pytest.mark.parametrize("preset", ["paper", "rollouts"])
+def test_a_preset_argument_reaches_the_nodes_with_the_cores_values(preset):
+    """preset:=X gives each learner the file config/presets/X.yaml: the values rcl reads from the
+    command line are core/presets.py's, field by field (the expectation does not come from the file,
+    so a missing, stale or mis-keyed preset file fails here), and every field reaches some node."""
+    from intuphys_agent.core.presets import PRESETS, preset_overrides
+
+    assert set(PRESETS) == {"paper", "rollouts"}  # a new preset joins the parametrization
+    want = {k: (list(v) if isinstance(v, tuple) else v) for k, v in preset_overrides(preset, graph=True).items()}
+    launch = launchshim.evaluate(AGENT_LAUNCH, [f"preset:={preset}"])
+    reached = set()
+    for name in ("predictor", "motivator", "actor"):
+        process = launch.process(name)
+        assert any(pathlib.Path(f).name == f"{preset}.yaml" for f in process.params_files), name
+        n = construct(name, ros_args(process))
+        try:
+            got = {k: n.get_parameter(k).value for k in want if n.has_parameter(k)}
+        finally:
+            destroy(n)
+        assert got == {k: want[k] for k in got}, name
+        reached |= set(got)
+    assert reached == set(want)
+
+
 def test_string_arguments_reach_the_nodes_as_strings():
     launch = launchshim.evaluate(AGENT_LAUNCH, ["actions:=75", "scene:=six_objects", "seed:=3", "mode:=stationary"])
     actor = own_params(launch.process("actor"))
