@@ -111,3 +111,52 @@ def test_fast_path_equals_dense_reference_and_dedup(frame, contact_dim):
         assert not torch.allclose(net.forward_dense(d, p, forces, contact=contact + 1.0)[0], ref[0])
     with pytest.raises(ValueError, match=f"takes {contact_dim} contact features"):
         net.forward_dense(d, p, forces, contact=None if contact_dim else torch.zeros(6, n, n - 1, 4))
+
+
+@pytest.mark.parametrize("masked", [False, True])
+@pytest.mark.parametrize("contact_dim", [0, CONTACT_DIM])
+@pytest.mark.parametrize("frame", ["world", "pair", "pair_mirror"])
+@pytest.mark.parametrize("n", [3, 8])
+def test_one_push_path_equals_forward_objects_values_and_gradients(n, frame, contact_dim, masked):
+    """forward_one_push (each row's pairs without the pushed sphere read from a per-state table) gives
+    forward_objects' changes and the same gradient on every weight."""
+    rng = np.random.default_rng(5)
+    fz = Featurizer(*scene(n, rng))
+    torch.manual_seed(1)
+    net = GraphPhysicsNetwork(n, 8, 16, 2, frame, contact_dim)
+    pos, vel = random_states(fz.initial_position, 2, rng)  # U = 2 distinct states
+    d, p = fz(pos, vel)
+    rows = 40
+    inverse = torch.as_tensor(rng.integers(0, 2, rows))  # [R]
+    pushed = torch.as_tensor(rng.integers(0, n, rows))  # [R]
+    objects = torch.as_tensor(rng.integers(0, n, (rows, 3)))  # [R, K]: the pushed one among them often
+    objects[:, 0] = pushed
+    force = torch.as_tensor(rng.normal(0, 1, (rows, 3)), dtype=torch.float32)  # [R, 3]
+    forces = torch.zeros(rows, n, 3)
+    forces[torch.arange(rows), pushed] = force  # [R, N, 3]
+    mask = torch.as_tensor(rng.integers(0, 2, (2, n, n - 1)), dtype=torch.float32) if masked else None
+    rest = full = None
+    pairs = PairIndex(n)
+    if contact_dim:  # the rows' features differ from the state's only on the pairs with the pushed sphere
+        rest = torch.randn(2, n, n - 1, contact_dim)  # [U, N, N-1, C]
+        full = rest[inverse].clone()  # [R, N, N-1, C]
+        touched = (np.arange(n)[None, :, None] == pushed.numpy()[:, None, None]) | (
+            pairs.partner[None] == pushed.numpy()[:, None, None])  # [R, N, N-1]
+        full[torch.as_tensor(touched)] = torch.randn(int(touched.sum()), contact_dim)
+    row_contact = None if full is None else full[torch.arange(rows)[:, None], objects]  # [R, K, N-1, C]
+    weights = torch.randn(2, rows, 3, 3)
+    grads, outs = [], []
+    for fast in (False, True):
+        net.zero_grad()
+        if fast:
+            out = net.forward_one_push(d, p, inverse, pushed, objects, force, mask, row_contact, rest)
+        else:
+            out = net.forward_objects(d, p, inverse, objects, forces, mask, row_contact)
+        ((out[0] * weights[0]).sum() + (out[1] * weights[1]).sum()).backward()
+        outs.append(out)
+        grads.append({k: v.grad.clone() for k, v in net.named_parameters() if v.grad is not None})
+    for f, r in zip(outs[1], outs[0]):
+        torch.testing.assert_close(f, r, atol=1e-5, rtol=1e-5)
+    assert grads[0].keys() == grads[1].keys() and len(grads[0]) > 0
+    for k in grads[0]:
+        torch.testing.assert_close(grads[1][k], grads[0][k], atol=1e-4, rtol=1e-4, msg=k)

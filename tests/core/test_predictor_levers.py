@@ -370,7 +370,9 @@ def test_train_objects_all_adds_every_other_objects_error_and_keeps_the_reward(s
         two = [e.numpy() for e in p._errors(b)]  # [B, 2] each
         every = [e.numpy() for e in p._errors(b, every_object=True)]  # [B, N] each
     for e2, en in zip(two, every):
-        assert en.shape == (len(s), n) and np.array_equal(en[:, :2], e2)  # focus and relation first, unchanged
+        assert en.shape == (len(s), n)
+        # focus and relation first, unchanged (to rounding: 6 objects' N rows take forward_one_push's table)
+        np.testing.assert_allclose(en[:, :2], e2, rtol=0, atol=1e-6)
     # column 2 + j: the j-th other object in index order, whose row is the relation's of the same push
     for j in range(n - 2):
         other = np.array([[o for o in range(n) if o not in (f, r)][j] for f, r in zip(b.focus, b.relation)])

@@ -152,6 +152,13 @@ class PairDecoder(nn.Module):
         pair frame, each term turned back to the world before the sum), mirror (with rot: forces
         mirrored in the pair frame and each term mirrored back), contact [B, K, N-1, C] (with
         contact_dim C; invariant, so the same in every frame) -> [B, K, 3]."""
+        return self.terms(shared, f_self, f_other, mask, rot, mirror, contact).sum(dim=2)  # sum over relations j: [B, K, 3]
+
+    def terms(self, shared: torch.Tensor, f_self: torch.Tensor, f_other: torch.Tensor,
+              mask: torch.Tensor | None = None, rot: torch.Tensor | None = None, mirror: bool = False,
+              contact: torch.Tensor | None = None) -> torch.Tensor:
+        """rows' g(s_i, r_ij, F_i, F_j[, c_ij]) of every relation before the sum: [B, K, N-1, 3] (any
+        number of relations in the third axis: the shapes of `rows` with N-1 replaced)."""
         parts = self.g.first_parts(*self.sizes)
         w_fs, w_fo = parts[2], parts[3]
         if rot is None:
@@ -169,7 +176,7 @@ class PairDecoder(nn.Module):
             out = to_world(out * _MIRROR if mirror else out, rot)  # out: [B, K, N-1, 3]
         if mask is not None:  # a pair out of reach contributes nothing (not even the MLP's bias)
             out = out * mask.unsqueeze(-1)  # out: [B, K, N-1, 3]
-        return out.sum(dim=2)  # sum over relations j: [B, K, 3]
+        return out  # [B, K, N-1, 3]
 
     def dense(self, s, r, f_self, f_other, mask=None, rot=None, mirror=False, contact=None) -> torch.Tensor:
         """Reference: the concatenated input through the whole MLP; s [B, N, S] (or [B, N, N-1, S] in the
@@ -250,6 +257,60 @@ class GraphPhysicsNetwork(nn.Module):
             if per_state:
                 shared = shared[u, objects]  # shared: [B, K, N-1, H]
             out.append(dec.rows(shared, f_self, f_other, m, rk, mirror, contact))  # [B, K, 3]
+        return out[0], out[1]
+
+    def forward_one_push(self, d, p, inverse, pushed, objects, force, mask=None, contact=None, contact_rest=None):
+        """forward_objects for rows in which one object is pushed: the same changes, fewer MLP rows.
+
+        d [U, N, 8], p [U, N, 3]: distinct states; inverse [R]: state of each row; pushed [R]: the object
+        pushed; objects [R, K]: objects wanted; force [R, 3] the scaled force on `pushed` (the others get
+        none); mask [U, N, N-1] or None; contact [R, K, N-1, C]: each row's contact features, and
+        contact_rest [U, N, N-1, C]: each state's with no push (None for both when contact_dim is 0).
+        Returns (dpos, dvel), each [R, K, 3], scaled.
+
+        A relation (i, j) with neither sphere pushed sees zero forces and the state's unpushed contact
+        features, so its term g(s_i, r_ij, 0, 0, c_ij) is one per (state, i, j) whatever the push: it is
+        computed once for every pair of every state, and a row pays only for its relations with the pushed
+        sphere, N-1 for the pushed object and one for any other. In the stationary problem (U = 1) that is
+        2 (N-1) relations per push for every object's change instead of N (N-1). The sum is the same, in
+        another order of additions (a row's total is the unpushed one with its pushed relation swapped).
+        """
+        self._check_contact(contact)
+        self._check_contact(contact_rest)
+        rot = pair_rotation(p, self.pairs) if self.frame != "world" else None  # rot: [U, N, N-1, 2]
+        outs = [self._one_push(d, p, inverse, pushed, objects, force, mask, rot, mirror, contact, contact_rest)
+                for mirror in self.mirrors]
+        if len(outs) == 1:
+            return outs[0]
+        return (outs[0][0] + outs[1][0]) * 0.5, (outs[0][1] + outs[1][1]) * 0.5  # [R, K, 3] each
+
+    def _one_push(self, d, p, inverse, pushed, objects, force, mask, rot, mirror, contact, contact_rest):
+        s, r = self.encoder(d, p, mask, rot, mirror)  # s: [U, N, S] ([U, N, N-1, S] in the pair frame), r: [U, N, N-1, D_r]
+        u, n = d.shape[0], self.pairs.n
+        rows, k = objects.shape
+        state = inverse.unsqueeze(1).expand(rows, k)  # state: [R, K]
+        hit = pushed.unsqueeze(1).expand(rows, k)  # hit: [R, K] the pushed object of each row
+        own = objects == hit  # own: [R, K] the pushed object's own change
+        si, sk = own.nonzero(as_tuple=True)  # [R1] each: rows asking for the pushed object
+        oi, ok = (~own).nonzero(as_tuple=True)  # [R2] each: rows asking for another object
+        a = state[si, sk], objects[si, sk]  # the (state, object) of each R1 row
+        slot = torch.where(hit < objects, hit, hit - 1)[oi, ok]  # slot: [R2] the pushed sphere in the object's block
+        b = state[oi, ok], objects[oi, ok], slot  # the (state, object, slot) of each R2 row
+        quiet_self, quiet_other = torch.zeros(u, n, 3), torch.zeros(u, n, n - 1, 3)  # no push anywhere
+        out = []
+        for dec in (self.pos_decoder, self.vel_decoder):
+            shared = dec.shared(s, r)  # shared: [U, N, N-1, H]
+            quiet = dec.terms(shared, quiet_self, quiet_other, mask, rot, mirror, contact_rest)  # quiet: [U, N, N-1, 3]
+            mine = dec.rows(shared[a].unsqueeze(1), force[si].unsqueeze(1), torch.zeros(len(si), 1, n - 1, 3),
+                            None if mask is None else mask[a].unsqueeze(1), None if rot is None else rot[a].unsqueeze(1),
+                            mirror, None if contact is None else contact[si, sk].unsqueeze(1))[:, 0]  # mine: [R1, 3]
+            swap = dec.terms(shared[b][:, None, None], torch.zeros(len(oi), 1, 3), force[oi][:, None, None],
+                             None if mask is None else mask[b][:, None, None],
+                             None if rot is None else rot[b][:, None, None], mirror,
+                             None if contact is None else contact[oi, ok, slot][:, None, None])[:, 0, 0]  # swap: [R2, 3]
+            others = quiet.sum(2)[b[:2]] - quiet[b] + swap  # others: [R2, 3]
+            res = torch.zeros(rows, k, 3).index_put((si, sk), mine).index_put((oi, ok), others)  # res: [R, K, 3]
+            out.append(res)
         return out[0], out[1]
 
     def forward_dense(self, d, p, forces, mask=None, contact=None):

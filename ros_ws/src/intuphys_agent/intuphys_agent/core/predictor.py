@@ -172,15 +172,20 @@ class Predictor:
         return ppos[:, 0], pvel[:, 0], (ppos[:, 1] if objs.shape[1] == 2 else None)
 
     def _row_contact(self, pos, vel, rows, pushed_motion, roll=None):
-        """Contact features of _errors' distinct rows [R, 1, N-1, C] (None when off), from the distinct states
-        pos, vel [U, N, 3] and the pushed sphere's free-flight change per row [R, 3] (_row_priors): every
-        state's unpushed motion is computed once, and the pushed sphere's replaces its own per row."""
+        """Contact features of _errors' distinct rows [R, 1, N-1, C], and of every pair of each distinct
+        state with no push [U, N, N-1, C] (GraphPhysicsNetwork.forward_one_push's table); (None, None) when
+        off. From the distinct states pos, vel [U, N, 3] and the pushed sphere's free-flight change per row
+        [R, 3] (_row_priors): every state's unpushed motion is computed once, and the pushed sphere's
+        replaces its own per row."""
         if self.config.contact == "none":
-            return None
+            return None, None
         u, pushed = rows[:, 0].astype(np.int64), rows[:, 1].astype(np.int64)
-        motion = self._prior(pos, vel, np.zeros_like(pos), roll=roll)[0][u]  # motion: [R, N, 3] m
+        rest = self._prior(pos, vel, np.zeros_like(pos), roll=roll)[0]  # rest: [U, N, 3] m
+        motion = rest[u]  # motion: [R, N, 3] m
         motion[np.arange(len(rows)), pushed] = pushed_motion
-        return self._contact(pos[u], motion, rows[:, 2:3].astype(np.int64))  # [R, 1, N-1, C]
+        every = np.broadcast_to(np.arange(self.num_objects), pos.shape[:2])  # [U, N]
+        return (self._contact(pos[u], motion, rows[:, 2:3].astype(np.int64)),  # [R, 1, N-1, C]
+                self._contact(pos, rest, every))  # [U, N, N-1, C]
 
     def _errors(self, batch: PredictionBatch, augment: bool = False, every_object: bool = False):
         """Scaled errors of focus and relation: (pos [B, 2], vel [B, 2]); with every_object, of focus,
@@ -218,10 +223,22 @@ class Predictor:
         roll_u = None if roll is None else roll[first]  # [U, N, 2] or None
         priors = (self._row_priors(*states, rows, roll_u) if self.config.prior != "none" or self.config.contact != "none"
                   else None)  # ([R, 3], [R, 3], [R, 3] or None)
-        dpos, dvel = self.net.forward_objects(
-            d, p, torch.as_tensor(rows[:, 0].astype(np.int64)),
-            torch.as_tensor(rows[:, 2:3].astype(np.int64)), forces, self._mask(*states),
-            None if priors is None else self._row_contact(*states, rows, priors[2], roll_u))  # [R, 1, 3] each
+        contact, contact_rest = (None, None) if priors is None else self._row_contact(*states, rows, priors[2], roll_u)
+        state_t, pushed_t = (torch.as_tensor(rows[:, c].astype(np.int64)) for c in (0, 1))  # [R] each
+        asked_t = torch.as_tensor(rows[:, 2:3].astype(np.int64))  # [R, 1]
+        n1 = self.num_objects - 1
+        own = int((rows[:, 1] == rows[:, 2]).sum())
+        # Relations decoded: every row's N-1, or one table of U N (N-1) plus N-1 per row of the pushed object
+        # and one per other row (forward_one_push; the same sum). Its extra gathers cost about what it saves
+        # at 3 objects (one training step 0.86-1.03x the other path at ratio 0.68 here), so it is taken at
+        # half the relations or fewer: 6 and 8 objects of the stationary problem (1.6-3.6x faster steps,
+        # 8 / 75 with every object's loss 3.6x), never a non-stationary batch of distinct states.
+        if 2 * (len(first) * self.num_objects * n1 + own * n1 + (r - own)) <= r * n1:
+            dpos, dvel = self.net.forward_one_push(d, p, state_t, pushed_t, asked_t, forces[torch.arange(r), pushed_t],
+                                                   self._mask(*states), contact, contact_rest)  # [R, 1, 3] each
+        else:
+            dpos, dvel = self.net.forward_objects(d, p, state_t, asked_t, forces, self._mask(*states),
+                                                  contact)  # [R, 1, 3] each
         gather = torch.as_tensor(row_of.reshape(-1))
         dpos = dpos[gather, 0].view(b, k, 3)  # [B, K, 3]
         dvel = dvel[gather, 0].view(b, k, 3)  # [B, K, 3]
