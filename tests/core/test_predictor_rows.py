@@ -66,3 +66,22 @@ def test_distinct_rows_give_the_same_loss_and_gradient_as_one_sample_at_a_time(c
     for g, p in zip(grads, pred.net.parameters()):
         assert torch.allclose(g, p.grad, rtol=1e-4, atol=1e-6)
 
+
+
+def test_bench_one_push_tiny_times_both_paths_and_reports_the_default_choice(tmp_path):
+    import json
+    import pathlib
+    import sys
+
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "benchmarks"))
+    import bench_one_push
+
+    out = tmp_path / "one_push.json"
+    assert bench_one_push.main(["--tiny", "--json", str(out)]) == 0
+    r = json.loads(out.read_text())
+    assert r["benchmark"] == "bench_one_push" and r["setting"] == "tiny" and len(r["rows"]) == 4
+    for row in r["rows"]:
+        assert all(len(v) == 2 and min(v) > 0 for v in row["ms"].values())
+        assert row["default_takes"] == ("one push" if row["relation_share"] <= r["one_push_at"] else "every relation")
+    takes = {(row["objects"], row["train_objects"]): row["default_takes"] for row in r["rows"]}
+    assert takes[(3, "focus_relation")] == takes[(3, "all")] == "every relation" and takes[(6, "all")] == "one push"

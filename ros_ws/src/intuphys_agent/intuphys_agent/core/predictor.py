@@ -40,6 +40,21 @@ def _norm(x: torch.Tensor) -> torch.Tensor:
     return torch.sqrt((x * x).sum(-1) + 1e-12)
 
 
+# forward_one_push's extra gathers cost about what it saves at 3 objects (a training step 0.85-1.01x as
+# fast as the other path, at 0.67-0.68 of the relations), so it is taken at half of them or fewer, where
+# steps measured 1.66-3.13x faster (6 and 8 objects; benchmarks/bench_one_push.py, docs/bench/one_push.json).
+# 0: never.
+ONE_PUSH_AT = 0.5
+
+
+def one_push_share(rows: np.ndarray, states: int, n: int) -> float:
+    """Relations forward_one_push decodes over forward_objects' for _errors' distinct rows [R, 6] (state,
+    pushed object, object asked, force) of `states` distinct states: one table of U N (N-1), N-1 per row
+    of the pushed object and one per other row, against N-1 per row."""
+    own = int((rows[:, 1] == rows[:, 2]).sum())
+    return (states * n * (n - 1) + own * (n - 1) + (len(rows) - own)) / (len(rows) * (n - 1))
+
+
 def _others(objects: np.ndarray, n: int) -> np.ndarray:
     """[B, N-2]: per row of objects [B, 2] (focus, relation: distinct), the other objects in index order."""
     keep = np.ones((len(objects), n), bool)  # [B, N]
@@ -226,14 +241,8 @@ class Predictor:
         contact, contact_rest = (None, None) if priors is None else self._row_contact(*states, rows, priors[2], roll_u)
         state_t, pushed_t = (torch.as_tensor(rows[:, c].astype(np.int64)) for c in (0, 1))  # [R] each
         asked_t = torch.as_tensor(rows[:, 2:3].astype(np.int64))  # [R, 1]
-        n1 = self.num_objects - 1
-        own = int((rows[:, 1] == rows[:, 2]).sum())
-        # Relations decoded: every row's N-1, or one table of U N (N-1) plus N-1 per row of the pushed object
-        # and one per other row (forward_one_push; the same sum). Its extra gathers cost about what it saves
-        # at 3 objects (one training step 0.86-1.03x the other path at ratio 0.68 here), so it is taken at
-        # half the relations or fewer: 6 and 8 objects of the stationary problem (1.6-3.6x faster steps,
-        # 8 / 75 with every object's loss 3.6x), never a non-stationary batch of distinct states.
-        if 2 * (len(first) * self.num_objects * n1 + own * n1 + (r - own)) <= r * n1:
+        # 6 and 8 objects of the stationary problem take the table, never a non-stationary batch of distinct states
+        if one_push_share(rows, len(first), self.num_objects) <= ONE_PUSH_AT:
             dpos, dvel = self.net.forward_one_push(d, p, state_t, pushed_t, asked_t, forces[torch.arange(r), pushed_t],
                                                    self._mask(*states), contact, contact_rest)  # [R, 1, 3] each
         else:
