@@ -243,7 +243,7 @@ def per_seed(counts) -> str:
 def block_default_prior() -> str:
     rel = "docs/bench/default_prior.json"
     d = load(rel)
-    sets = ", ".join(f"`{k}: {v}`" for k, v in d["overrides"].items())
+    sets = label or ", ".join(f"`{k}: {v}`" for k, v in d["overrides"].items())
     rows = []
     for r in d["rows"]:
         ratio = f"{r['ratio']:.3f}" if r["ratio"] is not None else "-"
@@ -777,6 +777,17 @@ def block_default_damping_all_objects() -> str:
                              base2="docs/bench/default_contact_seeds3_9.json")
 
 
+def block_default_one_push() -> str:
+    """Table 1 with the one-push table (a change of code: 6 and 8 objects add in another order) against the
+    contact artefacts' runs of today's default before it, the same seeds; 3 / 27 as the check that 3-object
+    runs keep their bits."""
+    return default_candidate(["docs/bench/default_one_push.json", "docs/bench/default_one_push_big.json"],
+                             "docs/bench/default_one_push_seeds3_9.json",
+                             base=["docs/bench/default_contact.json", "docs/bench/default_contact_big.json"],
+                             base2="docs/bench/default_contact_seeds3_9.json",
+                             label="the one-push table (code, no config change)")
+
+
 def block_default_all_objects() -> str:
     """Table 1's three cheapest configurations with predictor.train_objects: all on top of today's default (the
     contact features' candidate runs), seeds 0-2 and 3-9."""
@@ -884,10 +895,10 @@ def block_transfer_targets() -> str:
 
 
 def default_candidate(firsts: list[str], rel2: str, base: str | list[str] = "docs/bench/default_amd.json",
-                      base2: str = "docs/bench/default_amd_seeds3_9.json") -> str:
+                      base2: str = "docs/bench/default_amd_seeds3_9.json", label: str | None = None) -> str:
     """A candidate default's Table 1 rows: `firsts` are its artefacts of seeds 0-2 (each --against
     `base`, whose runs were today's default, or against the matching one of a list of bases), rel2 its
-    seeds 3-9 (--against `base2`)."""
+    seeds 3-9 (--against `base2`); `label` names a change of code (no config override) in the text."""
     bases = base if isinstance(base, list) else [base] * len(firsts)
     assert len(bases) == len(firsts), "one base per artefact of seeds 0-2"
     parts, d2, b2 = [load(r) for r in firsts], load(rel2), load(base2)
@@ -901,7 +912,7 @@ def default_candidate(firsts: list[str], rel2: str, base: str | list[str] = "doc
                for p, bb in zip(parts, bases) if p.get("against")), \
         f"seeds 0-2 must run against {', '.join(pathlib.PurePath(bb).name for bb in bases)}"
     more = {(r["scene"], r["actions"]): r for r in d2["rows_against"]}
-    sets = ", ".join(f"`{k}: {v}`" for k, v in d["overrides"].items())
+    sets = label or ", ".join(f"`{k}: {v}`" for k, v in d["overrides"].items())
     rows = []
     for r in d["rows_against"]:
         m = more.get((r["scene"], r["actions"]))
@@ -1080,6 +1091,33 @@ def block_envs_75k_rollouts_pair(rel: str = "docs/bench/envs_75k_rollouts_pair.j
                                "[--set predictor.prior_damping=true --set predictor.train_objects=all]")
 
 
+def block_envs_75k_one_push(rel: str = "docs/bench/envs_75k_one_push.json") -> str:
+    """Capped bench_75k runs of the code before the one-push table and of the code with it, the default and
+    the `rollouts` preset, in a palindromic order (so a drift of the machine hits every comparison alike)."""
+    d = load(rel)
+    runs = d["runs"]
+    rows = ["| run | code | `preset` | interactions | seconds | interactions/s | full coverage at |",
+            "|---|---|---|---|---|---|---|"]
+    for k, r in enumerate(runs, 1):
+        x = r["run"]
+        rows.append(f"| {k} | {r['code']} ({r['commit']}) | {r['preset']} | {x['interactions']} | {fmt(x['seconds'], 1)} | "
+                    f"{fmt(x['interactions_per_s'], 1)} | {x['full_at'] if x['full_at'] is not None else '-'} |")
+    rate = {(c, p): statistics.median(r["run"]["interactions_per_s"] for r in runs if (r["code"], r["preset"]) == (c, p))
+            for c in ("before", "after") for p in ("none", "rollouts")}
+    first = runs[0]
+    return (f"`benchmarks/bench_75k.py [--set predictor.prior_damping=true --set predictor.train_objects=all] --cap "
+            f"{first['run']['cap']}`, the code before the one-push table and with it ({first['machine']}, "
+            f"{first['date'][:10]}; the {len(runs)} runs one after the other in the order below, nothing else running): "
+            f"8 objects / 75 actions, E = {first['args']['envs']}, `parallel_updates: {first['args']['mode']}`, "
+            f"`train_overlap: true`, seed {first['args']['seed']}.\n\n" + "\n".join(rows) + "\n\n"
+            f"Median interactions/s, before / after: the default {fmt(rate['before', 'none'], 1)} / "
+            f"{fmt(rate['after', 'none'], 1)} (after / before {fmt(rate['after', 'none'] / rate['before', 'none'], 2)}), "
+            f"`rollouts` {fmt(rate['before', 'rollouts'], 1)} / {fmt(rate['after', 'rollouts'], 1)} (after / before "
+            f"{fmt(rate['after', 'rollouts'] / rate['before', 'rollouts'], 2)}); `rollouts` / the default: before "
+            f"{fmt(rate['before', 'rollouts'] / rate['before', 'none'], 2)}, after "
+            f"{fmt(rate['after', 'rollouts'] / rate['after', 'none'], 2)}.\n\n" + source(rel))
+
+
 def block_envs_75k_gradient_pair(rel: str = "docs/bench/envs_75k_gradient_pair.json") -> str:
     return block_envs_75k_pair(rel, "dqn.gradient", "gradient", ("written", "autograd"))
 
@@ -1097,6 +1135,23 @@ def block_dqn_step(rel: str = "docs/bench/dqn_step.json") -> str:
             f"nothing else running): the default DQN after a 200-interaction default run, both gradients stepping "
             f"the same batches, one after the other, step by step; medians, and the median and quartiles of the "
             f"per-step ratio:\n\n" + "\n".join(rows) + "\n\n" + source(rel))
+
+
+def block_one_push(rel: str = "docs/bench/one_push.json") -> str:
+    """bench_one_push: a predictor training step with every relation decoded and with the one-push table."""
+    d = load(rel)
+    rows = ["| objects | actions | train_objects | every relation [ms] | one push [ms] | every / one push | "
+            "relations left | the predictor takes |", "|---|---|---|---|---|---|---|---|"]
+    for r in d["rows"]:
+        rows.append(f"| {r['objects']} | {r['actions']} | {r['train_objects']} | {med(r['ms']['every relation'])} | "
+                    f"{med(r['ms']['one push'])} | {fmt(r['ratio'], 2)} | {fmt(r['relation_share'], 2)} | "
+                    f"{r['default_takes']} |")
+    return (f"`benchmarks/bench_one_push.py` (commit {d['commit']}; {d['machine']}, {d['date'][:10]}; one torch "
+            f"thread, nothing else running): one predictor training step on a stationary batch of {d['batch']} on "
+            f"each scene's spheres, the default predictor, both paths on the same batch and weights, alternated; "
+            f"median (min..max) of {len(d['rows'][0]['ms']['one push'])} steps each. \"relations left\" is the share "
+            f"of the relations the table decodes; the predictor takes it at {fmt(d['one_push_at'], 2)} or less "
+            f"(`core/predictor.py`, `ONE_PUSH_AT`):\n\n" + "\n".join(rows) + "\n\n" + source(rel))
 
 
 def block_envs_tail(rel: str = "docs/bench/envs_tail.json") -> str:
@@ -1144,14 +1199,14 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "transfer_ns_damping_all_objects_parts": lambda: block_transfer_ns_parts(NS_DAMPING_ALL[2:], against=None),
           "default_damping": block_default_damping,
           "default_all_objects": block_default_all_objects,
-          "default_damping_all_objects": block_default_damping_all_objects,
-          "envs_75k_rollouts_pair": block_envs_75k_rollouts_pair,
+          "default_damping_all_objects": block_default_damping_all_objects, "default_one_push": block_default_one_push,
+          "envs_75k_rollouts_pair": block_envs_75k_rollouts_pair, "envs_75k_one_push": block_envs_75k_one_push,
           "transfer_targets": block_transfer_targets,
           "transfer_three_damping": block_transfer_three_damping,
           "envs_75k_amd_1222": lambda: block_envs_75k("docs/bench/envs_75k_amd_1222.json"),
           "envs_75k_contact_pair": block_envs_75k_contact_pair,
           "envs_75k_amd_1221": lambda: block_envs_75k("docs/bench/envs_75k_amd_1221.json"),
-          "envs_tail": block_envs_tail, "transfer_counts": block_transfer_counts,
+          "envs_tail": block_envs_tail, "one_push": block_one_push, "transfer_counts": block_transfer_counts,
           "default_pair_contact": block_default_pair_contact,
           "transfer_small_budgets": block_transfer_small_budgets, "envs8_e4": block_envs8_e4}
 PATTERN = re.compile(r"(<!-- generated:(\w+) -->\n)(.*?)(<!-- /generated:\2 -->)", re.S)
