@@ -243,7 +243,7 @@ def per_seed(counts) -> str:
 def block_default_prior() -> str:
     rel = "docs/bench/default_prior.json"
     d = load(rel)
-    sets = label or ", ".join(f"`{k}: {v}`" for k, v in d["overrides"].items())
+    sets = ", ".join(f"`{k}: {v}`" for k, v in d["overrides"].items())
     rows = []
     for r in d["rows"]:
         ratio = f"{r['ratio']:.3f}" if r["ratio"] is not None else "-"

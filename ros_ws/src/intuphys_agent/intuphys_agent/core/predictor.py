@@ -40,9 +40,9 @@ def _norm(x: torch.Tensor) -> torch.Tensor:
     return torch.sqrt((x * x).sum(-1) + 1e-12)
 
 
-# forward_one_push's extra gathers cost about what it saves at 3 objects (a training step 0.85-1.01x as
+# forward_one_push's extra gathers cost about what it saves at 3 objects (a training step 0.86-1.02x as
 # fast as the other path, at 0.67-0.68 of the relations), so it is taken at half of them or fewer, where
-# steps measured 1.66-3.13x faster (6 and 8 objects; benchmarks/bench_one_push.py, docs/bench/one_push.json).
+# steps measured 1.72-3.45x faster (6 and 8 objects; benchmarks/bench_one_push.py, docs/bench/one_push.json).
 # 0: never.
 ONE_PUSH_AT = 0.5
 
