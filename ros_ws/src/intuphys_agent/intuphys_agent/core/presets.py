@@ -65,8 +65,9 @@ PAPER: dict[str, Setting] = {
 }
 
 # Our opt-in options for rollouts that hold (issue 10), each with the measurement that chose it. Not
-# the default: the README's "Both options together" gives what they cost (Table 1's 6 / 75 row, and
-# about half the interactions per second on 8 objects).
+# the default: the README's "Both options together" gives what they cost on Table 1 (6-object rows);
+# their cost per interaction on 8 objects, about half the default's rate before the predictor's
+# one-push table, is about the default's with it.
 ROLLOUTS: dict[str, Setting] = {
     "predictor.prior_damping": Setting(True, "measured: pybullet's velocity damping in the free-flight prior; "
                                        "a lone sphere's 45 frames exact to 1e-8 m (docs/bench/transfer_ns_damping.json)"),
