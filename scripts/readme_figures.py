@@ -788,6 +788,18 @@ def block_default_one_push() -> str:
                              label="the one-push table (code, no config change)")
 
 
+def block_default_damping_all_objects_one_push() -> str:
+    """The `rollouts` pair's 6- and 8-object Table 1 rows again with the one-push table (its 3-object rows keep
+    their bits), against the one-push default's runs of the same seeds."""
+    return default_candidate(["docs/bench/default_damping_all_objects_one_push.json",
+                              "docs/bench/default_damping_all_objects_one_push_big.json",
+                              "docs/bench/default_damping_all_objects_one_push_big8.json"],
+                             "docs/bench/default_damping_all_objects_one_push_seeds3_9.json",
+                             base=["docs/bench/default_one_push.json", "docs/bench/default_one_push_big.json",
+                                   "docs/bench/default_one_push_big.json"],
+                             base2="docs/bench/default_one_push_seeds3_9.json")
+
+
 def block_default_all_objects() -> str:
     """Table 1's three cheapest configurations with predictor.train_objects: all on top of today's default (the
     contact features' candidate runs), seeds 0-2 and 3-9."""
@@ -1200,6 +1212,7 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "default_damping": block_default_damping,
           "default_all_objects": block_default_all_objects,
           "default_damping_all_objects": block_default_damping_all_objects, "default_one_push": block_default_one_push,
+          "default_damping_all_objects_one_push": block_default_damping_all_objects_one_push,
           "envs_75k_rollouts_pair": block_envs_75k_rollouts_pair, "envs_75k_one_push": block_envs_75k_one_push,
           "transfer_targets": block_transfer_targets,
           "transfer_three_damping": block_transfer_three_damping,
