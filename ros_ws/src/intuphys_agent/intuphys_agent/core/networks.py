@@ -228,11 +228,17 @@ class GraphPhysicsNetwork(nn.Module):
         contact_dim C > 0). Returns (dpos, dvel), each [B, K, 3], scaled.
         """
         self._check_contact(contact)
+        return self._over_mirrors(p, lambda rot, mirror: self._objects(d, p, inverse, objects, forces, mask, rot,
+                                                                       mirror, contact))  # [B, K, 3] each
+
+    def _over_mirrors(self, p, pass_):
+        """(dpos, dvel) of pass_(rot, mirror), rot the pair rotation of the states p [U, N, 3] (None in the world
+        frame), averaged over the frame's mirrors ('pair_mirror': the network and its mirror image)."""
         rot = pair_rotation(p, self.pairs) if self.frame != "world" else None  # rot: [U, N, N-1, 2]
-        outs = [self._objects(d, p, inverse, objects, forces, mask, rot, mirror, contact) for mirror in self.mirrors]
+        outs = [pass_(rot, mirror) for mirror in self.mirrors]
         if len(outs) == 1:
             return outs[0]
-        return (outs[0][0] + outs[1][0]) * 0.5, (outs[0][1] + outs[1][1]) * 0.5  # [B, K, 3] each
+        return (outs[0][0] + outs[1][0]) * 0.5, (outs[0][1] + outs[1][1]) * 0.5  # [.., K, 3] each
 
     def _check_contact(self, contact) -> None:
         if (contact is None) != (self.contact_dim == 0):
@@ -277,12 +283,8 @@ class GraphPhysicsNetwork(nn.Module):
         """
         self._check_contact(contact)
         self._check_contact(contact_rest)
-        rot = pair_rotation(p, self.pairs) if self.frame != "world" else None  # rot: [U, N, N-1, 2]
-        outs = [self._one_push(d, p, inverse, pushed, objects, force, mask, rot, mirror, contact, contact_rest)
-                for mirror in self.mirrors]
-        if len(outs) == 1:
-            return outs[0]
-        return (outs[0][0] + outs[1][0]) * 0.5, (outs[0][1] + outs[1][1]) * 0.5  # [R, K, 3] each
+        return self._over_mirrors(p, lambda rot, mirror: self._one_push(d, p, inverse, pushed, objects, force, mask,
+                                                                        rot, mirror, contact, contact_rest))  # [R, K, 3] each
 
     def _one_push(self, d, p, inverse, pushed, objects, force, mask, rot, mirror, contact, contact_rest):
         s, r = self.encoder(d, p, mask, rot, mirror)  # s: [U, N, S] ([U, N, N-1, S] in the pair frame), r: [U, N, N-1, D_r]
