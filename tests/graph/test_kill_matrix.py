@@ -4,10 +4,11 @@ coverage, that nothing learned is lost beyond the last checkpoint, and that the
 recording holds every transition or names the gap. (It replaced two tests that killed the actor
 and the predictor of a graph of separate processes: the checks of both are here.)
 
-One run of three_objects / 75 actions until full coverage, which the runner detects
-and stops at by itself: it cannot come before K = 450 interactions (it comes at about
-600-900), while the five kills are over by about 250. Each node is killed once, after
-the graph has gone 15 interactions past the previous restart.
+One run of three_objects / 27 actions until full coverage, which the runner detects
+and stops at by itself: it cannot come before K = 162 interactions (the no-ROS loop's
+default runs, 92 of them in docs/bench/default_*.json, took 185 to 588), while the five kills
+are over by about 90 (30, then 10 past each restart). Each node is killed once, after the
+graph has gone 10 interactions past the previous restart.
 """
 import json
 import os
@@ -28,6 +29,7 @@ from rosutil import executable, spin_until  # noqa: E402
 
 ORDER = ["actor", "predictor", "motivator", "simulator", "recorder"]
 EVERY = 10  # checkpoint_every of the learning nodes
+PAST = 10  # interactions past a restart before the next kill
 CAP = 3000  # not reached: the run stops at full coverage
 
 
@@ -51,7 +53,7 @@ def test_every_node_killed_in_turn_the_run_still_covers_and_the_recording_names_
     runs = tmp_path / "runs"
     runs.mkdir()
     cmd = [str(executable("intuphys_agent", "experiment")), "--runs-dir", str(runs), "--quiet", "--respawn", "1",
-           "--scene", "three_objects", "--actions", "75", "--max-interactions", str(CAP),
+           "--scene", "three_objects", "--actions", "27", "--max-interactions", str(CAP),
            "--params", str(extra), "--timeout", "150"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     node = Node("kill_matrix")
@@ -73,8 +75,8 @@ def test_every_node_killed_in_turn_the_run_still_covers_and_the_recording_names_
             os.kill(old, signal.SIGKILL)
             spin_until(node, lambda: pids(run_dir, name) not in ([], [old]), 20, f"the runner restarting the {name}")
             mark = len(status)
-            spin_until(node, lambda: any(n >= killed_at[name] + 15 for _, n in status[mark:]), 60,
-                       f"15 interactions past {killed_at[name]} after the {name} restart")
+            spin_until(node, lambda: any(n >= killed_at[name] + PAST for _, n in status[mark:]), 60,
+                       f"{PAST} interactions past {killed_at[name]} after the {name} restart")
             if name == "actor":
                 actor_after = [n for _, n in status[mark:]]
         out, _ = proc.communicate(timeout=120)
@@ -87,7 +89,8 @@ def test_every_node_killed_in_turn_the_run_still_covers_and_the_recording_names_
 
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["outcome"] == "full coverage", summary
-    assert summary["action_coverage"] == 1.0 and summary["full_coverage_at"] >= 450, summary
+    assert summary["action_coverage"] == 1.0 and summary["full_coverage_at"] >= 3 * 2 * 27, summary
+    assert summary["full_coverage_at"] > killed_at["recorder"], "coverage was completed after the last kill"
     assert sorted(r["node"] for r in summary["restarts"]) == sorted(ORDER), summary["restarts"]
     assert all(r["exit_code"] == -signal.SIGKILL for r in summary["restarts"])
     report = (run_dir / "report.md").read_text()
