@@ -10,6 +10,7 @@ VENV="$ROOT/.venv"
 cd "$ROOT"
 
 say() { printf '[setup] %s\n' "$*"; }
+UV_VERSION=0.13.15  # the installer of the venv (pip when uv fails)
 
 if ! command -v cmake >/dev/null 2>&1; then
   say "cmake is missing; installing Debian's cmake (needed by colcon for intuphys_msgs)"
@@ -19,12 +20,26 @@ fi
 
 req_hash="$( (cat requirements.txt scripts/fix_cmake_paths.py; python3 --version) | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$VENV/.intuphys-requirements" 2>/dev/null)" != "$req_hash" ]; then
-  say "creating .venv from requirements.txt (about a minute on a new machine)"
+  say "creating .venv from requirements.txt (under a minute with uv; pip, the fallback, takes minutes)"
   python3 -m venv "$VENV"
-  # pip's output goes to a log (this machine's pip config warns about every package);
-  # it is shown if the install fails.
-  "$VENV/bin/pip" install -q --disable-pip-version-check -r requirements.txt > "$VENV/pip-install.log" 2>&1 \
-    || { cat "$VENV/pip-install.log"; say "pip install failed (log above)"; exit 1; }
+  # uv installs the same pinned set as pip, from the sources pip is configured with (uv_args.py says
+  # why), in well under a minute where pip took 2.5 here; pip stays the fallback. Files are copied,
+  # not hard-linked to uv's cache, because fix_cmake_paths.py edits some of them in place; bytecode is
+  # compiled at install, as pip does (with PYTHONDONTWRITEBYTECODE set, nothing would compile later
+  # and every process would pay for it). Output goes to a log (this machine's pip config warns about
+  # every package); it is shown if the install fails.
+  log="$VENV/pip-install.log"
+  if "$VENV/bin/pip" install -q --disable-pip-version-check "uv==$UV_VERSION" > "$log" 2>&1 \
+      && uv_args="$("$VENV/bin/python" scripts/uv_args.py)" && cert="$("$VENV/bin/python" scripts/uv_args.py --cert)" \
+      && mapfile -t uv_opts <<< "$uv_args" \
+      && env ${cert:+SSL_CERT_FILE="$cert"} "$VENV/bin/uv" pip install --quiet --python "$VENV/bin/python" \
+           --link-mode copy --compile-bytecode -r requirements.txt ${uv_args:+"${uv_opts[@]}"} >> "$log" 2>&1; then
+    :
+  else
+    say "uv could not install requirements.txt (log: $log); installing with pip instead"
+    "$VENV/bin/pip" install -q --disable-pip-version-check -r requirements.txt > "$log" 2>&1 \
+      || { cat "$log"; say "pip install failed (log above)"; exit 1; }
+  fi
   "$VENV/bin/python" scripts/fix_cmake_paths.py "$VENV"
   echo "$req_hash" > "$VENV/.intuphys-requirements"
   rm -f ros_ws/.intuphys-build
