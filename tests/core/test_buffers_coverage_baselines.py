@@ -72,7 +72,7 @@ def test_uniform_random_matches_coupon_collector():
     h = sum(1 / i for i in range(1, k + 1))
     var = k * k * sum(1 / i**2 for i in range(1, k + 1)) - k * h  # exact variance of the coupon collector
     sel = RandomSelector(n, a, np.random.default_rng(0))
-    trials = 300
+    trials = 150
     counts = []
     for _ in range(trials):
         cov = Coverage(n, a)

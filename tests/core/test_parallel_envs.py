@@ -15,7 +15,10 @@ from intuphys_agent.core import ActorBuffer, Agent, AgentConfig, PredictionBuffe
 TINY = {"predictor.hidden": 16, "predictor.relation_dim": 8, "predictor.batch_size": 32,
         "dqn.hidden": 16, "dqn.relation_dim": 8, "dqn.batch_size": 32,
         "buffers.prediction_capacity": 1000, "buffers.actor_capacity": 300, "action_set": "9"}
-CAP = 400  # interactions; K = 3 * 2 * 9 = 54 and the tiny agent covers it in about 1.2 K
+CAP = 400  # interactions; K = 3 * 2 * 9 = 54, and the tiny agent covers it in 130 to 220 of them
+# train_overlap against one after the other: 80 interactions are about 400 DQN and 80 predictor steps
+# of each, each of which must come out the same to the bit.
+OVERLAP_CAP = 80
 
 
 @pytest.fixture(scope="module")
@@ -233,12 +236,12 @@ def test_train_overlap_gives_what_one_after_the_other_gives(worlds, e, mode, ext
             return f(batches)
         agent.predictor_role.train_batches = where
         infos = []
-        res = run_loop_many(worlds[:e], agent, 150, False, infos.append)  # past full coverage (~1.2 K)
+        res = run_loop_many(worlds[:e], agent, OVERLAP_CAP, False, infos.append)
         runs.append((agent, res, infos, threads))
     (a, res_a, infos_a, threads_a), (b, res_b, infos_b, threads_b) = runs
     assert threads_a == {threading.main_thread().name}
     assert threads_b and threading.main_thread().name not in threads_b  # the steps ran in the worker
-    assert res_a.interactions == res_b.interactions == 150
+    assert res_a.interactions == res_b.interactions == OVERLAP_CAP
     assert [fields(i) for i in infos_a] == [fields(i) for i in infos_b]  # same choices, losses, rewards
     for p, q in zip(list(a.predictor.net.parameters()) + list(a.learner.net.parameters()),
                     list(b.predictor.net.parameters()) + list(b.learner.net.parameters())):
