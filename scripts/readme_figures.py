@@ -816,10 +816,24 @@ def pooled_ratio(r: dict, m: dict | None):
     return (statistics.mean(x for x, _ in both) / statistics.mean(y for _, y in both) if both else None), both
 
 
-def worst_pooled(firsts: list[str], rel2: str) -> tuple[str, float, int]:
-    """A candidate's worst Table 1 configuration over every seed: (objects / actions, ratio, seeds)."""
-    rows = [row for rel in firsts for row in load(rel)["rows_against"]]
-    more = {(r["scene"], r["actions"]): r for r in load(rel2)["rows_against"]}
+def artefact_rows(entries) -> list[dict]:
+    """The rows_against of artefacts named by path, or by (path, configurations to keep)."""
+    out = []
+    for e in [entries] if isinstance(entries, str) else entries:
+        rel, keep = (e, None) if isinstance(e, str) else e
+        out += [r for r in load(rel)["rows_against"] if keep is None or (r["scene"], r["actions"]) in keep]
+    return out
+
+
+def artefact_paths(entries) -> list[str]:
+    return [e if isinstance(e, str) else e[0] for e in ([entries] if isinstance(entries, str) else entries)]
+
+
+def worst_pooled(firsts, rel2) -> tuple[str, float, int]:
+    """A candidate's worst Table 1 configuration over every seed: (objects / actions, ratio, seeds). `firsts`
+    (seeds 0-2) and `rel2` (seeds 3-9): artefact paths, or (path, configurations to keep)."""
+    rows = artefact_rows(firsts)
+    more = {(r["scene"], r["actions"]): r for r in artefact_rows(rel2)}
     out = []
     for r in rows:
         ratio, both = pooled_ratio(r, more.get((r["scene"], r["actions"])))
@@ -832,9 +846,19 @@ def worst_pooled(firsts: list[str], rel2: str) -> tuple[str, float, int]:
 GLANCE_ONE_FRAME = "docs/bench/transfer_three_default.json"  # today's default, agent and random at 3000
 GLANCE_ZERO_SHOT = "docs/bench/transfer_contact.json"  # today's default's counts (the contact features)
 GLANCE_NS = [("the default", NS_PARTS), ("the default", NS_LONGER[1][1])]
-GLANCE_NS_OPT = ("`prior_damping: true` + `train_objects: all`", NS_DAMPING_ALL[3][1], DAMPING_ALL_T1)
+# Table 1 as the code stands. The one-push table changed the bits of 6- and 8-object runs only (a 3-object
+# batch never takes it), so a 3-object row from before it still holds and a 6- or 8-object one does not.
+THREE_OBJ = {("three_objects", "27"), ("three_objects", "75")}
+GLANCE_NS_OPT = ("`prior_damping: true` + `train_objects: all`", NS_DAMPING_ALL[3][1],
+                 ([("docs/bench/default_damping_all_objects.json", THREE_OBJ),
+                   "docs/bench/default_damping_all_objects_one_push.json",
+                   "docs/bench/default_damping_all_objects_one_push_big.json",
+                   "docs/bench/default_damping_all_objects_one_push_big8.json"],
+                  [("docs/bench/default_damping_all_objects_seeds3_9.json", THREE_OBJ),
+                   "docs/bench/default_damping_all_objects_one_push_seeds3_9.json"]))
 GLANCE_ZERO_OPT = ("`reach: 0.23` + `frame: pair`",
-                   (["docs/bench/default_pair_contact.json"], "docs/bench/default_pair_contact_seeds3_9.json"))
+                   ([("docs/bench/default_pair_contact.json", THREE_OBJ)],
+                    [("docs/bench/default_pair_contact_seeds3_9.json", THREE_OBJ)]))
 GLANCE_CURIOSITY = ["docs/bench/transfer_three_default.json", "docs/bench/transfer_three_damping.json",
                     "docs/bench/transfer_contact.json", "docs/bench/transfer_pair.json",
                     "docs/bench/transfer_pair_mirror.json", "docs/bench/transfer_prior.json",
@@ -898,11 +922,14 @@ def block_transfer_targets() -> str:
     ]
     return ("Medians over seeds, on this project's AMD EPYC runs; each figure is one of the blocks below. "
             "*Table 1 with them*: the options' worst ratio of means of interactions to full coverage against today's "
-            "default (the rule: at most 1.10), over every configuration the options were run on (the three cheapest "
-            "with ten seeds; the rollout options also the three larger, with three):\n\n"
+            "default (the rule: at most 1.10), over the configurations they were run on with the code as it is: the "
+            "rollout options on all six (3 / 27, 3 / 75 and 6 / 27 with ten seeds, the three larger with three; the "
+            "6- and 8-object rows rerun with the one-push table), the zero-shot options on 3 / 27 and 3 / 75 with ten "
+            "(their 6 / 27 run predates the table, which changed 6-object runs):\n\n"
             + rp.markdown_table(["target", "today's default", "opt-in options", "Table 1 with them"], rows) + "\n\n"
             + source(GLANCE_ONE_FRAME, *(rel for rel, _, _ in ns_default), GLANCE_ZERO_SHOT, *COUNT_PROBES, opt_rel,
-                     *GLANCE_ZERO_OPT[1][0], GLANCE_ZERO_OPT[1][1], *opt_t1[0], opt_t1[1],
+                     *artefact_paths(GLANCE_ZERO_OPT[1][0]), *artefact_paths(GLANCE_ZERO_OPT[1][1]),
+                     *artefact_paths(opt_t1[0]), *artefact_paths(opt_t1[1]),
                      *(rel for rel in GLANCE_CURIOSITY if rel != GLANCE_ONE_FRAME and rel != GLANCE_ZERO_SHOT)))
 
 
