@@ -816,17 +816,19 @@ def pooled_ratio(r: dict, m: dict | None):
     return (statistics.mean(x for x, _ in both) / statistics.mean(y for _, y in both) if both else None), both
 
 
+def artefact_entries(entries) -> list[tuple[str, set | None]]:
+    """Artefacts named by a path, a list of paths, or (path, configurations to keep): [(path, keep or None)]."""
+    return [(e, None) if isinstance(e, str) else e for e in ([entries] if isinstance(entries, str) else entries)]
+
+
 def artefact_rows(entries) -> list[dict]:
-    """The rows_against of artefacts named by path, or by (path, configurations to keep)."""
-    out = []
-    for e in [entries] if isinstance(entries, str) else entries:
-        rel, keep = (e, None) if isinstance(e, str) else e
-        out += [r for r in load(rel)["rows_against"] if keep is None or (r["scene"], r["actions"]) in keep]
-    return out
+    """The rows_against of those artefacts, only the kept configurations where some are named."""
+    return [r for rel, keep in artefact_entries(entries) for r in load(rel)["rows_against"]
+            if keep is None or (r["scene"], r["actions"]) in keep]
 
 
 def artefact_paths(entries) -> list[str]:
-    return [e if isinstance(e, str) else e[0] for e in ([entries] if isinstance(entries, str) else entries)]
+    return [rel for rel, _ in artefact_entries(entries)]
 
 
 def worst_pooled(firsts, rel2) -> tuple[str, float, int]:

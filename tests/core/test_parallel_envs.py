@@ -15,9 +15,9 @@ from intuphys_agent.core import ActorBuffer, Agent, AgentConfig, PredictionBuffe
 TINY = {"predictor.hidden": 16, "predictor.relation_dim": 8, "predictor.batch_size": 32,
         "dqn.hidden": 16, "dqn.relation_dim": 8, "dqn.batch_size": 32,
         "buffers.prediction_capacity": 1000, "buffers.actor_capacity": 300, "action_set": "9"}
-CAP = 400  # interactions; K = 3 * 2 * 9 = 54, and the tiny agent covers it in 130 to 220 of them
-# train_overlap against one after the other: 80 interactions are about 400 DQN and 80 predictor steps
-# of each, each of which must come out the same to the bit.
+CAP = 400  # interactions; K = 3 * 2 * 9 = 54, and the tiny agent covers it in about 130 to 220 of them
+# train_overlap against one after the other: 80 interactions are 400 DQN steps and 54 to 80 predictor
+# steps in each case below, every one of which must come out the same to the bit.
 OVERLAP_CAP = 80
 
 
