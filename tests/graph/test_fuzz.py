@@ -19,14 +19,14 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import Point, Vector3  # noqa: E402
 from intuphys_msgs.msg import (AgentStatus, ForceCommand, IntrinsicReward, ObjectState,  # noqa: E402
                                PredictionLoss, SceneState, Transition)
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from rosutil import Proc, spin_until  # noqa: E402
 
 NAN, INF = float("nan"), float("inf")
 FAR = 10**15  # an interaction id no run reaches
 PER_TOPIC = 2100  # x 5 topics: >= 10,000 messages
-ROUND = 100  # messages per topic between two pauses, well inside the nodes' 1000-deep queues
+ROUND = 100  # messages per topic between two pauses
 ORDER = [("intuphys_agent", "recorder"), ("intuphys_sim", "simulator"), ("intuphys_agent", "predictor"),
          ("intuphys_agent", "motivator"), ("intuphys_agent", "actor")]
 CAP = 200  # past the flood with room to spare (it ended near 65 interactions, on 2 vCPUs)
@@ -156,8 +156,12 @@ def test_ten_thousand_malformed_messages_crash_stall_and_reset_nothing(ros, tmp_
                              lambda m: diag.update({s.name.split("/")[-1]: s for s in m.status}), 100)
     node.create_subscription(AgentStatus, "agent_status", status.append, 100)
     node.create_subscription(ForceCommand, "force_command", pending.append, 1000)
-    deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-    latched = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+    # Keep-all writers: a keep-last writer drops a sample its readers have not acknowledged once its
+    # depth is exceeded, so a receiving node that stalls (measured: the predictor SIGSTOPped for 10 s
+    # mid-flood, depth 1000) never gets 499 of them and could not count them. The nodes' readers keep
+    # all (qos.INBOX); with both, nothing sent is lost, only delayed, and every message must be counted.
+    deep = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+    latched = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
     pubs = {t: node.create_publisher(cls, t, latched if t == "scene_state" else deep)
             for t, (cls, _) in TOPICS.items()}
