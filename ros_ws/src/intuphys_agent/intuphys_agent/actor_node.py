@@ -23,8 +23,8 @@ has its reward and next state in, learns from them, then selects for every
 environment that waits with ONE batched call (ActorRole.act_many: one forward
 pass, distinct choices, so E environments in the same state do not all push the
 same way). Coverage is the agent's, counted once over all environments. A
-simulator that takes no command for `reward_timeout` seconds (dead, say) drops out
-of the rounds; the others go on, and it rejoins with its next scene_state (a
+simulator that takes no command, or publishes no next state, for `reward_timeout`
+seconds (dead, say) drops out of the rounds, and the actor says so; the others go on, and it rejoins with its next scene_state (a
 restarted simulator). With the AgentConfig field `parallel_updates` = 'per_round'
 the DQN trains once per round, its batch holding the round's transitions
 (`train(latest=n)`), instead of once per transition ('predictor_per_round': per
@@ -102,12 +102,31 @@ class Env:
         self.next_states: dict[int, dict] = {}  # interaction id -> arrays of that state
         self.pending: Pending | None = None
         self.last_sent = -1  # interaction id of the last command sent: act once per state
-        # E > 1: its simulator took no command for reward_timeout s (dead?): rounds go on without it.
+        # E > 1: its simulator looks dead (see stalled()): rounds go on without it.
         self.silent = False
+        self.idle_since: float | None = None  # monotonic time its last interaction was learned or given up
         self.cmd_pub = None
 
     def reset(self) -> None:
-        self.pending, self.next_states, self.last_sent, self.silent = None, {}, -1, False
+        self.pending, self.next_states, self.last_sent, self.silent, self.idle_since = None, {}, -1, False, None
+
+    def stalled(self, now: float, timeout: float) -> str | None:
+        """What its simulator has not done for `timeout` s (it died?), or None: not taken the command
+        in flight, or, with nothing in flight, not published the state after the last interaction. The
+        latter is a simulator killed between its transition and its next state: in the stationary mode
+        every push resets, so the actor learns from the reward alone and is left with no state to act on."""
+        p = self.pending
+        if self.silent or self.state is None:
+            return None
+        if p is not None:
+            waited = now - p.sent
+            return (f"has not taken interaction {p.id} for {waited:.1f} s"
+                    if self.state.interaction_id == p.id and waited > timeout else None)
+        if self.idle_since is None or self.state.interaction_id > self.last_sent:
+            return None
+        waited = now - self.idle_since
+        return (f"has published no state after interaction {self.last_sent} for {waited:.1f} s"
+                if waited > timeout else None)
 
     def waiting(self) -> bool:
         """The simulator waits on a state this actor has not acted on, and nothing is in flight."""
@@ -255,19 +274,14 @@ class ActorNode(Node):
         now = time.monotonic()
         if self.done_at is not None and now - self.done_at > EXIT_LINGER:
             raise SystemExit(0)  # exit_when_done: run_nodes' finally checkpoints and shuts down
-        if all(e.pending is None for e in self.envs):
-            if not self.done:
-                self.step()  # e.g. waiting for peers to appear
-            return
         for env in self.envs:
             self.watch(env, now)
-        self.step()
+        if not self.done or any(e.pending is not None for e in self.envs):
+            self.step()  # e.g. waiting for peers to appear
 
     def watch(self, env: Env, now: float) -> None:
         p = env.pending
-        if p is None:
-            return
-        still_waits = env.state is not None and env.state.interaction_id == p.id
+        still_waits = p is not None and env.state is not None and env.state.interaction_id == p.id
         if still_waits and now - p.resent > self.params["command_timeout"]:
             # The simulator never took the command (lost, or pushed out of its queue by a flood). A
             # reward that came meanwhile cannot be for it: drop it and wait for the real one.
@@ -277,18 +291,19 @@ class ActorNode(Node):
             p.reward = None
             env.cmd_pub.publish(p.command)
             p.resent = now
-        if still_waits and self.num_envs > 1 and not env.silent and now - p.sent > self.params["reward_timeout"]:
-            # It took no command for reward_timeout s (its simulator died?): the other environments
-            # must not wait on it. Its command stays in flight (and is resent) until it answers.
-            env.silent = True
-            self.get_logger().warning(f"{env.label}the simulator has not taken interaction {p.id} for "
-                                      f"{now - p.sent:.1f} s (dead?); the other environments go on without it")
-        elif not still_waits and now - p.sent > self.params["reward_timeout"]:
+        if p is not None and not still_waits and now - p.sent > self.params["reward_timeout"]:
             what = "reward" if p.reward is None else "next state"
             self.get_logger().warning(f"{env.label}no {what} for interaction {p.id} after "
                                       f"{self.params['reward_timeout']} s (predictor or motivator restarted?); "
                                       "going on without it")
-            env.pending = None
+            env.pending, env.idle_since = None, now
+        why = env.stalled(now, self.params["reward_timeout"]) if self.num_envs > 1 else None
+        if why:
+            # The other environments must not wait on it. A command in flight stays so (and is resent)
+            # until it answers; a new scene_state from it brings it back (on_state).
+            env.silent = True
+            self.get_logger().warning(f"{env.label}the simulator {why} (dead?); the other environments go on "
+                                      "without it")
 
     # -- the loop -------------------------------------------------------------------------
     def step(self) -> None:
@@ -303,7 +318,7 @@ class ActorNode(Node):
                 continue
             nxt = nxt or {"position": p.pos, "velocity": p.vel}
             self.learn(env, p, nxt)
-            env.pending = None
+            env.pending, env.idle_since = None, time.monotonic()
         if any(e.pending is not None and not e.silent for e in self.envs):
             return  # the round is not over
         if self.unlearned:
