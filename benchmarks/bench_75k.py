@@ -9,6 +9,9 @@ interactions (the paper's cap; not stopped at full coverage) on this machine, ti
 
 One process, core.agent.run_loop_many (bench_envs.one), the rate read every 1/40 of the run, so a
 reader sees whether it holds as the buffers fill. The target is 15 minutes (83 interactions/s).
+At each of those points the run so far goes to `<json>.partial.json` (the --json path with
+.partial before its suffix), replaced by the --json file when the run ends: a run stopped for time
+still leaves its rate, and never overwrites the artefact of a finished one.
 """
 from __future__ import annotations
 
@@ -57,7 +60,16 @@ def main(argv=None) -> int:
           f"train_overlap {not args.no_overlap}, {args.cap} interactions"
           + "".join(f", {k}={v}" for k, v in overrides.items() if k not in bench_envs.TINY), flush=True)
     t0 = time.perf_counter()
-    run = bench_envs.one(job)
+    partial = partial_path(args.json) if args.json else None
+
+    def so_far(points, agent):
+        n, t = points[-1]
+        write_json(partial, "bench_75k", args, {
+            "setting": "partial", "interactions": n, "seconds": t, "interactions_per_s": n / t,
+            "projected_minutes": TARGET_INTERACTIONS / (n / t) / 60, "target_minutes": TARGET_MINUTES,
+            "full_at": agent.coverage.full_at, "job": job, "points": points}, quiet=True)
+
+    run = bench_envs.one(job, so_far if partial else None)
     minutes = run["seconds"] / 60
     pts = []
     for n, t in run["points"] + [(run["interactions"], run["seconds"])]:
@@ -80,7 +92,13 @@ def main(argv=None) -> int:
         write_json(args.json, "bench_75k", args, {"setting": "tiny" if args.tiny else "full", "run": run,
                                                   "minutes": minutes, "target_minutes": TARGET_MINUTES, "met": met,
                                                   "segments": segments, "seconds": time.perf_counter() - t0})
+        partial.unlink(missing_ok=True)
     return 0
+
+
+def partial_path(path: str) -> pathlib.Path:
+    p = pathlib.Path(path)
+    return p.with_name(f"{p.stem}.partial{p.suffix}")
 
 
 if __name__ == "__main__":

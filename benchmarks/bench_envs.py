@@ -40,8 +40,9 @@ TINY = {"predictor.hidden": 16, "predictor.relation_dim": 8, "predictor.batch_si
         "buffers.prediction_capacity": 1000, "buffers.actor_capacity": 300}
 
 
-def one(job: dict) -> dict:
-    """One run: E worlds, one agent, until full coverage or the cap; times read at `mark` interactions."""
+def one(job: dict, on_point=None) -> dict:
+    """One run: E worlds, one agent, until full coverage or the cap; times read at `mark` interactions.
+    `on_point(points, agent)` is called at each of the ~40 points (interactions, seconds) the run records."""
     import torch
 
     from intuphys_agent.core import Agent, AgentConfig, run_loop_many
@@ -76,6 +77,8 @@ def one(job: dict) -> dict:
                     milestones.setdefault(f, agent.interactions)
         if agent.interactions % every == 0 and agent.interactions != points[-1][0]:  # once a round
             points.append((agent.interactions, time.perf_counter() - t0))
+            if on_point is not None:
+                on_point(points, agent)
 
     res = run_loop_many(worlds, agent, job["cap"], job.get("stop_at_full", True), watch)
     seconds = time.perf_counter() - t0

@@ -50,7 +50,7 @@ def commit_fields() -> dict:
     return {"commit": STARTED_AT_COMMIT, **({"commit_at_write": now} if now != STARTED_AT_COMMIT else {})}
 
 
-def write_json(path, benchmark: str, args, data: dict) -> None:
+def write_json(path, benchmark: str, args, data: dict, quiet: bool = False) -> None:
     """The artefact behind a benchmark's README figures: the raw measurements, the machine, the
     date, the commit and the arguments (README figures are generated from it: scripts/readme_figures.py)."""
     import datetime
@@ -61,5 +61,8 @@ def write_json(path, benchmark: str, args, data: dict) -> None:
            "machine": machine(), **commit_fields(), "args": {k: str(v) for k, v in vars(args).items()}, **data}
     p = pathlib.Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_text(json.dumps(out, indent=1))
-    print(f"wrote {p}")
+    tmp = p.with_name(p.name + ".tmp")  # a reader (or a kill) never sees half a file
+    tmp.write_text(json.dumps(out, indent=1))
+    tmp.replace(p)
+    if not quiet:
+        print(f"wrote {p}")
