@@ -345,14 +345,21 @@ def test_two_environments_reach_full_coverage_counted_once(run2):
     assert len({(c.focus, c.relation, c.action) for k in (0, 1) for c in commands[k]}) == 3 * 2 * 27
     # One act_many per round: the two commands of a round differ. A round's two commands are published
     # back to back (one callback), rounds tens of ms apart; their ids need not match (one environment
-    # may have acted alone once, at the start), so rounds are found by the publish time.
+    # may have acted alone once, at the start), so rounds are found by the publish time. Only each
+    # id's first command: the actor resends the one the killed simulator never took, every
+    # command_timeout, from the watchdog whose step then acts for env0 (a CI run paired such a resend
+    # of interaction 116 with env0's new command 149, 2 ms later, and it happened to be the same push).
     sent = {k: publish_times(run_dir, f"/env{k}/force_command") for k in (0, 1)}
+    first = {k: {} for k in (0, 1)}  # interaction id -> (publish time, command) of its first send
+    for k in (0, 1):
+        for t, c in zip(sent[k], commands[k]):
+            first[k].setdefault(c.interaction_id, (t, c))
+    ones = sorted(first[1].values(), key=lambda tc: tc[0])
     pairs = []
-    for t0, c0 in zip(sent[0], commands[0]):
-        j = min(range(len(sent[1])), key=lambda j: abs(sent[1][j] - t0))
-        if abs(sent[1][j] - t0) < 5e6:
-            pairs.append(((c0.focus, c0.relation, c0.action), tuple(
-                getattr(commands[1][j], f) for f in ("focus", "relation", "action"))))
+    for t0, c0 in first[0].values():
+        t1, c1 = min(ones, key=lambda tc: abs(tc[0] - t0))
+        if abs(t1 - t0) < 5e6:
+            pairs.append(((c0.focus, c0.relation, c0.action), (c1.focus, c1.relation, c1.action)))
     assert len(pairs) >= 40, f"only {len(pairs)} rounds of two found"
     same = [a for a, b in pairs if a == b]
     assert not same, f"both environments got the same push in one round: {same[:5]}"
