@@ -354,10 +354,9 @@ def test_two_environments_reach_full_coverage_counted_once(run2):
     for k in (0, 1):
         for t, c in zip(sent[k], commands[k]):
             first[k].setdefault(c.interaction_id, (t, c))
-    ones = sorted(first[1].values(), key=lambda tc: tc[0])
     pairs = []
     for t0, c0 in first[0].values():
-        t1, c1 = min(ones, key=lambda tc: abs(tc[0] - t0))
+        t1, c1 = min(first[1].values(), key=lambda tc: abs(tc[0] - t0))
         if abs(t1 - t0) < 5e6:
             pairs.append(((c0.focus, c0.relation, c0.action), (c1.focus, c1.relation, c1.action)))
     assert len(pairs) >= 40, f"only {len(pairs)} rounds of two found"

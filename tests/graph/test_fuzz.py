@@ -19,7 +19,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import Point, Vector3  # noqa: E402
 from intuphys_msgs.msg import (AgentStatus, ForceCommand, IntrinsicReward, ObjectState,  # noqa: E402
                                PredictionLoss, SceneState, Transition)
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from intuphys_sim.qos import INBOX, LATCHED_INBOX  # noqa: E402
 
 from rosutil import Proc, spin_until  # noqa: E402
 
@@ -159,11 +159,9 @@ def test_ten_thousand_malformed_messages_crash_stall_and_reset_nothing(ros, tmp_
     # Keep-all writers: a keep-last writer drops a sample its readers have not acknowledged once its
     # depth is exceeded, so a receiving node that stalls (measured: the predictor SIGSTOPped for 10 s
     # mid-flood, depth 1000) never gets 499 of them and could not count them. The nodes' readers keep
-    # all (qos.INBOX); with both, nothing sent is lost, only delayed, and every message must be counted.
-    deep = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
-    latched = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    pubs = {t: node.create_publisher(cls, t, latched if t == "scene_state" else deep)
+    # all too, and the writers take the same profiles (reliable, keep all; scene_state also latched):
+    # nothing sent is lost, only delayed, and every message must be counted.
+    pubs = {t: node.create_publisher(cls, t, LATCHED_INBOX if t == "scene_state" else INBOX)
             for t, (cls, _) in TOPICS.items()}
     try:
         spin_until(node, lambda: status and status[-1].interactions >= 20, 90, "the graph's first interactions")

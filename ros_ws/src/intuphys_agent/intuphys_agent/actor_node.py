@@ -26,9 +26,10 @@ same way). Coverage is the agent's, counted once over all environments. A
 simulator that takes no command, or publishes no next state, for `reward_timeout`
 seconds (dead, say) drops out of the rounds, and the actor says so; the others go
 on, and it rejoins with its next scene_state (a restarted simulator). With the
-AgentConfig field `parallel_updates` = 'per_round' the DQN trains once per round, its batch holding the round's transitions
-(`train(latest=n)`), instead of once per transition ('predictor_per_round': per
-transition, as each reward arrives; only the predictor trains per round). All environments serve one
+AgentConfig field `parallel_updates` = 'per_round' the DQN trains once per round,
+its batch holding the round's transitions (`train(latest=n)`), instead of once per
+transition ('predictor_per_round': per transition, as each reward arrives; only the
+predictor trains per round). All environments serve one
 scene: a scene_state of another scene than the actor's is refused (with E = 1 the
 actor follows the simulator to another scene, as before).
 
