@@ -135,3 +135,29 @@ def test_actor_buffer_hands_out_one_stored_state_as_a_view_with_the_same_values(
     assert len(unique_states(mixed.pos, mixed.vel)[0]) == 2
     again.load_state_dict(buf.state_dict())
     assert again.one_state is None and again.mixed
+
+
+@pytest.mark.parametrize("n, stratified", [(3, True), (8, True), (4, False)])
+def test_actor_buffer_get_returns_exactly_the_sampled_entries(n, stratified):
+    """get() gathers from the raveled rings (one flat index for every field): each field must be the
+    [obj, slot] entry itself, after the rings have wrapped and after a checkpoint round trip."""
+    rng = np.random.default_rng(5)
+    buf = ActorBuffer(40, n, stratified)
+    for t in range(97):  # every ring (40 // n slots) wraps at least once
+        pos, vel = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+        focus = int(rng.integers(n))
+        buf.add(pos, vel, focus, (focus + 1) % n, t % 7, rng.uniform(), pos + 1, vel - 1, bool(t % 3), t)
+    again = ActorBuffer(40, n, stratified)
+    again.load_state_dict(buf.state_dict())
+    for b in (buf, again):
+        obj, slot = b.sample_slots(256, np.random.default_rng(6), include_latest=True, latest=5)
+        got = b.get(obj, slot)
+        for field, stored in (("relation", b.relation), ("action", b.action), ("reward", b.reward),
+                              ("reset", b.reset), ("pos", b.pos_), ("vel", b.vel_), ("next_pos", b.next_pos),
+                              ("next_vel", b.next_vel)):
+            np.testing.assert_array_equal(getattr(got, field), stored[obj, slot], err_msg=field)
+        np.testing.assert_array_equal(got.focus, obj)
+        assert got.relation.dtype == got.action.dtype == got.focus.dtype == np.int64
+        assert got.reward.dtype == np.float64 and got.reset.dtype == bool
+        got.reset[:] = ~got.reset  # a copy: the caller may change it
+        assert not np.array_equal(got.reset, b.reset[obj, slot])

@@ -106,6 +106,27 @@ def test_many_adam_steps_land_on_the_same_weights(stationary):
         assert all(torch.equal(s_w[k], s_a[k]) for k in s_a)
 
 
+@pytest.mark.parametrize("grad_clip", [0.0, 0.05])
+def test_a_broadcast_state_keeps_its_input_until_the_state_changes(grad_clip):
+    """ActorBuffer.get hands out one stored state broadcast over the batch; the written path keeps
+    that state's features and encoder rows (DQNLearner._written_input) and must drop them the moment
+    the state is another: autograd, which encodes every batch afresh, lands on the same weights."""
+    written, auto, start = _learners(4, 6, grad_clip=grad_clip)
+    rng = np.random.default_rng(3)
+    states = [start, start + 0.01, start]  # a state, another, the first again
+    for k, state in enumerate(states):
+        for step in range(6):
+            b = _batch(rng, state, 4, 6, 128, 0)
+            pos = np.broadcast_to(state.astype(np.float32), b.pos.shape)  # [B, N, 3], strides[0] == 0
+            vel = np.broadcast_to(np.zeros_like(state, np.float32), b.vel.shape)
+            batch = b._replace(pos=pos, vel=vel)
+            assert written.train_step(batch) == auto.train_step(batch), (k, step)
+        assert written._one_input is not None and np.array_equal(
+            np.frombuffer(written._one_input[0][0], np.float32).reshape(4, 3), state.astype(np.float32))
+    for (name, w), a in zip(written.net.state_dict().items(), auto.net.state_dict().values()):
+        assert torch.equal(w, a), name
+
+
 def test_an_agents_run_is_the_same_run():
     from intuphys_agent.core import Agent, AgentConfig, run_loop_many
     from intuphys_sim.scenes import load_scene

@@ -209,7 +209,8 @@ class ActorBuffer:
         if self.stratified:
             base, extra = divmod(batch_size, len(present))
             counts = np.full(len(present), base)
-            counts[rng.choice(len(present), size=extra, replace=False)] += 1
+            if extra:  # a draw of none consumes no randomness (the same stream), and costs a tenth of a sample
+                counts[rng.choice(len(present), size=extra, replace=False)] += 1
             obj = np.repeat(present, counts)
         else:  # uniform over all experiences
             flat = rng.integers(0, self.sizes.sum(), size=batch_size)
@@ -224,15 +225,18 @@ class ActorBuffer:
         """The experiences at (obj, slot); states as stored (float32: the featurizer's dtype, so no
         conversion changes a value). next_state False leaves next_pos, next_vel None: the stationary
         target is R alone, and those two copies were a third of a DQN step's sampling."""
+        obj = np.asarray(obj, np.int64)
+        flat = obj * self.per_object + np.asarray(slot, np.int64)  # [B] into each [N, per_object] array, raveled
         nxt = (self.next_pos[obj, slot], self.next_vel[obj, slot]) if next_state else (None, None)
         if self.one_state is not None:  # every stored before-state is this one: a read-only view of it
             b = len(obj)
             pos, vel = (np.broadcast_to(x, (b,) + x.shape) for x in self.one_state)  # [B, N, 3] each
         else:
             pos, vel = self.pos_[obj, slot], self.vel_[obj, slot]  # [B, N, 3] each
-        return ActorBatch(pos, vel, np.asarray(obj, np.int64),
-                          self.relation[obj, slot].astype(np.int64), self.action[obj, slot].astype(np.int64),
-                          self.reward[obj, slot].astype(np.float64), *nxt, self.reset[obj, slot].copy())
+        # take on the raveled arrays: the same entries as [obj, slot], without forming the index twice each
+        return ActorBatch(pos, vel, obj, self.relation.ravel().take(flat).astype(np.int64),
+                          self.action.ravel().take(flat).astype(np.int64),
+                          self.reward.ravel().take(flat).astype(np.float64), *nxt, self.reset.ravel().take(flat))
 
     def sample(self, batch_size: int, rng: np.random.Generator, include_latest: bool = False,
                latest: int = 1) -> ActorBatch:

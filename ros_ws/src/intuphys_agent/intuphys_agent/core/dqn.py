@@ -137,6 +137,7 @@ class DQNLearner:
         self.bootstrapped_targets = 0  # non-stationary targets with no reset (the ones that bootstrap)
         self._params = list(self.net.parameters())  # once: each step zeroes and clips these
         self._written = c.gradient == "written" and qgrad.supported(self.net)  # else autograd (core/qgrad.py)
+        self._one_input = None  # (state key, (d, p, x)) of the last broadcast one-state batch (_written_input)
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=c.lr, fused=True)  # one kernel: 2.7x faster here
         self._adam = FusedAdam()  # optimizer.step() by its kernel, without torch._dynamo (core/adam.py)
         self.rng = rng if rng is not None else np.random.default_rng(0)
@@ -152,6 +153,22 @@ class DQNLearner:
         first, inverse = unique_states(pos, vel)
         d, p = self.featurizer(pos[first], vel[first])
         return d, p, inverse
+
+    def _written_input(self, pos, vel):
+        """_features and qgrad.encoder_input for the written gradient. A batch that is one stored state
+        broadcast (ActorBuffer.get in the stationary problem) is the same state at every step, so its
+        features and encoder rows are made once and kept while the state stays: a tenth of a step."""
+        pos, vel = np.asarray(pos), np.asarray(vel)
+        one = len(pos) > 0 and pos.strides[0] == 0 and vel.strides[0] == 0
+        key = (pos[0].tobytes(), vel[0].tobytes(), str(pos.dtype), str(vel.dtype)) if one else None
+        if one and self._one_input is not None and self._one_input[0] == key:
+            d, p, x = self._one_input[1]
+            return d, p, np.zeros(len(pos), np.int64), x
+        d, p, inverse = self._features(pos, vel)
+        x = qgrad.encoder_input(self.net, d, p)
+        if one:
+            self._one_input = (key, (d, p, x))
+        return d, p, inverse, x
 
     def _q(self, pos, vel):
         """Q [U, N, N-1, A] of the distinct states and the inverse map [B]."""
@@ -232,18 +249,21 @@ class DQNLearner:
         y = torch.as_tensor(self.targets(batch, reward), dtype=torch.float32)  # [B]
         slot = self.pairs.slot(batch.focus, batch.relation)
         if self._written:
-            d, p, inverse = self._features(batch.pos, batch.vel)  # d: [U, N, 8], p: [U, N, 3]
+            d, p, inverse, x = self._written_input(batch.pos, batch.vel)  # d: [U, N, 8], p: [U, N, 3]
             index = entry_index((len(d), *self.shape), inverse, batch.focus, slot, batch.action)  # [B]
-            loss, grads = qgrad.loss_and_grads(self.net, d, p, index, y, self.config)
+            loss, grads = qgrad.loss_and_grads(self.net, d, p, index, y, self.config, x)
             for param in self._params:
                 param.grad = grads[param]
+            if self.config.grad_clip:
+                with torch.inference_mode():  # the gradients are inference tensors (qgrad.loss_and_grads)
+                    clip_grad_norm(self._params, self.config.grad_clip)
         else:
             q, inverse = self._q(batch.pos, batch.vel)  # q: [U, N, N-1, A]
             loss = q_loss(q, inverse, batch.focus, slot, batch.action, y, self.config)
             zero_grad(self._params)
             loss.backward()
-        if self.config.grad_clip:
-            clip_grad_norm(self._params, self.config.grad_clip)
+            if self.config.grad_clip:
+                clip_grad_norm(self._params, self.config.grad_clip)
         self._adam_step()
         self.updates += 1
         return float(loss.detach())

@@ -93,18 +93,31 @@ def _mlp_backward(saved, grad: torch.Tensor, grads: dict, input_grad: bool) -> t
     return grad
 
 
-def loss_and_grads(net: ObjectQNetwork, d: torch.Tensor, p: torch.Tensor, flat_index: torch.Tensor,
-                   y: torch.Tensor, config) -> tuple[torch.Tensor, dict]:
-    """dqn.q_loss of net's Q on the distinct states d [U, N, 8], p [U, N, 3] at the sampled entries
-    flat_index [B] (into Q.reshape(-1)) against y [B], and {parameter: gradient} of that loss."""
-    enc = net.encoder
-    pairs = enc.pairs
-    n, u = pairs.n, d.shape[0]
+def encoder_input(net: ObjectQNetwork, d: torch.Tensor, p: torch.Tensor) -> torch.Tensor:
+    """The relation encoder's input rows x [U, P, 2F+3] of the distinct states d [U, N, 8], p [U, N, 3],
+    as ObjectQNetwork.forward builds them. Data only: a caller whose states repeat may keep it."""
+    pairs = net.encoder.pairs
     recv, send = pairs.recv_t, pairs.send_t
+    with torch.inference_mode():
+        return torch.cat([d[:, recv], d[:, send], p[:, send] - p[:, recv]], dim=-1)  # x: [U, P, 2F+3]
+
+
+def loss_and_grads(net: ObjectQNetwork, d: torch.Tensor, p: torch.Tensor, flat_index: torch.Tensor,
+                   y: torch.Tensor, config, x: torch.Tensor | None = None) -> tuple[torch.Tensor, dict]:
+    """dqn.q_loss of net's Q on the distinct states d [U, N, 8], p [U, N, 3] at the sampled entries
+    flat_index [B] (into Q.reshape(-1)) against y [B], and {parameter: gradient} of that loss.
+    `x`: encoder_input(net, d, p), where the caller has it already.
+
+    The tensors made here are inference tensors (torch.inference_mode, which skips the view and
+    version-counter bookkeeping that no_grad still does: 10 % of this function's time, the same
+    bits). A caller that changes the gradients in place does it inside inference_mode too."""
+    enc = net.encoder
+    n, u = enc.pairs.n, d.shape[0]
     grads: dict = {}
-    with torch.no_grad():
+    with torch.inference_mode():
         # forward, as ObjectQNetwork.forward and q_loss compute it
-        x = torch.cat([d[:, recv], d[:, send], p[:, send] - p[:, recv]], dim=-1)  # x: [U, P, 2F+3]
+        if x is None:
+            x = encoder_input(net, d, p)  # x: [U, P, 2F+3]
         r_rows, enc_saved = _mlp_forward(enc.f_r, x)  # r_rows: [U, P, D_r]
         r = r_rows.view(u, n, n - 1, enc.relation_dim)  # r: [U, N, N-1, D_r]
         e = r.sum(dim=2)  # e: [U, N, D_r]
@@ -134,14 +147,17 @@ def loss_and_grads(net: ObjectQNetwork, d: torch.Tensor, p: torch.Tensor, flat_i
         # backward, in autograd's order: the penalty's branch (created last) first
         g_q = None
         if penalty:
-            g_spread = torch.ones((), dtype=q.dtype) * config.logit_penalty
-            g_dev = (g_spread.expand(dev.shape) / dev.numel()) * (2 * dev.pow(1))  # g_dev: [U, N, N-1, A]
+            # MeanBackward's grad.expand(shape) / numel, then PowBackward's grad * (2 * x.pow(1)): every entry
+            # of the expanded gradient is one value, so it is divided once (a 0-d tensor, the same float32
+            # division), and x.pow(1) is x; elementwise the same operations, so the same bits.
+            g_spread = torch.full((), config.logit_penalty, dtype=q.dtype) / dev.numel()  # 0-d
+            g_dev = g_spread * (2 * dev)  # g_dev: [U, N, N-1, A]
             reduced = 1
             for dim in spread_dims:
                 reduced *= q.shape[dim]
             g_mean = (-g_dev).sum(dim=spread_dims, keepdim=True)  # g_mean: [U, 1, 1, 1] or [U, N, N-1, 1]
             g_q = g_dev + g_mean.expand(q.shape) / reduced  # g_q: [U, N, N-1, A]
-        g_diff = (torch.ones((), dtype=q.dtype).expand(diff.shape) / diff.numel()) * (2 * diff.pow(1))  # [B]
+        g_diff = (torch.ones((), dtype=q.dtype) / diff.numel()) * (2 * diff)  # [B], as g_dev above
         g_nq = torch.zeros(nq.numel(), dtype=q.dtype).index_add_(0, flat_index, g_diff).view(q.shape)
         if mode == "none":
             g_loss_q = g_nq  # [U, N, N-1, A]
