@@ -67,11 +67,13 @@ def supported(net: nn.Module) -> bool:
 
 
 def _mlp_forward(mlp: MLP, x: torch.Tensor):
-    """MLP(x) and, per layer, (linear, activation, input, pre-activation, output) for the backward."""
+    """MLP(x) of rows x [R, in] and, per layer, (linear, activation, input, pre-activation, output) for
+    the backward. Rows, not [..., in]: F.linear folds a batched input into these rows for its addmm
+    anyway, so the same kernel on the same memory, without a reshape per layer and direction."""
     saved = []
     for lin, act in _layers(mlp):
-        pre = F.linear(x, lin.weight, lin.bias)  # pre: [..., out]
-        post = act(pre) if act is not None else pre  # post: [..., out]
+        pre = F.linear(x, lin.weight, lin.bias)  # pre: [R, out]
+        post = act(pre) if act is not None else pre  # post: [R, out]
         saved.append((lin, act, x, pre, post))
         x = post
     return x, saved
@@ -82,14 +84,12 @@ def _mlp_backward(saved, grad: torch.Tensor, grads: dict, input_grad: bool) -> t
     for k in range(len(saved) - 1, -1, -1):
         lin, act, x, pre, post = saved[k]
         if act is not None:
-            grad = _act_backward(act, grad, pre, post)  # grad: [..., out]
-        g2 = grad.reshape(-1, grad.shape[-1])  # g2: [R, out]
-        x2 = x.reshape(-1, x.shape[-1])  # x2: [R, in]
-        grads[lin.weight] = g2.t().mm(x2)  # [out, in]
-        grads[lin.bias] = g2.sum(0)  # [out]
+            grad = _act_backward(act, grad, pre, post)  # grad: [R, out]
+        grads[lin.weight] = grad.t().mm(x)  # [out, in]
+        grads[lin.bias] = grad.sum(0)  # [out]
         if k == 0 and not input_grad:
             return None
-        grad = g2.mm(lin.weight).view(x.shape)  # grad: [..., in]
+        grad = grad.mm(lin.weight)  # grad: [R, in]
     return grad
 
 
@@ -118,12 +118,13 @@ def loss_and_grads(net: ObjectQNetwork, d: torch.Tensor, p: torch.Tensor, flat_i
         # forward, as ObjectQNetwork.forward and q_loss compute it
         if x is None:
             x = encoder_input(net, d, p)  # x: [U, P, 2F+3]
-        r_rows, enc_saved = _mlp_forward(enc.f_r, x)  # r_rows: [U, P, D_r]
+        r_rows, enc_saved = _mlp_forward(enc.f_r, x.view(-1, x.shape[-1]))  # r_rows: [U P, D_r]
         r = r_rows.view(u, n, n - 1, enc.relation_dim)  # r: [U, N, N-1, D_r]
         e = r.sum(dim=2)  # e: [U, N, D_r]
         s = torch.cat([d, e], dim=-1)  # s: [U, N, F+D_r]
         xh = torch.cat([s.unsqueeze(2).expand(-1, -1, n - 1, -1), r], dim=-1)  # xh: [U, N, N-1, F+2 D_r]
-        q, head_saved = _mlp_forward(net.head, xh)  # q: [U, N, N-1, A]
+        q_rows, head_saved = _mlp_forward(net.head, xh.view(-1, xh.shape[-1]))  # q_rows: [U P, A]
+        q = q_rows.view(u, n, n - 1, -1)  # q: [U, N, N-1, A]
         mode = config.normalize
         if mode == "all":
             logits = q.flatten(start_dim=-3)  # logits: [U, N (N-1) A]
@@ -165,7 +166,7 @@ def loss_and_grads(net: ObjectQNetwork, d: torch.Tensor, p: torch.Tensor, flat_i
             g_soft = (g_nq * count if config.scale_by_count else g_nq).view(logits.shape)  # like logits
             g_loss_q = _aten._softmax_backward_data(g_soft, soft, -1, soft.dtype).view(q.shape)  # [U, N, N-1, A]
         g_q = g_loss_q if g_q is None else g_q + g_loss_q  # g_q: [U, N, N-1, A]
-        g_xh = _mlp_backward(head_saved, g_q, grads, input_grad=True)  # g_xh: [U, N, N-1, F+2 D_r]
+        g_xh = _mlp_backward(head_saved, g_q.view(q_rows.shape), grads, input_grad=True).view(xh.shape)  # like xh
         width = s.shape[-1]
         g_s = g_xh[..., :width].sum(2)  # g_s: [U, N, F+D_r]
         g_r = g_xh[..., width:] + g_s[..., d.shape[-1]:].unsqueeze(2).expand(r.shape)  # g_r: [U, N, N-1, D_r]
