@@ -58,3 +58,36 @@ def test_reset_forgets_the_idle_time():
     env.reset()
     env.state = SimpleNamespace(interaction_id=0)
     assert env.stalled(200.0, TIMEOUT) is None
+
+
+def resend_ticks(pending, start, end, timeout, alive_at=()):
+    """The watchdog's 1 s ticks from `start` to `end`: the times it resends `pending`'s command; at
+    each time in `alive_at` the simulator publishes the state of that interaction again."""
+    sent = []
+    for now in range(start + 1, end + 1):
+        if now in alive_at:
+            pending.alive_again()
+        if pending.resend_due(float(now), timeout):
+            pending.mark_resent(float(now))
+            sent.append(now)
+    return sent
+
+
+def test_a_command_that_stays_unanswered_is_resent_ever_more_rarely():
+    p = Pending(7, None, None, None, None)
+    p.sent = p.resent = 100.0
+    sent = resend_ticks(p, 100, 400, 2.0)
+    gaps = [b - a for a, b in zip([100] + sent, sent)]
+    # 2, 4, 8, 16, then every 32 s (the watchdog ticks each second: each wait is passed at the tick after)
+    assert gaps[:5] == [3, 5, 9, 17, 33] and set(gaps[4:]) == {33}, gaps
+    assert len(sent) == 12  # every 2 s it was ~100 resends in these 300 s
+
+
+def test_a_simulator_that_publishes_that_state_again_is_resent_to_at_once():
+    """A restarted simulator (id_file) publishes the state it waits on: the back-off starts over, so
+    it gets the command within command_timeout, not after the long wait a dead one had reached."""
+    p = Pending(7, None, None, None, None)
+    p.sent = p.resent = 100.0
+    sent = resend_ticks(p, 100, 200, 2.0, alive_at={160})
+    # at 160 the last resend (134) is more than 2 s old: sent at once, not at 167; then the waits grow again
+    assert sent[:7] == [103, 108, 117, 134, 160, 165, 174], sent

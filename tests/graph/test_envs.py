@@ -346,9 +346,10 @@ def test_two_environments_reach_full_coverage_counted_once(run2):
     # One act_many per round: the two commands of a round differ. A round's two commands are published
     # back to back (one callback), rounds tens of ms apart; their ids need not match (one environment
     # may have acted alone once, at the start), so rounds are found by the publish time. Only each
-    # id's first command: the actor resends the one the killed simulator never took, every
-    # command_timeout, from the watchdog whose step then acts for env0 (a CI run paired such a resend
-    # of interaction 116 with env0's new command 149, 2 ms later, and it happened to be the same push).
+    # id's first command: the actor resends the one the killed simulator never took (after
+    # command_timeout, then ever more rarely), from the watchdog whose step then acts for env0 (a CI
+    # run paired such a resend of interaction 116 with env0's new command 149, 2 ms later, and it
+    # happened to be the same push).
     sent = {k: publish_times(run_dir, f"/env{k}/force_command") for k in (0, 1)}
     first = {k: {} for k in (0, 1)}  # interaction id -> (publish time, command) of its first send
     for k in (0, 1):
@@ -406,3 +407,17 @@ def test_a_dead_simulator_does_not_stop_the_other(run2):
     counts = topic_counts(run_dir / "recording")
     assert counts["/env0/transition"] >= counts["/env1/transition"] + 30, counts
     assert summary["outcome"] == "interaction cap" and summary["interactions"] == CAP > killed_at + 30
+    # The command the dead simulator never took is resent, each time after twice the wait before (the
+    # publishers' own times; command_timeout 2 s, up to 16 x): not every 2 s for the rest of the run.
+    # A simulator killed after publishing its transition has no command in flight, and nothing is resent.
+    from intuphys_msgs.msg import ForceCommand
+    from rclpy.serialization import deserialize_message
+
+    ids = [deserialize_message(m.data, ForceCommand).interaction_id
+           for m in read_messages(run_dir / "recording", topics=["/env1/force_command"])]
+    times = publish_times(run_dir, "/env1/force_command")
+    sends = [t / 1e9 for t, i in zip(times, ids) if i == ids[-1]]  # [s] the last id's first send, then resends
+    gaps = [b - a for a, b in zip(sends, sends[1:])]
+    assert all(gap > 2.0 * 2 ** min(k, 4) - 0.5 for k, gap in enumerate(gaps)), gaps
+    resent = (run_dir / "logs" / "actor.log").read_text().count(f"env1: the simulator still waits on interaction {ids[-1]}")
+    assert resent == len(gaps), (resent, gaps)

@@ -5,9 +5,11 @@ only once the `intrinsic_reward` of its previous interaction has arrived and
 been learned from. A watchdog on a steady clock (it runs with use_sim_time too,
 where /clock stands still while the actor waits) covers every wait: if the
 simulator still waits on the command after `command_timeout` seconds the command
-was lost and is sent again; if the simulator moved on but no reward (or no next
-state) came within `reward_timeout` (a restarted predictor or motivator), the
-actor says so and goes on without it. A restarted actor resumes from its
+was lost and is sent again (each unanswered resend doubles the wait, up to 16 x
+command_timeout; a scene_state of that interaction from the simulator starts it
+over); if the simulator moved on but no reward (or no next state) came within
+`reward_timeout` (a restarted predictor or motivator), the actor says so and goes
+on without it. A restarted actor resumes from its
 checkpoint and acts on the latched state. All maths is core.roles.ActorRole.
 
 Every message is checked first (intuphys_sim.validation): a scene_state must be a
@@ -83,13 +85,35 @@ PEERS_WITH_SCENE = ("predictor", "motivator")  # must have the scene (their /dia
 PEER_SCENE_TIMEOUT = 10.0  # [s] then act anyway (a peer that publishes no diagnostics)
 
 
+RESEND_DOUBLINGS = 4  # a command the simulator never takes is resent after 1, 2, 4, 8, then every 16 command_timeouts
+
+
 class Pending:
     """The interaction the actor sent and waits to learn from."""
 
     def __init__(self, interaction_id, choice, pos, vel, command):
         self.id, self.choice, self.pos, self.vel, self.command = interaction_id, choice, pos, vel, command
         self.sent = self.resent = time.monotonic()
+        self.resends = 0  # since the simulator last published the state of this interaction
         self.reward: IntrinsicReward | None = None
+
+    def resend_after(self, timeout: float) -> float:
+        """Seconds after the last send that the next resend is due: `timeout`, doubled with each resend
+        that went unanswered up to RESEND_DOUBLINGS times. A simulator that is gone for good (E > 1: the
+        others go on) then costs the recording one command a minute or so, not one every `timeout`."""
+        return timeout * 2 ** min(self.resends, RESEND_DOUBLINGS)
+
+    def resend_due(self, now: float, timeout: float) -> bool:
+        return now - self.resent > self.resend_after(timeout)
+
+    def mark_resent(self, now: float) -> None:
+        self.resends += 1
+        self.resent = now
+
+    def alive_again(self) -> None:
+        """The simulator published the state of this interaction again (restarted with its id_file, or
+        after refusing commands): it is there, so the next resend waits `timeout` again."""
+        self.resends = 0
 
 
 class Env:
@@ -245,6 +269,8 @@ class ActorNode(Node):
         if env.silent and (env.state is None or msg.interaction_id != env.state.interaction_id):
             env.silent = False  # it moves again
             self.get_logger().info(f"{env.label}the simulator answers again; it rejoins the rounds")
+        if env.pending is not None and msg.interaction_id == env.pending.id:
+            env.pending.alive_again()
         env.state = msg
         env.next_states[msg.interaction_id] = objects
         self.step()
@@ -283,15 +309,18 @@ class ActorNode(Node):
     def watch(self, env: Env, now: float) -> None:
         p = env.pending
         still_waits = p is not None and env.state is not None and env.state.interaction_id == p.id
-        if still_waits and now - p.resent > self.params["command_timeout"]:
+        timeout = self.params["command_timeout"]
+        if still_waits and p.resend_due(now, timeout):
             # The simulator never took the command (lost, or pushed out of its queue by a flood). A
-            # reward that came meanwhile cannot be for it: drop it and wait for the real one.
+            # reward that came meanwhile cannot be for it: drop it and wait for the real one. Each
+            # resend is logged (they back off, so the log stays short; the fuzz test counts them).
+            waited = now - p.resent
+            p.mark_resent(now)
             self.get_logger().warning(f"{env.label}the simulator still waits on interaction {p.id} after "
-                                      f"{now - p.resent:.1f} s: command lost? sending it again",
-                                      throttle_duration_sec=5.0)
+                                      f"{waited:.1f} s: command lost? sending it again (the next in "
+                                      f"{p.resend_after(timeout):.0f} s if it still waits)")
             p.reward = None
             env.cmd_pub.publish(p.command)
-            p.resent = now
         if p is not None and not still_waits and now - p.sent > self.params["reward_timeout"]:
             what = "reward" if p.reward is None else "next state"
             self.get_logger().warning(f"{env.label}no {what} for interaction {p.id} after "
