@@ -1248,6 +1248,8 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "envs_75k_amd_1222": lambda: block_envs_75k("docs/bench/envs_75k_amd_1222.json"),
           "envs_75k_amd_1223": lambda: block_envs_75k("docs/bench/envs_75k_amd_1223.json"),
           "envs_75k_amd_1223_seed1": lambda: block_envs_75k("docs/bench/envs_75k_amd_1223_seed1.json"),
+          "envs_75k_amd_1223_step": lambda: block_envs_75k("docs/bench/envs_75k_amd_1223_step.json"),
+          "envs_75k_amd_1223_step_seed1": lambda: block_envs_75k("docs/bench/envs_75k_amd_1223_step_seed1.json"),
           "envs_75k_contact_pair": block_envs_75k_contact_pair,
           "envs_75k_amd_1221": lambda: block_envs_75k("docs/bench/envs_75k_amd_1221.json"),
           "envs_tail": block_envs_tail, "one_push": block_one_push, "transfer_counts": block_transfer_counts,
