@@ -186,7 +186,8 @@ def test_loop_reports_loss_reward_and_coverage(world):
 
 
 def test_core_never_imports_ros():
-    code = ("import sys; sys.path.insert(0, sys.argv[1]); import intuphys_agent.core, intuphys_agent.core.checkpoint;"
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); import intuphys_agent.core, intuphys_agent.core.checkpoint,"
+            " intuphys_agent.core.lockstep;"
             "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosidl_runtime_py', 'intuphys_msgs')];"
             "assert not bad, bad")
     import pathlib

@@ -1,12 +1,12 @@
-"""The actor's view of one environment among E (actor_node.Env): when its simulator counts as
-stalled (dead?) so that the rounds go on without it, and the actor says so. Pure bookkeeping on
-interaction ids and monotonic times; no graph."""
+"""The actor's view of one environment among E (core.lockstep.Env): when its simulator counts as
+stalled (dead?) so that the rounds go on without it, and the actor says so; and when a command the
+simulator never takes is sent again (Pending). Pure bookkeeping on interaction ids and monotonic
+times; no graph, no rclpy."""
 from types import SimpleNamespace
 
 import pytest
 
-pytest.importorskip("rclpy")
-from intuphys_agent.actor_node import Env, Pending  # noqa: E402
+from intuphys_agent.core.lockstep import Env, Pending
 
 TIMEOUT = 1.0
 

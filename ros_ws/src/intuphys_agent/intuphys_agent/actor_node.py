@@ -61,6 +61,7 @@ from intuphys_sim.qos import COMMANDS, INBOX, LATCHED_INBOX, STREAM
 from intuphys_sim.readers import ReaderGate, readers_spec
 
 from .core import tensorboard_log
+from .core.lockstep import Env, Pending
 from .core.roles import ActorRole, RoleCache
 from .node_common import COMMON, checkpoint_path, declare_agent_config, run
 
@@ -83,79 +84,6 @@ PARAMETERS = {
 EXIT_LINGER = 1.0  # [s] between done and exit: the last agent_status reaches its subscribers
 PEERS_WITH_SCENE = ("predictor", "motivator")  # must have the scene (their /diagnostics say) before the first command
 PEER_SCENE_TIMEOUT = 10.0  # [s] then act anyway (a peer that publishes no diagnostics)
-
-
-RESEND_DOUBLINGS = 4  # a command the simulator never takes is resent after 1, 2, 4, 8, then every 16 command_timeouts
-
-
-class Pending:
-    """The interaction the actor sent and waits to learn from."""
-
-    def __init__(self, interaction_id, choice, pos, vel, command):
-        self.id, self.choice, self.pos, self.vel, self.command = interaction_id, choice, pos, vel, command
-        self.sent = self.resent = time.monotonic()
-        self.resends = 0  # since the simulator last published the state of this interaction
-        self.reward: IntrinsicReward | None = None
-
-    def resend_after(self, timeout: float) -> float:
-        """Seconds after the last send that the next resend is due: `timeout`, doubled with each resend
-        that went unanswered up to RESEND_DOUBLINGS times. A simulator that is gone for good (E > 1: the
-        others go on) then costs the recording one command a minute or so, not one every `timeout`."""
-        return timeout * 2 ** min(self.resends, RESEND_DOUBLINGS)
-
-    def resend_due(self, now: float, timeout: float) -> bool:
-        return now - self.resent > self.resend_after(timeout)
-
-    def mark_resent(self, now: float) -> None:
-        self.resends += 1
-        self.resent = now
-
-    def alive_again(self) -> None:
-        """The simulator published the state of this interaction again (restarted with its id_file, or
-        after refusing commands): it is there, so the next resend waits `timeout` again."""
-        self.resends = 0
-
-
-class Env:
-    """One environment as the actor sees it: the state its simulator waits on, the interaction
-    sent to it and not yet learned from."""
-
-    def __init__(self, k: int, num_envs: int):
-        self.k = k
-        self.label = environments.label(num_envs, k)  # 'env1: ' in log lines, '' with one environment
-        self.state: SceneState | None = None  # the latest state the simulator waits on
-        self.next_states: dict[int, dict] = {}  # interaction id -> arrays of that state
-        self.pending: Pending | None = None
-        self.last_sent = -1  # interaction id of the last command sent: act once per state
-        # E > 1: its simulator looks dead (see stalled()): rounds go on without it.
-        self.silent = False
-        self.idle_since: float | None = None  # monotonic time its last interaction was learned or given up
-        self.cmd_pub = None
-
-    def reset(self) -> None:
-        self.pending, self.next_states, self.last_sent, self.silent, self.idle_since = None, {}, -1, False, None
-
-    def stalled(self, now: float, timeout: float) -> str | None:
-        """What its simulator has not done for `timeout` s (it died?), or None: not taken the command
-        in flight, or, with nothing in flight, not published the state after the last interaction. The
-        latter is a simulator killed between its transition and its next state: in the stationary mode
-        every push resets, so the actor learns from the reward alone and is left with no state to act on."""
-        p = self.pending
-        if self.silent or self.state is None:
-            return None
-        if p is not None:
-            waited = now - p.sent
-            return (f"has not taken interaction {p.id} for {waited:.1f} s"
-                    if self.state.interaction_id == p.id and waited > timeout else None)
-        if self.idle_since is None or self.state.interaction_id > self.last_sent:
-            return None
-        waited = now - self.idle_since
-        return (f"has published no state after interaction {self.last_sent} for {waited:.1f} s"
-                if waited > timeout else None)
-
-    def waiting(self) -> bool:
-        """The simulator waits on a state this actor has not acted on, and nothing is in flight."""
-        return self.state is not None and self.pending is None and self.state.interaction_id > self.last_sent
 
 
 class ActorNode(Node):

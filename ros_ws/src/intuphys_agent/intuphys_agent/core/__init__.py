@@ -1,7 +1,8 @@
 """ROS-free learning core of intuphys (never imports rclpy).
 
 Parts: config (dataclasses), seeding, actions, features, networks, predictor,
-dqn, motivator, buffers, coverage, baselines, agent (the closed loop), checkpoint.
+dqn, motivator, buffers, coverage, baselines, agent (the closed loop), checkpoint, and
+lockstep (the actor node's bookkeeping of what is in flight to each simulator).
 
 The names below are imported on first use (PEP 562), so that a process which needs only the
 torch-free parts (config, motivator: the motivator node) does not import torch, about 2.5 s of
