@@ -72,3 +72,15 @@ def spin_until(node, predicate, timeout=10.0, what="condition"):
         if time.monotonic() > deadline:
             raise TimeoutError(f"timed out after {timeout} s waiting for {what}")
         rclpy.spin_once(node, timeout_sec=0.05)
+
+
+def publish_times(run_dir: pathlib.Path, topic: str) -> list[int]:
+    """The publishers' own send times [ns] (MCAP publish_time: the source timestamp) of a topic in a
+    run's recording, in file order."""
+    from mcap.reader import make_reader
+
+    out = []
+    for f in sorted((run_dir / "recording").glob("*.mcap")):
+        with open(f, "rb") as h:
+            out += [m.publish_time for _, _, m in make_reader(h).iter_messages(topics=[topic], log_time_order=False)]
+    return out

@@ -20,7 +20,7 @@ import yaml
 rclpy = pytest.importorskip("rclpy")
 
 from intuphys_agent.mcap_log import read_messages, topic_counts  # noqa: E402
-from rosutil import ROOT, Proc, executable, spin_until  # noqa: E402
+from rosutil import ROOT, Proc, executable, publish_times, spin_until  # noqa: E402
 
 ENV_TOPICS = ["scene_state", "force_command", "transition", "prediction_loss", "intrinsic_reward", "markers"]
 # The topics of one environment as the graph has always named them (E = 1, no namespace).
@@ -302,17 +302,6 @@ def run2(tmp_path_factory):
         server_log.close()
     assert run.returncode == 0, out
     return run_dir, seen, names, killed_at, (tmp / "server.log").read_text()
-
-
-def publish_times(run_dir, topic):
-    """The publishers' own send times (MCAP publish_time: the source timestamp) of a topic, in file order."""
-    from mcap.reader import make_reader
-
-    out = []
-    for f in sorted((run_dir / "recording").glob("*.mcap")):
-        with open(f, "rb") as h:
-            out += [m.publish_time for _, _, m in make_reader(h).iter_messages(topics=[topic], log_time_order=False)]
-    return out
 
 
 def test_two_environments_reach_full_coverage_counted_once(run2):

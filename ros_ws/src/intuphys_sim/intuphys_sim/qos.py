@@ -4,9 +4,23 @@
   simulator waits on the last state it published, so a subscriber that joins
   late (a restarted actor, `ros2 topic echo`, RViz) must still get it.
 - STREAM (transition, prediction_loss, intrinsic_reward, agent_status):
-  reliable, volatile, depth 100. Every interaction is a training sample, a
+  reliable, volatile, depth 1000. Every interaction is a training sample, a
   reward and a line in the log; a burst must not drop one.
-- COMMANDS (force_command, the actor's writer): reliable, volatile, depth 10.
+- COMMANDS (force_command, the actor's writer): reliable, volatile, depth 1000.
+
+  Why 1000: a reliable keep-last writer drops the oldest sample a reader has not
+  acknowledged once its depth is exceeded. The lockstep nodes never fall behind
+  (one interaction is in flight), but the recorder is outside the lockstep: while
+  it stalls, the graph goes on publishing. Measured (2026-12-23, 3 objects, 400
+  interactions, the recorder SIGSTOPped for 3 s mid-run): with force_command at
+  depth 10 the bag lost 89 of 400 commands; at depth 1000 it lost none, nor of
+  1000 interactions with an 8 s stall (tests/graph/test_recorder_stall.py). A
+  keep-last writer never blocks its node, so a stalled reader still cannot stall
+  the graph. A recorder stalled through the end of a run loses what the other
+  nodes had not delivered when they exited. scene_state stays depth 1 (a late
+  joiner must get only the state the simulator waits on), so a stalled recorder
+  keeps only the newest of the states published meanwhile; every transition
+  carries its before and after states.
 - INBOX (every subscription to force_command, transition, prediction_loss and
   intrinsic_reward): reliable, volatile, keep all. Any process can publish on
   these topics, and a keep-last reader queue is shared by every writer: with
@@ -26,8 +40,8 @@
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-STREAM = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-COMMANDS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+STREAM = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+COMMANDS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 INBOX = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 LATCHED_INBOX = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
