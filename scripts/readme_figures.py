@@ -977,8 +977,9 @@ def default_candidate(firsts: list[str], rel2: str, base: str | list[str] = "doc
 NUMBER = {"three": 3, "six": 6, "eight": 8}
 
 
-def block_envs(rel: str = "docs/bench/envs.json", prior: str = "none") -> str:
-    """`prior`: the predictor.prior its runs had (the default at the artefact's commit; its runs do not record it)."""
+def block_envs(rel: str = "docs/bench/envs.json", prior: str = "none", alone: bool = False) -> str:
+    """`prior`: the predictor.prior its runs had (the default at the artefact's commit; its runs do not record it).
+    `alone`: nothing else ran on the machine meanwhile (the artefact does not record it either)."""
     d = load(rel)
 
     def span(st, digits=1):
@@ -1002,8 +1003,8 @@ def block_envs(rel: str = "docs/bench/envs.json", prior: str = "none") -> str:
         return "met" if t["met"] else "not met"
     lines = [f"`benchmarks/bench_envs.py` ({d['setting']} setting, commit {d['commit']}, `predictor.prior: {prior}`; "
              f"{d['machine']}, {d['date'][:16].replace('T', ' ')}; "
-             f"one process, one torch thread, the variants interleaved per seed, the 2 vCPUs shared with other "
-             f"work; seeds "
+             f"one process, one torch thread, the variants interleaved per seed, "
+             + ("nothing else running" if alone else "the 2 vCPUs shared with other work") + "; seeds "
              + ("" if d['args'].get('skip3') == "True" else f"{d['args']['seeds3']} on 3 objects, ")
              + f"{d['args']['seeds8']} on 8 objects; 8-object runs "
              f"capped at {d['args']['cap8']} interactions"
@@ -1227,6 +1228,7 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "offline": block_offline, "transfer": block_transfer, "default_prior": block_default_prior, "transfer_levers": block_transfer_levers, "transfer_pair": block_transfer_pair, "default_pair": block_default_pair, "transfer_contact": block_transfer_contact, "default_contact": block_default_contact, "transfer_ns_contact": block_transfer_ns_contact, "hidden_spin": block_hidden_spin, "transfer_ns_carried": block_transfer_ns_carried, "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
           "flood": block_flood, "envs": block_envs, "envs_hybrid": block_envs_hybrid,
           "envs_overlap": block_envs_overlap, "envs_75k": block_envs_75k,
+          "envs_overlap_amd_1224": lambda: block_envs("docs/bench/envs_overlap_amd_1224.json", "free_flight", True),
           "envs_seeds8": block_envs_seeds8, "envs_75k_e4": lambda: block_envs_75k("docs/bench/envs_75k_e4.json"),
           "envs_75k_seed1": lambda: block_envs_75k("docs/bench/envs_75k_seed1.json"),
           "envs_75k_amd": lambda: block_envs_75k("docs/bench/envs_75k_amd.json"),
