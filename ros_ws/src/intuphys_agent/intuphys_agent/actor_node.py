@@ -72,8 +72,8 @@ PARAMETERS = {
     "stop_at_full_coverage": Spec(False, "stop acting once action coverage reaches 1", read_only=False),
     "reward_timeout": Spec(10.0, "seconds to wait for a reward before the watchdog acts [s]", SECONDS,
                            read_only=False),
-    "command_timeout": Spec(2.0, "seconds after which a command the simulator still waits on is sent again [s]",
-                            SECONDS, read_only=False),
+    "command_timeout": Spec(2.0, "seconds after which a command the simulator still waits on is sent again; each "
+                            "unanswered resend doubles the wait, up to 16 x [s]", SECONDS, read_only=False),
     "exit_when_done": Spec(False, "exit (status 0) once done, so `ros2 launch` can end the run"),
     "tensorboard_dir": Spec("", "folder for the actor's TensorBoard scalars (dqn/loss, on no topic); '' = none"),
     "command_readers": readers_spec("force_command", "simulator, recorder, ...; per environment"),
