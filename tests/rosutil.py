@@ -84,3 +84,14 @@ def publish_times(run_dir: pathlib.Path, topic: str) -> list[int]:
         with open(f, "rb") as h:
             out += [m.publish_time for _, _, m in make_reader(h).iter_messages(topics=[topic], log_time_order=False)]
     return out
+
+
+def recorded(run_dir: pathlib.Path) -> dict:
+    """Messages per topic in a run's recording so far (a bag being written: read through, truncated)."""
+    import warnings
+
+    from intuphys_agent.mcap_log import topic_counts
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return topic_counts(run_dir / "recording")

@@ -20,7 +20,7 @@ import yaml
 rclpy = pytest.importorskip("rclpy")
 
 from intuphys_agent.mcap_log import read_messages, topic_counts  # noqa: E402
-from rosutil import ROOT, Proc, executable, publish_times, spin_until  # noqa: E402
+from rosutil import ROOT, Proc, executable, publish_times, recorded, spin_until  # noqa: E402
 
 ENV_TOPICS = ["scene_state", "force_command", "transition", "prediction_loss", "intrinsic_reward", "markers"]
 # The topics of one environment as the graph has always named them (E = 1, no namespace).
@@ -233,12 +233,8 @@ def nodes_seen(popen):
 
 
 def status_count(run_dir) -> int:
-    """agent_status messages in the recording so far (a bag being written: read through, truncated)."""
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return topic_counts(run_dir / "recording").get("/agent_status", 0)
+    """agent_status messages in the recording so far."""
+    return recorded(run_dir).get("/agent_status", 0)
 
 GRAPH_NODES = {"/actor", "/predictor", "/motivator", "/recorder", "/env0/simulator", "/env1/simulator"}
 # Past full coverage with room: in the live graph the count depends on when rewards arrive (190 to 290

@@ -7,23 +7,16 @@ import os
 import signal
 import subprocess
 import time
-import warnings
 
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-from intuphys_agent.mcap_log import read_messages, topic_counts  # noqa: E402
-from rosutil import executable, publish_times  # noqa: E402
+from intuphys_agent.mcap_log import read_messages  # noqa: E402
+from rosutil import executable, publish_times, recorded  # noqa: E402
 
 CAP = 600
 STALL_AT = 100  # agent_status messages in the bag before the recorder is stopped
 STALL_S = 4.0
-
-
-def recorded(run_dir) -> dict:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # a bag being written: read through, truncated
-        return topic_counts(run_dir / "recording")
 
 
 def test_a_stalled_recorder_loses_nothing_of_the_interactions(tmp_path):

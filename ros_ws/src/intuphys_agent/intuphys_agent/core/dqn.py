@@ -11,7 +11,7 @@ from . import qgrad
 from .actions import Choice, distinct_argmax
 from .adam import FusedAdam, clip_grad_norm, zero_grad
 from .config import DQNConfig
-from .features import Featurizer, PairIndex, unique_states
+from .features import Featurizer, PairIndex, broadcast_one_state, unique_states
 from .networks import ObjectQNetwork
 
 
@@ -159,7 +159,7 @@ class DQNLearner:
         broadcast (ActorBuffer.get in the stationary problem) is the same state at every step, so its
         features and encoder rows are made once and kept while the state stays: a tenth of a step."""
         pos, vel = np.asarray(pos), np.asarray(vel)
-        one = len(pos) > 0 and pos.strides[0] == 0 and vel.strides[0] == 0
+        one = broadcast_one_state(pos, vel)
         key = (pos[0].tobytes(), vel[0].tobytes(), str(pos.dtype), str(vel.dtype)) if one else None
         if one and self._one_input is not None and self._one_input[0] == key:
             d, p, x = self._one_input[1]
@@ -254,15 +254,13 @@ class DQNLearner:
             loss, grads = qgrad.loss_and_grads(self.net, d, p, index, y, self.config, x)
             for param in self._params:
                 param.grad = grads[param]
-            if self.config.grad_clip:
-                with torch.inference_mode():  # the gradients are inference tensors (qgrad.loss_and_grads)
-                    clip_grad_norm(self._params, self.config.grad_clip)
         else:
             q, inverse = self._q(batch.pos, batch.vel)  # q: [U, N, N-1, A]
             loss = q_loss(q, inverse, batch.focus, slot, batch.action, y, self.config)
             zero_grad(self._params)
             loss.backward()
-            if self.config.grad_clip:
+        if self.config.grad_clip:
+            with torch.inference_mode(self._written):  # the written gradients are inference tensors (qgrad)
                 clip_grad_norm(self._params, self.config.grad_clip)
         self._adam_step()
         self.updates += 1

@@ -144,6 +144,12 @@ def contact_features(pos, motion, radii, pairs: PairIndex, objects, frame_time: 
     return torch.as_tensor(out, dtype=torch.float32)  # [R, K, N-1, CONTACT_DIM]
 
 
+def broadcast_one_state(pos: np.ndarray, vel: np.ndarray) -> bool:
+    """True for a batch that is one state broadcast over its rows (ActorBuffer.get in the stationary
+    problem: a read-only view, stride 0 along the batch)."""
+    return len(pos) > 0 and pos.strides[0] == 0 and vel.strides[0] == 0
+
+
 def unique_states(pos: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Indices of the distinct states of a batch and, per sample, which one it is.
 
@@ -154,7 +160,7 @@ def unique_states(pos: np.ndarray, vel: np.ndarray) -> tuple[np.ndarray, np.ndar
     """
     if len(pos) == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    if pos.strides[0] == 0 and vel.strides[0] == 0:  # one state broadcast over the batch (ActorBuffer.get)
+    if broadcast_one_state(pos, vel):
         return np.zeros(1, np.int64), np.zeros(len(pos), np.int64)
     if (pos == pos[0]).all() and (vel == vel[0]).all():  # the stationary case, without the copy below
         return np.zeros(1, np.int64), np.zeros(len(pos), np.int64)

@@ -22,7 +22,8 @@ class Pending:
     def resend_after(self, timeout: float) -> float:
         """Seconds after the last send that the next resend is due: `timeout`, doubled with each resend
         that went unanswered up to RESEND_DOUBLINGS times. A simulator that is gone for good (E > 1: the
-        others go on) then costs the recording one command a minute or so, not one every `timeout`."""
+        others go on) then costs the recording one command every 16 timeouts (32 s by default), not one
+        every `timeout`."""
         return timeout * 2 ** min(self.resends, RESEND_DOUBLINGS)
 
     def resend_due(self, now: float, timeout: float) -> bool:
