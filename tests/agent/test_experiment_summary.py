@@ -62,3 +62,80 @@ def test_a_measured_zero_stays_zero(tmp_path):
     assert set(k for k in summary if k.endswith("_reason")) == {"interactions_per_second_reason",
                                                                   "full_coverage_at_reason"}
     assert "action coverage 0.0% (not full) after 1 interactions" in report
+
+
+# -- the run's end: the recorder must confirm what the graph published (experiment.unrecorded) --------
+
+def test_unrecorded_compares_with_what_the_monitor_received_and_what_it_implies():
+    from intuphys_agent.experiment import unrecorded
+
+    received = {"/transition": 400, "/prediction_loss": 400, "/agent_status": 400}
+    full = {"/transition": 400, "/prediction_loss": 400, "/agent_status": 400, "/force_command": 400,
+            "/intrinsic_reward": 400, "/scene_state": 12, "/clock": 0}
+    assert unrecorded(received, full) == {}
+    assert unrecorded(received, {**full, "/transition": 401}) == {}  # a rogue message recorded too
+    # Each transition answers a command and each loss gets a reward: those count although the
+    # monitor does not read them.
+    assert unrecorded(received, {**full, "/force_command": 399}) == {"/force_command": (399, 400)}
+    assert unrecorded(received, {**full, "/intrinsic_reward": 183}) == {"/intrinsic_reward": (183, 400)}
+    assert unrecorded(received, {**full, "/agent_status": 0}) == {"/agent_status": (0, 400)}
+    # A topic the recorder does not report is one it does not record (its `topics` parameter).
+    assert unrecorded(received, {t: n for t, n in full.items() if t != "/prediction_loss"}) == {}
+    # No report yet: all of it is missing.
+    assert unrecorded(received, None)["/force_command"] == (0, 400)
+
+
+def test_unrecorded_per_environment():
+    from intuphys_agent.experiment import unrecorded
+
+    received = {"/env0/transition": 10, "/env1/transition": 7, "/agent_status": 17}
+    rec = {"/env0/transition": 10, "/env1/transition": 7, "/agent_status": 17, "/env0/force_command": 10,
+           "/env1/force_command": 6}
+    assert unrecorded(received, rec, envs=2) == {"/env1/force_command": (6, 7)}
+
+
+def test_wait_for_recording_waits_until_the_recorder_has_it_all(capsys):
+    from intuphys_agent.experiment import wait_for_recording
+
+    reports = iter([None, {"/transition": 3}, {"/transition": 5, "/force_command": 4}])
+
+    class Monitor:
+        envs = 1
+        received = {"/transition": 5}
+        recorder_counts = None
+        spins = 0
+
+        def spin(self, seconds):
+            self.spins += 1
+            self.recorder_counts = next(reports, {"/transition": 5, "/force_command": 5})
+
+    m = Monitor()
+    assert wait_for_recording(m, lambda: True, timeout=10)["confirmed"] is True
+    assert m.spins == 4 and m.recorder_counts == {"/transition": 5, "/force_command": 5}
+    # A recorder that never catches up: the run stops after the timeout, and the summary says what is missing.
+    m = Monitor()
+    m.spin = lambda seconds: None
+    out = wait_for_recording(m, lambda: True, timeout=0.3)
+    assert out["confirmed"] is False and out["missing"] == {"/force_command": 5, "/transition": 5}
+    assert "within 0.3 s" in out["reason"] and "the recording lacks" in capsys.readouterr().out
+    # A dead recorder is not waited for.
+    out = wait_for_recording(Monitor(), lambda: False, timeout=60)
+    assert out["confirmed"] is False and out["reason"] == "the recorder exited" and out["waited_seconds"] < 1
+
+
+@pytest.mark.parametrize("check, says", [
+    (None, "recording: not checked (no recorder"),
+    ({"confirmed": True, "waited_seconds": 0.4}, "the recorder confirmed every message (0.4 s"),
+    ({"confirmed": False, "waited_seconds": 30.0, "reason": "it did not catch up within 30 s",
+      "missing": {"/force_command": 17}}, "**incomplete**: it did not catch up within 30 s; it lacks 17 /force_command"),
+    ({"confirmed": None, "reason": "the recorder was restarted in this session"},
+     "not checked (the recorder was restarted"),
+])
+def test_the_report_says_whether_the_recording_is_complete(tmp_path, check, says):
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    args = parse_args(["--runs-dir", str(tmp_path)])
+    monitor = SimpleNamespace(status=[(100.0, status(10))], losses=[])
+    summary = write_outputs(run_dir, args, monitor, 1.0, "interaction cap", recording=check)
+    assert summary["recording"] == check
+    assert says in (run_dir / "report.md").read_text()

@@ -19,12 +19,11 @@ STALL_AT = 100  # agent_status messages in the bag before the recorder is stoppe
 STALL_S = 4.0
 
 
-def test_a_stalled_recorder_loses_nothing_of_the_interactions(tmp_path):
-    from intuphys_msgs.msg import AgentStatus
-    from rclpy.serialization import deserialize_message
-
+def run_with_a_stall(tmp_path, cap, stall_at, stall_s):
+    """An experiment run to `cap` whose recorder is SIGSTOPped for `stall_s` seconds once the bag
+    holds `stall_at` agent_status: (run folder, summary.json, runner output, stop and resume times)."""
     cmd = [str(executable("intuphys_agent", "experiment")), "--runs-dir", str(tmp_path / "runs"), "--quiet",
-           "--max-interactions", str(CAP), "--no-stop-at-full-coverage"]
+           "--max-interactions", str(cap), "--no-stop-at-full-coverage"]
     run = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.monotonic() + 120
@@ -33,7 +32,7 @@ def test_a_stalled_recorder_loses_nothing_of_the_interactions(tmp_path):
             dirs = list((tmp_path / "runs").glob("*"))
             if dirs and (dirs[0] / "recording").is_dir():
                 run_dir = dirs[0]
-                if recorded(run_dir).get("/agent_status", 0) >= STALL_AT:
+                if recorded(run_dir).get("/agent_status", 0) >= stall_at:
                     break
             time.sleep(0.2)
         assert run_dir is not None and run.poll() is None, "the run did not get going"
@@ -41,7 +40,7 @@ def test_a_stalled_recorder_loses_nothing_of_the_interactions(tmp_path):
         (pid,) = [int(line.split()[0]) for line in ps.splitlines() if str(run_dir) in line]
         os.kill(pid, signal.SIGSTOP)
         stopped = time.time_ns()
-        time.sleep(STALL_S)
+        time.sleep(stall_s)
         resumed = time.time_ns()
         os.kill(pid, signal.SIGCONT)
         out, _ = run.communicate(timeout=180)
@@ -49,18 +48,45 @@ def test_a_stalled_recorder_loses_nothing_of_the_interactions(tmp_path):
         if run.poll() is None:
             run.kill()
     summary = json.loads((run_dir / "summary.json").read_text())
-    assert summary["outcome"] == "interaction cap" and summary["interactions"] == CAP, (summary, out[-2000:])
+    assert summary["outcome"] == "interaction cap" and summary["interactions"] == cap, (summary, out[-2000:])
+    return run_dir, summary, out, stopped, resumed
+
+
+def all_recorded_once(run_dir, cap):
+    from intuphys_msgs.msg import AgentStatus
+    from rclpy.serialization import deserialize_message
+
     status = [deserialize_message(m.data, AgentStatus).interactions
               for m in read_messages(run_dir / "recording", topics=["/agent_status"])]
+    assert status == list(range(1, cap + 1))
+    counts = recorded(run_dir)
+    for topic in ("/force_command", "/transition", "/prediction_loss", "/intrinsic_reward"):
+        assert counts.get(topic, 0) == cap, (topic, counts)
+    # scene_state is latched at depth 1 (a late joiner must get only the state the simulator waits
+    # on): a stalled recorder keeps the newest of the states published meanwhile, not all of them.
+    assert 0 < counts["/scene_state"] <= cap + 1
+
+
+def test_a_stalled_recorder_loses_nothing_of_the_interactions(tmp_path):
+    run_dir, summary, out, stopped, resumed = run_with_a_stall(tmp_path, CAP, STALL_AT, STALL_S)
     # The stall mattered: the graph went on meanwhile (lockstep does not wait on the recorder), by
     # more interactions than the old depth of force_command (10); the actor's own publish times of
     # agent_status say when.
     during = [t for t in publish_times(run_dir, "/agent_status") if stopped <= t <= resumed]
     assert len(during) > 50, len(during)
-    assert status == list(range(1, CAP + 1))
-    counts = recorded(run_dir)
-    for topic in ("/force_command", "/transition", "/prediction_loss", "/intrinsic_reward"):
-        assert counts.get(topic, 0) == CAP, (topic, counts)
-    # scene_state is latched at depth 1 (a late joiner must get only the state the simulator waits
-    # on): a stalled recorder keeps the newest of the states published meanwhile, not all of them.
-    assert 0 < counts["/scene_state"] <= CAP + 1
+    all_recorded_once(run_dir, CAP)
+    assert summary["recording"]["confirmed"] is True, summary["recording"]
+
+
+def test_a_recorder_stalled_through_the_end_still_gets_it_all(tmp_path):
+    """The run reaches its cap while the recorder is stopped: the runner waits for the recorder's
+    counts (/diagnostics) before it stops the nodes, whose writers hold what it has not taken. Without
+    the wait an 8 s stall through the end of a 400-interaction run kept 183 of 400 commands."""
+    cap = 300
+    run_dir, summary, out, stopped, resumed = run_with_a_stall(tmp_path, cap, cap - 40, 6.0)
+    last = max(publish_times(run_dir, "/agent_status"))
+    assert last < resumed, "the run did not end during the stall"
+    all_recorded_once(run_dir, cap)
+    check = summary["recording"]
+    assert check["confirmed"] is True and check["waited_seconds"] > 1.0, check
+    assert "waiting for the recorder" in out and "caught up" in out, out[-2000:]

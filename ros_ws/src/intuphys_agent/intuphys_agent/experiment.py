@@ -42,6 +42,7 @@ from intuphys_sim import envs as environments
 from .core.presets import PRESETS
 from .ros_params import preset_params, read_sections, section_key
 
+RECORDER_STATUS = "intuphys: /recorder"  # the recorder's DiagnosticStatus name (intuphys_sim.health)
 NODES = [("intuphys_agent", "recorder"), ("intuphys_sim", "simulator"), ("intuphys_agent", "predictor"),
          ("intuphys_agent", "motivator"), ("intuphys_agent", "actor")]
 
@@ -65,6 +66,9 @@ def parse_args(argv=None):
     ap.add_argument("--resume", type=pathlib.Path, metavar="RUN_DIR", help="continue a run from its checkpoints")
     ap.add_argument("--composed", action="store_true", help="all nodes in one process on one executor")
     ap.add_argument("--no-record", action="store_true", help="do not start the recorder")
+    ap.add_argument("--record-wait", type=float, default=30.0, metavar="S",
+                    help="at full coverage or the cap, wait up to S seconds for the recorder to confirm the run's "
+                         "last messages before stopping the nodes (a lagging recorder would lose them) [30]")
     ap.add_argument("--timeout", type=float, default=0.0, help="wall-clock limit [s] (0: none)")
     ap.add_argument("--respawn", type=int, default=0, metavar="N",
                     help="restart a node that dies, up to N times per node, and go on [0: a death stops the run]")
@@ -231,11 +235,62 @@ class Graph:
                     self.procs[n].wait()
 
 
+def unrecorded(received: dict, recorded: dict | None, envs: int = 1) -> dict:
+    """{topic: (recorded, at least)} for each topic the recorder has fewer messages of than it must.
+
+    `received`: what this runner's monitor received per topic (transition, prediction_loss,
+    agent_status); the recorder must have at least as many. Each transition answers a command, and
+    each loss gets a reward, so force_command has at least the transitions' count and
+    intrinsic_reward the losses'. A topic the recorder does not report it does not record (its
+    `topics` parameter): not waited for. No report yet (None): everything received is missing."""
+    want = dict(received)
+    for k in range(envs):
+        t = lambda name: "/" + environments.topic(envs, k, name)  # noqa: E731
+        want[t("force_command")] = max(want.get(t("force_command"), 0), received.get(t("transition"), 0))
+        want[t("intrinsic_reward")] = max(want.get(t("intrinsic_reward"), 0), received.get(t("prediction_loss"), 0))
+    if recorded is None:
+        return {t: (0, n) for t, n in want.items() if n}
+    return {t: (recorded[t], n) for t, n in want.items() if t in recorded and recorded[t] < n}
+
+
+def wait_for_recording(monitor, recorder_alive, timeout: float) -> dict:
+    """At a run's quiet end (full coverage or the cap: the actor acts no more), spin until the
+    recorder's /diagnostics counts reach what the graph published, at most `timeout` seconds.
+
+    The recorder is outside the lockstep: a recorder that lags or stalls (a slow disk, a starved
+    process) is behind by what the writers still hold for it (intuphys_sim.qos: depth 1000), and
+    that is lost once the nodes exit; waiting here costs one diagnostics period (1 s) at most when
+    it has kept up. Returns what summary.json's `recording` says."""
+    t0 = time.monotonic()
+    told = False
+    while True:
+        missing = unrecorded(monitor.received, monitor.recorder_counts, monitor.envs)
+        waited = time.monotonic() - t0
+        if not missing or waited >= timeout or not recorder_alive():
+            break
+        if waited > 2.0 and not told:
+            told = True
+            print("\nexperiment: waiting for the recorder: it has recorded "
+                  + ", ".join(f"{t} {r} of {n}" for t, (r, n) in sorted(missing.items())), flush=True)
+        monitor.spin(0.1)
+    out = {"confirmed": not missing, "waited_seconds": round(waited, 1)}
+    if missing:
+        out["missing"] = {t: n - r for t, (r, n) in sorted(missing.items())}
+        why = "the recorder exited" if not recorder_alive() else f"it did not catch up within {timeout:g} s"
+        out["reason"] = why
+        print(f"\nexperiment: {why}; the recording lacks "
+              + ", ".join(f"{n} {t}" for t, n in out["missing"].items()), flush=True)
+    elif told:
+        print(f"experiment: the recorder caught up after {waited:.1f} s", flush=True)
+    return out
+
+
 class Monitor:
     """An rclpy node in the runner that follows agent_status and prediction_loss."""
 
     def __init__(self, envs: int = 1):
         import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
         from intuphys_msgs.msg import AgentStatus, PredictionLoss
         from rclpy.node import Node
 
@@ -256,7 +311,12 @@ class Monitor:
         # would otherwise become the first id of a respawned simulator.
         self.next_ids = [0] * envs
         self.gates = [v.TransitionGate() for _ in range(envs)]
+        # Messages received per topic (before validation: the recorder records rogue ones too), and the
+        # recorder's own counts from its /diagnostics: what wait_for_recording compares.
+        self.received: dict[str, int] = {}
+        self.recorder_counts: dict[str, int] | None = None
         self.node.create_subscription(AgentStatus, "agent_status", self.on_status, 100)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, STREAM)
         for k in range(envs):
             topic = lambda name, k=k: environments.topic(envs, k, name)  # noqa: E731
             self.node.create_subscription(PredictionLoss, topic("prediction_loss"),
@@ -270,7 +330,24 @@ class Monitor:
     def next_interaction(self) -> int:
         return self.next_ids[0]
 
+    def count(self, topic: str) -> None:
+        name = self.node.resolve_topic_name(topic)
+        self.received[name] = self.received.get(name, 0) + 1
+
+    def on_diagnostics(self, m) -> None:
+        # Only the recorder's status, and only well-formed counts: anything else on /diagnostics is
+        # some other node's (or a rogue publisher's) and is not this runner's concern.
+        for st in m.status:
+            if st.name != RECORDER_STATUS:
+                continue
+            counts = {}
+            for kv in st.values:
+                if kv.key.startswith("recorded ") and kv.key.endswith(" [count]") and kv.value.isdigit():
+                    counts[kv.key[len("recorded "):-len(" [count]")]] = int(kv.value)
+            self.recorder_counts = counts
+
     def on_status(self, m) -> None:
+        self.count("agent_status")
         v = self.v
         if (v.check_unit(coverage=m.action_coverage, triples=m.triples_tried, mean_reward=m.mean_reward,
                          last_reward=m.last_reward) or v.check_nonnegative(mean_loss=m.mean_loss)
@@ -280,6 +357,7 @@ class Monitor:
         self.status.append((time.time(), m))
 
     def on_loss(self, m, k: int = 0) -> None:
+        self.count(environments.topic(self.envs, k, "prediction_loss"))
         if self.v.check_nonnegative(loss=m.loss, position_error=m.position_error, velocity_error=m.velocity_error):
             self.rejected += 1
             return
@@ -300,6 +378,8 @@ class Monitor:
 
     def on_transition(self, m, k: int = 0) -> None:
         from intuphys_sim.conversions import arrays
+
+        self.count(environments.topic(self.envs, k, "transition"))
 
         self.on_verdicts(self.gates[k].offer(m, arrays), k)
 
@@ -360,7 +440,7 @@ def progress_line(status, t0: float, n0: int) -> str:
 
 
 def write_outputs(run_dir: pathlib.Path, args, monitor: Monitor, wall: float, outcome: str,
-                  restarts: list | None = None, lost: list | None = None) -> dict:
+                  restarts: list | None = None, lost: list | None = None, recording: dict | None = None) -> dict:
     restarts = list(restarts or [])
     rows = [{"wall_time": t, "interactions": s.interactions, "action_coverage": s.action_coverage,
              "triples_tried": s.triples_tried, "mean_loss": s.mean_loss, "mean_reward": s.mean_reward,
@@ -415,6 +495,9 @@ def write_outputs(run_dir: pathlib.Path, args, monitor: Monitor, wall: float, ou
         "restarts": restarts,
         "envs": getattr(args, "envs", 1),
         "environments_lost": list(lost or []),
+        # Whether the recorder confirmed every message of the run's end (wait_for_recording); null
+        # without a recorder, or when the run ended otherwise (Ctrl-C, a death, the time limit).
+        "recording": recording,
     }
     if summary["interactions_per_second"] is None:
         reasons["interactions_per_second_reason"] = (f"{len(monitor.status)} agent_status in this session "
@@ -487,6 +570,12 @@ def report(run_dir: pathlib.Path, s: dict) -> None:
                f"lower bound K = N(N-1)|A| = {s['lower_bound_K']})" if s["full_coverage_at"]
                else f"action coverage {num('action_coverage', '.1%')} (not full) after "
                     f"{num('interactions', 'd')} interactions")
+    rec = s.get("recording")
+    recording = ("not checked (" + (rec["reason"] if rec else "no recorder, or the run did not end at full coverage "
+                                    "or the cap") + ")" if not rec or rec["confirmed"] is None
+                 else f"the recorder confirmed every message ({rec['waited_seconds']} s of waiting)" if rec["confirmed"]
+                 else f"**incomplete**: {rec['reason']}; it lacks "
+                      + ", ".join(f"{n} {t}" for t, n in rec.get("missing", {}).items()))
     text = f"""# Run {run_dir.name}
 
 - scene `{s['scene']}`, {s['actions']} actions, {s['mode']}, seed {s['seed']}{', composed' if s['composed'] else ''}
@@ -496,6 +585,7 @@ def report(run_dir: pathlib.Path, s: dict) -> None:
 - final mean prediction loss (last window): {num('final_mean_loss', '.5f')}
 - wall time of this session: {s['wall_seconds_this_session']} s
 - nodes restarted (--respawn): {restarts}
+- recording: {recording}
 
 Paper (Choi & Yoon, Table 1) for comparison: 3 objects / 27 actions 770 +- 188 interactions,
 3/75 2506 +- 402, 6/27 7311 +- 2182, 6/75 25959 +- 3609, 8/27 22836 +- 2225, 8/75 coverage 0.8 at 75000.
@@ -529,6 +619,8 @@ def main(argv=None):
             sys.exit(f"experiment: {err}")
         if args.max_interactions < 1:
             sys.exit(f"experiment: --max-interactions must be >= 1, got {args.max_interactions}")
+        if args.record_wait < 0:
+            sys.exit(f"experiment: --record-wait must be >= 0 seconds, got {args.record_wait}")
         if args.respawn < 0:
             sys.exit(f"experiment: --respawn must be >= 0, got {args.respawn}")
         if not 1 <= args.envs <= environments.MAX_ENVS:
@@ -565,6 +657,7 @@ def main(argv=None):
         print(f"Foxglove: ws://{fox.get('host', '127.0.0.1')}:{fox.get('port', 8765)}", flush=True)
     t_start = time.time()
     outcome = "stopped"
+    record_check = None  # what wait_for_recording found (summary.json's "recording")
 
     signalled = []
 
@@ -622,6 +715,18 @@ def main(argv=None):
             if args.timeout and time.time() - t_start > args.timeout:
                 outcome = f"wall-clock limit {args.timeout} s"
                 break
+        if not args.no_record and outcome in ("full coverage", "interaction cap"):
+            rec = "graph" if args.composed else "recorder"
+            if graph.restarts_of(rec):
+                # Its counts start again with each new file, and what came while none ran is not
+                # in any: comparing them with the monitor's would wait for what cannot come.
+                record_check = {"confirmed": None, "reason": "the recorder was restarted in this session"}
+            else:
+                try:
+                    record_check = wait_for_recording(monitor, lambda: graph.procs[rec].poll() is None,
+                                                      args.record_wait)
+                except KeyboardInterrupt:  # Ctrl-C while waiting: stop now, the outcome stays
+                    record_check = {"confirmed": False, "reason": "interrupted while waiting for the recorder"}
     except (KeyboardInterrupt, ExternalShutdownException):
         outcome = "interrupted"
     except Exception:
@@ -638,7 +743,8 @@ def main(argv=None):
             monitor.spin(0.2)
         tensorboard.update(monitor)
         tensorboard.close()
-        summary = write_outputs(run_dir, args, monitor, time.time() - t_start, outcome, graph.restarts, lost)
+        summary = write_outputs(run_dir, args, monitor, time.time() - t_start, outcome, graph.restarts, lost,
+                                record_check)
         monitor.node.destroy_node()
         rclpy.shutdown()
     done = "unknown" if summary["interactions"] is None else summary["interactions"]

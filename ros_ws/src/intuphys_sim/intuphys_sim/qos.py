@@ -16,8 +16,9 @@
   depth 10 the bag lost 89 of 400 commands; at depth 1000 it lost none, nor of
   1000 interactions with an 8 s stall (tests/graph/test_recorder_stall.py). A
   keep-last writer never blocks its node, so a stalled reader still cannot stall
-  the graph. A recorder stalled through the end of a run loses what the other
-  nodes had not delivered when they exited. scene_state stays depth 1 (a late
+  the graph. What a writer holds is lost when its node exits: at a run's end the
+  experiment runner waits for the recorder's counts first (wait_for_recording).
+  scene_state stays depth 1 (a late
   joiner must get only the state the simulator waits on), so a stalled recorder
   keeps only the newest of the states published meanwhile; every transition
   carries its before and after states.
