@@ -65,8 +65,8 @@ PROFILES = {
     # count_budget / ns_budgets: the 6- and 8-object agents, the non-stationary agent (3 objects, 9 actions).
     "tiny": dict(budgets=[8, 16], seeds=[0], count_scenes=["six_objects"], count_budget=8, count_seeds=[0],
                  ns_budgets=[8], ns_seeds=[0], push_count=6, layouts=1, jitters=[0.01], angles=[90.0],
-                 mirrors=[[True, 0.0]], ns_cases=2, workers=0, overrides={"predictor.batch_size": 16,
-                                                                          "dqn.batch_size": 16}),
+                 mirrors=[[True, 0.0]], ns_cases=2, workers=0, offline_epochs=40,
+                 overrides={"predictor.batch_size": 16, "dqn.batch_size": 16}),
     "quick": dict(budgets=[300, 1000, 3000], seeds=[0], count_scenes=["six_objects", "eight_objects"],
                   count_budget=1000, count_seeds=[0], ns_budgets=[1000], ns_seeds=[0], push_count=100, layouts=2,
                   jitters=[0.01, 0.03, 0.05], angles=[30.0, 90.0, 135.0], mirrors=[[True, 0.0]], ns_cases=51,
@@ -167,7 +167,10 @@ def train_job(job: dict) -> dict:
         t1 = time.perf_counter()
         train_s = t1 - t0 - eval_s
         with torch.random.fork_rng():  # evaluation builds networks: keep the run's torch stream untouched
-            e = evaluate(agent.predictor, _SETS, agent.num_objects)
+            if job.get("offline") is None:
+                e = evaluate(agent.predictor, _SETS, agent.num_objects)
+            else:
+                e = evaluate_offline(job, data, world, agent)
         eval_s += time.perf_counter() - t1
         evals.append({"budget": agent.interactions, "coverage": agent.coverage.action_coverage(),
                       "triple_fraction": agent.coverage.triple_fraction(), "full_at": agent.coverage.full_at,
@@ -178,6 +181,31 @@ def train_job(job: dict) -> dict:
     return {"key": job_key(job), **{k: job[k] for k in ("scene", "actions", "mode", "selector", "seed")},
             "interactions": agent.interactions, "train_s": train_s, "eval_s": eval_s,
             "interactions_per_s": agent.interactions / max(train_s, 1e-9), "config": cfg.to_dict(), "evals": evals}
+
+
+def evaluate_offline(job: dict, data: dict, world, agent) -> dict:
+    """--offline-set: a new predictor (the run's config with job['offline'] on top) trained by
+    train_offline.fit, with its defaults (early stopping on a 20 % validation split), on every
+    transition the run has stored so far, in order; evaluated in place of the run's own predictor,
+    which goes on driving the agent's rewards untouched. Its exploration is the run's own: the
+    offline options cannot change what the agent did."""
+    import numpy as np
+
+    from intuphys_agent.core import AgentConfig
+    from intuphys_agent.core.roles import PredictorRole
+    from intuphys_agent.train_offline import fit
+
+    buf = agent.prediction_buffer
+    batch = buf.get(np.arange(buf.size))._replace(before_roll=None)  # [T, ...] oldest first (no wrap below capacity)
+    role = PredictorRole(AgentConfig.from_dict({**data, **job["offline"]}), world.initial_position, world.radii,
+                         world.masses)
+    t = time.perf_counter()
+    _, _, result = fit(role, batch, seed=job["seed"], epochs=job.get("offline_epochs", 3000))
+    e = evaluate(role.predictor, _SETS, agent.num_objects)
+    e["offline"] = {"transitions": int(buf.size), "kept_epoch": result.kept_epoch, "epochs_run": result.epochs_run,
+                    "stopped": result.stopped, "fit_s": time.perf_counter() - t,
+                    "config": role.config.predictor.to_dict()}
+    return e
 
 
 def run_loop(world, agent, cap, stop_at_full_coverage, callback):
@@ -202,7 +230,8 @@ def job_key(job: dict) -> str:
 
 
 def jobs_of(prof: dict) -> list[dict]:
-    base = {"overrides": prof["overrides"]}
+    base = {"overrides": prof["overrides"], "offline": prof.get("offline"),
+            "offline_epochs": prof.get("offline_epochs", 3000)}
     jobs = [{**base, "scene": "three_objects", "actions": "27", "mode": "stationary", "selector": sel, "seed": s,
              "budgets": sorted({*prof["budgets"], *(prof.get("agent_budgets", []) if sel == "agent" else [])})}
             for sel in prof.get("selectors", SELECTORS) for s in prof["seeds"]]
@@ -260,6 +289,9 @@ def aggregate(runs: list[dict]) -> dict:
                         ro[m] = spread([e["rollout"][m] for e in es])
                 ro["horizons"] = es[0]["rollout"]["horizons"]
                 cell["rollout"] = ro
+            if "offline" in es[0]:  # --offline-set: how the offline fits went
+                cell["offline"] = {m: spread([e["offline"][m] for e in es])
+                                   for m in ("transitions", "kept_epoch", "epochs_run", "fit_s")}
             cell["coverage"] = spread([e["coverage"] for e in es])
             cell["train_s"] = spread([e["train_s"] for e in es])
     return out
@@ -604,6 +636,11 @@ def main(argv=None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a core config override for every trained predictor (dotted key, YAML value), e.g. "
                          "predictor.hidden=256; repeatable")
+    ap.add_argument("--offline-set", action="append", metavar="predictor.KEY=VALUE",
+                    help="evaluate, at each budget, a new predictor with these options trained offline "
+                         "(train_offline's defaults) on the run's transitions, instead of the run's own (which "
+                         "still drives its rewards, so the exploration is the run's); repeatable; "
+                         "'--offline-set none': offline with no option changed")
     ap.add_argument("--render", type=pathlib.Path, metavar="JSON",
                     help="run nothing: print the tables of a JSON artefact this script wrote")
     args = ap.parse_args(argv)
@@ -634,6 +671,13 @@ def main(argv=None) -> int:
         prof["ns_seeds"] = []
     if "three" in args.skip:  # the 3-object stationary runs (agent, other selectors, other action sets)
         prof["seeds"] = []
+    if args.offline_set:
+        from intuphys_agent.train_offline import predictor_overrides
+
+        try:
+            prof["offline"] = predictor_overrides([kv for kv in args.offline_set if kv != "none"])
+        except ValueError as err:
+            ap.error(str(err))
     if args.set:
         import yaml
 

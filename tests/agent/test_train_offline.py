@@ -193,3 +193,43 @@ def test_progress_bar_is_fine_with_an_early_stop(capsys):
              val_loss_fn=Scripted(p, [1.0] * 101), patience=2)
     assert "4/4" in capsys.readouterr().err  # 2 epochs of 2 steps, not 100 of them
 
+
+
+def test_set_gives_the_new_predictor_its_options(tmp_path, monkeypatch, capsys):
+    """--set predictor.KEY=VALUE: values read as YAML, checked by the config, written to the checkpoint."""
+    from intuphys_agent.core.roles import PredictorRole
+
+    data = transitions(40, 3)
+    scene = {"initial_position": INIT, "radii": RADII, "masses": MASSES}
+    info = [{"path": "synthetic", "transitions": 40, "truncated": False, "scene_name": "three_objects"}]
+    monkeypatch.setattr(tr, "load_transitions", lambda paths, warn=None: (data, scene, info))
+    out = tmp_path / "pred.pt"
+    args = tr.parse_args(["--bag", "x", "--epochs", "3", "--batch-size", "16", "--out", str(out), "--no-progress",
+                          "--set", "predictor.frame=pair", "--set", "predictor.reach=0.23",
+                          "--set", "predictor.hidden=32"])
+    assert args.overrides == {"predictor.frame": "pair", "predictor.reach": 0.23, "predictor.hidden": 32}
+    r = tr.run(args)
+    assert r["overrides"] == args.overrides
+    cfg = PredictorRole.load(out).config.predictor
+    assert (cfg.frame, cfg.reach, cfg.hidden) == ("pair", 0.23, 32)
+
+
+@pytest.mark.parametrize("item, says", [
+    ("frame=pair", "expected predictor.KEY=VALUE"),
+    ("predictor.frame", "expected predictor.KEY=VALUE"),
+    ("dqn.lr=0.1", "expected predictor.KEY=VALUE"),
+    ("predictor.fram=pair", "unknown field 'fram'"),
+    ("predictor.frame=sideways", "frame"),
+    ("predictor.hidden=-3", "hidden"),
+])
+def test_a_bad_set_is_one_clear_error(item, says, capsys):
+    with pytest.raises(SystemExit):
+        tr.parse_args(["--bag", "x", "--set", item])
+    err = capsys.readouterr().err
+    assert says in err and item.split("=")[0] in err
+
+
+def test_set_and_init_are_not_mixed(capsys):
+    with pytest.raises(SystemExit):
+        tr.parse_args(["--bag", "x", "--init", "p.pt", "--set", "predictor.frame=pair"])
+    assert "--init continues a checkpoint" in capsys.readouterr().err

@@ -229,3 +229,29 @@ def test_bench_tiny_runs_end_to_end(tmp_path):
     t75 = r["targets"]["box_pushed_ms_75_actions"]
     box75 = r["aggregate"]["three_objects/stationary/75/agent"]["16"]["scene"]["three_objects/box"]
     assert t75["value"] == box75["vel_pushed_ms"]["median"] and t75["value"] != r["targets"]["box_pushed_ms"]["value"]
+
+
+def test_offline_set_evaluates_a_new_predictor_on_the_runs_own_exploration(tiny_sets):
+    """--offline-set: at each budget a new predictor with the options is fitted offline on what the run
+    stored; the run's exploration is the same as without it, and what is evaluated is the new predictor."""
+    import bench_transfer as bt
+
+    bt._init(tiny_sets)
+    prof = bt.PROFILES["tiny"]
+    job = {"scene": "three_objects", "actions": "27", "mode": "stationary", "selector": "agent", "seed": 0,
+           "budgets": prof["budgets"], "overrides": prof["overrides"]}
+    online = bt.run_job(job)
+    offline = bt.run_job({**job, "offline": {"predictor.frame": "pair", "predictor.reach": 0.23},
+                          "offline_epochs": prof["offline_epochs"]})
+    assert "error" not in offline, offline.get("traceback")
+    for a, b in zip(online["evals"], offline["evals"]):
+        assert (a["budget"], a["coverage"], a["triple_fraction"], a["full_at"]) == (
+            b["budget"], b["coverage"], b["triple_fraction"], b["full_at"])
+        assert "offline" not in a
+        fit = b["offline"]
+        assert fit["transitions"] == b["budget"] and fit["config"]["frame"] == "pair" and fit["config"]["reach"] == 0.23
+        assert fit["kept_epoch"] <= fit["epochs_run"]
+        box = "three_objects/box"
+        assert a["scene"][box]["pos_pushed_m"] != b["scene"][box]["pos_pushed_m"]
+    agg = bt.aggregate([offline])["three_objects/stationary/27/agent"]["16"]
+    assert agg["offline"]["transitions"]["median"] == 16

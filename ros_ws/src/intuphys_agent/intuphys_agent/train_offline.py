@@ -264,6 +264,51 @@ def train(predictor, train_set: PredictionBatch, epochs: int, batch_size: int, s
     return TrainResult(history, val, best_epoch, kept, epochs_run, stopped, lrs)
 
 
+def predictor_overrides(items) -> dict:
+    """`predictor.KEY=VALUE` strings -> {"predictor.KEY": value}, each value read as YAML (`pair` a
+    string, `0.23` a float, `true` a bool) and the whole checked by AgentConfig: a typo in a key or a
+    value out of range is an error that names it, never ignored."""
+    import yaml
+
+    out = {}
+    for item in items:
+        key, eq, value = str(item).partition("=")
+        if not eq or not key.startswith("predictor.") or key == "predictor.":
+            raise ValueError(f"--set {item!r}: expected predictor.KEY=VALUE (a PredictorConfig field, "
+                             "e.g. predictor.frame=pair)")
+        try:
+            out[key] = yaml.safe_load(value)
+            AgentConfig.from_dict({key: out[key]})
+        except yaml.YAMLError as err:
+            raise ValueError(f"--set {item!r}: the value is not YAML ({err})") from None
+        except (ValueError, TypeError) as err:
+            raise ValueError(f"--set {item!r}: {err}") from None
+    try:  # options that are fine alone but not together
+        AgentConfig.from_dict(out)
+    except (ValueError, TypeError) as err:
+        raise ValueError(f"--set {' '.join(items)}: {err}") from None
+    return out
+
+
+def fit(role, batch: PredictionBatch, seed: int = 0, epochs: int = 3000, batch_size: int = 256,
+        val_fraction: float = 0.2, patience: int = 150, lr_patience: int = 50, lr_factor: float = 0.5,
+        min_delta: float = 1e-3, progress: bool = False):
+    """Train a PredictorRole's predictor on a recorded sequence of transitions (in the order they
+    happened): the split, the early-stopped training and the learning rate it began with restored.
+    The defaults are the command line's. Returns (train set, validation set, TrainResult)."""
+    # prior_spin 'carried': each transition's start spin from the recording's order, before the split
+    train_set, val_set = split(role.with_spins(batch), val_fraction, seed)
+    set_torch_threads(role.config.train_threads)
+    lr0 = [g["lr"] for g in role.predictor.optimizer.param_groups]
+    with denormals_flushed(role.config.flush_denormal):
+        result = train(role.predictor, train_set, epochs, batch_size, seed, progress, val_set=val_set,
+                       patience=patience, lr_patience=lr_patience, lr_factor=lr_factor, min_delta=min_delta)
+    # The schedule belongs to this run: the node that continues from the checkpoint trains at the rate it began with.
+    for group, lr in zip(role.predictor.optimizer.param_groups, lr0):
+        group["lr"] = lr
+    return train_set, val_set, result
+
+
 def parse_args(argv=None):
     ap = argparse.ArgumentParser(prog="train_offline", description=__doc__.splitlines()[0])
     ap.add_argument("--bag", action="append", required=True, type=pathlib.Path, metavar="RUN_DIR_OR_MCAP",
@@ -287,6 +332,10 @@ def parse_args(argv=None):
     ap.add_argument("--out", type=pathlib.Path, default=pathlib.Path("predictor_offline.pt"),
                     help="checkpoint to write (PredictorRole format) [predictor_offline.pt]")
     ap.add_argument("--init", type=pathlib.Path, help="start from this PredictorRole checkpoint")
+    ap.add_argument("--set", action="append", default=[], metavar="predictor.KEY=VALUE", dest="overrides",
+                    help="a predictor option of the new predictor (core/config.py PredictorConfig; the value is "
+                         "read as YAML, as ROS parameters are), e.g. predictor.frame=pair; repeatable; not with "
+                         "--init, whose checkpoint holds its own")
     ap.add_argument("--buffer-capacity", type=int, default=200_000,
                     help="prediction replay buffer capacity of the new checkpoint (the node continues with it; "
                          "the core saves the whole buffer array, so 2.5e6 makes a 0.4-1 GB file) [200000]")
@@ -297,6 +346,12 @@ def parse_args(argv=None):
         ap.error("need --epochs >= 0, --batch-size >= 1, --buffer-capacity >= 1 and 0 < --val-fraction < 1")
     if args.lr_patience is None:
         args.lr_patience = 50 if args.patience else 0
+    try:
+        args.overrides = predictor_overrides(args.overrides)
+    except ValueError as err:
+        ap.error(str(err))
+    if args.overrides and args.init:
+        ap.error("--set makes a new predictor; --init continues a checkpoint with its own options: give one of them")
     if args.patience < 0 or args.lr_patience < 0 or not 0.0 < args.lr_factor <= 1.0 or not 0.0 <= args.min_delta < 1:
         ap.error("need --patience >= 0, --lr-patience >= 0, 0 < --lr-factor <= 1 and 0 <= --min-delta < 1")
     return args
@@ -322,19 +377,14 @@ def run(args) -> dict:
                 "buffers.prediction_capacity": max(args.buffer_capacity, len(batch.focus))}
         if args.lr:
             data["predictor.lr"] = args.lr
+        data.update(getattr(args, "overrides", {}))
         role = PredictorRole(AgentConfig.from_dict(data), scene["initial_position"], scene["radii"], scene["masses"])
-    # prior_spin 'carried': each transition's start spin from the recording's order, before the split
-    train_set, val_set = split(role.with_spins(batch), args.val_fraction, args.seed)
+    # The errors before training, on the split fit will make (the same seed, the same spins).
     set_torch_threads(role.config.train_threads)
-    before = batch_errors(role.predictor, val_set)
-    lr0 = [g["lr"] for g in role.predictor.optimizer.param_groups]
-    with denormals_flushed(role.config.flush_denormal):
-        result = train(role.predictor, train_set, args.epochs, args.batch_size, args.seed, not args.no_progress,
-                       val_set=val_set, patience=args.patience, lr_patience=args.lr_patience,
-                       lr_factor=args.lr_factor, min_delta=args.min_delta)
-    # The schedule belongs to this run: the node that continues from the checkpoint trains at the rate it began with.
-    for group, lr in zip(role.predictor.optimizer.param_groups, lr0):
-        group["lr"] = lr
+    before = batch_errors(role.predictor, split(role.with_spins(batch), args.val_fraction, args.seed)[1])
+    train_set, val_set, result = fit(role, batch, args.seed, args.epochs, args.batch_size, args.val_fraction,
+                                     args.patience, args.lr_patience, args.lr_factor, args.min_delta,
+                                     not args.no_progress)
     after = batch_errors(role.predictor, val_set)
     # The checkpoint holds what was learned from: the training transitions go into the role's buffer.
     for k in range(len(train_set.focus)):
@@ -343,7 +393,7 @@ def run(args) -> dict:
     out = {"bags": infos, "transitions": len(batch.focus), "train": len(train_set.focus), "val": len(val_set.focus),
            "epochs": args.epochs, "patience": args.patience, "lr_patience": args.lr_patience,
            "lr_factor": args.lr_factor, "min_delta": args.min_delta, "batch_size": args.batch_size, "seed": args.seed,
-           "init": str(args.init or ""), "best_epoch": result.best_epoch, "kept_epoch": result.kept_epoch,
+           "init": str(args.init or ""), "overrides": getattr(args, "overrides", {}), "best_epoch": result.best_epoch, "kept_epoch": result.kept_epoch,
            "epochs_run": result.epochs_run, "stopped": result.stopped, "before": before, "after": after,
            "train_loss": result.train_loss, "val_loss": result.val_loss, "lr": result.lr, "out": str(args.out),
            "seconds": time.perf_counter() - t0}
