@@ -487,6 +487,67 @@ COUNT_PROBES = ("docs/bench/transfer_probe_counts_pair_contact.json",
                 "docs/bench/transfer_probe_counts_pair_contact_seeds12.json")
 
 
+def count_matrix(agg: dict, budget: str = "3000") -> tuple[list, list]:
+    """Pushed-sphere position error [mm] of the agents' predictors of each object count on every
+    scene's action set and box pushes (off the diagonal: zero-shot): (header, rows)."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import bench_transfer
+
+    counts = bench_transfer.COUNTS
+    head = ["trained on (seeds)"] + [f"{n} objects, {g}" for n in counts.values() for g in ("action set", "box")]
+    rows = []
+    for ta, na in counts.items():
+        cell = agg[f"{ta}/stationary/27/agent"][budget]
+        rows.append([f"{na} objects ({', '.join(map(str, cell['seeds']))})"]
+                    + [bench_transfer.fmt(bench_transfer._med(cell, "scene", f"{tb}/{g}", "pos_pushed_m"), 1000)
+                       for tb in counts for g in ("action_set", "box")])
+    return head, rows
+
+
+OFFLINE_PAIR = "docs/bench/transfer_offline_pair.json"
+
+
+def block_transfer_offline() -> str:
+    """Zero-shot and the one-frame sets of predictors fitted offline (train_offline.fit) with reach + pair
+    frame on the default agent's own transitions (bench_transfer --offline-set): the exploration is the
+    default's, so Table 1 is untouched by the options."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import bench_transfer
+
+    d = load(OFFLINE_PAIR)
+    assert d["profile"]["offline"] and not d["profile"]["overrides"], "not the default agent with an offline fit"
+    agg = d["aggregate"]
+    t = d["targets"]
+    zs = t["zero_shot_over_in_distribution"]
+    head, rows = count_matrix(agg)
+    pairs = ", ".join(f"{k.split(' @ ')[0]} {v:.2f}" for k, v in zs["per_pair"].items())
+    opts = " ".join(f"--offline-set {k}={v}" for k, v in d["profile"]["offline"].items())
+    fits = []
+    for sc, n in bench_transfer.COUNTS.items():
+        f = agg[f"{sc}/stationary/27/agent"]["3000"]["offline"]
+        fits.append(f"{n} objects: kept epoch {f['kept_epoch']['median']:.0f} "
+                    f"({f['kept_epoch']['min']:.0f}..{f['kept_epoch']['max']:.0f}) of "
+                    f"{f['epochs_run']['median']:.0f} run")
+    online = load(GLANCE_ONE_FRAME)["targets"]
+    online_zs = load(GLANCE_ZERO_SHOT)["targets"]["zero_shot_over_in_distribution"]["value"]
+    ok = lambda m: "met" if m else "not met"  # noqa: E731
+    return (f"`bench_transfer.py --budgets 3000 --selectors agent --count-seeds 0 1 2 --skip ns {opts}` "
+            f"({d['machine']['cpu']}, {d['machine']['nproc']} vCPUs, {d['started_utc'][:10]}, commit "
+            f"{d['git']['commit']}): the default agent explores as always, and at 3000 "
+            f"interactions a new predictor with these options is fitted offline on its transitions (train_offline's "
+            f"defaults: early stopping on a fifth held out) and evaluated in its place. Pushed sphere position error "
+            f"[mm], median (min..max) over seeds, on every scene's resting layout (off the diagonal: zero-shot):\n\n"
+            + rp.markdown_table(head, rows) + "\n\n"
+            f"Zero-shot over in-distribution (box pushes, ratio of medians): {pairs}; worst **{zs['value']:.2f}** "
+            f"(target: at most 2): {ok(zs['met'])}; the online default's worst is {online_zs:.2f}. On 3 objects the "
+            f"same fitted predictors give, inside the box off the action set, {t['box_pushed_mm']['value']:.2f} mm / "
+            f"{t['box_pushed_ms']['value']:.3f} m/s ({ok(t['box_pushed_mm']['met'] and t['box_pushed_ms']['met'])}; "
+            f"the online default {online['box_pushed_mm']['value']:.2f} mm / {online['box_pushed_ms']['value']:.3f} "
+            f"m/s) and on the action set, the very pushes they were fitted on, {t['action_set_pushed_mm']['value']:.2f} mm "
+            f"({ok(t['action_set_pushed_mm']['met'])}; online {online['action_set_pushed_mm']['value']:.2f} mm). "
+            f"The fits: {'; '.join(fits)}.\n\n" + source(OFFLINE_PAIR, GLANCE_ONE_FRAME, GLANCE_ZERO_SHOT))
+
+
 def block_transfer_counts() -> str:
     """Zero-shot to other object counts with reach + pair frame + contact sweep: one probe with the 3-object
     agents and the 6- and 8-object agents of seed 0, one with the 6- and 8-object agents of seeds 1 and 2
@@ -503,14 +564,7 @@ def block_transfer_counts() -> str:
     assert len(keys) == len(set(keys)), "a run is in both probes"
     agg = bench_transfer.aggregate(runs)
     zs = bench_transfer.targets(agg)["zero_shot_over_in_distribution"]
-    counts = bench_transfer.COUNTS
-    head = ["trained on (seeds)"] + [f"{n} objects, {g}" for n in counts.values() for g in ("action set", "box")]
-    rows = []
-    for ta, na in counts.items():
-        cell = agg[f"{ta}/stationary/27/agent"]["3000"]
-        rows.append([f"{na} objects ({', '.join(map(str, cell['seeds']))})"]
-                    + [bench_transfer.fmt(bench_transfer._med(cell, "scene", f"{tb}/{g}", "pos_pushed_m"), 1000)
-                       for tb in counts for g in ("action_set", "box")])
+    head, rows = count_matrix(agg)
     pairs = ", ".join(f"{k.split(' @ ')[0]} {v:.2f}" for k, v in zs["per_pair"].items())
     overrides = " ".join(f"--set {k}={v}" for k, v in a["profile"]["overrides"].items())
     return (f"`bench_transfer.py --budgets 3000 --selectors agent --skip ns {overrides}` with `--count-seeds 0`, "
@@ -899,6 +953,7 @@ def block_transfer_targets() -> str:
         return "; ".join(f"@ {b}: {scale * v[i]:.{digits}f} {unit}, {ok(v[i] <= target)}" for _, b, v in ns_default)
 
     zs_default = load(GLANCE_ZERO_SHOT)["targets"]["zero_shot_over_in_distribution"]["value"]
+    zs_offline = load(OFFLINE_PAIR)["targets"]["zero_shot_over_in_distribution"]["value"]
     a, b = (load(rel) for rel in COUNT_PROBES)
     zs_opt = bench_transfer.targets(bench_transfer.aggregate(a["runs"] + b["runs"]))["zero_shot_over_in_distribution"]["value"]
     curious = [(rel, load(rel)["targets"]["random_over_agent"]["value"]) for rel in GLANCE_CURIOSITY]
@@ -910,8 +965,10 @@ def block_transfer_targets() -> str:
         [f"on the action set: at most 0.5 mm ({budget})",
          f"{t['action_set_pushed_mm']['value']:.2f} mm, {ok(t['action_set_pushed_mm']['met'])}", "-", "-"],
         ["zero-shot to another object count: at most 2x the in-distribution error (worst pair)",
-         f"{zs_default:.2f}x, {ok(zs_default <= 2.0)}", f"{GLANCE_ZERO_OPT[0]}: {zs_opt:.2f}x, {ok(zs_opt <= 2.0)}",
-         table1(GLANCE_ZERO_OPT[1])],
+         f"{zs_default:.2f}x, {ok(zs_default <= 2.0)}",
+         f"{GLANCE_ZERO_OPT[0]}: {zs_opt:.2f}x, {ok(zs_opt <= 2.0)}; the same two fitted offline on the default "
+         f"agent's play (`train_offline --set`): {zs_offline:.2f}x, {ok(zs_offline <= 2.0)}",
+         table1(GLANCE_ZERO_OPT[1]) + "; fitted offline: the default's own exploration, unchanged"],
         ["non-stationary rollouts, 10 frames: at most 0.02 m", ns_cell(0, 0.02),
          f"{opt_label} @ {ob}: {opt[0]:.3f} m, {ok(opt[0] <= 0.02)}", table1(opt_t1)],
         ["non-stationary rollouts, 45 frames: at most 0.10 m", ns_cell(1, 0.10),
@@ -929,7 +986,8 @@ def block_transfer_targets() -> str:
             "6- and 8-object rows rerun with the one-push table), the zero-shot options on 3 / 27 and 3 / 75 with ten "
             "(their 6 / 27 run predates the table, which changed 6-object runs):\n\n"
             + rp.markdown_table(["target", "today's default", "opt-in options", "Table 1 with them"], rows) + "\n\n"
-            + source(GLANCE_ONE_FRAME, *(rel for rel, _, _ in ns_default), GLANCE_ZERO_SHOT, *COUNT_PROBES, opt_rel,
+            + source(GLANCE_ONE_FRAME, *(rel for rel, _, _ in ns_default), GLANCE_ZERO_SHOT, *COUNT_PROBES, OFFLINE_PAIR,
+                     opt_rel,
                      *artefact_paths(GLANCE_ZERO_OPT[1][0]), *artefact_paths(GLANCE_ZERO_OPT[1][1]),
                      *artefact_paths(opt_t1[0]), *artefact_paths(opt_t1[1]),
                      *(rel for rel in GLANCE_CURIOSITY if rel != GLANCE_ONE_FRAME and rel != GLANCE_ZERO_SHOT)))
@@ -1228,6 +1286,7 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "offline": block_offline, "transfer": block_transfer, "default_prior": block_default_prior, "transfer_levers": block_transfer_levers, "transfer_pair": block_transfer_pair, "default_pair": block_default_pair, "transfer_contact": block_transfer_contact, "default_contact": block_default_contact, "transfer_ns_contact": block_transfer_ns_contact, "hidden_spin": block_hidden_spin, "transfer_ns_carried": block_transfer_ns_carried, "world": block_world, "core": block_core, "graph": block_graph, "soak": block_soak, "live": block_live,
           "flood": block_flood, "envs": block_envs, "envs_hybrid": block_envs_hybrid,
           "envs_overlap": block_envs_overlap, "envs_75k": block_envs_75k,
+          "transfer_offline": block_transfer_offline,
           "envs_overlap_amd_1224": lambda: block_envs("docs/bench/envs_overlap_amd_1224.json", "free_flight", True),
           "envs_seeds8": block_envs_seeds8, "envs_75k_e4": lambda: block_envs_75k("docs/bench/envs_75k_e4.json"),
           "envs_75k_seed1": lambda: block_envs_75k("docs/bench/envs_75k_seed1.json"),
