@@ -505,6 +505,8 @@ def count_matrix(agg: dict, budget: str = "3000") -> tuple[list, list]:
 
 
 OFFLINE_PAIR = "docs/bench/transfer_offline_pair.json"
+# the rollout options (prior_damping + train_objects all) fitted offline on the default non-stationary agent's play
+NS_OFFLINE = "docs/bench/transfer_ns_offline_damping_all.json"
 
 
 def block_transfer_offline() -> str:
@@ -691,7 +693,7 @@ NS_DAMPING_ALL = [("`prior_damping: true`", NS_DAMPING[1][1]), ("`train_objects:
                   ("both", "docs/bench/transfer_ns_damping_all_objects.json")]
 
 
-def block_transfer_ns_parts(rels, against: str | None = NS_CARRIED[1][1]) -> str:
+def block_transfer_ns_parts(rels, against: str | None = NS_CARRIED[1][1], budgets=None) -> str:
     """Where the rollout error comes from (evaluation.rollout_parts): the whole rollout, the push's frame alone
     (then pybullet), the later frames alone (pybullet's first frame, then the predictor), per run of `rels`
     (label, artefact) at each budget; bench_hidden_spin's spin-unknown row is the floor of a model of the
@@ -708,7 +710,8 @@ def block_transfer_ns_parts(rels, against: str | None = NS_CARRIED[1][1]) -> str
     ref = load(against) if against else None
     cols = [h for h in hs if h > 1]
     rows = []
-    for budget in map(str, sorted({b for _, r in runs for b in r["profile"]["ns_budgets"]})):
+    for budget in map(str, sorted({b for _, r in runs for b in r["profile"]["ns_budgets"]
+                                   if budgets is None or b in budgets})):
         for n_run, (run_label, r) in enumerate(runs):
             if budget not in r["aggregate"][key]:  # a run of other budgets
                 continue
@@ -948,6 +951,8 @@ def block_transfer_targets() -> str:
     opt_label, opt_rel, opt_t1 = GLANCE_NS_OPT
     ob = max(load(opt_rel)["profile"]["ns_budgets"])
     opt = ns(opt_rel, ob)
+    offb = max(load(NS_OFFLINE)["profile"]["ns_budgets"])
+    off = ns(NS_OFFLINE, offb)
 
     def ns_cell(i, target, scale=1.0, unit="m", digits=3):
         return "; ".join(f"@ {b}: {scale * v[i]:.{digits}f} {unit}, {ok(v[i] <= target)}" for _, b, v in ns_default)
@@ -970,11 +975,14 @@ def block_transfer_targets() -> str:
          f"agent's play (`train_offline --set`): {zs_offline:.2f}x, {ok(zs_offline <= 2.0)}",
          table1(GLANCE_ZERO_OPT[1]) + "; fitted offline: the default's own exploration, unchanged"],
         ["non-stationary rollouts, 10 frames: at most 0.02 m", ns_cell(0, 0.02),
-         f"{opt_label} @ {ob}: {opt[0]:.3f} m, {ok(opt[0] <= 0.02)}", table1(opt_t1)],
+         f"{opt_label} @ {ob}: {opt[0]:.3f} m, {ok(opt[0] <= 0.02)}; the same two fitted offline on the default agent's play @ {offb}: "
+         f"{off[0]:.3f} m, {ok(off[0] <= 0.02)}", table1(opt_t1) + "; fitted offline: the default's own exploration, unchanged"],
         ["non-stationary rollouts, 45 frames: at most 0.10 m", ns_cell(1, 0.10),
-         f"{opt_label} @ {ob}: {opt[1]:.3f} m, {ok(opt[1] <= 0.10)}", table1(opt_t1)],
+         f"{opt_label} @ {ob}: {opt[1]:.3f} m, {ok(opt[1] <= 0.10)}; the same two fitted offline on the default agent's play @ {offb}: "
+         f"{off[1]:.3f} m, {ok(off[1] <= 0.10)}", table1(opt_t1) + "; fitted offline: the default's own exploration, unchanged"],
         ["predicted frames interpenetrating: at most 2 %", ns_cell(2, 0.02, 100.0, "%", 1),
-         f"{opt_label} @ {ob}: {100 * opt[2]:.1f} %, {ok(opt[2] <= 0.02)}", table1(opt_t1)],
+         f"{opt_label} @ {ob}: {100 * opt[2]:.1f} %, {ok(opt[2] <= 0.02)}; the same two fitted offline on the default agent's play @ {offb}: "
+         f"{100 * off[2]:.1f} %, {ok(off[2] <= 0.02)}", table1(opt_t1) + "; fitted offline: the default's own exploration, unchanged"],
         [f"curiosity's data against random data: at least 2x on the transfer sets ({budget})",
          f"{t['random_over_agent']['value']:.2f}x, {ok(t['random_over_agent']['met'])}",
          f"none of {len(curious)} measured predictors; the best {best:.2f}x (`{pathlib.PurePath(best_rel).name}`)", "-"],
@@ -987,7 +995,7 @@ def block_transfer_targets() -> str:
             "(their 6 / 27 run predates the table, which changed 6-object runs):\n\n"
             + rp.markdown_table(["target", "today's default", "opt-in options", "Table 1 with them"], rows) + "\n\n"
             + source(GLANCE_ONE_FRAME, *(rel for rel, _, _ in ns_default), GLANCE_ZERO_SHOT, *COUNT_PROBES, OFFLINE_PAIR,
-                     opt_rel,
+                     opt_rel, NS_OFFLINE,
                      *artefact_paths(GLANCE_ZERO_OPT[1][0]), *artefact_paths(GLANCE_ZERO_OPT[1][1]),
                      *artefact_paths(opt_t1[0]), *artefact_paths(opt_t1[1]),
                      *(rel for rel in GLANCE_CURIOSITY if rel != GLANCE_ONE_FRAME and rel != GLANCE_ZERO_SHOT)))
@@ -1287,6 +1295,9 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "flood": block_flood, "envs": block_envs, "envs_hybrid": block_envs_hybrid,
           "envs_overlap": block_envs_overlap, "envs_75k": block_envs_75k,
           "transfer_offline": block_transfer_offline,
+          "transfer_ns_offline": lambda: block_transfer_ns_parts(
+              [("the default, online", NS_PARTS), ("both options, online", NS_DAMPING_ALL[3][1]),
+               ("both options, fitted offline on the default's play", NS_OFFLINE)], None, budgets=(10000,)),
           "envs_overlap_amd_1224": lambda: block_envs("docs/bench/envs_overlap_amd_1224.json", "free_flight", True),
           "envs_seeds8": block_envs_seeds8, "envs_75k_e4": lambda: block_envs_75k("docs/bench/envs_75k_e4.json"),
           "envs_75k_seed1": lambda: block_envs_75k("docs/bench/envs_75k_seed1.json"),
