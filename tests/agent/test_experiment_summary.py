@@ -85,6 +85,15 @@ def test_unrecorded_compares_with_what_the_monitor_received_and_what_it_implies(
     assert unrecorded(received, None)["/force_command"] == (0, 400)
 
 
+def test_recorded_counts_refuses_what_is_not_a_count():
+    from intuphys_agent.experiment import recorded_counts
+
+    good = [("recorded /transition [count]", "400"), ("rate messages [1/s]", "52.1"), ("rejected [count]", "0")]
+    assert recorded_counts(good) == {"/transition": 400}
+    for bad in ("\u00b2", "-1", "4e2", "", " 400", "\u0663"):  # a superscript and an Arabic-Indic digit pass isdigit
+        assert recorded_counts(good + [("recorded /force_command [count]", bad)]) is None, bad
+
+
 def test_unrecorded_per_environment():
     from intuphys_agent.experiment import unrecorded
 

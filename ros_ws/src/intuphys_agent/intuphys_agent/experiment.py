@@ -235,6 +235,18 @@ class Graph:
                     self.procs[n].wait()
 
 
+def recorded_counts(values) -> dict | None:
+    """{topic: count} from the recorder's diagnostics (key, value) pairs ("recorded /transition [count]":
+    "400"); None if a count is not a plain decimal number (str.isdigit would pass '²', which int refuses)."""
+    counts = {}
+    for key, value in values:
+        if key.startswith("recorded ") and key.endswith(" [count]"):
+            if not (value.isascii() and value.isdigit()):
+                return None
+            counts[key[len("recorded "):-len(" [count]")]] = int(value)
+    return counts
+
+
 def unrecorded(received: dict, recorded: dict | None, envs: int = 1) -> dict:
     """{topic: (recorded, at least)} for each topic the recorder has fewer messages of than it must.
 
@@ -335,16 +347,16 @@ class Monitor:
         self.received[name] = self.received.get(name, 0) + 1
 
     def on_diagnostics(self, m) -> None:
-        # Only the recorder's status, and only well-formed counts: anything else on /diagnostics is
-        # some other node's (or a rogue publisher's) and is not this runner's concern.
+        # Only the recorder's status: anything else on /diagnostics is some other node's and is not
+        # this runner's concern. One with a malformed count is refused whole (a rogue publisher's).
         for st in m.status:
             if st.name != RECORDER_STATUS:
                 continue
-            counts = {}
-            for kv in st.values:
-                if kv.key.startswith("recorded ") and kv.key.endswith(" [count]") and kv.value.isdigit():
-                    counts[kv.key[len("recorded "):-len(" [count]")]] = int(kv.value)
-            self.recorder_counts = counts
+            counts = recorded_counts((kv.key, kv.value) for kv in st.values)
+            if counts is None:
+                self.rejected += 1
+            else:
+                self.recorder_counts = counts
 
     def on_status(self, m) -> None:
         self.count("agent_status")
