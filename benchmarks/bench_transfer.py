@@ -189,18 +189,17 @@ def evaluate_offline(job: dict, data: dict, world, agent) -> dict:
     transition the run has stored so far, in order; evaluated in place of the run's own predictor,
     which goes on driving the agent's rewards untouched. Its exploration is the run's own: the
     offline options cannot change what the agent did."""
-    import numpy as np
-
     from intuphys_agent.core import AgentConfig
     from intuphys_agent.core.roles import PredictorRole
-    from intuphys_agent.train_offline import fit
+    from intuphys_agent.train_offline import fit, split_recording
 
     buf = agent.prediction_buffer
     batch = buf.get(np.arange(buf.size))._replace(before_roll=None)  # [T, ...] oldest first (no wrap below capacity)
     role = PredictorRole(AgentConfig.from_dict({**data, **job["offline"]}), world.initial_position, world.radii,
                          world.masses)
     t = time.perf_counter()
-    _, _, result = fit(role, batch, seed=job["seed"], epochs=job.get("offline_epochs", 3000))
+    result = fit(role, *split_recording(role, batch, seed=job["seed"]), seed=job["seed"],
+                 epochs=job.get("offline_epochs", 3000))
     e = evaluate(role.predictor, _SETS, agent.num_objects)
     e["offline"] = {"transitions": int(buf.size), "kept_epoch": result.kept_epoch, "epochs_run": result.epochs_run,
                     "stopped": result.stopped, "fit_s": time.perf_counter() - t,

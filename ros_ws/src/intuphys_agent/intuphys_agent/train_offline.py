@@ -290,14 +290,17 @@ def predictor_overrides(items) -> dict:
     return out
 
 
-def fit(role, batch: PredictionBatch, seed: int = 0, epochs: int = 3000, batch_size: int = 256,
-        val_fraction: float = 0.2, patience: int = 150, lr_patience: int = 50, lr_factor: float = 0.5,
-        min_delta: float = 1e-3, progress: bool = False):
-    """Train a PredictorRole's predictor on a recorded sequence of transitions (in the order they
-    happened): the split, the early-stopped training and the learning rate it began with restored.
-    The defaults are the command line's. Returns (train set, validation set, TrainResult)."""
-    # prior_spin 'carried': each transition's start spin from the recording's order, before the split
-    train_set, val_set = split(role.with_spins(batch), val_fraction, seed)
+def split_recording(role, batch: PredictionBatch, val_fraction: float = 0.2, seed: int = 0):
+    """A recorded sequence of transitions (in the order they happened) as (train set, validation set)
+    for `role`: prior_spin 'carried' takes each transition's start spin from that order, before the split."""
+    return split(role.with_spins(batch), val_fraction, seed)
+
+
+def fit(role, train_set: PredictionBatch, val_set: PredictionBatch, seed: int = 0, epochs: int = 3000,
+        batch_size: int = 256, patience: int = 150, lr_patience: int = 50, lr_factor: float = 0.5,
+        min_delta: float = 1e-3, progress: bool = False) -> TrainResult:
+    """Train a PredictorRole's predictor (early-stopped on `val_set`) and restore the learning rate it
+    began with. The defaults are the command line's."""
     set_torch_threads(role.config.train_threads)
     lr0 = [g["lr"] for g in role.predictor.optimizer.param_groups]
     with denormals_flushed(role.config.flush_denormal):
@@ -306,7 +309,7 @@ def fit(role, batch: PredictionBatch, seed: int = 0, epochs: int = 3000, batch_s
     # The schedule belongs to this run: the node that continues from the checkpoint trains at the rate it began with.
     for group, lr in zip(role.predictor.optimizer.param_groups, lr0):
         group["lr"] = lr
-    return train_set, val_set, result
+    return result
 
 
 def parse_args(argv=None):
@@ -379,12 +382,11 @@ def run(args) -> dict:
             data["predictor.lr"] = args.lr
         data.update(getattr(args, "overrides", {}))
         role = PredictorRole(AgentConfig.from_dict(data), scene["initial_position"], scene["radii"], scene["masses"])
-    # The errors before training, on the split fit will make (the same seed, the same spins).
+    train_set, val_set = split_recording(role, batch, args.val_fraction, args.seed)
     set_torch_threads(role.config.train_threads)
-    before = batch_errors(role.predictor, split(role.with_spins(batch), args.val_fraction, args.seed)[1])
-    train_set, val_set, result = fit(role, batch, args.seed, args.epochs, args.batch_size, args.val_fraction,
-                                     args.patience, args.lr_patience, args.lr_factor, args.min_delta,
-                                     not args.no_progress)
+    before = batch_errors(role.predictor, val_set)
+    result = fit(role, train_set, val_set, args.seed, args.epochs, args.batch_size, args.patience,
+                 args.lr_patience, args.lr_factor, args.min_delta, not args.no_progress)
     after = batch_errors(role.predictor, val_set)
     # The checkpoint holds what was learned from: the training transitions go into the role's buffer.
     for k in range(len(train_set.focus)):
