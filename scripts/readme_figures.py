@@ -972,7 +972,7 @@ def block_transfer_targets() -> str:
         ["zero-shot to another object count: at most 2x the in-distribution error (worst pair)",
          f"{zs_default:.2f}x, {ok(zs_default <= 2.0)}",
          f"{GLANCE_ZERO_OPT[0]}: {zs_opt:.2f}x, {ok(zs_opt <= 2.0)}; the same two fitted offline on the default "
-         f"agent's play (`train_offline --set`): {zs_offline:.2f}x, {ok(zs_offline <= 2.0)}",
+         f"agent's play (`train_offline --preset transfer`): {zs_offline:.2f}x, {ok(zs_offline <= 2.0)}",
          table1(GLANCE_ZERO_OPT[1]) + "; fitted offline: the default's own exploration, unchanged"],
         ["non-stationary rollouts, 10 frames: at most 0.02 m", ns_cell(0, 0.02),
          f"{opt_label} @ {ob}: {opt[0]:.3f} m, {ok(opt[0] <= 0.02)}; the same two fitted offline on the default agent's play @ {offb}: "

@@ -34,7 +34,8 @@ def ros():
 @pytest.fixture(scope="session")
 def graph_run300(tmp_path_factory):
     """One recorded run of the real graph (installed `experiment`), 300 interactions, seed 1, shared by
-    the end-to-end tests and the offline-training tests (each graph start costs tens of seconds here):
+    the end-to-end tests and the offline-training tests (each graph start costs tens of seconds here),
+    and fitted offline afterwards with the `transfer` preset:
     (run folder, the runner's stdout). The recorder writes small chunks, so that a truncated copy
     still holds whole chunks. Tests read it; one that must change it works on a copy."""
     from rosutil import experiment
@@ -42,5 +43,6 @@ def graph_run300(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("e2e")
     params = tmp / "params.yaml"
     params.write_text("recorder:\n  ros__parameters:\n    chunk_size: 16384\n    flush_period: 0.5\n")
+    # --fit-offline transfer: the one-command "explore with the default, fit for transfer" (test_graph.py)
     return experiment(tmp / "runs", "--max-interactions", "300", "--seed", "1", "--no-stop-at-full-coverage",
-                      "--params", params)
+                      "--params", params, "--fit-offline", "transfer")

@@ -148,3 +148,60 @@ def test_the_report_says_whether_the_recording_is_complete(tmp_path, check, says
     summary = write_outputs(run_dir, args, monitor, 1.0, "interaction cap", recording=check)
     assert summary["recording"] == check
     assert says in (run_dir / "report.md").read_text()
+
+
+def test_fit_offline_skips_after_ctrl_c_and_reports_a_failed_fit(tmp_path, monkeypatch):
+    """--fit-offline after a run: an interrupted run (or fit) is not fitted, the later presets say why;
+    a recording that cannot be fitted is one error entry (the run's files are already written); each
+    shows in report.md. The fit itself on a real recording: tests/graph/test_graph.py."""
+    import signal
+
+    from intuphys_agent import experiment as ex
+    from intuphys_agent import train_offline
+
+    args = parse_args(["--runs-dir", str(tmp_path), "--fit-offline", "transfer", "--fit-offline", "none",
+                       "--fit-offline", "transfer", "--quiet"])
+    assert args.fit_offline == ["transfer", "none", "transfer"]
+    calls = []
+
+    def refuse(run_dir, preset, seed, progress):
+        calls.append(preset)
+        raise AssertionError("fitted after Ctrl-C")
+
+    monkeypatch.setattr(train_offline, "fit_run", refuse)
+    handler = signal.getsignal(signal.SIGINT)
+    fits = ex.fit_offline(tmp_path, args, "interrupted")
+    assert [f["preset"] for f in fits] == ["transfer", "none"] and not calls  # each preset once
+    assert all("interrupted (Ctrl-C)" in f["skipped"] and "--preset" in f["skipped"] for f in fits)
+    assert signal.getsignal(signal.SIGINT) is handler, "the runner's signal handlers are put back"
+
+    def interrupted(run_dir, preset, seed, progress):
+        calls.append(preset)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(train_offline, "fit_run", interrupted)
+    fits = ex.fit_offline(tmp_path, args, "full coverage")
+    assert calls == ["transfer"] and fits[0]["error"] == "interrupted" and "skipped" in fits[1]
+
+    monkeypatch.undo()  # the real fit_run: no recording in this folder
+    fits = ex.fit_offline(tmp_path, parse_args(["--runs-dir", str(tmp_path), "--fit-offline", "rollouts"]),
+                          "interaction cap")
+    assert fits == [{"preset": "rollouts", "error": f"{tmp_path}: no recording*/ folder (was the run started "
+                                                     "with --no-record?)"}]
+    report = ex.offline_fits({"offline_fits": fits + [
+        {"preset": "transfer", "checkpoint": str(tmp_path / "predictor_offline_transfer.pt"), "transitions": 300,
+         "kept_epoch": 412, "epochs_run": 562, "val_position_error_m": 0.0012345, "val_velocity_error_ms": 0.04321,
+         "seconds": 9.0}]})
+    assert "`--preset rollouts`: **none** (" in report and "no recording*/ folder" in report
+    assert ("`--preset transfer`: `predictor_offline_transfer.pt` (300 transitions, kept epoch 412 of 562; "
+            "validation 1-frame error 0.00123 m, 0.0432 m/s") in report
+    assert ex.fit_offline(tmp_path, parse_args(["--runs-dir", str(tmp_path)]), "full coverage") == []
+
+
+def test_recordings_come_in_session_order(tmp_path):
+    from intuphys_agent.train_offline import recordings
+
+    for name in ("recording_10", "recording", "recording_2", "recording_1"):
+        (tmp_path / name).mkdir()
+    (tmp_path / "recording_notes.txt").write_text("")
+    assert [p.name for p in recordings(tmp_path)] == ["recording", "recording_1", "recording_2", "recording_10"]

@@ -304,14 +304,14 @@ def test_the_launch_gives_each_node_only_parameters_it_declares(name):
         destroy(n)
 
 
-@pytest.mark.parametrize("preset", ["paper", "rollouts"])
+@pytest.mark.parametrize("preset", ["paper", "rollouts", "transfer"])
 def test_a_preset_argument_reaches_the_nodes_with_the_cores_values(preset):
     """preset:=X gives each learner the file config/presets/X.yaml: the values rcl reads from the
     command line are core/presets.py's, field by field (the expectation does not come from the file,
     so a missing, stale or mis-keyed preset file fails here), and every field reaches some node."""
     from intuphys_agent.core.presets import PRESETS, preset_overrides
 
-    assert set(PRESETS) == {"paper", "rollouts"}  # a new preset joins the parametrization
+    assert set(PRESETS) == {"paper", "rollouts", "transfer"}  # a new preset joins the parametrization
     want = {k: (list(v) if isinstance(v, tuple) else v) for k, v in preset_overrides(preset, graph=True).items()}
     launch = launchshim.evaluate(AGENT_LAUNCH, [f"preset:={preset}"])
     reached = set()

@@ -233,3 +233,40 @@ def test_set_and_init_are_not_mixed(capsys):
     with pytest.raises(SystemExit):
         tr.parse_args(["--bag", "x", "--init", "p.pt", "--set", "predictor.frame=pair"])
     assert "--init continues a checkpoint" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("preset", ["transfer", "rollouts", "paper"])
+def test_preset_gives_the_new_predictor_the_presets_predictor_options(preset, tmp_path, monkeypatch, capsys):
+    """--preset NAME: the preset's predictor.* fields (core/presets.py) reach the checkpoint; the
+    DQN's, the motivator's and the buffers' do not (they belong to the run), and --set goes on top."""
+    from intuphys_agent.core.presets import preset_overrides
+    from intuphys_agent.core.roles import PredictorRole
+
+    data = transitions(40, 3)
+    scene = {"initial_position": INIT, "radii": RADII, "masses": MASSES}
+    info = [{"path": "synthetic", "transitions": 40, "truncated": False, "scene_name": "three_objects"}]
+    monkeypatch.setattr(tr, "load_transitions", lambda paths, warn=None: (data, scene, info))
+    out = tmp_path / "pred.pt"
+    args = tr.parse_args(["--bag", "x", "--epochs", "2", "--batch-size", "16", "--out", str(out), "--no-progress",
+                          "--preset", preset, "--set", "predictor.hidden=32"])
+    full = preset_overrides(preset)
+    want = {k: v for k, v in full.items() if k.startswith("predictor.")}
+    assert want and args.overrides == {**want, "predictor.hidden": 32}
+    r = tr.run(args)
+    assert r["preset"] == preset and f"(--preset {preset})" in capsys.readouterr().out
+    cfg = PredictorRole.load(out).config
+    for key, value in {**want, "predictor.hidden": 32}.items():
+        assert getattr(cfg.predictor, key.split(".", 1)[1]) == (list(value) if isinstance(value, tuple) else value), key
+    if "buffers.prediction_capacity" in full:  # paper: 2.5e6, not the checkpoint's
+        assert cfg.buffers.prediction_capacity == 200_000
+
+
+def test_a_preset_and_a_set_that_clash_are_one_clear_error(capsys):
+    with pytest.raises(SystemExit):
+        tr.parse_args(["--bag", "x", "--preset", "paper", "--set", "predictor.reach=0.23"])
+    err = capsys.readouterr().err
+    assert "--preset paper with --set" in err and "reach" in err
+    with pytest.raises(SystemExit):
+        tr.parse_args(["--bag", "x", "--init", "p.pt", "--preset", "transfer"])
+    assert "--preset makes a new predictor" in capsys.readouterr().err
+    assert tr.parse_args(["--bag", "x"]).overrides == {}

@@ -85,7 +85,7 @@ def test_the_graph_variant_differs_only_in_its_named_exceptions():
     full = preset_overrides("paper")
     assert {k for k in full if graph[k] != full[k]} == set(GRAPH_EXCEPTIONS["paper"]) == {"dqn.encoder"}
     assert preset_overrides("none") == {}
-    with pytest.raises(ValueError, match="unknown preset 'papr'; known: none, paper, rollouts"):
+    with pytest.raises(ValueError, match="unknown preset 'papr'; known: none, paper, rollouts, transfer"):
         preset_overrides("papr")
 
 
@@ -93,7 +93,7 @@ def test_the_committed_preset_files_are_generated_from_the_core():
     from intuphys_agent.ros_params import preset_file_text
 
     folder = ROOT / "ros_ws" / "src" / "intuphys_agent" / "config" / "presets"
-    for name in ("none", "paper", "rollouts"):
+    for name in ("none", "paper", "rollouts", "transfer"):
         assert (folder / f"{name}.yaml").read_text() == preset_file_text(name), name
 
 
@@ -181,4 +181,22 @@ def test_the_rollouts_preset_is_the_two_measured_options_and_reaches_only_the_pr
     for rel in {s.basis.split("(")[-1].rstrip(")") for s in ROLLOUTS.values()}:
         assert (ROOT / rel).is_file(), rel
     assert preset_params("rollouts") == {"predictor": want}
-    assert set(PRESETS) == {"paper", "rollouts"}
+    assert set(PRESETS) == {"paper", "rollouts", "transfer"}
+
+
+def test_the_transfer_preset_is_the_two_measured_options_and_reaches_only_the_predictor():
+    """`transfer`: reach 0.23 and the pair frame (the README's `transfer_offline` block), written here a
+    second time; both are the predictor node's parameters, and the default keeps neither."""
+    from intuphys_agent.core.presets import TRANSFER
+    from intuphys_agent.ros_params import preset_params
+
+    want = {"predictor.reach": 0.23, "predictor.frame": "pair"}
+    assert preset_overrides("transfer") == preset_overrides("transfer", graph=True) == want
+    cfg = AgentConfig.from_dict(want)
+    assert cfg.predictor.reach == 0.23 and cfg.predictor.frame == "pair" and cfg.dqn.encoder == "own"
+    default = AgentConfig().predictor
+    assert default.reach == 0.0 and default.frame == "world"  # opt-in
+    assert all(s.basis.startswith("measured: ") and "docs/bench/" in s.basis for s in TRANSFER.values())
+    for rel in {s.basis.split("(")[-1].rstrip(")") for s in TRANSFER.values()}:
+        assert (ROOT / rel).is_file(), rel
+    assert preset_params("transfer") == {"predictor": want}

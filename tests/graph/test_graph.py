@@ -46,6 +46,34 @@ def test_run_folder_is_complete(graph_run300):
     assert "report:" in stdout
 
 
+def test_fit_offline_leaves_a_predictor_with_the_presets_options_and_the_run_as_it_was(graph_run300):
+    """`--fit-offline transfer`: after the run, a new predictor with reach 0.23 and the pair frame is
+    fitted on the run's recording (train_offline's defaults) and saved beside the run; the run's own
+    predictor, which drove the rewards, keeps the default options; summary.json and report.md say
+    which epoch was kept and what it scores on the validation split."""
+    from intuphys_agent.core.roles import PredictorRole
+
+    run_dir, stdout = graph_run300
+    assert "fitting a predictor offline on the recording, --preset transfer" in stdout
+    summary = json.loads((run_dir / "summary.json").read_text())
+    (fit,) = summary["offline_fits"]
+    assert fit["preset"] == "transfer" and pathlib.Path(fit["checkpoint"]) == run_dir / "predictor_offline_transfer.pt"
+    detail = json.loads((run_dir / "offline_transfer.json").read_text())
+    assert detail["transitions"] == fit["transitions"] == 300 and detail["train"] == 240
+    assert detail["bags"][0]["path"] == str(run_dir / "recording")
+    assert fit["kept_epoch"] == detail["kept_epoch"] >= 1 and fit["epochs_run"] == detail["epochs_run"]
+    assert fit["val_position_error_m"] == detail["after"]["pos_err_m"] < detail["before"]["pos_err_m"]
+    fitted = PredictorRole.load(run_dir / "predictor_offline_transfer.pt")
+    assert (fitted.config.predictor.frame, fitted.config.predictor.reach) == ("pair", 0.23)
+    assert fitted.interactions == 240 and fitted.config.seed == 1
+    online = PredictorRole.load(run_dir / "checkpoints" / "predictor.pt")
+    assert (online.config.predictor.frame, online.config.predictor.reach) == ("world", 0.0)
+    assert summary["preset"] == "none"
+    report = (run_dir / "report.md").read_text()
+    assert (f"fitted offline, `--preset transfer`: `predictor_offline_transfer.pt` (300 transitions, kept epoch "
+            f"{fit['kept_epoch']} of {fit['epochs_run']}") in report
+
+
 def test_coverage_rises_and_loss_falls(graph_run300):
     run_dir, _ = graph_run300
     rows = csv_rows(run_dir / "metrics.csv")
@@ -182,6 +210,8 @@ def test_resume_continues_without_repeating_coverage(graph_run300, tmp_path):
     (["--resume", "/nonexistent/run"], "is it a run folder?"),
     (["--max-interactions", "0"], "--max-interactions must be >= 1"),
     (["--respawn", "-1"], "--respawn must be >= 0"),
+    (["--fit-offline", "transfer", "--no-record"], "--fit-offline fits on the run's recording"),
+    (["--fit-offline", "trnsfer"], "invalid choice: 'trnsfer'"),
 ])
 def test_experiment_refuses_bad_options_before_starting_anything(tmp_path, args, why):
     cmd = [str(executable("intuphys_agent", "experiment")), "--runs-dir", str(tmp_path), *args]

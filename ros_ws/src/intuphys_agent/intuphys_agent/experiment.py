@@ -57,7 +57,13 @@ def parse_args(argv=None):
     ap.add_argument("--no-stop-at-full-coverage", action="store_true", help="run to the cap")
     ap.add_argument("--preset", default="none", choices=["none", *PRESETS],
                     help="none | paper: the paper's method (core/presets.py; the graph keeps the DQN's own "
-                         "encoder) | rollouts: our opt-in options for long rollouts; applied before --params [none]")
+                         "encoder) | rollouts: our opt-in options for long rollouts | transfer: ours for other "
+                         "object counts (see --fit-offline); applied before --params [none]")
+    ap.add_argument("--fit-offline", action="append", default=[], choices=["none", *PRESETS], metavar="PRESET",
+                    help="after the run, fit a new predictor on its recording with train_offline's defaults and "
+                         "this preset's predictor options (none: the default options; transfer: other object "
+                         "counts; rollouts: long rollouts), so the exploration stays the default's: "
+                         "<run>/predictor_offline_<PRESET>.pt; repeatable")
     ap.add_argument("--params", type=pathlib.Path,
                     help="extra ROS parameter file (/**/node: ros__parameters: ...; a bare `node:` key too)")
     ap.add_argument("--envs", type=int, default=1, metavar="E",
@@ -571,6 +577,20 @@ def plots(run_dir: pathlib.Path, rows) -> None:
         plt.close(fig)
 
 
+def offline_fits(s: dict) -> str:
+    """report.md's lines for --fit-offline ('' without it)."""
+    lines = []
+    for f in s.get("offline_fits") or ():
+        if "checkpoint" in f:
+            lines.append(f"- fitted offline, `--preset {f['preset']}`: `{pathlib.Path(f['checkpoint']).name}` "
+                         f"({f['transitions']} transitions, kept epoch {f['kept_epoch']} of {f['epochs_run']}; "
+                         f"validation 1-frame error {f['val_position_error_m']:.5f} m, "
+                         f"{f['val_velocity_error_ms']:.4f} m/s; predictor node: `-p initial_checkpoint:=...`)")
+        else:
+            lines.append(f"- fitted offline, `--preset {f['preset']}`: **none** ({f.get('error') or f.get('skipped')})")
+    return "".join("\n" + line for line in lines)
+
+
 def report(run_dir: pathlib.Path, s: dict) -> None:
     def num(key, spec):  # a number, or what summary.json says about its absence
         return "n/a (" + s.get(f"{key}_reason", "unknown") + ")" if s[key] is None else format(s[key], spec)
@@ -597,7 +617,7 @@ def report(run_dir: pathlib.Path, s: dict) -> None:
 - final mean prediction loss (last window): {num('final_mean_loss', '.5f')}
 - wall time of this session: {s['wall_seconds_this_session']} s
 - nodes restarted (--respawn): {restarts}
-- recording: {recording}
+- recording: {recording}{offline_fits(s)}
 
 Paper (Choi & Yoon, Table 1) for comparison: 3 objects / 27 actions 770 +- 188 interactions,
 3/75 2506 +- 402, 6/27 7311 +- 2182, 6/75 25959 +- 3609, 8/27 22836 +- 2225, 8/75 coverage 0.8 at 75000.
@@ -614,6 +634,8 @@ Files: `params.yaml` (ROS parameters of every node), `checkpoints/`, `recording*
 def main(argv=None):
     args = parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if args.fit_offline and args.no_record:
+        sys.exit("experiment: --fit-offline fits on the run's recording; it cannot with --no-record")
     if args.resume:
         run_dir = args.resume
         if not run_dir.is_dir() or not (run_dir / "params.yaml").is_file():
@@ -765,7 +787,58 @@ def main(argv=None):
           + (f", full at {summary['full_coverage_at']} ({summary['ratio_to_K']:.2f} x K)" if summary["ratio_to_K"] else "")
           + (f"; {len(graph.restarts)} restart(s)" if graph.restarts else "")
           + f"\nreport: {run_dir / 'report.md'}")
-    return 0 if not outcome.startswith("node died") else 1
+    fits = fit_offline(run_dir, args, outcome)
+    if fits:
+        summary["offline_fits"] = fits
+        (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+        report(run_dir, summary)
+    return 0 if not outcome.startswith("node died") and not any("error" in f for f in fits) else 1
+
+
+def fit_offline(run_dir: pathlib.Path, args, outcome: str) -> list[dict]:
+    """--fit-offline: train_offline.fit_run for each preset asked for, after the run (its outputs are
+    already written, so a failed or interrupted fit loses nothing of the run). One dict per preset:
+    the checkpoint and its validation errors, or why there is none."""
+    if not getattr(args, "fit_offline", None):
+        return []
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    # The stop ignored a second Ctrl-C; a fit can take minutes, and Ctrl-C (or SIGTERM) must end it.
+    old = {sig: signal.signal(sig, interrupt) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return _fit_each(run_dir, args, outcome)
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+def _fit_each(run_dir: pathlib.Path, args, outcome: str) -> list[dict]:
+    from . import train_offline
+    from .mcap_log import McapError
+
+    fits = []
+    for name in dict.fromkeys(getattr(args, "fit_offline", []) or []):
+        if outcome == "interrupted" or any(f.get("error") == "interrupted" for f in fits):
+            fits.append({"preset": name, "skipped": "interrupted (Ctrl-C); fit it later with train_offline "
+                                                    f"--bag {run_dir} --preset {name}"})
+            continue
+        print(f"experiment: fitting a predictor offline on the recording, --preset {name}", flush=True)
+        try:
+            r = train_offline.fit_run(run_dir, name, args.seed, progress=not args.quiet)
+        except KeyboardInterrupt:
+            fits.append({"preset": name, "error": "interrupted"})
+            continue
+        except (McapError, train_offline.OfflineDataError) as err:
+            print(f"experiment: --fit-offline {name}: {err}", file=sys.stderr, flush=True)
+            fits.append({"preset": name, "error": str(err)})
+            continue
+        fits.append({"preset": name, "checkpoint": r["out"], "transitions": r["transitions"],
+                     "kept_epoch": r["kept_epoch"], "epochs_run": r["epochs_run"],
+                     "val_position_error_m": r["after"]["pos_err_m"], "val_velocity_error_ms": r["after"]["vel_err_ms"],
+                     "seconds": round(r["seconds"], 1)})
+    return fits
 
 
 if __name__ == "__main__":

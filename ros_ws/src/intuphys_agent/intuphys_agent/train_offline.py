@@ -48,6 +48,7 @@ import numpy as np
 
 from .core.config import AgentConfig
 from .core.predictor import PredictionBatch
+from .core.presets import PRESETS, preset_overrides
 from .core.seeding import denormals_flushed, set_torch_threads
 from .mcap_log import McapError, TruncatedMcapWarning, read_messages
 
@@ -290,6 +291,12 @@ def predictor_overrides(items) -> dict:
     return out
 
 
+def preset_predictor_options(name: str) -> dict:
+    """The predictor.* fields of preset `name` (core/presets.py; 'none': {}): what a predictor fitted
+    offline takes from it. The others (the DQN's, the motivator's, the buffers') belong to the run."""
+    return {k: v for k, v in preset_overrides(name).items() if k.startswith("predictor.")}
+
+
 def split_recording(role, batch: PredictionBatch, val_fraction: float = 0.2, seed: int = 0):
     """A recorded sequence of transitions (in the order they happened) as (train set, validation set)
     for `role`: prior_spin 'carried' takes each transition's start spin from that order, before the split."""
@@ -339,6 +346,10 @@ def parse_args(argv=None):
                     help="a predictor option of the new predictor (core/config.py PredictorConfig; the value is "
                          "read as YAML, as ROS parameters are), e.g. predictor.frame=pair; repeatable; not with "
                          "--init, whose checkpoint holds its own")
+    ap.add_argument("--preset", default="none", choices=["none", *PRESETS],
+                    help="the predictor options of a core/presets.py preset for the new predictor (its predictor.* "
+                         "fields; --set goes on top): transfer (other object counts), rollouts (long rollouts), "
+                         "paper (the paper's predictor); not with --init [none]")
     ap.add_argument("--buffer-capacity", type=int, default=200_000,
                     help="prediction replay buffer capacity of the new checkpoint (the node continues with it; "
                          "the core saves the whole buffer array, so 2.5e6 makes a 0.4-1 GB file) [200000]")
@@ -349,12 +360,16 @@ def parse_args(argv=None):
         ap.error("need --epochs >= 0, --batch-size >= 1, --buffer-capacity >= 1 and 0 < --val-fraction < 1")
     if args.lr_patience is None:
         args.lr_patience = 50 if args.patience else 0
+    sets = {}
     try:
-        args.overrides = predictor_overrides(args.overrides)
-    except ValueError as err:
-        ap.error(str(err))
+        sets = predictor_overrides(args.overrides)
+        args.overrides = {**preset_predictor_options(args.preset), **sets}
+        AgentConfig.from_dict(args.overrides)
+    except (ValueError, TypeError) as err:
+        ap.error(str(err) if not sets or args.preset == "none" else f"--preset {args.preset} with --set: {err}")
     if args.overrides and args.init:
-        ap.error("--set makes a new predictor; --init continues a checkpoint with its own options: give one of them")
+        ap.error(f"--{'set' if args.preset == 'none' else 'preset'} makes a new predictor; --init continues a "
+                 "checkpoint with its own options: give one of them")
     if args.patience < 0 or args.lr_patience < 0 or not 0.0 < args.lr_factor <= 1.0 or not 0.0 <= args.min_delta < 1:
         ap.error("need --patience >= 0, --lr-patience >= 0, 0 < --lr-factor <= 1 and 0 <= --min-delta < 1")
     return args
@@ -395,11 +410,15 @@ def run(args) -> dict:
     out = {"bags": infos, "transitions": len(batch.focus), "train": len(train_set.focus), "val": len(val_set.focus),
            "epochs": args.epochs, "patience": args.patience, "lr_patience": args.lr_patience,
            "lr_factor": args.lr_factor, "min_delta": args.min_delta, "batch_size": args.batch_size, "seed": args.seed,
-           "init": str(args.init or ""), "overrides": getattr(args, "overrides", {}), "best_epoch": result.best_epoch, "kept_epoch": result.kept_epoch,
+           "init": str(args.init or ""), "preset": getattr(args, "preset", "none"),
+           "overrides": getattr(args, "overrides", {}), "best_epoch": result.best_epoch, "kept_epoch": result.kept_epoch,
            "epochs_run": result.epochs_run, "stopped": result.stopped, "before": before, "after": after,
            "train_loss": result.train_loss, "val_loss": result.val_loss, "lr": result.lr, "out": str(args.out),
            "seconds": time.perf_counter() - t0}
     print(f"{out['transitions']} transitions from {len(infos)} bag(s): {out['train']} train, {out['val']} validation")
+    if out["overrides"]:
+        print("new predictor's options: " + ", ".join(f"{k}={v}" for k, v in out["overrides"].items())
+              + (f" (--preset {out['preset']})" if out["preset"] != "none" else ""))
     label = "initial (--init)" if args.init else "untrained"
     print(f"validation 1-frame error, {label}: position {before['pos_err_m']:.5f} m, "
           f"velocity {before['vel_err_ms']:.4f} m/s")
@@ -412,6 +431,30 @@ def run(args) -> dict:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(out, indent=1))
     return out
+
+
+def recordings(run_dir) -> list[pathlib.Path]:
+    """A run folder's recordings in the order they were made: recording/, then recording_1/, ... (one per
+    --resume session)."""
+    def order(p: pathlib.Path) -> int:
+        tail = p.name[len("recording_"):]
+        return int(tail) if tail.isascii() and tail.isdigit() else 0
+
+    return sorted((p for p in pathlib.Path(run_dir).glob("recording*") if p.is_dir()), key=order)
+
+
+def fit_run(run_dir, preset: str = "none", seed: int = 0, progress: bool = True) -> dict:
+    """train_offline with its defaults and `preset`'s predictor options on every recording of an
+    experiment's run folder (its --fit-offline): the checkpoint goes to <run_dir>/predictor_offline_<preset>.pt,
+    the numbers to offline_<preset>.json. Raises OfflineDataError or McapError as run() does."""
+    run_dir = pathlib.Path(run_dir)
+    bags = recordings(run_dir)
+    if not bags:
+        raise OfflineDataError(f"{run_dir}: no recording*/ folder (was the run started with --no-record?)")
+    argv = [a for b in bags for a in ("--bag", str(b))] + [
+        "--preset", preset, "--seed", str(seed), "--out", str(run_dir / f"predictor_offline_{preset}.pt"),
+        "--json", str(run_dir / f"offline_{preset}.json")] + ([] if progress else ["--no-progress"])
+    return run(parse_args(argv))
 
 
 def describe(result: TrainResult, patience: int, epochs: int) -> str:

@@ -7,6 +7,7 @@
     ros2 launch intuphys_agent intuphys.launch.py foxglove:=true
     ros2 launch intuphys_agent intuphys.launch.py preset:=paper
     ros2 launch intuphys_agent intuphys.launch.py preset:=rollouts
+    ros2 launch intuphys_agent intuphys.launch.py preset:=transfer
     ros2 launch intuphys_agent intuphys.launch.py envs:=2
 
 Every node reads the same ROS parameter file (sections keyed /**/<node>, so they
@@ -14,7 +15,9 @@ apply in any namespace; the default is share/intuphys_agent/config/intuphys.yaml
 override scene, mode, action set and seed on top of it. preset:=paper applies
 config/presets/paper.yaml (the paper's method, core/presets.py, with the DQN's own
 encoder: the graph cannot share the predictor's) on top of params_file; preset:=rollouts our
-opt-in options for long rollouts (predictor.prior_damping and train_objects: all). The launch ends when
+opt-in options for long rollouts (predictor.prior_damping and train_objects: all); preset:=transfer
+those for other object counts (predictor.reach 0.23 and frame pair; they change what the agent explores,
+so they are meant for train_offline --preset transfer on a default run's recording). The launch ends when
 the actor is done (its interaction cap or full coverage): the actor exits and
 the whole launch shuts down. With respawn true, launch restarts any other node
 that dies (1 s later). With foxglove true, the foxglove node serves every topic
@@ -169,7 +172,7 @@ def generate_launch_description():
         DeclareLaunchArgument("foxglove", default_value="false",
                               description="serve the topics live to Foxglove at ws://127.0.0.1:8765"),
         DeclareLaunchArgument("preset", default_value="none",
-                              description="none | paper | rollouts: a preset of core/presets.py, applied on top of "
+                              description="none | paper | rollouts | transfer: a preset of core/presets.py, applied on top of "
                                           "params_file"),
         DeclareLaunchArgument(
             "params_file",

@@ -1,5 +1,5 @@
 """Named AgentConfig presets: the paper's method as Choi & Yoon (2019) write it (`paper`), and our
-opt-in options for long rollouts (`rollouts`).
+opt-in options for long rollouts (`rollouts`) and for other object counts (`transfer`).
 
 A preset is a flat dict of dotted AgentConfig fields ("dqn.normalize": "action"); every
 field not named keeps our default. Each entry of PAPER carries its basis: what the
@@ -77,7 +77,23 @@ ROLLOUTS: dict[str, Setting] = {
                                        "(docs/bench/transfer_ns_damping_all_objects.json)"),
 }
 
-PRESETS: dict[str, dict[str, Setting]] = {"paper": PAPER, "rollouts": ROLLOUTS}
+# Our opt-in options for zero-shot transfer to other object counts (issue 10), each with the measurement
+# that chose it. Online they change what the agent explores (3 objects / 27 actions 1.14 of the default's
+# interactions to full coverage over ten seeds, README "Transfer benchmark"), so their
+# intended use is offline: `train_offline --preset transfer` on the default agent's recording (or
+# `experiment --fit-offline transfer`), where Table 1 stays the default's.
+TRANSFER: dict[str, Setting] = {
+    "predictor.reach": Setting(0.23, "measured: no relation between spheres more than 0.23 m apart (less what "
+                               "they cover in a frame), so the sums over relations do not grow with the object "
+                               "count; fitted offline "
+                               "on the default agent's play, worst zero-shot pair 1.86x of the in-distribution "
+                               "error (docs/bench/transfer_offline_pair.json)"),
+    "predictor.frame": Setting("pair", "measured: each relation in its pair's own frame (translation and rotation "
+                               "about gravity invariant); with the reach, as above "
+                               "(docs/bench/transfer_offline_pair.json)"),
+}
+
+PRESETS: dict[str, dict[str, Setting]] = {"paper": PAPER, "rollouts": ROLLOUTS, "transfer": TRANSFER}
 
 # The ROS graph runs the actor and the predictor in separate processes, so it cannot read the
 # predictor's encoder at every step: there, the preset keeps the DQN's own encoder.

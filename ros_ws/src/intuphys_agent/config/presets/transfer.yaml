@@ -1,0 +1,8 @@
+# Preset 'transfer' as ROS parameters: generated from intuphys_agent/core/presets.py by
+# `python -m intuphys_agent.ros_params --write-presets`; do not edit (a test compares them).
+# The launch file applies it on top of params_file: `preset:=transfer`.
+# Sections are keyed /**/<node>, so they apply in any namespace.
+/**/predictor:
+  ros__parameters:
+    predictor.frame: pair
+    predictor.reach: 0.23
