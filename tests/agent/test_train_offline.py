@@ -32,6 +32,15 @@ def transitions(n: int, seed: int, sign: float = 1.0) -> PredictionBatch:
     return PredictionBatch(before, np.zeros_like(before), after_p, after_v, focus, relation, force)
 
 
+def fake_recording(monkeypatch, n: int, seed: int) -> PredictionBatch:
+    """load_transitions replaced: `n` synthetic transitions of a three_objects recording (no bag, no ROS)."""
+    data = transitions(n, seed)
+    scene = {"initial_position": INIT, "radii": RADII, "masses": MASSES}
+    info = [{"path": "synthetic", "transitions": n, "truncated": False, "scene_name": "three_objects"}]
+    monkeypatch.setattr(tr, "load_transitions", lambda paths, warn=None: (data, scene, info))
+    return data
+
+
 def predictor(seed: int = 0) -> Predictor:
     seed_everything(seed)
     return Predictor(Featurizer(INIT, RADII, MASSES), PredictorConfig(hidden=32, relation_dim=16))
@@ -154,10 +163,7 @@ def test_run_names_the_kept_epoch_in_stdout_json_and_checkpoint(tmp_path, monkey
     """run() end to end on synthetic transitions (load_transitions replaced: no bag, no ROS)."""
     from intuphys_agent.core.roles import PredictorRole
 
-    data = transitions(60, 8)
-    scene = {"initial_position": INIT, "radii": RADII, "masses": MASSES}
-    info = [{"path": "synthetic", "transitions": 60, "truncated": False, "scene_name": "three_objects"}]
-    monkeypatch.setattr(tr, "load_transitions", lambda paths, warn=None: (data, scene, info))
+    data = fake_recording(monkeypatch, 60, 8)
     out, js = tmp_path / "pred.pt", tmp_path / "off.json"
     args = tr.parse_args(["--bag", "x", "--epochs", "80", "--patience", "6", "--lr-patience", "2", "--batch-size",
                           "16", "--out", str(out), "--json", str(js), "--no-progress"])
@@ -199,10 +205,7 @@ def test_set_gives_the_new_predictor_its_options(tmp_path, monkeypatch, capsys):
     """--set predictor.KEY=VALUE: values read as YAML, checked by the config, written to the checkpoint."""
     from intuphys_agent.core.roles import PredictorRole
 
-    data = transitions(40, 3)
-    scene = {"initial_position": INIT, "radii": RADII, "masses": MASSES}
-    info = [{"path": "synthetic", "transitions": 40, "truncated": False, "scene_name": "three_objects"}]
-    monkeypatch.setattr(tr, "load_transitions", lambda paths, warn=None: (data, scene, info))
+    data = fake_recording(monkeypatch, 40, 3)
     out = tmp_path / "pred.pt"
     args = tr.parse_args(["--bag", "x", "--epochs", "3", "--batch-size", "16", "--out", str(out), "--no-progress",
                           "--set", "predictor.frame=pair", "--set", "predictor.reach=0.23",
@@ -242,10 +245,7 @@ def test_preset_gives_the_new_predictor_the_presets_predictor_options(preset, tm
     from intuphys_agent.core.presets import preset_overrides
     from intuphys_agent.core.roles import PredictorRole
 
-    data = transitions(40, 3)
-    scene = {"initial_position": INIT, "radii": RADII, "masses": MASSES}
-    info = [{"path": "synthetic", "transitions": 40, "truncated": False, "scene_name": "three_objects"}]
-    monkeypatch.setattr(tr, "load_transitions", lambda paths, warn=None: (data, scene, info))
+    data = fake_recording(monkeypatch, 40, 3)
     out = tmp_path / "pred.pt"
     args = tr.parse_args(["--bag", "x", "--epochs", "2", "--batch-size", "16", "--out", str(out), "--no-progress",
                           "--preset", preset, "--set", "predictor.hidden=32"])
