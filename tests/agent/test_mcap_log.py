@@ -443,3 +443,14 @@ def test_parallel_environments_get_their_transition_ids_and_gaps_per_namespace(t
     assert custom[CUSTOM_IDS] == "env0 0-10; env1 0-4,7-11" and custom[CUSTOM_GAP] == "env1 5-6"
     assert not [k for k in custom if "my_transition" in k or "env0/my" in k]
     assert IdSet.parse(custom["intuphys.transition_gap.env1"]) == IdSet([(5, 6)])
+
+
+@pytest.mark.parametrize("topic, is_one", [
+    ("/transition", True), ("/env0/transition", True), ("/env12/transition", True),
+    ("transition", False), ("/env/transition", False), ("/envx/transition", False), ("/env0/transitions", False),
+    ("/a/env0/transition", False), ("/env0/scene_state", False), ("/env\u0663/transition", False),
+])
+def test_is_transition_topic(topic, is_one):
+    from intuphys_agent.mcap_log import is_transition_topic
+
+    assert is_transition_topic(topic) is is_one

@@ -362,6 +362,21 @@ def test_two_environments_reach_full_coverage_counted_once(run2):
         assert len(ids) > 20 and meta["custom_data"][f"intuphys.transition_ids.env{k}"] == str(ids), meta["custom_data"]
 
 
+def test_train_offline_reads_every_environments_transitions(run2, capsys):
+    """A recording of E = 2 has /env0/transition and /env1/transition, no /transition: train_offline
+    (and experiment --fit-offline) trains on both, and says how many came from each."""
+    from intuphys_agent import train_offline as tr
+
+    run_dir = run2[0]
+    counts = {t: sum(1 for _ in read_messages(run_dir / "recording", topics=[t]))
+              for t in ("/env0/transition", "/env1/transition", "/transition")}
+    assert counts["/transition"] == 0 and counts["/env0/transition"] > 20 and counts["/env1/transition"] > 20
+    batch, scene, infos = tr.load_transitions([run_dir])
+    assert len(batch.focus) == counts["/env0/transition"] + counts["/env1/transition"]
+    assert infos[0]["topics"] == {t: n for t, n in counts.items() if n}
+    assert len(scene["radii"]) == 3
+
+
 def test_the_graph_found_itself_through_the_server_only(run2):
     """Every process of the run was a client of the Discovery Server: a probe that joins the server
     sees the whole graph; two probes on the same domain and host without the server variable (simple

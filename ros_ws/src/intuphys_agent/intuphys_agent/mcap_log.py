@@ -41,7 +41,7 @@ import pathlib
 import re
 import struct
 import warnings
-from typing import Dict, Iterable, Iterator, List, NamedTuple, Optional, Sequence
+from typing import Callable, Dict, Iterable, Iterator, List, NamedTuple, Optional, Sequence
 
 import yaml
 from mcap.records import Channel, DataEnd, Footer, Header, Message, Schema
@@ -745,13 +745,16 @@ def _files(path: pathlib.Path) -> List[pathlib.Path]:
     return present
 
 
-def read_messages(path: os.PathLike | str, topics: Optional[Iterable[str]] = None,
+def read_messages(path: os.PathLike | str, topics: Optional[Iterable[str] | Callable[[str], bool]] = None,
                   ) -> Iterator[RecordedMessage]:
     """Yield RecordedMessage(topic, type_name, log_time_ns, data) in file order from a .mcap
     file or a rosbag2 directory (every file of it, in recording order); `topics` filters by
-    name ('/transition' or 'transition')."""
+    name ('/transition' or 'transition'), or is a test of the topic name (every namespace's
+    transition topic: `is_transition_topic`)."""
     wanted = None
-    if topics is not None:
+    if callable(topics):
+        wanted = topics
+    elif topics is not None:
         wanted = set()
         for t in topics:
             wanted |= {t, t if t.startswith("/") else "/" + t}
@@ -831,7 +834,8 @@ class _Scan:
                     channel = self.channels.get(record.channel_id)
                     if channel is None:
                         raise McapError(f"{path}: message on unknown channel {record.channel_id} (corrupt file)")
-                    if self.wanted is not None and channel.topic not in self.wanted:
+                    if self.wanted is not None and not (self.wanted(channel.topic) if callable(self.wanted)
+                                                        else channel.topic in self.wanted):
                         continue
                     count += 1
                     yield channel, self.schemas.get(channel.schema_id), record
@@ -846,6 +850,11 @@ class _Scan:
                 warnings.warn(TruncatedMcapWarning(
                     f"{path}: truncated or damaged MCAP file ({why}); recovered {count} messages "
                     "from the readable prefix"), stacklevel=3)
+
+
+def is_transition_topic(topic: str) -> bool:
+    """/transition, or an environment's /env<k>/transition (experiment --envs E > 1)."""
+    return topic == "/transition" or re.fullmatch(r"/env[0-9]+/transition", topic) is not None
 
 
 def topic_counts(path: os.PathLike | str) -> Dict[str, int]:

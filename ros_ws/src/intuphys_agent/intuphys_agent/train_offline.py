@@ -4,7 +4,7 @@
     make train-offline ARGS="--bag runs/<run> --bag other.mcap --out predictor.pt"
 
 Reads every /transition of the given bags (a run folder, its recording/ folder or a
-.mcap file), splits them at random into train and validation sets (`--val-fraction`,
+.mcap file; with experiment --envs E, every environment's /env<k>/transition), splits them at random into train and validation sets (`--val-fraction`,
 seeded), trains the predictor (the core's graph physics network, the paper's loss)
 in minibatches until it converges, and saves a PredictorRole checkpoint: the format
 the predictor node loads with its `initial_checkpoint` parameter. It prints the
@@ -50,7 +50,7 @@ from .core.config import AgentConfig
 from .core.predictor import PredictionBatch
 from .core.presets import PRESETS, preset_overrides
 from .core.seeding import denormals_flushed, set_torch_threads
-from .mcap_log import McapError, TruncatedMcapWarning, read_messages
+from .mcap_log import McapError, TruncatedMcapWarning, is_transition_topic, read_messages
 
 
 class OfflineDataError(ValueError):
@@ -95,11 +95,12 @@ def read_transitions(path, warn=None) -> dict:
     bag = _bag_path(given)
     if not bag.exists():
         raise OfflineDataError(f"{given}: no such file or directory")
-    rows = []
+    rows, topics = [], {}
     scene = None
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", TruncatedMcapWarning)
-        for m in read_messages(bag, ["transition"]):
+        # Every environment's: /transition, or /env<k>/transition with experiment --envs E > 1.
+        for m in read_messages(bag, is_transition_topic):
             if m.type_name and m.type_name != "intuphys_msgs/msg/Transition":
                 raise OfflineDataError(f"{bag}: topic {m.topic} has type {m.type_name}, "
                                        "expected intuphys_msgs/msg/Transition")
@@ -114,19 +115,21 @@ def read_transitions(path, warn=None) -> dict:
             elif len(b["radius"]) != len(scene["radii"]):
                 raise OfflineDataError(f"{bag}: transitions of scenes with different object counts")
             c = msg.command
+            topics[m.topic] = topics.get(m.topic, 0) + 1
             rows.append((b["position"], b["velocity"], a["position"], a["velocity"], c.focus, c.relation, c.action,
                          (c.force.x, c.force.y, c.force.z)))
     notes = [str(w.message) for w in caught if issubclass(w.category, TruncatedMcapWarning)]
     for note in notes:
         (warn or (lambda s: print(f"warning: {s}", file=sys.stderr)))(note)
     if not rows:
-        raise OfflineDataError(f"{bag}: no /transition messages (not a recording of the intuphys graph?)")
+        raise OfflineDataError(f"{bag}: no /transition (or /env<k>/transition) messages (not a recording of the "
+                               "intuphys graph?)")
     bp, bv, ap, av, fo, re, ac, fc = zip(*rows)
     return {"path": str(bag), "scene_name": _scene_name(given if given.is_dir() else given.parent),
             "before_pos": np.stack(bp), "before_vel": np.stack(bv), "after_pos": np.stack(ap),
             "after_vel": np.stack(av), "focus": np.array(fo, np.int64), "relation": np.array(re, np.int64),
             "action": np.array(ac, np.int64), "force": np.array(fc, np.float64), "scene": scene,
-            "truncated": bool(notes)}
+            "truncated": bool(notes), "topics": topics}
 
 
 def load_transitions(paths, warn=None) -> tuple[PredictionBatch, dict, list[dict]]:
@@ -143,7 +146,7 @@ def load_transitions(paths, warn=None) -> tuple[PredictionBatch, dict, list[dict
             raise OfflineDataError(f"{d['path']}: recorded in a different scene than {infos[0]['path']}")
         parts.append(d)
         infos.append({"path": d["path"], "transitions": len(d["focus"]), "truncated": d["truncated"],
-                      "scene_name": d["scene_name"]})
+                      "scene_name": d["scene_name"], "topics": d["topics"]})
     cat = {k: np.concatenate([d[k] for d in parts]) for k in
            ("before_pos", "before_vel", "after_pos", "after_vel", "focus", "relation", "force")}
     batch = PredictionBatch(cat["before_pos"], cat["before_vel"], cat["after_pos"], cat["after_vel"], cat["focus"],
@@ -415,7 +418,13 @@ def run(args) -> dict:
            "epochs_run": result.epochs_run, "stopped": result.stopped, "before": before, "after": after,
            "train_loss": result.train_loss, "val_loss": result.val_loss, "lr": result.lr, "out": str(args.out),
            "seconds": time.perf_counter() - t0}
-    print(f"{out['transitions']} transitions from {len(infos)} bag(s): {out['train']} train, {out['val']} validation")
+    per_topic = {}
+    for info in infos:
+        for topic, n in info.get("topics", {}).items():
+            per_topic[topic] = per_topic.get(topic, 0) + n
+    print(f"{out['transitions']} transitions from {len(infos)} bag(s)"
+          + (f" ({', '.join(f'{t} {n}' for t, n in sorted(per_topic.items()))})" if len(per_topic) > 1 else "")
+          + f": {out['train']} train, {out['val']} validation")
     if out["overrides"]:
         print("new predictor's options: " + ", ".join(f"{k}={v}" for k, v in out["overrides"].items())
               + (f" (--preset {out['preset']})" if out["preset"] != "none" else ""))
