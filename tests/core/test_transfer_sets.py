@@ -255,3 +255,23 @@ def test_offline_set_evaluates_a_new_predictor_on_the_runs_own_exploration(tiny_
         assert a["scene"][box]["pos_pushed_m"] != b["scene"][box]["pos_pushed_m"]
     agg = bt.aggregate([offline])["three_objects/stationary/27/agent"]["16"]
     assert agg["offline"]["transitions"]["median"] == 16
+
+
+def test_stationary_transitions_are_a_function_of_the_push(tmp_path):
+    """bench_distinct's premise: from the reset layout a push always gives the same transition, so
+    the distinct transitions are the distinct pushes (at most N x |A|); in the non-stationary problem
+    the start states differ."""
+    import json
+    import sys
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import bench_distinct
+
+    out = tmp_path / "d.json"
+    assert bench_distinct.main(["--tiny", "--out", str(out)]) == 0
+    runs = json.loads(out.read_text())["runs"]
+    stationary = [r for run in runs if run["mode"] == "stationary" for r in run["rows"]]
+    assert stationary and all(r["distinct_transitions"] == r["distinct_pushes"] <= 81 for r in stationary)
+    assert all(r["distinct_start_states"] == 1 for r in stationary)
+    ns = [r for run in runs if run["mode"] == "non_stationary" for r in run["rows"]]
+    assert ns and all(r["distinct_start_states"] > r["interactions"] // 2 for r in ns)
