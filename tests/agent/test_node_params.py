@@ -236,3 +236,55 @@ def test_the_motivator_resumes_from_json_and_from_an_earlier_torch_checkpoint(tm
     with pytest.raises(ValueError, match="motivator.json: not a motivator checkpoint"):
         start(MotivatorNode, overrides=[f"checkpoint_dir:={ckpt}"])
     rclpy.shutdown()
+
+
+def test_a_bad_initial_checkpoint_fails_at_start_and_one_of_another_scene_is_said(tmp_path, capfd):
+    """initial_checkpoint: a missing file (a typo) or one that is no predictor checkpoint stops the node
+    at start with one line, instead of an untrained predictor without a word; a checkpoint of another
+    scene is loaded, and the first scene_state of a scene it does not fit says so, once."""
+    import numpy as np
+    from intuphys_msgs.msg import SceneState
+
+    from intuphys_agent.core import AgentConfig
+    from intuphys_agent.core.roles import ActorRole, PredictorRole
+    from intuphys_agent.predictor_node import PredictorNode
+    from intuphys_sim.conversions import object_states
+    from intuphys_sim.scenes import load_scene
+    from intuphys_sim.world import World, WorldConfig
+
+    scene = load_scene("three_objects")
+    world = World(scene, WorldConfig())  # the places, radii and masses the simulator publishes
+    pos, radii, masses = world.initial_position, world.radii, world.masses
+    world.close()
+    garbage = tmp_path / "garbage.pt"
+    garbage.write_bytes(b"not a checkpoint")
+    actor = ActorRole(AgentConfig(), pos, radii, masses).save(tmp_path / "actor.pt")
+    for path, why in [(tmp_path / "missing.pt", "initial_checkpoint '.*missing.pt': no such file"),
+                      (garbage, "initial_checkpoint '.*garbage.pt': not a predictor checkpoint"),
+                      (actor, "not a predictor checkpoint .*ActorRole")]:
+        rclpy.init(args=["--ros-args", "-p", f"initial_checkpoint:={path}"])
+        try:
+            with pytest.raises(ValueError, match=why):
+                PredictorNode()
+        finally:
+            rclpy.shutdown()
+    other = PredictorRole(AgentConfig(), pos[:2], radii[:2], masses[:2]).save(tmp_path / "two.pt")
+    node = start(PredictorNode, overrides=[f"initial_checkpoint:={other}"])
+    try:
+        msg = SceneState(interaction_id=1, scene="three_objects", mode="stationary", max_force=400.0,
+                         objects=object_states(pos, np.zeros_like(pos), pos, radii, masses))
+        capfd.readouterr()
+        node.on_state(node.envs[0], msg)
+        assert node.envs[0].role is not node.roles.roles[0] and node.envs[0].role.interactions == 0
+        six = World(load_scene("six_objects"), WorldConfig())  # a second scene it does not fit: no second warning
+        node.on_state(node.envs[0], SceneState(interaction_id=1, scene="six_objects", mode="stationary",
+                                               max_force=400.0, objects=object_states(
+                                                   six.initial_position, np.zeros_like(six.initial_position),
+                                                   six.initial_position, six.radii, six.masses)))
+        six.close()
+        assert node.envs[0].role.num_objects == 6 and len(node.roles.roles) == 3
+        err = capfd.readouterr().err
+        assert err.count("was trained on another scene") == 1, err
+        assert "(2 spheres" in err and "'three_objects': this scene's predictor starts untrained" in err
+    finally:
+        stop(node)

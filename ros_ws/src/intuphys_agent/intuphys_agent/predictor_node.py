@@ -63,10 +63,21 @@ class PredictorNode(Node):
         self.ckpt = checkpoint_path(self.params, self.NODE_NAME)
         self.roles = RoleCache(lambda *scene: PredictorRole(self.config, *scene))
         self.role: PredictorRole | None = None
+        self.initial_role: PredictorRole | None = None  # the initial_checkpoint's, to say when its scene is not run
         for path in ([self.ckpt] if self.ckpt and self.params["resume"] else []) + ([self.initial] if self.initial else []):
+            if path == self.initial and not pathlib.Path(path).is_file():
+                # A typo here would otherwise start an untrained predictor without a word.
+                raise ValueError(f"initial_checkpoint {path!r}: no such file (a predictor checkpoint: "
+                                 "train_offline --out, or a run's checkpoints/predictor.pt)")
             if pathlib.Path(path).is_file():
-                self.role = PredictorRole.load(path)
+                try:
+                    self.role = PredictorRole.load(path)
+                except Exception as err:  # noqa: BLE001 - a foreign or damaged file: one line, not a traceback
+                    if path != self.initial:
+                        raise
+                    raise ValueError(f"initial_checkpoint {path!r}: not a predictor checkpoint ({err})") from None
                 self.roles.add(self.role)
+                self.initial_role = self.role if path == self.initial else None
                 self.get_logger().info(f"resumed from {path} ({self.role.interactions} transitions learned)")
                 break
         own = declare(self, {"envs": environments.ENVS, "loss_readers": LOSS_READERS})
@@ -109,6 +120,12 @@ class PredictorNode(Node):
             self.get_logger().info(f"{environments.label(self.num_envs, env.k)}"
                                    f"{'predictor' if new else 'back to the predictor'} for scene {msg.scene!r} "
                                    f"({scene.num_objects} spheres, {env.role.interactions} transitions learned)")
+            if new and self.initial_role is not None:
+                self.get_logger().warning(
+                    f"initial_checkpoint {self.initial!r} was trained on another scene "
+                    f"({self.initial_role.num_objects} spheres, or other places, radii or masses) than "
+                    f"{msg.scene!r}: this scene's predictor starts untrained")
+                self.initial_role = None  # said once: a rogue scene_state must not make it a flood
         for verdict in env.gate.release(arrays):
             self.learn(env, *verdict)
 
