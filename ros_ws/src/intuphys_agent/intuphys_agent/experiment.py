@@ -792,7 +792,8 @@ def main(argv=None):
         summary["offline_fits"] = fits
         (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
         report(run_dir, summary)
-    return 0 if not outcome.startswith("node died") and not any("error" in f for f in fits) else 1
+    failed = [f for f in fits if f.get("error", "interrupted") != "interrupted"]  # Ctrl-C is asked for, not a failure
+    return 0 if not outcome.startswith("node died") and not failed else 1
 
 
 def fit_offline(run_dir: pathlib.Path, args, outcome: str) -> list[dict]:
