@@ -550,6 +550,100 @@ def block_transfer_offline() -> str:
             f"The fits: {'; '.join(fits)}.\n\n" + source(OFFLINE_PAIR, GLANCE_ONE_FRAME, GLANCE_ZERO_SHOT))
 
 
+OFFLINE_DEFAULT = "docs/bench/transfer_offline_default.json"  # the control: fitted offline, no option changed
+OFFLINE_PAIR_RANDOM = "docs/bench/transfer_offline_pair_random.json"  # reach + pair offline, agent and random
+OFFLINE_SMALL = "docs/bench/transfer_small_offline_default.json"  # fitted offline at 100 and 215 interactions
+DISTINCT = "docs/bench/distinct.json"
+
+
+def _random_over_agent(d: dict, budget: str) -> tuple[float, float]:
+    """(geometric mean of random / agent over the transfer sets, the same on the action set) at `budget`."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import bench_transfer
+
+    per = d["ratios"]["random/agent"][budget]
+    return (bench_transfer.geometric_mean(per[k] for k in bench_transfer.TRANSFER_SETS),
+            per["three_objects/action_set"])
+
+
+def block_transfer_offline_control() -> str:
+    """Is the zero-shot gain the options' or the offline fit's? The online default, the control (fitted
+    offline, no option changed) and reach + pair fitted offline, side by side; and curiosity over random
+    for each."""
+    online, ctrl, pair = load(GLANCE_ONE_FRAME), load(OFFLINE_DEFAULT), load(OFFLINE_PAIR)
+    pair_random = load(OFFLINE_PAIR_RANDOM)
+    assert ctrl["profile"]["offline"] == {} and not ctrl["profile"]["overrides"], "not the control"
+    assert pair_random["profile"]["offline"] == pair["profile"]["offline"], "not the same options"
+    zs_online = load(GLANCE_ZERO_SHOT)["targets"]["zero_shot_over_in_distribution"]["value"]
+
+    def row(label, one, zs, rnd):
+        t = one["targets"]
+        return [label, f"{zs:.2f}", f"{t['box_pushed_mm']['value']:.2f} / {t['box_pushed_ms']['value']:.3f}",
+                f"{t['action_set_pushed_mm']['value']:.2f}", f"{rnd[0]:.2f} ({rnd[1]:.2f})"]
+
+    zs = lambda d: d["targets"]["zero_shot_over_in_distribution"]["value"]  # noqa: E731
+    rows = [row("the run's own predictor, online (default options)", online, zs_online,
+                _random_over_agent(online, "3000")),
+            row("fitted offline, default options (`--offline-set none`)", ctrl, zs(ctrl), _random_over_agent(ctrl, "3000")),
+            row("fitted offline, `reach: 0.23` + `frame: pair`", pair, zs(pair), _random_over_agent(pair_random, "3000"))]
+    same_agent = pair_random["aggregate"]["three_objects/stationary/27/agent"]["3000"]
+    mine = pair["aggregate"]["three_objects/stationary/27/agent"]["3000"]
+    group = same_agent["scene"]["three_objects/box"]["pos_pushed_m"]["median"]
+    again = abs(group - mine["scene"]["three_objects/box"]["pos_pushed_m"]["median"]) < 1e-12
+    return (f"`{ctrl['command']}` ({ctrl['machine']['cpu']}, {ctrl['machine']['nproc']} vCPUs, "
+            f"{ctrl['started_utc'][:10]}, commit {ctrl['git']['commit']}): the control, the same fit with no option "
+            f"changed; and `{pair_random['command']}` (commit {pair_random['git']['commit']}): reach + pair fitted "
+            f"offline on the data of random choices too. All at 3000 interactions, medians over three seeds; "
+            f"pushed sphere position error [mm] (velocity [m/s]); the last column is random's error over the "
+            f"agent's (above 1: curiosity's data gave the better predictor), the geometric mean over the ten "
+            f"transfer sets (and on the action set):\n\n"
+            + rp.markdown_table(["predictor evaluated", "worst zero-shot pair (target: at most 2)",
+                                 "3 objects, box (at most 1 / 0.05)", "3 objects, action set (at most 0.5)",
+                                 "random / agent (target: at least 2)"], rows) + "\n\n"
+            f"The agent's three runs in the second artefact are the same runs as in `{pathlib.PurePath(OFFLINE_PAIR).name}` "
+            f"(seeded, deterministic): {'the same box error to the last digit' if again else 'NOT the same box error'}.\n\n"
+            + source(OFFLINE_DEFAULT, OFFLINE_PAIR, OFFLINE_PAIR_RANDOM, GLANCE_ONE_FRAME, GLANCE_ZERO_SHOT))
+
+
+def block_transfer_data() -> str:
+    """Why curiosity's data cannot be twice random's in the stationary problem: the distinct transitions each
+    policy collects (bench_distinct), and random / agent of predictors fitted offline at small budgets."""
+    d = load(DISTINCT)
+    small = load(OFFLINE_SMALL)
+    budgets = d["profile"]["budgets"]
+    rows = []
+    for sel in d["profile"]["selectors"]:
+        runs = [r for r in d["runs"] if r["selector"] == sel and r["mode"] == "stationary"]
+        by = {b: [next(x for x in r["rows"] if x["interactions"] == b) for r in runs] for b in budgets}
+        rows.append([sel] + [f"{statistics.median(x['distinct_pushes'] for x in by[b]):.0f} "
+                             f"({min(x['distinct_pushes'] for x in by[b])}..{max(x['distinct_pushes'] for x in by[b])})"
+                             for b in budgets]
+                    + [f"{min(x['fewest_copies'] for x in by[budgets[-1]])}..{max(x['most_copies'] for x in by[budgets[-1]])}"])
+        assert all(x["distinct_transitions"] == x["distinct_pushes"] for b in budgets for x in by[b])
+    ns = {r["selector"]: r["rows"][-1] for r in d["runs"] if r["mode"] == "non_stationary"}
+    ratio = {b: _random_over_agent(small, b) for b in ("100", "215")}
+    cov = {sel: small["aggregate"][f"three_objects/stationary/27/{sel}"]["215"]["coverage"]["median"]
+           for sel in ("agent", "random")}
+    t = small["targets"]
+    n_seeds = len(d["profile"]["seeds"])
+    return (f"`{d['command']}` ({d['machine']['cpu']}, {d['machine']['nproc']} vCPUs, {d['started_utc'][:10]}, commit "
+            f"{d['git']['commit']}): distinct pushes (sphere, force) in each policy's prediction buffer, 3 objects / "
+            f"27 actions, median (min..max) over {n_seeds} seeds; of 81 possible. The distinct transitions (whole "
+            f"before and after states) are the distinct pushes in every row, as the stationary problem makes them:\n\n"
+            + rp.markdown_table(["policy"] + [f"{b} interactions" for b in budgets]
+                                + [f"copies of one push at {budgets[-1]} (fewest..most)"], rows) + "\n\n"
+            f"In the non-stationary problem (9 actions, seed {d['profile']['seeds'][0]}) {ns['agent']['interactions']} "
+            f"interactions start from {ns['agent']['distinct_start_states']} distinct states for the agent and "
+            f"{ns['random']['distinct_start_states']} for random choices. Fitted offline on the agent's and on random "
+            f"data at small budgets (`{small['command']}`, commit {small['git']['commit']}), random / agent: at 100 "
+            f"interactions {ratio['100'][0]:.2f} on the transfer sets and {ratio['100'][1]:.2f} on the action set; at "
+            f"215 {ratio['215'][0]:.2f} and {ratio['215'][1]:.2f} (action coverage, the paper's metric, at 215: the agent's median "
+            f"{cov['agent']:.2f}, random's {cov['random']:.2f}). The agent's fit at 215 already gives "
+            f"{t['box_pushed_mm']['value']:.2f} mm / {t['box_pushed_ms']['value']:.3f} m/s inside the box and "
+            f"{t['action_set_pushed_mm']['value']:.2f} mm on the action set.\n\n"
+            + source(DISTINCT, OFFLINE_SMALL))
+
+
 def block_transfer_counts() -> str:
     """Zero-shot to other object counts with reach + pair frame + contact sweep: one probe with the 3-object
     agents and the 6- and 8-object agents of seed 0, one with the 6- and 8-object agents of seeds 1 and 2
@@ -921,7 +1015,9 @@ GLANCE_ZERO_OPT = ("`reach: 0.23` + `frame: pair`",
 GLANCE_CURIOSITY = ["docs/bench/transfer_three_default.json", "docs/bench/transfer_three_damping.json",
                     "docs/bench/transfer_contact.json", "docs/bench/transfer_pair.json",
                     "docs/bench/transfer_pair_mirror.json", "docs/bench/transfer_prior.json",
-                    "docs/bench/transfer_prior_augment.json"]
+                    "docs/bench/transfer_prior_augment.json",
+                    # fitted offline on each policy's data: default options, and reach + pair
+                    "docs/bench/transfer_offline_default.json", "docs/bench/transfer_offline_pair_random.json"]
 
 
 def block_transfer_targets() -> str:
@@ -1295,6 +1391,7 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "flood": block_flood, "envs": block_envs, "envs_hybrid": block_envs_hybrid,
           "envs_overlap": block_envs_overlap, "envs_75k": block_envs_75k,
           "transfer_offline": block_transfer_offline,
+          "transfer_offline_control": block_transfer_offline_control, "transfer_data": block_transfer_data,
           "transfer_ns_offline": lambda: block_transfer_ns_parts(
               [("the default, online", NS_PARTS), ("both options, online", NS_DAMPING_ALL[3][1]),
                ("both options, fitted offline on the default's play", NS_OFFLINE)], None, budgets=(10000,)),

@@ -228,8 +228,9 @@ def intended(text: str, default):
     return value
 
 
-# pybullet's GUI needs a display: these are checked on the declaration, not the running node.
-SIDE_EFFECTS = {("simulator", "gui", "true")}
+# pybullet's GUI needs a display, and the predictor refuses an initial_checkpoint that does not exist
+# (tests/agent/test_node_params.py): these are checked on the declaration, not the running node.
+SIDE_EFFECTS = {("simulator", "gui", "true"), ("predictor", "initial_checkpoint", "pred.pt")}
 
 
 @pytest.mark.parametrize("label, node, assigns", yaml_rule_cases(), ids=[c[0] for c in yaml_rule_cases()])
