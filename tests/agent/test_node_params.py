@@ -288,3 +288,56 @@ def test_a_bad_initial_checkpoint_fails_at_start_and_one_of_another_scene_is_sai
         assert "(2 spheres" in err and "'three_objects': this scene's predictor starts untrained" in err
     finally:
         stop(node)
+
+
+def test_initial_checkpoint_any_scene_starts_another_scene_from_its_weights(tmp_path):
+    """initial_checkpoint_any_scene: a scene the checkpoint was not trained on (here 2 spheres -> the
+    3-sphere scene) gets a predictor with the checkpoint's options and trained weights (zero-shot:
+    the same predictions as evaluation.predictor_for_scene) and an empty buffer; without it, untrained."""
+    import numpy as np
+    import torch
+    from intuphys_msgs.msg import SceneState
+
+    from intuphys_agent.core import AgentConfig
+    from intuphys_agent.core.roles import PredictorRole
+    from intuphys_agent.evaluation import predictor_for_scene
+    from intuphys_agent.predictor_node import PredictorNode
+    from intuphys_sim.conversions import object_states
+    from intuphys_sim.scenes import load_scene
+    from intuphys_sim.world import World, WorldConfig
+
+    world = World(load_scene("three_objects"), WorldConfig())
+    pos, radii, masses = world.initial_position, world.radii, world.masses
+    world.close()
+    cfg = AgentConfig.from_dict({"predictor.frame": "pair", "predictor.reach": 0.23, "seed": 3})
+    two = PredictorRole(cfg, pos[:2], radii[:2], masses[:2])
+    rng = np.random.default_rng(0)
+    for _ in range(8):  # a few steps, so its weights are not the initialisation's
+        f = np.r_[rng.uniform(-400, 400, 2), 0.0]
+        two.store(pos[:2], np.zeros((2, 3)), pos[:2] + [[0.01, 0, 0], [0, 0, 0]], np.zeros((2, 3)), 0, 1, f)
+        two.train()
+    ckpt = two.save(tmp_path / "two.pt")
+    msg = SceneState(interaction_id=1, scene="three_objects", mode="stationary", max_force=400.0,
+                     objects=object_states(pos, np.zeros_like(pos), pos, radii, masses))
+    forces = np.zeros((4, 3, 3))
+    forces[:, 0, :2] = rng.uniform(-400, 400, (4, 2))
+    before = np.repeat(pos[None], 4, 0)
+    for any_scene in (True, False):
+        node = start(PredictorNode, overrides=[f"initial_checkpoint:={ckpt}",
+                                               f"initial_checkpoint_any_scene:={str(any_scene).lower()}"])
+        try:
+            node.on_state(node.envs[0], msg)
+            role = node.envs[0].role
+            assert role.num_objects == 3 and len(role.buffer) == 0 and role.interactions == 0
+            same = all(torch.equal(a, b) for a, b in zip(role.predictor.net.state_dict().values(),
+                                                         two.predictor.net.state_dict().values()))
+            assert same is any_scene
+            if any_scene:
+                assert (role.config.predictor.frame, role.config.predictor.reach) == ("pair", 0.23)
+                assert role.config.scene == "three_objects"
+                want = predictor_for_scene(two.predictor, pos, radii, masses).predict(before, 0 * before, forces)
+                got = role.predictor.predict(before, 0 * before, forces)
+                np.testing.assert_allclose(got[0], want[0], atol=1e-12)
+                np.testing.assert_allclose(got[1], want[1], atol=1e-12)
+        finally:
+            stop(node)

@@ -14,6 +14,11 @@ Anything else is refused and counted (intuphys_sim.health), so no message can
 crash the node or make it discard what it learned. A transition ahead of the
 latest scene_state this node has seen waits for it (a few at most).
 
+`initial_checkpoint` starts it from a trained predictor (train_offline); a missing or foreign file
+stops it at start. That predictor serves the scene it was trained on; with
+`initial_checkpoint_any_scene` any other scene starts from its weights too (zero-shot,
+PredictorRole.carried_to), instead of untrained.
+
 With `envs` E > 1 it learns from every environment (intuphys_sim.envs): it follows
 `env<k>/scene_state` and `env<k>/transition` for each k, each environment through its
 own gate (its own interaction ids), and answers on `env<k>/prediction_loss`; one
@@ -57,13 +62,18 @@ class PredictorNode(Node):
         super().__init__(self.NODE_NAME)
         self.config = declare_agent_config(self, skip_prefixes=PredictorRole.UNUSED)
         self.params = declare_common(self)
-        self.initial = declare(self, {"initial_checkpoint": Spec("", "start from this predictor checkpoint (e.g. "
-                                                                 "from train_offline) if no run checkpoint")})[
-            "initial_checkpoint"]
+        start = declare(self, {
+            "initial_checkpoint": Spec("", "start from this predictor checkpoint (e.g. from train_offline) if no "
+                                           "run checkpoint"),
+            "initial_checkpoint_any_scene": Spec(False, "a scene the initial_checkpoint was not trained on (another "
+                                                        "object count, places, radii or masses) starts from its "
+                                                        "weights, zero-shot, instead of untrained")})
+        self.initial, self.any_scene = start["initial_checkpoint"], start["initial_checkpoint_any_scene"]
         self.ckpt = checkpoint_path(self.params, self.NODE_NAME)
-        self.roles = RoleCache(lambda *scene: PredictorRole(self.config, *scene))
+        self.roles = RoleCache(self.make_role)
         self.role: PredictorRole | None = None
         self.initial_role: PredictorRole | None = None  # the initial_checkpoint's, to say when its scene is not run
+        self.source: PredictorRole | None = None  # the initial_checkpoint's, with any_scene: what other scenes carry
         for path in ([self.ckpt] if self.ckpt and self.params["resume"] else []) + ([self.initial] if self.initial else []):
             if path == self.initial and not pathlib.Path(path).is_file():
                 # A typo here would otherwise start an untrained predictor without a word.
@@ -78,6 +88,7 @@ class PredictorNode(Node):
                     raise ValueError(f"initial_checkpoint {path!r}: not a predictor checkpoint ({err})") from None
                 self.roles.add(self.role)
                 self.initial_role = self.role if path == self.initial else None
+                self.source = self.initial_role if self.any_scene else None
                 self.get_logger().info(f"resumed from {path} ({self.role.interactions} transitions learned)")
                 break
         own = declare(self, {"envs": environments.ENVS, "loss_readers": LOSS_READERS})
@@ -94,6 +105,11 @@ class PredictorNode(Node):
                                      INBOX)
             env.pub = ReaderGate(self, self.create_publisher(PredictionLoss, topic("prediction_loss"), STREAM),
                                  own["loss_readers"])
+
+    def make_role(self, initial_position, radii, masses, scene: str | None = None) -> PredictorRole:
+        if self.source is not None:
+            return self.source.carried_to(initial_position, radii, masses, scene)
+        return PredictorRole(self.config, initial_position, radii, masses)
 
     def status(self):
         served = [e for e in self.envs if e.gate.scene is not None]
@@ -115,16 +131,21 @@ class PredictorNode(Node):
         other_scene = not scene.same(env.gate.scene)
         env.gate.on_state(scene, msg.interaction_id, msg.max_force)
         if other_scene:
-            env.role, new = self.roles.get(scene.initial_position, scene.radius, scene.mass)
+            env.role, new = self.roles.get(scene.initial_position, scene.radius, scene.mass, scene=msg.scene)
             self.role = env.role
             self.get_logger().info(f"{environments.label(self.num_envs, env.k)}"
                                    f"{'predictor' if new else 'back to the predictor'} for scene {msg.scene!r} "
                                    f"({scene.num_objects} spheres, {env.role.interactions} transitions learned)")
-            if new and self.initial_role is not None:
+            if new and self.source is not None:
+                self.get_logger().info(f"{msg.scene!r} starts from initial_checkpoint {self.initial!r}'s weights "
+                                       f"(trained on {self.source.num_objects} spheres; "
+                                       "initial_checkpoint_any_scene)")
+            elif new and self.initial_role is not None:
                 self.get_logger().warning(
                     f"initial_checkpoint {self.initial!r} was trained on another scene "
                     f"({self.initial_role.num_objects} spheres, or other places, radii or masses) than "
-                    f"{msg.scene!r}: this scene's predictor starts untrained")
+                    f"{msg.scene!r}: this scene's predictor starts untrained (initial_checkpoint_any_scene:=true "
+                    "starts it from those weights)")
                 self.initial_role = None  # said once: a rogue scene_state must not make it a flood
         for verdict in env.gate.release(arrays):
             self.learn(env, *verdict)

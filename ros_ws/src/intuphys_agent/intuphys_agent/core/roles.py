@@ -137,6 +137,18 @@ class PredictorRole(_Role):
         # after-states never come back, pays a dictionary entry, not a prior step.
         self._spins: collections.OrderedDict[bytes, object] = collections.OrderedDict()
 
+    def carried_to(self, initial_position, radii, masses, scene: str | None = None) -> "PredictorRole":
+        """A role for another scene that starts from this one's trained network (zero-shot, issue 10): the
+        same options, the network's and the optimiser's state (GraphPhysicsNetwork's weights do not depend
+        on the object count: evaluation.predictor_for_scene), with an empty buffer and no spins; `scene`
+        names it in its config."""
+        data = self.config.to_dict()
+        if scene:
+            data["scene"] = scene
+        role = PredictorRole(AgentConfig.from_dict(data), initial_position, radii, masses)
+        role.predictor.load_state_dict(self.predictor.state_dict())
+        return role
+
     # After-states remembered. Only each environment's newest is ever continued, so this is far more than
     # the environments that run at once, and it bounds what a stationary run's checkpoint carries.
     SPIN_MEMORY = 64
@@ -344,12 +356,12 @@ class RoleCache:
     def add(self, role) -> None:
         self.roles = [r for r in self.roles if r is not role][-(self.limit - 1):] + [role]
 
-    def get(self, initial_position, radii, masses):
-        """(the role of this scene, True if it was made now)."""
+    def get(self, initial_position, radii, masses, **make_args):
+        """(the role of this scene, True if it was made now); `make_args` go to `make` for a new one."""
         for role in self.roles:
             if role.matches(initial_position, radii, masses):
                 self.add(role)
                 return role, False
-        role = self.make(initial_position, radii, masses)
+        role = self.make(initial_position, radii, masses, **make_args)
         self.add(role)
         return role, True
