@@ -137,7 +137,7 @@ class PredictorNode(Node):
                                    f"{'predictor' if new else 'back to the predictor'} for scene {msg.scene!r} "
                                    f"({scene.num_objects} spheres, {env.role.interactions} transitions learned)")
             if new and self.source is not None:
-                self.get_logger().info(f"{msg.scene!r} starts from initial_checkpoint {self.initial!r}'s weights "
+                self.get_logger().info(f"{msg.scene!r} starts from the weights of initial_checkpoint {self.initial!r} "
                                        f"(trained on {self.source.num_objects} spheres; "
                                        "initial_checkpoint_any_scene)")
             elif new and self.initial_role is not None:
