@@ -820,7 +820,7 @@ def _fit_each(run_dir: pathlib.Path, args, outcome: str) -> list[dict]:
     from .mcap_log import McapError
 
     fits = []
-    for name in dict.fromkeys(getattr(args, "fit_offline", []) or []):
+    for name in dict.fromkeys(args.fit_offline):
         if outcome == "interrupted" or any(f.get("error") == "interrupted" for f in fits):
             fits.append({"preset": name, "skipped": "interrupted (Ctrl-C); fit it later with train_offline "
                                                     f"--bag {run_dir} --preset {name}"})

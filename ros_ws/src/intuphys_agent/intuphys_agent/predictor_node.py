@@ -72,8 +72,8 @@ class PredictorNode(Node):
         self.ckpt = checkpoint_path(self.params, self.NODE_NAME)
         self.roles = RoleCache(self.make_role)
         self.role: PredictorRole | None = None
-        self.initial_role: PredictorRole | None = None  # the initial_checkpoint's, to say when its scene is not run
-        self.source: PredictorRole | None = None  # the initial_checkpoint's, with any_scene: what other scenes carry
+        self.initial_role: PredictorRole | None = None  # the initial_checkpoint's (None: resumed, or none given)
+        self.other_scene_said = False  # the warning that it does not fit the scene: once
         for path in ([self.ckpt] if self.ckpt and self.params["resume"] else []) + ([self.initial] if self.initial else []):
             if path == self.initial and not pathlib.Path(path).is_file():
                 # A typo here would otherwise start an untrained predictor without a word.
@@ -88,7 +88,6 @@ class PredictorNode(Node):
                     raise ValueError(f"initial_checkpoint {path!r}: not a predictor checkpoint ({err})") from None
                 self.roles.add(self.role)
                 self.initial_role = self.role if path == self.initial else None
-                self.source = self.initial_role if self.any_scene else None
                 self.get_logger().info(f"resumed from {path} ({self.role.interactions} transitions learned)")
                 break
         own = declare(self, {"envs": environments.ENVS, "loss_readers": LOSS_READERS})
@@ -107,8 +106,8 @@ class PredictorNode(Node):
                                  own["loss_readers"])
 
     def make_role(self, initial_position, radii, masses, scene: str | None = None) -> PredictorRole:
-        if self.source is not None:
-            return self.source.carried_to(initial_position, radii, masses, scene)
+        if self.any_scene and self.initial_role is not None:
+            return self.initial_role.carried_to(initial_position, radii, masses, scene)
         return PredictorRole(self.config, initial_position, radii, masses)
 
     def status(self):
@@ -136,17 +135,17 @@ class PredictorNode(Node):
             self.get_logger().info(f"{environments.label(self.num_envs, env.k)}"
                                    f"{'predictor' if new else 'back to the predictor'} for scene {msg.scene!r} "
                                    f"({scene.num_objects} spheres, {env.role.interactions} transitions learned)")
-            if new and self.source is not None:
+            if new and self.any_scene and self.initial_role is not None:
                 self.get_logger().info(f"{msg.scene!r} starts from the weights of initial_checkpoint {self.initial!r} "
-                                       f"(trained on {self.source.num_objects} spheres; "
+                                       f"(trained on {self.initial_role.num_objects} spheres; "
                                        "initial_checkpoint_any_scene)")
-            elif new and self.initial_role is not None:
+            elif new and self.initial_role is not None and not self.other_scene_said:
                 self.get_logger().warning(
                     f"initial_checkpoint {self.initial!r} was trained on another scene "
                     f"({self.initial_role.num_objects} spheres, or other places, radii or masses) than "
                     f"{msg.scene!r}: this scene's predictor starts untrained (initial_checkpoint_any_scene:=true "
                     "starts it from those weights)")
-                self.initial_role = None  # said once: a rogue scene_state must not make it a flood
+                self.other_scene_said = True  # once: a rogue scene_state must not make it a flood
         for verdict in env.gate.release(arrays):
             self.learn(env, *verdict)
 
