@@ -154,7 +154,11 @@ def train_job(job: dict) -> dict:
     data = {"scene": job["scene"], "action_set": job["actions"], "seed": job["seed"], "selector": job["selector"],
             "mode": job["mode"], "buffers.prediction_capacity": 200_000, **job.get("overrides", {})}
     cfg = AgentConfig.from_dict(data)
-    world = World(load_scene(job["scene"]), WorldConfig(mode=cfg.mode, max_force=cfg.max_force))
+    # reset_jitter (--reset-jitter): a new layout at each reset, drawn from the run's seed; the sets' layouts
+    # come from SET_SEED, so a jittered run never trains on a layout it is evaluated on
+    world = World(load_scene(job["scene"]), WorldConfig(mode=cfg.mode, max_force=cfg.max_force,
+                                                        reset_jitter=job.get("reset_jitter", 0.0),
+                                                        reset_seed=job["seed"]))
     agent = Agent(cfg, world.initial_position, world.radii, world.masses)
     budgets = sorted(job["budgets"])
     evals, train_s, eval_s = [], 0.0, 0.0
@@ -229,7 +233,7 @@ def job_key(job: dict) -> str:
 
 
 def jobs_of(prof: dict) -> list[dict]:
-    base = {"overrides": prof["overrides"], "offline": prof.get("offline"),
+    base = {"overrides": prof["overrides"], "offline": prof.get("offline"), "reset_jitter": prof.get("reset_jitter", 0.0),
             "offline_epochs": prof.get("offline_epochs", 3000)}
     jobs = [{**base, "scene": "three_objects", "actions": "27", "mode": "stationary", "selector": sel, "seed": s,
              "budgets": sorted({*prof["budgets"], *(prof.get("agent_budgets", []) if sel == "agent" else [])})}
@@ -640,6 +644,9 @@ def main(argv=None) -> int:
                          "(train_offline's defaults) on the run's transitions, instead of the run's own (which "
                          "still drives its rewards, so the exploration is the run's); repeatable; "
                          "'--offline-set none': offline with no option changed")
+    ap.add_argument("--reset-jitter", type=float, default=0.0, metavar="M",
+                    help="train in a world that draws a new layout at each reset, each sphere moved by up to M in "
+                         "x and y [m] (WorldConfig.reset_jitter; issue 10's richer experience) [0: the scene's]")
     ap.add_argument("--render", type=pathlib.Path, metavar="JSON",
                     help="run nothing: print the tables of a JSON artefact this script wrote")
     args = ap.parse_args(argv)
@@ -677,6 +684,14 @@ def main(argv=None) -> int:
             prof["offline"] = predictor_overrides([kv for kv in args.offline_set if kv != "none"])
         except ValueError as err:
             ap.error(str(err))
+    if args.reset_jitter:
+        from intuphys_sim.world import WorldConfig
+
+        try:
+            WorldConfig(reset_jitter=args.reset_jitter).validate()
+        except ValueError as err:
+            ap.error(str(err))
+        prof["reset_jitter"] = args.reset_jitter
     if args.set:
         import yaml
 

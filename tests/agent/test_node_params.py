@@ -341,3 +341,29 @@ def test_initial_checkpoint_any_scene_starts_another_scene_from_its_weights(tmp_
                 np.testing.assert_allclose(got[1], want[1], atol=1e-12)
         finally:
             stop(node)
+
+
+def test_the_experiments_reset_jitter_reaches_every_simulator_with_its_own_seed(tmp_path):
+    from intuphys_agent.experiment import node_params, parse_args
+
+    one = node_params(parse_args(["--seed", "4", "--reset-jitter", "0.03"]), tmp_path, tmp_path / "rec")
+    assert {k: one["/**/simulator"]["ros__parameters"][k] for k in ("reset_jitter", "reset_seed")} == {
+        "reset_jitter": 0.03, "reset_seed": 4}
+    two = node_params(parse_args(["--seed", "4", "--reset-jitter", "0.03", "--envs", "2"]), tmp_path, tmp_path / "r")
+    assert [two[f"/env{k}/simulator"]["ros__parameters"]["reset_seed"] for k in (0, 1)] == [4, 1004]
+    f = tmp_path / "params.yaml"
+    f.write_text(yaml.safe_dump(two))
+    every_key_declared(f, tmp_path)
+    off = node_params(parse_args(["--seed", "4"]), tmp_path, tmp_path / "rec")
+    assert "reset_jitter" not in off["/**/simulator"]["ros__parameters"], "off: the simulator's own default"
+
+
+@pytest.mark.parametrize("value, says", [("0.9", "reset_jitter must be a number in [0, 0.5] m"),
+                                         ("-0.01", "reset_jitter must be a number in [0, 0.5] m")])
+def test_a_bad_reset_jitter_stops_the_experiment_in_one_line_before_any_run_folder(value, says, tmp_path):
+    from intuphys_agent.experiment import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["--reset-jitter", value, "--runs-dir", str(tmp_path / "runs")])
+    assert str(e.value).startswith("experiment: --reset-jitter:") and says in str(e.value)
+    assert not (tmp_path / "runs").exists()

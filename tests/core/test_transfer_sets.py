@@ -257,6 +257,42 @@ def test_offline_set_evaluates_a_new_predictor_on_the_runs_own_exploration(tiny_
     assert agg["offline"]["transitions"]["median"] == 16
 
 
+def test_reset_jitter_trains_on_a_new_layout_per_episode_and_never_on_a_sets_layout(tiny_sets, monkeypatch):
+    """--reset-jitter: the run's world draws each episode's layout from the run's seed, so its buffer
+    starts from as many layouts as episodes (one in the scene file's world), none of them a set's."""
+    import bench_transfer as bt
+
+    agents = []
+    real = bt.run_loop
+    monkeypatch.setattr(bt, "run_loop", lambda world, agent, *a: (agents.append((world, agent)), real(world, agent, *a))[1])
+    bt._init(tiny_sets)
+    prof = bt.PROFILES["tiny"]
+    job = {"scene": "three_objects", "actions": "27", "mode": "stationary", "selector": "random", "seed": 3,
+           "budgets": prof["budgets"], "overrides": prof["overrides"]}
+    for jitter in (0.0, 0.03):
+        r = bt.run_job({**job, "reset_jitter": jitter})
+        assert "error" not in r, r.get("traceback")
+    starts = []
+    for world, agent in agents:
+        buf = agent.predictor_role.buffer
+        starts.append({b.tobytes() for b in buf.before_pos[:len(buf)]})
+        assert world.config.reset_seed == 3
+    assert len(starts[0]) == 1 and len(starts[1]) == prof["budgets"][-1]  # 16 pushes, 16 layouts
+    world = agents[1][0]
+    trained_xy = np.array([world.reset_layout(k)[:, :2] for k in range(1, 16)])  # [15, 3, 2] m
+    for name in ("three_objects/jitter_1cm",):
+        for s in tiny_sets["groups"][name]:
+            assert np.abs(trained_xy - s.initial_position[None, :, :2]).max(axis=(1, 2)).min() > 1e-4
+
+
+def test_bench_refuses_a_reset_jitter_out_of_range(capsys):
+    import bench_transfer as bt
+
+    with pytest.raises(SystemExit):
+        bt.main(["--tiny", "--reset-jitter", "0.7"])
+    assert "reset_jitter must be a number in [0, 0.5] m" in capsys.readouterr().err
+
+
 def test_stationary_transitions_are_a_function_of_the_push(tmp_path):
     """bench_distinct's premise: from the reset layout a push always gives the same transition, so
     the distinct transitions are the distinct pushes (at most N x |A|); in the non-stationary problem

@@ -14,7 +14,7 @@ from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from intuphys_sim.conversions import arrays  # noqa: E402
 from intuphys_sim.scenes import load_scene  # noqa: E402
-from intuphys_sim.world import World  # noqa: E402
+from intuphys_sim.world import World, WorldConfig  # noqa: E402
 from rosutil import Proc, spin_until  # noqa: E402
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -161,6 +161,29 @@ def test_reset_service_and_non_stationary_mode(sim):
     c.close()
 
 
+def test_reset_jitter_gives_each_episode_the_worlds_layout_of_its_seed(sim):
+    """`-p reset_jitter:=0.03 -p reset_seed:=5` (YAML: a float and an int): every reset rests at the
+    layout World draws for (5, episode), the scene's own layout stays the initial_position field."""
+    sim("-p", "reset_jitter:=0.03", "-p", "reset_seed:=5")
+    c = Client()
+    c.wait_ready()
+    ref = World(load_scene("three_objects"))
+    jittered = World(load_scene("three_objects"), WorldConfig(reset_jitter=0.03, reset_seed=5))
+    first = arrays(c.states[-1].objects)
+    assert np.array_equal(first["position"], ref.initial_position)
+    for k in range(3):
+        c.send(k, k, [0.0, 0.0, 400.0])
+        spin_until(c.node, lambda: c.states[-1].interaction_id == k + 1, 10, f"interaction {k}")
+        got = arrays(c.states[-1].objects)
+        assert c.states[-1].episode == k + 1
+        assert np.array_equal(got["position"], jittered.reset_layout(k + 1))
+        assert np.array_equal(got["initial_position"], ref.initial_position)
+        assert not np.allclose(got["position"], ref.initial_position)
+    ref.close()
+    jittered.close()
+    c.close()
+
+
 def test_namespace_runs_side_by_side(sim):
     sim("-r", "__ns:=/env0", "-p", "scene:=three_objects")
     sim("-r", "__ns:=/env1", "-p", "scene:=six_objects")
@@ -178,6 +201,8 @@ def test_namespace_runs_side_by_side(sim):
     (("-p", "max_force:=-3.0"), "max_force must be a finite number > 0"),
     (("-p", "max_force:=loud"), "'loud' (str) is not a number"),
     (("-p", "publish_markers:=1"), "is not a bool"),
+    (("-p", "reset_jitter:=0.6"), "reset_jitter must be a finite number in [0, 0.5]"),
+    (("-p", "reset_seed:=-2"), "reset_seed must be an integer >= 0"),
 ])
 def test_bad_parameters_fail_at_start_with_the_reason(sim, args, why):
     proc = sim(*args)

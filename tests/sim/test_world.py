@@ -172,3 +172,62 @@ def test_config_validation():
         WorldConfig(mode="bandit").validate()
     with pytest.raises(ValueError, match="max_force"):
         WorldConfig(max_force=-1).validate()
+
+
+def test_reset_jitter_draws_a_layout_per_episode_from_the_seed_alone():
+    cfg = dict(reset_jitter=0.03, reset_seed=7)
+    w = World(load_scene("three_objects"), WorldConfig(**cfg))
+    p0, _ = w.state()
+    assert np.array_equal(p0, w.initial_position), "the first episode is the scene file's layout"
+    layouts = []
+    for k in range(5):
+        w.push(k % 3, [400.0, 0.0, 0.0])
+        p, v = w.state()
+        assert np.array_equal(p, w.reset_layout(k + 1)) and not np.any(v), "episode k+1 rests at its layout"
+        off = p - w.initial_position
+        assert np.all(np.abs(off[:, :2]) <= 0.03) and np.all(off[:, 2] == 0.0)
+        gaps = np.linalg.norm(p[:, None, :2] - p[None, :, :2], axis=-1) - w.radii[:, None] - w.radii[None]
+        assert gaps[np.triu_indices(3, 1)].min() >= 0.005
+        layouts.append(p)
+    assert len({x.tobytes() for x in layouts}) == 5, "each reset a new layout"
+    # Episode k's layout depends on (seed, k) only: another world, other pushes, the same layouts ...
+    u = World(load_scene("three_objects"), WorldConfig(**cfg))
+    u.push(2, [0.0, -400.0, 300.0])
+    assert np.array_equal(u.state()[0], layouts[0])
+    # ... and another seed other ones; jitter 0 is the paper's fixed layout.
+    assert not np.array_equal(World(load_scene("three_objects"), WorldConfig(reset_jitter=0.03, reset_seed=8))
+                              .reset_layout(1), layouts[0])
+    for x in (w, u):
+        x.close()
+
+
+def test_reset_jitter_pushes_move_the_spheres_from_their_new_places():
+    """A push after a jittered reset acts on the sphere where it now rests: a lone push gives the
+    same displacement as on the scene file's layout, from the new place."""
+    w = World(load_scene("three_objects"), WorldConfig(reset_jitter=0.05, reset_seed=1))
+    ref = World(load_scene("three_objects"))
+    w.push(0, [0.0, 0.0, 0.0])  # to episode 1
+    r = w.push(1, [0.0, 0.0, 400.0])  # straight up: no contact with anyone
+    q = ref.push(1, [0.0, 0.0, 400.0])
+    assert not np.array_equal(r.before_position, q.before_position)
+    np.testing.assert_allclose(r.after_position[1] - r.before_position[1],
+                               q.after_position[1] - q.before_position[1], atol=1e-4)
+    w.close()
+    ref.close()
+
+
+def test_reset_jitter_validation():
+    for bad in (-0.01, 0.6, float("nan"), "0.03"):
+        with pytest.raises(ValueError, match="reset_jitter must be a number in"):
+            WorldConfig(reset_jitter=bad).validate()
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="reset_seed"):
+            WorldConfig(reset_seed=bad).validate()
+    # No layout keeps the gaps (two spheres that touch, jittered by 1 mm): refused when the world is
+    # built, with what to do, not at its first reset.
+    touching = parse_scene("touching", {"objects": [
+        {"position": [0.0, 0.0], "radius": 0.05, "mass": 0.3},
+        {"position": [0.1, 0.0], "radius": 0.05, "mass": 0.3}]})
+    with pytest.raises(ValueError, match="no layout of scene 'touching'.*smaller jitter"):
+        World(touching, WorldConfig(reset_jitter=0.001))
+    World(touching, WorldConfig(reset_jitter=0.05)).close()  # room enough

@@ -43,6 +43,7 @@ from .core.presets import PRESETS
 from .ros_params import preset_params, read_sections, section_key
 
 RECORDER_STATUS = "intuphys: /recorder"  # the recorder's DiagnosticStatus name (intuphys_sim.health)
+RESET_SEED_STRIDE = 1000  # environment k of seed s draws its reset layouts from seed s + 1000 k
 NODES = [("intuphys_agent", "recorder"), ("intuphys_sim", "simulator"), ("intuphys_agent", "predictor"),
          ("intuphys_agent", "motivator"), ("intuphys_agent", "actor")]
 
@@ -53,6 +54,9 @@ def parse_args(argv=None):
     ap.add_argument("--actions", default="27", choices=["27", "75", "9"], help="action set [27]")
     ap.add_argument("--mode", default="stationary", choices=["stationary", "non_stationary"])
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--reset-jitter", type=float, default=0.0, metavar="M",
+                    help="the simulator's reset_jitter: a new layout at each reset, each sphere moved by up to M "
+                         "in x and y [m] (0: the paper's fixed layout) [0]")
     ap.add_argument("--max-interactions", type=int, default=20000, help="interaction cap [20000]")
     ap.add_argument("--no-stop-at-full-coverage", action="store_true", help="run to the cap")
     ap.add_argument("--preset", default="none", choices=["none", *PRESETS],
@@ -114,6 +118,9 @@ def node_params(args, run_dir: pathlib.Path, recording: pathlib.Path) -> dict:
     }
     # The actor's own writer: dqn/loss is on no topic the runner could read.
     params["actor"]["tensorboard_dir"] = str(run_dir / "tensorboard" / "actor")
+    jitter = getattr(args, "reset_jitter", 0.0)
+    if jitter:  # the run's seed draws the layouts too (each environment its own stream below)
+        params["simulator"].update(reset_jitter=float(jitter), reset_seed=args.seed)
     envs = getattr(args, "envs", 1)
     if envs > 1:
         for node in ("predictor", "motivator", "actor", "recorder"):
@@ -135,6 +142,8 @@ def node_params(args, run_dir: pathlib.Path, recording: pathlib.Path) -> dict:
             ns = environments.namespace(envs, k)
             out[f"/{ns}/simulator"] = {"ros__parameters": {"publish_clock": k == 0,
                                                            "id_file": str(run_dir / "state" / f"{ns}_simulator.id")}}
+            if jitter:  # E simulators of one seed must not draw the same layouts
+                out[f"/{ns}/simulator"]["ros__parameters"]["reset_seed"] = args.seed + RESET_SEED_STRIDE * k
     return out
 
 
@@ -644,6 +653,7 @@ def main(argv=None):
         for k in ("scene", "actions", "mode", "seed"):
             setattr(args, k, saved[k])
         args.envs = saved.get("envs", 1)  # the checkpoints' learners serve that many environments
+        args.reset_jitter = saved.get("reset_jitter", 0.0)  # the run's world, as it was
     else:
         from intuphys_sim.scenes import SceneError, load_scene
 
@@ -661,6 +671,13 @@ def main(argv=None):
             sys.exit(f"experiment: --envs must be in [1, {environments.MAX_ENVS}], got {args.envs}")
         if args.envs > 1 and args.composed:
             sys.exit("experiment: --envs > 1 runs each simulator as its own process; --composed cannot")
+        if args.reset_jitter:  # the simulator's own check (range, and room in the scene), in one line here
+            from intuphys_sim.world import World, WorldConfig
+
+            try:
+                World(load_scene(args.scene), WorldConfig(reset_jitter=args.reset_jitter)).close()
+            except ValueError as err:
+                sys.exit(f"experiment: --reset-jitter: {err}")
         stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
         run_dir = args.runs_dir / f"{args.scene}__{args.actions}__{args.seed}__{stamp}"
         run_dir.mkdir(parents=True, exist_ok=False)

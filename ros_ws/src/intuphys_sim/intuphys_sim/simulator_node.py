@@ -48,7 +48,7 @@ from .params import OneOf, Range, Spec, declare
 from .qos import CLOCK, INBOX, LATCHED, STREAM
 from .readers import ReaderGate, readers_spec
 from .scenes import load_scene
-from .world import MODES, CommandError, World, WorldConfig
+from .world import MAX_RESET_JITTER, MODES, CommandError, World, WorldConfig
 
 PARAMETERS = {
     "scene": Spec("three_objects", "scene name (file share/intuphys_sim/scenes/<name>.yaml) or path to a scene .yaml"),
@@ -63,6 +63,11 @@ PARAMETERS = {
     "publish_clock": Spec(True, "publish /clock (sim time) with every scene_state; only one simulator of a graph "
                                 "may (with several environments, env0's: the launch file and experiment set "
                                 "false for the others)"),
+    "reset_jitter": Spec(0.0, "at every reset move each sphere by up to this much in x and y from the scene's "
+                              "layout [m] (0: the paper's fixed layout; the first episode is always the scene's)",
+                         Range(0.0, MAX_RESET_JITTER)),
+    "reset_seed": Spec(0, "seed of the reset layouts: episode k's is drawn from (reset_seed, k) alone; give each "
+                          "environment its own", Range(0, integer=True)),
     "gui": Spec(False, "open pybullet's GUI window (needs a display) instead of DIRECT mode"),
     "first_interaction": Spec(0, "interaction id to wait for first (a restarted simulator continues a run's count)",
                               Range(0, integer=True)),
@@ -83,7 +88,8 @@ class SimulatorNode(Node):
         # other in one `world`. Without a namespace it is today's `world`.
         self.frame_id = p["frame_id"] or "/".join(x for x in (self.get_namespace().strip("/"), "world") if x)
         self.world = World(load_scene(p["scene"]), WorldConfig(
-            mode=p["mode"], max_force=float(p["max_force"]), bounds=float(p["bounds"]), gui=p["gui"]))
+            mode=p["mode"], max_force=float(p["max_force"]), bounds=float(p["bounds"]), gui=p["gui"],
+            reset_jitter=float(p["reset_jitter"]), reset_seed=p["reset_seed"]))
         self.ids = IdFile(p["id_file"]) if p["id_file"] else None
         self.expected_id = max(p["first_interaction"], self.ids.read() if self.ids else 0)
         self.republish_due = False  # refused commands since the state was last published
@@ -99,7 +105,9 @@ class SimulatorNode(Node):
         w = self.world
         self.get_logger().info(
             f"scene {w.scene.name!r} ({w.num_objects} spheres), mode {w.config.mode}, "
-            f"max_force {w.config.max_force} N; waiting for interaction {self.expected_id}")
+            f"max_force {w.config.max_force} N"
+            + (f", reset_jitter {w.config.reset_jitter} m (seed {w.config.reset_seed})" if w.config.reset_jitter else "")
+            + f"; waiting for interaction {self.expected_id}")
         # The transition publisher's gate: force_command is subscribed (and the first state published)
         # only once it opens, so no command is taken before every reader listens for its transition.
         self.transitions = ReaderGate(self, transition_pub, p["transition_readers"], on_open=self.start)

@@ -16,6 +16,10 @@ the snapshot (rather than resetting poses and velocities by hand) also restores
 the contact cache, which is what makes rollouts bit-identical (measured in
 shared/perf-facts.md). The same scene and the same commands therefore give the
 same transitions, in this process or any other.
+
+`reset_jitter` (off by default) moves the spheres at each reset to a layout drawn from
+(reset_seed, episode): the episodes differ, and the same seed still gives the same transitions.
+The first episode is the scene file's layout.
 """
 from __future__ import annotations
 
@@ -31,6 +35,9 @@ from .scenes import Scene
 STATIONARY = "stationary"
 NON_STATIONARY = "non_stationary"
 MODES = (STATIONARY, NON_STATIONARY)
+MAX_RESET_JITTER = 0.5  # [m]; well inside the 3 m bounds, so a reset layout never starts out of them
+RESET_MIN_GAP = 0.005  # [m] surface to surface between any two spheres of a reset layout (as evaluation's jitter sets)
+RESET_TRIES = 1000  # layouts drawn before a reset gives up on the gap (then the jitter is too large for the scene)
 
 
 class CommandError(ValueError):
@@ -59,6 +66,12 @@ class WorldConfig:
     """Physics steps the spheres rest on the floor before the initial snapshot (contacts settle)."""
     gui: bool = False
     """Open pybullet's GUI window instead of DIRECT mode (needs a display)."""
+    reset_jitter: float = 0.0
+    """At every reset, move each sphere by uniform(-reset_jitter, reset_jitter) in x and y [m] from the
+    scene file's resting layout (0: the paper's fixed layout, every episode the same)."""
+    reset_seed: int = 0
+    """Seed of the reset layouts: episode k's layout is drawn from (reset_seed, k) alone, so it does not
+    depend on the pushes before it."""
 
     def validate(self) -> None:
         if self.mode not in MODES:
@@ -73,6 +86,11 @@ class WorldConfig:
             raise ValueError(f"settle_steps must be an integer >= 0, got {self.settle_steps!r}")
         if not math.isfinite(self.gravity):
             raise ValueError(f"gravity must be finite, got {self.gravity!r}")
+        if not (isinstance(self.reset_jitter, (int, float)) and math.isfinite(self.reset_jitter)
+                and 0.0 <= self.reset_jitter <= MAX_RESET_JITTER):
+            raise ValueError(f"reset_jitter must be a number in [0, {MAX_RESET_JITTER}] m, got {self.reset_jitter!r}")
+        if isinstance(self.reset_seed, bool) or not (isinstance(self.reset_seed, int) and self.reset_seed >= 0):
+            raise ValueError(f"reset_seed must be an integer >= 0, got {self.reset_seed!r}")
 
 
 class StepResult(NamedTuple):
@@ -102,6 +120,8 @@ class World:
         if self._client < 0:
             raise RuntimeError("pybullet.connect failed (GUI mode needs a display)")
         self._build()
+        if self.config.reset_jitter > 0.0:
+            self.reset_layout(1)  # a jitter too large for the scene fails here, not at the first reset
         self.episode = 0
         self.frame = 0  # frames stepped since construction (sim time = frame / fps)
         self.interactions = 0
@@ -219,9 +239,31 @@ class World:
         return self.state()
 
     def reset(self) -> None:
-        """Put every sphere back to its initial resting state (a restore of the snapshot)."""
+        """Put every sphere back to its initial resting state (a restore of the snapshot), moved by
+        `reset_jitter` in x and y if it is set (issue 10's "richer experience": a layout per episode)."""
         pybullet.restoreState(self._snapshot, physicsClientId=self._client)
         self.episode += 1
+        if self.config.reset_jitter > 0.0:
+            self._place(self.reset_layout(self.episode))
+
+    def reset_layout(self, episode: int) -> np.ndarray:
+        """[N, 3] m: the resting positions of `episode`'s layout (drawn from (reset_seed, episode) only),
+        no two spheres closer than RESET_MIN_GAP surface to surface. Raises ValueError if none is found."""
+        rng = np.random.default_rng((self.config.reset_seed, episode))
+        j = self.config.reset_jitter
+        for _ in range(RESET_TRIES):
+            new = self.initial_position.copy()  # [N, 3] m; z stays the resting height
+            new[:, :2] += rng.uniform(-j, j, size=(self.num_objects, 2))
+            d = np.linalg.norm(new[:, None, :2] - new[None, :, :2], axis=-1) - self.radii[:, None] - self.radii[None]
+            if self.num_objects < 2 or d[np.triu_indices(self.num_objects, 1)].min() >= RESET_MIN_GAP:
+                return new
+        raise ValueError(f"reset_jitter {j} m: no layout of scene {self.scene.name!r} with every gap >= "
+                         f"{RESET_MIN_GAP} m in {RESET_TRIES} draws; use a smaller jitter")
+
+    def _place(self, position: np.ndarray) -> None:
+        for body, p in zip(self._bodies, position):
+            pybullet.resetBasePositionAndOrientation(body, p.tolist(), [0.0, 0.0, 0.0, 1.0], physicsClientId=self._client)
+            pybullet.resetBaseVelocity(body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=self._client)
 
     def close(self) -> None:
         if self._client is not None and self._client >= 0:
