@@ -16,6 +16,7 @@ import json
 import pathlib
 import re
 import statistics
+import subprocess
 import sys
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -605,6 +606,67 @@ def block_transfer_offline_control() -> str:
             + source(OFFLINE_DEFAULT, OFFLINE_PAIR, OFFLINE_PAIR_RANDOM, GLANCE_ONE_FRAME, GLANCE_ZERO_SHOT))
 
 
+JITTER = "docs/bench/transfer_reset_jitter.json"  # trained with a new layout at each reset (reset_jitter)
+JITTER_CONTROL = "docs/bench/transfer_reset_jitter_control.json"  # the same command without it, same commit
+JITTER_GROUPS = ["action_set", "box", "jitter_1cm", "jitter_3cm", "jitter_5cm", "rotated", "mirrored", "masses_radii"]
+
+
+def block_transfer_reset_jitter() -> str:
+    """A world that draws a new layout at each reset against the scene's fixed layout, the same command and
+    commit: the pushed sphere's errors on the 3-object sets per policy, random / agent, and what it costs."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import bench_transfer
+
+    jit, ctl = load(JITTER), load(JITTER_CONTROL)
+    assert jit["profile"].get("reset_jitter", 0.0) > 0.0 and ctl["profile"].get("reset_jitter", 0.0) == 0.0
+    commits = jit["git"]["commit"], ctl["git"]["commit"]
+    same_code = commits[0] == commits[1] or subprocess.run(
+        ["git", "diff", "--quiet", *commits, "--", "ros_ws", "benchmarks"], cwd=ROOT).returncode == 0
+    assert same_code, f"the two runs are not of the same code ({commits})"
+    m = jit["profile"]["reset_jitter"]
+    budget = str(max(jit["profile"]["budgets"]))
+    rows = []
+    for sel in jit["profile"]["selectors"]:
+        for label, d in (("scene's layout", ctl), (f"reset_jitter {m * 100:g} cm", jit)):
+            cell = d["aggregate"][f"three_objects/stationary/27/{sel}"][budget]["scene"]
+            ratio = ("-" if sel == "agent" else
+                     f"{bench_transfer.geometric_mean(d['ratios'][f'{sel}/agent'][budget][k] for k in bench_transfer.TRANSFER_SETS):.2f}")
+            rows.append([sel, label] + [f"{1000 * cell[f'three_objects/{g}']['pos_pushed_m']['median']:.2f}"
+                                        for g in JITTER_GROUPS] + [ratio])
+
+    def runs(d, sel):
+        return [r for r in d["runs"] if r["key"] == f"three_objects/stationary/27/{sel}"]
+
+    def speed(d, sel):
+        return statistics.median(r["interactions_per_s"] for r in runs(d, sel))
+
+    def full_at(d):
+        return [r["evals"][-1]["full_at"] for r in runs(d, "agent")]
+
+    zs = {d_name: {sc: 1000 * d["aggregate"]["three_objects/stationary/27/agent"][budget]["scene"][f"{sc}/box"][
+        "pos_pushed_m"]["median"] for sc in ("six_objects", "eight_objects")} for d_name, d in (("ctl", ctl), ("jit", jit))}
+    fa_c, fa_j = full_at(ctl), full_at(jit)
+    at = f"commit {commits[0]}" if commits[0] == commits[1] else (
+        f"commits {commits[0]} and {commits[1]}, which differ in no file under ros_ws/ or benchmarks/")
+    return (f"`{jit['command']}` and the same without `--reset-jitter` (`{JITTER_CONTROL}`), {at} "
+            f"({jit['machine']['cpu']}, {jit['machine']['nproc']} vCPUs, {jit['started_utc'][:10]}): "
+            f"3 objects / 27 actions, {budget} interactions, seeds {', '.join(map(str, jit['profile']['seeds']))}; pushed "
+            f"sphere position error [mm], median over seeds, on the sets the simulator generates (their layouts come from "
+            f"the sets' own seed, never a training run's); the last column is that policy's error over the agent's in "
+            f"the same world, the geometric mean over the ten transfer sets (target: at least 2):\n\n"
+            + rp.markdown_table(["policy", "trained in", *[g.replace("_", " ") for g in JITTER_GROUPS], "x agent"], rows)
+            + "\n\n"
+            f"What it costs: the agent trains at {speed(jit, 'agent'):.1f} interactions/s with a new layout at each reset "
+            f"against {speed(ctl, 'agent'):.1f} on the scene's (random choices {speed(jit, 'random'):.1f} against "
+            f"{speed(ctl, 'random'):.1f}; median over seeds, two runs side by side). Every state is new, so the "
+            f"DQN and the predictor encode every sampled state instead of one. Full coverage (the paper's metric, "
+            f"162 triples), per seed: {', '.join(map(str, fa_j))} interactions with it, {', '.join(map(str, fa_c))} "
+            f"without. Zero-shot, the agent's 3-object predictor on the 6- and 8-object box pushes: "
+            f"{zs['jit']['six_objects']:.2f} / {zs['jit']['eight_objects']:.2f} mm with it, "
+            f"{zs['ctl']['six_objects']:.2f} / {zs['ctl']['eight_objects']:.2f} mm without.\n\n"
+            + source(JITTER, JITTER_CONTROL))
+
+
 def block_transfer_data() -> str:
     """Why curiosity's data cannot be twice random's in the stationary problem: the distinct transitions each
     policy collects (bench_distinct), and random / agent of predictors fitted offline at small budgets."""
@@ -1017,7 +1079,9 @@ GLANCE_CURIOSITY = ["docs/bench/transfer_three_default.json", "docs/bench/transf
                     "docs/bench/transfer_pair_mirror.json", "docs/bench/transfer_prior.json",
                     "docs/bench/transfer_prior_augment.json",
                     # fitted offline on each policy's data: default options, and reach + pair
-                    "docs/bench/transfer_offline_default.json", "docs/bench/transfer_offline_pair_random.json"]
+                    "docs/bench/transfer_offline_default.json", "docs/bench/transfer_offline_pair_random.json",
+                    # trained with a new layout at each reset, and its control (same command and commit)
+                    JITTER, JITTER_CONTROL]
 
 
 def block_transfer_targets() -> str:
@@ -1392,6 +1456,7 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "envs_overlap": block_envs_overlap, "envs_75k": block_envs_75k,
           "transfer_offline": block_transfer_offline,
           "transfer_offline_control": block_transfer_offline_control, "transfer_data": block_transfer_data,
+          "transfer_reset_jitter": block_transfer_reset_jitter,
           "transfer_ns_offline": lambda: block_transfer_ns_parts(
               [("the default, online", NS_PARTS), ("both options, online", NS_DAMPING_ALL[3][1]),
                ("both options, fitted offline on the default's play", NS_OFFLINE)], None, budgets=(10000,)),
