@@ -243,15 +243,18 @@ def jobs_of(prof: dict) -> list[dict]:
               "budgets": sorted(prof["budgets"])} for a in prof.get("action_sets", []) for s in prof["seeds"]]
     jobs += [{**base, "scene": sc, "actions": "27", "mode": "stationary", "selector": "agent", "seed": s,
               "budgets": [prof["count_budget"]]} for sc in prof["count_scenes"] for s in prof["count_seeds"]]
-    jobs += [{**base, "scene": "three_objects", "actions": "9", "mode": "non_stationary", "selector": "agent",
-              "seed": s, "budgets": prof["ns_budgets"]} for s in prof["ns_seeds"]]
+    # --ns-selectors: the exploration policy as the variable where every state is new (the paper's problem 2)
+    jobs += [{**base, "scene": "three_objects", "actions": "9", "mode": "non_stationary", "selector": sel,
+              "seed": s, "budgets": prof["ns_budgets"]} for sel in prof.get("ns_selectors", ["agent"])
+             for s in prof["ns_seeds"]]
     return jobs
 
 
 # Interactions/s of one worker (2 side by side) measured here, for ordering and the estimate.
 SPEED = {("three_objects", "stationary", "agent"): 60.0, ("three_objects", "stationary", "random"): 150.0,
          ("three_objects", "stationary", "sweep"): 150.0, ("six_objects", "stationary", "agent"): 45.0,
-         ("eight_objects", "stationary", "agent"): 35.0, ("three_objects", "non_stationary", "agent"): 6.0}
+         ("eight_objects", "stationary", "agent"): 35.0, ("three_objects", "non_stationary", "agent"): 6.0,
+         ("three_objects", "non_stationary", "random"): 8.0, ("three_objects", "non_stationary", "sweep"): 8.0}
 
 
 def job_seconds(job: dict) -> float:
@@ -350,6 +353,32 @@ def ratios(agg: dict, groups, metric="pos_pushed_m") -> dict:
                     x, y = _med(a[b], "scene", g, metric), _med(o[b], "scene", g, metric)
                     if x and y and x.get("n") and y.get("n"):
                         out.setdefault(f"{other}/agent", {}).setdefault(b, {})[g] = y["median"] / x["median"]
+    return out
+
+
+NS_KEY = "three_objects/non_stationary/9/{}"
+NS_RATIO_HORIZONS = (10, 45)  # frames: issue 10's two rollout targets
+
+
+def ns_ratios(agg: dict) -> dict:
+    """--ns-selectors: other / agent for the non-stationary predictors, per budget (medians over seeds; > 1:
+    the agent's data gave the better predictor): the geometric mean over the transfer sets, the action set,
+    and the rollouts' all-sphere error at NS_RATIO_HORIZONS."""
+    out = {}
+    a = agg.get(NS_KEY.format("agent"), {})
+    for other in ("random", "sweep"):
+        o = agg.get(NS_KEY.format(other), {})
+        for b in sorted(set(a) & set(o), key=int):
+            sets = [g for g in TRANSFER_SETS if g in a[b]["scene"]]  # the quick and tiny settings have fewer
+            per = {g: _med(o[b], "scene", g, "pos_pushed_m")["median"] / _med(a[b], "scene", g, "pos_pushed_m")["median"]
+                   for g in sets + ["three_objects/action_set"]}
+            hs = a[b]["rollout"]["horizons"]
+            cell = {"transfer_sets": geometric_mean(per[g] for g in sets), "per_set": per,
+                    "action_set": per["three_objects/action_set"]}
+            for h in NS_RATIO_HORIZONS:
+                k = hs.index(h)
+                cell[f"rollout_h{h}"] = o[b]["rollout"]["pos_err_m"][k]["median"] / a[b]["rollout"]["pos_err_m"][k]["median"]
+            out.setdefault(f"{other}/agent", {})[b] = cell
     return out
 
 
@@ -502,6 +531,12 @@ def report(results: dict) -> str:
                                                             for g, x in v["per_set"].items()) + ")"
                 lines.append(f"  {k}: {val} (target {'>=' if k == 'random_over_agent' else '<='} {v['target']})"
                              + ("" if "met" not in v else "  met" if v["met"] else "  NOT met"))
+    for pair, cells in results.get("ns_ratios", {}).items():
+        lines.append(f"\nnon-stationary, {pair} (> 1: the agent's data gave the better predictor):")
+        for b, c in cells.items():
+            lines.append(f"  @ {b}: transfer sets {c['transfer_sets']:.2f} (geometric mean), action set "
+                         f"{c['action_set']:.2f}, " + ", ".join(f"rollout {h} frames {c[f'rollout_h{h}']:.2f}"
+                                                                 for h in NS_RATIO_HORIZONS))
     return "\n".join(lines)
 
 
@@ -628,9 +663,12 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, nargs="+", help="seeds of the 3-object runs")
     ap.add_argument("--budgets", type=int, nargs="+", help="interaction budgets of the 3-object runs")
     ap.add_argument("--ns-budgets", type=int, nargs="+", help="interaction budgets of the non-stationary runs")
+    ap.add_argument("--ns-seeds", type=int, nargs="+", help="seeds of the non-stationary runs")
     ap.add_argument("--count-seeds", type=int, nargs="+", help="seeds of the 6- and 8-object runs")
     ap.add_argument("--selectors", nargs="+", choices=SELECTORS, help="exploration policies of the 3-object runs "
                                                                       "[agent random sweep]")
+    ap.add_argument("--ns-selectors", nargs="+", choices=SELECTORS, help="exploration policies of the "
+                                                                         "non-stationary runs [agent]")
     ap.add_argument("--action-sets", nargs="+", choices=("75",), help="also train the 3-object agent with these "
                                                                       "action sets (its seeds and budgets) [none]")
     ap.add_argument("--skip", nargs="+", choices=("counts", "ns", "three"), default=[],
@@ -667,6 +705,10 @@ def main(argv=None) -> int:
         prof["selectors"] = args.selectors
     if args.ns_budgets:
         prof["ns_budgets"] = args.ns_budgets
+    if args.ns_seeds:
+        prof["ns_seeds"] = args.ns_seeds
+    if args.ns_selectors:
+        prof["ns_selectors"] = args.ns_selectors
     if args.action_sets:
         prof["action_sets"] = args.action_sets
     if args.count_seeds:
@@ -742,6 +784,7 @@ def main(argv=None) -> int:
                "sets": describe_sets(sets), "references": refs, "runs": runs, "aggregate": agg}
     results["targets"] = targets(agg)
     results["ratios"] = ratios(agg, [g for g in sets["groups"] if g.startswith("three_objects/")])
+    results["ns_ratios"] = ns_ratios(agg)
     results["wall_s"] = time.perf_counter() - t0
     results["finished_utc"] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
     text = report(results)

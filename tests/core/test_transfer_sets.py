@@ -311,3 +311,27 @@ def test_stationary_transitions_are_a_function_of_the_push(tmp_path):
     assert all(r["distinct_start_states"] == 1 for r in stationary)
     ns = [r for run in runs if run["mode"] == "non_stationary" for r in run["rows"]]
     assert ns and all(r["distinct_start_states"] > r["interactions"] // 2 for r in ns)
+
+
+def test_ns_selectors_train_the_non_stationary_predictor_on_each_policys_data(tmp_path):
+    """--ns-selectors: the exploration policy as the variable in the non-stationary problem, and other / agent
+    from the medians of the artefact (transfer sets, action set, rollouts at 10 and 45 frames)."""
+    import bench_transfer as bt
+
+    out = tmp_path / "ns.json"
+    assert bt.main(["--tiny", "--skip", "counts", "three", "--ns-selectors", "agent", "random", "--out", str(out)]) == 0
+    r = json.loads(out.read_text())
+    assert {run["key"] for run in r["runs"]} == {"three_objects/non_stationary/9/agent",
+                                                 "three_objects/non_stationary/9/random"}
+    assert {run["config"]["selector"] for run in r["runs"]} == {"agent", "random"}
+    cell = r["ns_ratios"]["random/agent"]["8"]
+    agg = r["aggregate"]
+    a, o = (agg[f"three_objects/non_stationary/9/{s}"]["8"] for s in ("agent", "random"))
+    box = "three_objects/box"
+    assert cell["per_set"][box] == pytest.approx(o["scene"][box]["pos_pushed_m"]["median"]
+                                                 / a["scene"][box]["pos_pushed_m"]["median"])
+    k = ev.HORIZONS.index(45)
+    assert cell["rollout_h45"] == pytest.approx(o["rollout"]["pos_err_m"][k]["median"] / a["rollout"]["pos_err_m"][k]["median"])
+    sets = [g for g in bt.TRANSFER_SETS if g in a["scene"]]
+    assert len(sets) >= 5 and cell["transfer_sets"] == pytest.approx(bt.geometric_mean(cell["per_set"][g] for g in sets))
+    assert "sweep/agent" not in r["ns_ratios"]
