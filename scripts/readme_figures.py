@@ -667,6 +667,41 @@ def block_transfer_reset_jitter() -> str:
             + source(JITTER, JITTER_CONTROL))
 
 
+NS_SELECTORS = "docs/bench/transfer_ns_selectors.json"  # the non-stationary predictors of agent and random play
+
+
+def block_transfer_ns_selectors() -> str:
+    """Curiosity against random choices where every state is new: the non-stationary predictors of each
+    policy's play, on the transfer sets and on the rollouts, and the ratios bench_transfer.ns_ratios gives."""
+    d = load(NS_SELECTORS)
+    hs = d["sets"]["rollout_cases"]["horizons"]
+    sels = d["profile"]["ns_selectors"]
+    rows = []
+    for b in map(str, d["profile"]["ns_budgets"]):
+        for sel in sels:
+            c = d["aggregate"][f"three_objects/non_stationary/9/{sel}"][b]
+            ro = c["rollout"]
+            full = [next(e["full_at"] for e in r["evals"] if str(e["budget"]) == b) for r in sorted(
+                (r for r in d["runs"] if r["key"] == f"three_objects/non_stationary/9/{sel}"), key=lambda r: r["seed"])]
+            rows.append([f"{sel} @ {b}", ", ".join(str(x) if x else "not reached" for x in full),
+                         f"{1000 * c['scene']['three_objects/box']['pos_pushed_m']['median']:.2f}",
+                         *[f"{ro['pos_err_m'][hs.index(h)]['median']:.3f}" for h in (10, 45)],
+                         f"{100 * ro['interpenetration_pred_all_frames']['median']:.1f} %"])
+    ratio = d["ns_ratios"]["random/agent"]
+    lines = [f"at {b}: {c['transfer_sets']:.2f} on the transfer sets, {c['action_set']:.2f} on the action set, "
+             f"{c['rollout_h10']:.2f} and {c['rollout_h45']:.2f} on the rollouts at 10 and 45 frames"
+             for b, c in ratio.items()]
+    return (f"`{d['command']}` ({d['machine']['cpu']}, {d['machine']['nproc']} vCPUs, {d['started_utc'][:10]}, commit "
+            f"{d['git']['commit']}): the non-stationary problem (3 objects, 9 actions), seeds "
+            f"{', '.join(map(str, d['profile']['ns_seeds']))}, the predictor of the agent's play and of random "
+            f"choices', medians over seeds: full coverage of the 54 triples (the paper's metric; per seed), the pushed sphere inside the action "
+            f"box [mm], and all spheres' error on the 51 colliding rollouts after 10 and 45 frames [m]:\n\n"
+            + rp.markdown_table(["policy @ interactions", "full coverage at", "box [mm]", "rollout, 10 frames [m]",
+                                 "rollout, 45 frames [m]", "frames interpenetrating"], rows) + "\n\n"
+            f"Random's error over the agent's (above 1: curiosity's data gave the better predictor): "
+            + "; ".join(lines) + ".\n\n" + source(NS_SELECTORS))
+
+
 def block_transfer_data() -> str:
     """Why curiosity's data cannot be twice random's in the stationary problem: the distinct transitions each
     policy collects (bench_distinct), and random / agent of predictors fitted offline at small budgets."""
@@ -1456,7 +1491,7 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "envs_overlap": block_envs_overlap, "envs_75k": block_envs_75k,
           "transfer_offline": block_transfer_offline,
           "transfer_offline_control": block_transfer_offline_control, "transfer_data": block_transfer_data,
-          "transfer_reset_jitter": block_transfer_reset_jitter,
+          "transfer_reset_jitter": block_transfer_reset_jitter, "transfer_ns_selectors": block_transfer_ns_selectors,
           "transfer_ns_offline": lambda: block_transfer_ns_parts(
               [("the default, online", NS_PARTS), ("both options, online", NS_DAMPING_ALL[3][1]),
                ("both options, fitted offline on the default's play", NS_OFFLINE)], None, budgets=(10000,)),
