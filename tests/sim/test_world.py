@@ -223,11 +223,11 @@ def test_reset_jitter_validation():
     for bad in (-1, 1.5, True):
         with pytest.raises(ValueError, match="reset_seed"):
             WorldConfig(reset_seed=bad).validate()
-    # No layout keeps the gaps (two spheres that touch, jittered by 1 mm): refused when the world is
-    # built, with what to do, not at its first reset.
+    # Too few layouts keep the gaps (two spheres that touch, jittered by 1 mm: none does): refused when
+    # the world is built, with what to do, not at some reset of a long run.
     touching = parse_scene("touching", {"objects": [
         {"position": [0.0, 0.0], "radius": 0.05, "mass": 0.3},
         {"position": [0.1, 0.0], "radius": 0.05, "mass": 0.3}]})
-    with pytest.raises(ValueError, match="no layout of scene 'touching'.*smaller jitter"):
+    with pytest.raises(ValueError, match="of the layouts of scene 'touching' keep every gap.*smaller jitter"):
         World(touching, WorldConfig(reset_jitter=0.001))
     World(touching, WorldConfig(reset_jitter=0.05)).close()  # room enough

@@ -38,6 +38,7 @@ MODES = (STATIONARY, NON_STATIONARY)
 MAX_RESET_JITTER = 0.5  # [m]; well inside the 3 m bounds, so a reset layout never starts out of them
 RESET_MIN_GAP = 0.005  # [m] surface to surface between any two spheres of a reset layout (as evaluation's jitter sets)
 RESET_TRIES = 1000  # layouts drawn before a reset gives up on the gap (then the jitter is too large for the scene)
+RESET_MIN_SHARE = 0.05  # of draws that must keep the gaps: then a reset fails with probability below 0.95 ** 1000
 
 
 class CommandError(ValueError):
@@ -121,7 +122,7 @@ class World:
             raise RuntimeError("pybullet.connect failed (GUI mode needs a display)")
         self._build()
         if self.config.reset_jitter > 0.0:
-            self.reset_layout(1)  # a jitter too large for the scene fails here, not at the first reset
+            self._check_room()
         self.episode = 0
         self.frame = 0  # frames stepped since construction (sim time = frame / fps)
         self.interactions = 0
@@ -254,11 +255,27 @@ class World:
         for _ in range(RESET_TRIES):
             new = self.initial_position.copy()  # [N, 3] m; z stays the resting height
             new[:, :2] += rng.uniform(-j, j, size=(self.num_objects, 2))
-            d = np.linalg.norm(new[:, None, :2] - new[None, :, :2], axis=-1) - self.radii[:, None] - self.radii[None]
-            if self.num_objects < 2 or d[np.triu_indices(self.num_objects, 1)].min() >= RESET_MIN_GAP:
+            if self._gaps_kept(new[None, :, :2])[0]:
                 return new
         raise ValueError(f"reset_jitter {j} m: no layout of scene {self.scene.name!r} with every gap >= "
                          f"{RESET_MIN_GAP} m in {RESET_TRIES} draws; use a smaller jitter")
+
+    def _gaps_kept(self, xy: np.ndarray) -> np.ndarray:
+        """[L] bool: for layouts xy [L, N, 2] m, whether every gap is at least RESET_MIN_GAP."""
+        d = np.linalg.norm(xy[:, :, None] - xy[:, None], axis=-1) - self.radii[:, None] - self.radii[None]  # [L, N, N]
+        return d[:, *np.triu_indices(self.num_objects, 1)].min(axis=1) >= RESET_MIN_GAP if self.num_objects > 1 \
+            else np.ones(len(xy), bool)
+
+    def _check_room(self) -> None:
+        """Refuse, when the world is built, a jitter that keeps the gaps in fewer than RESET_MIN_SHARE of its
+        draws: a reset of a long run could then find no layout and stop the simulator mid-run."""
+        j = self.config.reset_jitter
+        draws = np.random.default_rng(0).uniform(-j, j, size=(RESET_TRIES, self.num_objects, 2))  # [L, N, 2] m
+        share = float(self._gaps_kept(self.initial_position[None, :, :2] + draws).mean())
+        if share < RESET_MIN_SHARE:
+            raise ValueError(f"reset_jitter {j} m: only {100 * share:.1f} % of the layouts of scene {self.scene.name!r} "
+                             f"keep every gap >= {RESET_MIN_GAP} m (at least {100 * RESET_MIN_SHARE:g} % needed); "
+                             f"use a smaller jitter")
 
     def _place(self, position: np.ndarray) -> None:
         for body, p in zip(self._bodies, position):
