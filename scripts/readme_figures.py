@@ -1158,6 +1158,7 @@ def block_transfer_targets() -> str:
     zs_opt = bench_transfer.targets(bench_transfer.aggregate(a["runs"] + b["runs"]))["zero_shot_over_in_distribution"]["value"]
     curious = [(rel, load(rel)["targets"]["random_over_agent"]["value"]) for rel in GLANCE_CURIOSITY]
     best_rel, best = max(curious, key=lambda c: c[1])
+    ns_curious = load(NS_SELECTORS)["ns_ratios"]["random/agent"][str(budget)]["transfer_sets"]
     rows = [
         [f"inside the action box, off the set: pushed sphere at most 1 mm and 0.05 m/s (3 objects, {budget})",
          f"{t['box_pushed_mm']['value']:.2f} mm / {t['box_pushed_ms']['value']:.3f} m/s, "
@@ -1180,7 +1181,8 @@ def block_transfer_targets() -> str:
          f"{100 * off[2]:.1f} %, {ok(off[2] <= 0.02)}", table1(opt_t1) + "; fitted offline: the default's own exploration, unchanged"],
         [f"curiosity's data against random data: at least 2x on the transfer sets ({budget})",
          f"{t['random_over_agent']['value']:.2f}x, {ok(t['random_over_agent']['met'])}",
-         f"none of {len(curious)} measured predictors; the best {best:.2f}x (`{pathlib.PurePath(best_rel).name}`)", "-"],
+         f"none of {len(curious)} measured predictors; the best {best:.2f}x (`{pathlib.PurePath(best_rel).name}`); "
+         f"in the non-stationary problem {ns_curious:.2f}x (`{pathlib.PurePath(NS_SELECTORS).name}`)", "-"],
     ]
     return ("Medians over seeds, on this project's AMD EPYC runs; each figure is one of the blocks below. "
             "*Table 1 with them*: the options' worst ratio of means of interactions to full coverage against today's "
@@ -1193,7 +1195,8 @@ def block_transfer_targets() -> str:
                      opt_rel, NS_OFFLINE,
                      *artefact_paths(GLANCE_ZERO_OPT[1][0]), *artefact_paths(GLANCE_ZERO_OPT[1][1]),
                      *artefact_paths(opt_t1[0]), *artefact_paths(opt_t1[1]),
-                     *(rel for rel in GLANCE_CURIOSITY if rel != GLANCE_ONE_FRAME and rel != GLANCE_ZERO_SHOT)))
+                     *(rel for rel in GLANCE_CURIOSITY if rel != GLANCE_ONE_FRAME and rel != GLANCE_ZERO_SHOT),
+                     NS_SELECTORS))
 
 
 def default_candidate(firsts: list[str], rel2: str, base: str | list[str] = "docs/bench/default_amd.json",
