@@ -667,6 +667,37 @@ def block_transfer_reset_jitter() -> str:
             + source(JITTER, JITTER_CONTROL))
 
 
+JITTER_OFFLINE = "docs/bench/transfer_reset_jitter_offline_pair.json"  # reach + pair fitted offline, new layouts
+JITTER_OFFLINE_CONTROL = "docs/bench/transfer_reset_jitter_offline_pair_control.json"  # the same, scene's layout
+
+
+def block_transfer_reset_jitter_offline() -> str:
+    """The transfer preset's options fitted offline on the agent's play with a new layout at each reset,
+    against the same fit on the scene's fixed layout: the 3-object sets and the zero-shot box pushes."""
+    jit, ctl = load(JITTER_OFFLINE), load(JITTER_OFFLINE_CONTROL)
+    assert jit["profile"]["offline"] == ctl["profile"]["offline"] and jit["profile"]["offline"], "not the same fit"
+    assert jit["profile"].get("reset_jitter", 0.0) > 0.0 and ctl["profile"].get("reset_jitter", 0.0) == 0.0
+    m = jit["profile"]["reset_jitter"]
+    rows = []
+    for label, d in (("scene's layout", ctl), (f"reset_jitter {m * 100:g} cm", jit)):
+        cell = d["aggregate"]["three_objects/stationary/27/agent"]["3000"]
+        sc = cell["scene"]
+        fit = cell["offline"]
+        rows.append([label] + [f"{1000 * sc[f'three_objects/{g}']['pos_pushed_m']['median']:.2f}" for g in JITTER_GROUPS]
+                    + [f"{1000 * sc[f'{c}/box']['pos_pushed_m']['median']:.2f}" for c in ("six_objects", "eight_objects")]
+                    + [f"{fit['kept_epoch']['median']:.0f}"])
+    opts = " ".join(f"--offline-set {k}={v}" for k, v in jit["profile"]["offline"].items())
+    return (f"`{jit['command']}` (commit {jit['git']['commit']}) and the same without `--reset-jitter` (commit "
+            f"{ctl['git']['commit']}; {jit['machine']['cpu']}, {jit['machine']['nproc']} vCPUs, {jit['started_utc'][:10]}): "
+            f"the default agent explores, and at 3000 interactions a new predictor with `{opts}` is fitted "
+            f"offline on its transitions (train_offline's defaults) and evaluated in its place; pushed sphere position "
+            f"error [mm], median over seeds {', '.join(map(str, jit['profile']['seeds']))}; the last three columns are "
+            f"zero-shot (box pushes on the 6- and 8-object scenes) and the epoch the fit kept:\n\n"
+            + rp.markdown_table(["agent's play in", *[g.replace("_", " ") for g in JITTER_GROUPS], "6 objects, box",
+                                 "8 objects, box", "kept epoch"], rows) + "\n\n"
+            + source(JITTER_OFFLINE, JITTER_OFFLINE_CONTROL))
+
+
 NS_SELECTORS = "docs/bench/transfer_ns_selectors.json"  # the non-stationary predictors of agent and random play
 
 
@@ -1495,6 +1526,7 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "transfer_offline": block_transfer_offline,
           "transfer_offline_control": block_transfer_offline_control, "transfer_data": block_transfer_data,
           "transfer_reset_jitter": block_transfer_reset_jitter, "transfer_ns_selectors": block_transfer_ns_selectors,
+          "transfer_reset_jitter_offline": block_transfer_reset_jitter_offline,
           "transfer_ns_offline": lambda: block_transfer_ns_parts(
               [("the default, online", NS_PARTS), ("both options, online", NS_DAMPING_ALL[3][1]),
                ("both options, fitted offline on the default's play", NS_OFFLINE)], None, budgets=(10000,)),
