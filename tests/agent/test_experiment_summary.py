@@ -205,3 +205,15 @@ def test_recordings_come_in_session_order(tmp_path):
         (tmp_path / name).mkdir()
     (tmp_path / "recording_notes.txt").write_text("")
     assert [p.name for p in recordings(tmp_path)] == ["recording", "recording_1", "recording_2", "recording_10"]
+
+
+@pytest.mark.parametrize("argv, says", [([], None), (["--reset-jitter", "0.03"], "a new layout at each reset (`reset_jitter` 0.03 m)")])
+def test_the_report_says_when_the_world_was_not_the_papers(tmp_path, argv, says):
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    args = parse_args(["--runs-dir", str(tmp_path), *argv])
+    monitor = SimpleNamespace(status=[(100.0, status(10))], losses=[])
+    summary = write_outputs(run_dir, args, monitor, 1.0, "interaction cap", recording=None)
+    text = (run_dir / "report.md").read_text()
+    assert summary["reset_jitter"] == (0.03 if argv else 0.0)
+    assert ("not a Table 1 figure" in text) is bool(argv) and (says is None or says in text)

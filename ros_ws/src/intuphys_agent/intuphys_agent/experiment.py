@@ -519,6 +519,7 @@ def write_outputs(run_dir: pathlib.Path, args, monitor: Monitor, wall: float, ou
         "interactions_per_second": rate(monitor.status),
         "composed": args.composed,
         "preset": args.preset,
+        "reset_jitter": getattr(args, "reset_jitter", 0.0),  # > 0: a new layout at each reset, not the paper's world
         "restarts": restarts,
         "envs": getattr(args, "envs", 1),
         "environments_lost": list(lost or []),
@@ -617,9 +618,12 @@ def report(run_dir: pathlib.Path, s: dict) -> None:
                  else f"the recorder confirmed every message ({rec['waited_seconds']} s of waiting)" if rec["confirmed"]
                  else f"**incomplete**: {rec['reason']}; it lacks "
                       + ", ".join(f"{n} {t}" for t, n in rec.get("missing", {}).items()))
+    jitter = s.get("reset_jitter") or 0.0
+    layout = (f"\n- world: a new layout at each reset (`reset_jitter` {jitter} m), not the paper's fixed layout, "
+              f"so its coverage is not a Table 1 figure" if jitter else "")
     text = f"""# Run {run_dir.name}
 
-- scene `{s['scene']}`, {s['actions']} actions, {s['mode']}, seed {s['seed']}{', composed' if s['composed'] else ''}
+- scene `{s['scene']}`, {s['actions']} actions, {s['mode']}, seed {s['seed']}{', composed' if s['composed'] else ''}{layout}
 - outcome: {s['outcome']}
 - reached: {reached}
 - triples (focus, relation, action) tried: {num('triples_tried', '.1%')}
