@@ -143,10 +143,16 @@ def test_ten_thousand_malformed_messages_crash_stall_and_reset_nothing(ros, tmp_
 
     params = tmp_path / "params.yaml"
     ckpt = str(tmp_path / "ckpt")
+    # The readers' gates, as experiment sets them (a publisher holds its stream until every reader has
+    # matched it): without them a reward sent before the actor had matched the motivator was lost, the
+    # actor went on without it after reward_timeout, and the predictor had learned one transition more
+    # than the actor counted (CI, 2026-12-24). The fuzzer reads force_command and agent_status too.
     params.write_text(yaml.safe_dump({
-        "actor": {"ros__parameters": {"checkpoint_dir": ckpt, "max_interactions": CAP}},
-        "predictor": {"ros__parameters": {"checkpoint_dir": ckpt}},
-        "motivator": {"ros__parameters": {"checkpoint_dir": ckpt}},
+        "simulator": {"ros__parameters": {"transition_readers": 3}},  # predictor, motivator, recorder
+        "actor": {"ros__parameters": {"checkpoint_dir": ckpt, "max_interactions": CAP,
+                                      "command_readers": 3, "status_readers": 2}},  # (simulator,) recorder, fuzzer
+        "predictor": {"ros__parameters": {"checkpoint_dir": ckpt, "loss_readers": 2}},  # motivator, recorder
+        "motivator": {"ros__parameters": {"checkpoint_dir": ckpt, "reward_readers": 2}},  # actor, recorder
         "recorder": {"ros__parameters": {"output": str(tmp_path / "bag")}},
     }))
     procs = {name: Proc(pkg, name, "--params-file", str(params), log_dir=tmp_path) for pkg, name in ORDER}
