@@ -263,8 +263,7 @@ class World:
     def _gaps_kept(self, xy: np.ndarray) -> np.ndarray:
         """[L] bool: for layouts xy [L, N, 2] m, whether every gap is at least RESET_MIN_GAP."""
         d = np.linalg.norm(xy[:, :, None] - xy[:, None], axis=-1) - self.radii[:, None] - self.radii[None]  # [L, N, N]
-        return d[:, *np.triu_indices(self.num_objects, 1)].min(axis=1) >= RESET_MIN_GAP if self.num_objects > 1 \
-            else np.ones(len(xy), bool)
+        return np.all(d[:, *np.triu_indices(self.num_objects, 1)] >= RESET_MIN_GAP, axis=1)  # one sphere: no pair, True
 
     def _check_room(self) -> None:
         """Refuse, when the world is built, a jitter that keeps the gaps in fewer than RESET_MIN_SHARE of its
