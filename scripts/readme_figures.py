@@ -611,6 +611,11 @@ JITTER_CONTROL = "docs/bench/transfer_reset_jitter_control.json"  # the same com
 JITTER_GROUPS = ["action_set", "box", "jitter_1cm", "jitter_3cm", "jitter_5cm", "rotated", "mirrored", "masses_radii"]
 
 
+def _pushed_mm(scene_cells: dict, group: str) -> str:
+    """The pushed sphere's median position error [mm] of one set group in an aggregate cell's 'scene'."""
+    return f"{1000 * scene_cells[group]['pos_pushed_m']['median']:.2f}"
+
+
 def block_transfer_reset_jitter() -> str:
     """A world that draws a new layout at each reset against the scene's fixed layout, the same command and
     commit: the pushed sphere's errors on the 3-object sets per policy, random / agent, and what it costs."""
@@ -631,8 +636,7 @@ def block_transfer_reset_jitter() -> str:
             cell = d["aggregate"][f"three_objects/stationary/27/{sel}"][budget]["scene"]
             ratio = ("-" if sel == "agent" else
                      f"{bench_transfer.geometric_mean(d['ratios'][f'{sel}/agent'][budget][k] for k in bench_transfer.TRANSFER_SETS):.2f}")
-            rows.append([sel, label] + [f"{1000 * cell[f'three_objects/{g}']['pos_pushed_m']['median']:.2f}"
-                                        for g in JITTER_GROUPS] + [ratio])
+            rows.append([sel, label] + [_pushed_mm(cell, f"three_objects/{g}") for g in JITTER_GROUPS] + [ratio])
 
     def runs(d, sel):
         return [r for r in d["runs"] if r["key"] == f"three_objects/stationary/27/{sel}"]
@@ -683,8 +687,8 @@ def block_transfer_reset_jitter_offline() -> str:
         cell = d["aggregate"]["three_objects/stationary/27/agent"]["3000"]
         sc = cell["scene"]
         fit = cell["offline"]
-        rows.append([label] + [f"{1000 * sc[f'three_objects/{g}']['pos_pushed_m']['median']:.2f}" for g in JITTER_GROUPS]
-                    + [f"{1000 * sc[f'{c}/box']['pos_pushed_m']['median']:.2f}" for c in ("six_objects", "eight_objects")]
+        rows.append([label] + [_pushed_mm(sc, f"three_objects/{g}") for g in JITTER_GROUPS]
+                    + [_pushed_mm(sc, f"{c}/box") for c in ("six_objects", "eight_objects")]
                     + [f"{fit['kept_epoch']['median']:.0f}"])
     opts = " ".join(f"--offline-set {k}={v}" for k, v in jit["profile"]["offline"].items())
     return (f"`{jit['command']}` (commit {jit['git']['commit']}) and the same without `--reset-jitter` (commit "
@@ -715,7 +719,7 @@ def block_transfer_ns_selectors() -> str:
             full = [next(e["full_at"] for e in r["evals"] if str(e["budget"]) == b) for r in sorted(
                 (r for r in d["runs"] if r["key"] == f"three_objects/non_stationary/9/{sel}"), key=lambda r: r["seed"])]
             rows.append([f"{sel} @ {b}", ", ".join(str(x) if x else "not reached" for x in full),
-                         f"{1000 * c['scene']['three_objects/box']['pos_pushed_m']['median']:.2f}",
+                         _pushed_mm(c["scene"], "three_objects/box"),
                          *[f"{ro['pos_err_m'][hs.index(h)]['median']:.3f}" for h in (10, 45)],
                          f"{100 * ro['interpenetration_pred_all_frames']['median']:.1f} %"])
     ratio = d["ns_ratios"]["random/agent"]
