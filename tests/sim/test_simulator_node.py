@@ -13,6 +13,7 @@ from std_srvs.srv import Trigger  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from intuphys_sim.conversions import arrays  # noqa: E402
+from intuphys_sim.ids import IdFile  # noqa: E402
 from intuphys_sim.scenes import load_scene  # noqa: E402
 from intuphys_sim.world import World, WorldConfig  # noqa: E402
 from rosutil import Proc, spin_until  # noqa: E402
@@ -203,6 +204,8 @@ def test_namespace_runs_side_by_side(sim):
     (("-p", "publish_markers:=1"), "is not a bool"),
     (("-p", "reset_jitter:=0.6"), "reset_jitter must be a finite number in [0, 0.5]"),
     (("-p", "reset_seed:=-2"), "reset_seed must be an integer >= 0"),
+    (("-p", "first_episode:=-1"), "first_episode must be an integer >= 0"),
+    (("-p", "first_episode:=1.5"), "first_episode: 1.5 (float) is not an integer"),
 ])
 def test_bad_parameters_fail_at_start_with_the_reason(sim, args, why):
     proc = sim(*args)
@@ -260,7 +263,7 @@ def test_a_simulator_restarted_on_its_id_file_continues_after_every_id_it_sent(s
     for k in range(3):
         c.send(k, 0, [100.0, 0.0, 0.0])
         spin_until(c.node, lambda: c.states[-1].interaction_id == k + 1, 10, f"interaction {k}")
-    assert int(ids.read_text()) == 3
+    assert IdFile(str(ids)).read() == (3, 3)  # stationary: three episodes pushed in, the fourth begun
     proc.stop(sig=signal.SIGKILL)
     c.close()
     proc = sim("-p", f"id_file:={ids}", "-p", "first_interaction:=1")
@@ -269,7 +272,7 @@ def test_a_simulator_restarted_on_its_id_file_continues_after_every_id_it_sent(s
     assert c.states[-1].interaction_id == 3
     c.send(3, 1, [0.0, 100.0, 0.0])
     spin_until(c.node, lambda: c.transitions and c.states[-1].interaction_id == 4, 10, "interaction 3")
-    assert c.transitions[-1].interaction_id == 3 and int(ids.read_text()) == 4
+    assert c.transitions[-1].interaction_id == 3 and IdFile(str(ids)).read() == (4, 4)
     # A larger first_interaction still wins (a runner that knows of later ids).
     proc.stop()
     c.close()
@@ -277,6 +280,54 @@ def test_a_simulator_restarted_on_its_id_file_continues_after_every_id_it_sent(s
     c = Client()
     c.wait_ready()
     assert c.states[-1].interaction_id == 9
+    c.close()
+
+
+def test_a_restarted_simulator_does_not_replay_its_runs_first_layouts(sim, tmp_path):
+    """With reset_jitter an episode number is a layout. SIGKILL after three stationary pushes; the next
+    simulator on the id file begins episode 3, at World's layout for it, not episode 0 again. In the
+    non-stationary mode the killed episode's state is gone: a restart begins the next one. And
+    first_episode (typed as YAML gives it) does the same without a file."""
+    import signal
+
+    jitter = ("-p", "reset_jitter:=0.03", "-p", "reset_seed:=5")
+    layouts = World(load_scene("three_objects"), WorldConfig(reset_jitter=0.03, reset_seed=5))
+    ids = tmp_path / "state" / "simulator.id"
+    proc = sim("-p", f"id_file:={ids}", *jitter)
+    c = Client()
+    c.wait_ready()
+    for k in range(3):
+        c.send(k, k, [0.0, 0.0, 400.0])
+        spin_until(c.node, lambda: c.states[-1].interaction_id == k + 1, 10, f"interaction {k}")
+    proc.stop(sig=signal.SIGKILL)
+    c.close()
+    proc = sim("-p", f"id_file:={ids}", *jitter)
+    c = Client()
+    c.wait_ready()
+    assert c.states[-1].episode == 3 and c.states[-1].interaction_id == 3
+    assert np.array_equal(arrays(c.states[-1].objects)["position"], layouts.reset_layout(3))
+    c.send(3, 0, [0.0, 0.0, 400.0])
+    spin_until(c.node, lambda: c.transitions, 10, "interaction 3")
+    assert c.transitions[-1].episode == 3 and c.transitions[-1].before == c.states[0].objects
+    proc.stop()
+    c.close()
+
+    ns = tmp_path / "ns.id"
+    proc = sim("-p", f"id_file:={ns}", "-p", "mode:=non_stationary", *jitter)
+    c = Client()
+    c.wait_ready()
+    c.send(0, 0, [10.0, 0.0, 0.0])  # stays in bounds: episode 0 goes on
+    spin_until(c.node, lambda: c.transitions, 10, "interaction 0")
+    assert not c.transitions[-1].reset and IdFile(str(ns)).read() == (1, 1)
+    proc.stop()
+    c.close()
+
+    proc = sim("-p", "first_episode:=7", *jitter)
+    c = Client()
+    c.wait_ready()
+    assert c.states[-1].episode == 7
+    assert np.array_equal(arrays(c.states[-1].objects)["position"], layouts.reset_layout(7))
+    layouts.close()
     c.close()
 
 

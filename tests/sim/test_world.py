@@ -216,6 +216,31 @@ def test_reset_jitter_pushes_move_the_spheres_from_their_new_places():
     ref.close()
 
 
+def test_a_world_begun_at_episode_k_counts_on_from_it_with_that_layout():
+    """What a restarted simulator does (begin_episode): it rests where an uninterrupted world rests in
+    episode k, counts on from k, and its pushes are those of the uninterrupted world."""
+    cfg = WorldConfig(reset_jitter=0.03, reset_seed=7)
+    a, b = World(load_scene("three_objects"), cfg), World(load_scene("three_objects"), cfg)
+    for _ in range(4):
+        a.push(0, [400.0, 0.0, 0.0])  # a: episode 4
+    b.begin_episode(4)
+    assert b.episode == 4 and np.array_equal(b.state()[0], a.state()[0])
+    for k in range(3):
+        ra, rb = a.push(k, [0.0, 300.0, 100.0]), b.push(k, [0.0, 300.0, 100.0])
+        assert ra.episode == rb.episode == 4 + k
+        assert np.array_equal(ra.after_position, rb.after_position) and np.array_equal(ra.after_velocity, rb.after_velocity)
+    b.begin_episode(0)  # episode 0 is the scene's layout, with or without the jitter
+    assert b.episode == 0 and np.array_equal(b.state()[0], b.initial_position)
+    plain = World(load_scene("three_objects"))  # no jitter: every episode is the scene's layout
+    plain.begin_episode(9)
+    assert plain.episode == 9 and np.array_equal(plain.state()[0], plain.initial_position)
+    for bad in (-1, 2.0, True, "3"):
+        with pytest.raises(ValueError, match="episode must be an integer >= 0"):
+            plain.begin_episode(bad)
+    for w in (a, b, plain):
+        w.close()
+
+
 def test_reset_jitter_validation():
     for bad in (-0.01, 0.6, float("nan"), "0.03"):
         with pytest.raises(ValueError, match="reset_jitter must be a number in"):

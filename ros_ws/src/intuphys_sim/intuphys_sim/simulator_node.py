@@ -42,7 +42,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 from . import validation as v
 from .conversions import object_states, vector_array
 from .health import NodeHealth
-from .ids import IdFile
+from .ids import IdFile, NextIds
 from .node_utils import run_nodes
 from .params import OneOf, Range, Spec, declare
 from .qos import CLOCK, INBOX, LATCHED, STREAM
@@ -71,11 +71,15 @@ PARAMETERS = {
     "gui": Spec(False, "open pybullet's GUI window (needs a display) instead of DIRECT mode"),
     "first_interaction": Spec(0, "interaction id to wait for first (a restarted simulator continues a run's count)",
                               Range(0, integer=True)),
+    "first_episode": Spec(0, "episode to begin with (a restarted simulator continues a run's count; with "
+                             "reset_jitter episode k is a layout, so a restart from 0 would replay the first ones)",
+                          Range(0, integer=True)),
     "transition_readers": readers_spec("transition", "predictor, motivator, recorder, ...; no command is taken "
                                                       "until then"),
-    "id_file": Spec("", "file that holds the next interaction id, written before each transition is published; "
-                        "a simulator started on an existing one waits for max(first_interaction, its id), so a "
-                        "restart never reuses an id its killed predecessor may have sent ('' = none)"),
+    "id_file": Spec("", "file that holds the next interaction id and episode, written before each transition is "
+                        "published; a simulator started on an existing one waits for max(first_interaction, its "
+                        "id) and begins episode max(first_episode, its episode), so a restart never reuses an id "
+                        "its killed predecessor may have sent, nor an episode it pushed in ('' = none)"),
 }
 REPUBLISH_PERIOD = 0.5  # [s] at most this often the state is republished after refused commands
 
@@ -91,7 +95,10 @@ class SimulatorNode(Node):
             mode=p["mode"], max_force=float(p["max_force"]), bounds=float(p["bounds"]), gui=p["gui"],
             reset_jitter=float(p["reset_jitter"]), reset_seed=p["reset_seed"]))
         self.ids = IdFile(p["id_file"]) if p["id_file"] else None
-        self.expected_id = max(p["first_interaction"], self.ids.read() if self.ids else 0)
+        stored = self.ids.read() if self.ids else NextIds(0, 0)
+        self.expected_id = max(p["first_interaction"], stored.interaction)
+        if max(p["first_episode"], stored.episode):
+            self.world.begin_episode(max(p["first_episode"], stored.episode))
         self.republish_due = False  # refused commands since the state was last published
         self.last_published = 0.0
         self.health = NodeHealth(self, self.status)
@@ -107,6 +114,7 @@ class SimulatorNode(Node):
             f"scene {w.scene.name!r} ({w.num_objects} spheres), mode {w.config.mode}, "
             f"max_force {w.config.max_force} N"
             + (f", reset_jitter {w.config.reset_jitter} m (seed {w.config.reset_seed})" if w.config.reset_jitter else "")
+            + (f", from episode {w.episode}" if w.episode else "")
             + f"; waiting for interaction {self.expected_id}")
         # The transition publisher's gate: force_command is subscribed (and the first state published)
         # only once it opens, so no command is taken before every reader listens for its transition.
@@ -191,7 +199,9 @@ class SimulatorNode(Node):
                          after=self.objects(result.after_position, result.after_velocity))
         msg.header.stamp, msg.header.frame_id = self.stamp(), self.frame_id
         if self.ids:  # before publishing: a kill between the two skips an id (a named gap), never reuses it
-            self.ids.write(cmd.interaction_id + 1)
+            # The episode a successor begins: this one if the push ended it (the reset has begun the next,
+            # with nothing pushed in it yet), else the next (this one's state dies with the process).
+            self.ids.write(cmd.interaction_id + 1, self.world.episode + (0 if result.reset else 1))
         self.transitions.publish(msg)  # open: no command is taken before
         self.expected_id += 1
         self.publish_state()
@@ -203,7 +213,7 @@ class SimulatorNode(Node):
         # state, where the actor would learn from a state it never saw.
         self.expected_id += 1
         if self.ids:
-            self.ids.write(self.expected_id)
+            self.ids.write(self.expected_id, self.world.episode)  # the reset began it: nothing pushed in it yet
         self.publish_state()
         response.success = True
         response.message = (f"reset to the initial state; episode {self.world.episode}, "

@@ -247,6 +247,17 @@ class World:
         if self.config.reset_jitter > 0.0:
             self._place(self.reset_layout(self.episode))
 
+    def begin_episode(self, episode: int) -> None:
+        """Rest at the start of `episode` and count on from it: what a restarted simulator does, so that it
+        does not begin its run's episode numbers again (with reset_jitter, episode k is a layout, and a
+        restart from 0 would replay the run's first ones). Episode 0 is the scene's layout, as always."""
+        if isinstance(episode, bool) or not (isinstance(episode, (int, np.integer)) and episode >= 0):
+            raise ValueError(f"episode must be an integer >= 0, got {episode!r}")
+        pybullet.restoreState(self._snapshot, physicsClientId=self._client)
+        self.episode = int(episode)
+        if self.config.reset_jitter > 0.0 and self.episode > 0:
+            self._place(self.reset_layout(self.episode))
+
     def reset_layout(self, episode: int) -> np.ndarray:
         """[N, 3] m: the resting positions of `episode`'s layout (drawn from (reset_seed, episode) only),
         no two spheres closer than RESET_MIN_GAP surface to surface. Raises ValueError if none is found."""
