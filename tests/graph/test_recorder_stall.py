@@ -12,16 +12,19 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 from intuphys_agent.mcap_log import read_messages  # noqa: E402
+from intuphys_sim.ids import IdFile  # noqa: E402
 from rosutil import executable, publish_times, recorded  # noqa: E402
 
 CAP = 600
 STALL_AT = 100  # agent_status messages in the bag before the recorder is stopped
-STALL_S = 4.0
+GO_ON = 60  # interactions the graph makes while the recorder is stopped (over force_command's old depth, 10)
 
 
-def run_with_a_stall(tmp_path, cap, stall_at, stall_s):
-    """An experiment run to `cap` whose recorder is SIGSTOPped for `stall_s` seconds once the bag
-    holds `stall_at` agent_status: (run folder, summary.json, runner output, stop and resume times)."""
+def run_with_a_stall(tmp_path, cap, stall_at, go_on, then_s):
+    """An experiment run to `cap` whose recorder is SIGSTOPped once the bag holds `stall_at`
+    agent_status, until the graph has gone on by `go_on` interactions or reached the cap (read from
+    the simulator's id file, so a slow machine stalls it longer, not less deep) and `then_s` seconds
+    more: (run folder, summary.json, runner output, stop and resume times)."""
     cmd = [str(executable("intuphys_agent", "experiment")), "--runs-dir", str(tmp_path / "runs"), "--quiet",
            "--max-interactions", str(cap), "--no-stop-at-full-coverage"]
     run = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -40,7 +43,13 @@ def run_with_a_stall(tmp_path, cap, stall_at, stall_s):
         (pid,) = [int(line.split()[0]) for line in ps.splitlines() if str(run_dir) in line]
         os.kill(pid, signal.SIGSTOP)
         stopped = time.time_ns()
-        time.sleep(stall_s)
+        ids = IdFile(str(run_dir / "state" / "simulator.id"))
+        target, until = min(ids.read().interaction + go_on, cap), time.monotonic() + 90
+        while ids.read().interaction < target and time.monotonic() < until and run.poll() is None:
+            time.sleep(0.05)
+        assert ids.read().interaction >= target, f"the graph did not go on by {go_on} interactions in 90 s"
+        ids.close()
+        time.sleep(then_s)
         resumed = time.time_ns()
         os.kill(pid, signal.SIGCONT)
         out, _ = run.communicate(timeout=180)
@@ -68,7 +77,7 @@ def all_recorded_once(run_dir, cap):
 
 
 def test_a_stalled_recorder_loses_nothing_of_the_interactions(tmp_path):
-    run_dir, summary, out, stopped, resumed = run_with_a_stall(tmp_path, CAP, STALL_AT, STALL_S)
+    run_dir, summary, out, stopped, resumed = run_with_a_stall(tmp_path, CAP, STALL_AT, GO_ON, 0.5)
     # The stall mattered: the graph went on meanwhile (lockstep does not wait on the recorder), by
     # more interactions than the old depth of force_command (10); the actor's own publish times of
     # agent_status say when.
@@ -83,7 +92,7 @@ def test_a_recorder_stalled_through_the_end_still_gets_it_all(tmp_path):
     counts (/diagnostics) before it stops the nodes, whose writers hold what it has not taken. Without
     the wait an 8 s stall through the end of a 400-interaction run kept 183 of 400 commands."""
     cap = 300
-    run_dir, summary, out, stopped, resumed = run_with_a_stall(tmp_path, cap, cap - 40, 6.0)
+    run_dir, summary, out, stopped, resumed = run_with_a_stall(tmp_path, cap, cap - 40, 40, 4.0)
     last = max(publish_times(run_dir, "/agent_status"))
     assert last < resumed, "the run did not end during the stall"
     all_recorded_once(run_dir, cap)
