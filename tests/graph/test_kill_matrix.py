@@ -108,8 +108,12 @@ def test_every_node_killed_in_turn_the_run_still_covers_and_the_recording_names_
     assert resumed > killed_at["actor"] - 2 * EVERY, (resumed, killed_at["actor"])
     assert actor_after and min(actor_after) >= resumed, (resumed, actor_after[:5])
     # The restarted simulator continued the run's interaction ids instead of starting again at 0.
-    waits = [int(x) for x in re.findall(r" N; waiting for interaction (\d+)", logs["simulator"])]  # its start lines
+    starts = re.findall(r" N(?:, from episode (\d+))?; waiting for interaction (\d+)", logs["simulator"])
+    waits = [int(w) for _, w in starts]  # its start lines
     assert len(waits) == 2 and waits[0] == 0 and waits[1] > killed_at["simulator"], waits
+    # ... and its episodes (with reset_jitter each is a layout): stationary, an episode per interaction, so
+    # it begins the episode of its first id, not episode 0 again.
+    assert starts[0][0] == "" and starts[1][0] == str(waits[1]), starts
     assert "continuing the bag" in logs["recorder"]
 
     bag = run_dir / "recording"
