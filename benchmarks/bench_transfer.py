@@ -239,8 +239,10 @@ def jobs_of(prof: dict) -> list[dict]:
              "budgets": sorted({*prof["budgets"], *(prof.get("agent_budgets", []) if sel == "agent" else [])})}
             for sel in prof.get("selectors", SELECTORS) for s in prof["seeds"]]
     # the agent on the paper's other action set (several magnitudes: issue 10's "richer experience"), same seeds
-    jobs += [{**base, "scene": "three_objects", "actions": a, "mode": "stationary", "selector": "agent", "seed": s,
-              "budgets": sorted(prof["budgets"])} for a in prof.get("action_sets", []) for s in prof["seeds"]]
+    # (--action-set-selectors: the exploration policy as the variable there too)
+    jobs += [{**base, "scene": "three_objects", "actions": a, "mode": "stationary", "selector": sel, "seed": s,
+              "budgets": sorted(prof["budgets"])} for a in prof.get("action_sets", [])
+             for sel in prof.get("action_set_selectors", ["agent"]) for s in prof["seeds"]]
     jobs += [{**base, "scene": sc, "actions": "27", "mode": "stationary", "selector": "agent", "seed": s,
               "budgets": [prof["count_budget"]]} for sc in prof["count_scenes"] for s in prof["count_seeds"]]
     # --ns-selectors: the exploration policy as the variable where every state is new (the paper's problem 2)
@@ -340,13 +342,13 @@ def table(header, rows) -> str:
     return "\n".join([line(header), "|" + "|".join("-" * (w + 2) for w in widths) + "|", *map(line, rows)])
 
 
-def ratios(agg: dict, groups, metric="pos_pushed_m") -> dict:
-    """random / agent and sweep / agent error ratios of the 3-object predictors, per budget and group
-    (medians over seeds): > 1 means the agent's data gave the better predictor."""
+def ratios(agg: dict, groups, metric="pos_pushed_m", actions="27") -> dict:
+    """random / agent and sweep / agent error ratios of the 3-object predictors trained with `actions`, per
+    budget and group (medians over seeds): > 1 means the agent's data gave the better predictor."""
     out = {}
-    a = agg.get("three_objects/stationary/27/agent", {})
+    a = agg.get(f"three_objects/stationary/{actions}/agent", {})
     for other in ("random", "sweep"):
-        o = agg.get(f"three_objects/stationary/27/{other}", {})
+        o = agg.get(f"three_objects/stationary/{actions}/{other}", {})
         for b in a:
             if b in o:
                 for g in groups:
@@ -531,6 +533,13 @@ def report(results: dict) -> str:
                                                             for g, x in v["per_set"].items()) + ")"
                 lines.append(f"  {k}: {val} (target {'>=' if k == 'random_over_agent' else '<='} {v['target']})"
                              + ("" if "met" not in v else "  met" if v["met"] else "  NOT met"))
+    for actions, pairs in results.get("action_set_ratios", {}).items():
+        for pair, cells in pairs.items():
+            lines.append(f"\n{actions} actions, {pair} (> 1: the agent's data gave the better predictor):")
+            for b, per in sorted(cells.items(), key=lambda kv: int(kv[0])):
+                sets = [g for g in TRANSFER_SETS if g in per]
+                lines.append(f"  @ {b}: transfer sets {geometric_mean(per[g] for g in sets):.2f} (geometric mean), "
+                             f"action set {per.get('three_objects/action_set', float('nan')):.2f}")
     for pair, cells in results.get("ns_ratios", {}).items():
         lines.append(f"\nnon-stationary, {pair} (> 1: the agent's data gave the better predictor):")
         for b, c in cells.items():
@@ -671,6 +680,8 @@ def main(argv=None) -> int:
                                                                          "non-stationary runs [agent]")
     ap.add_argument("--action-sets", nargs="+", choices=("75",), help="also train the 3-object agent with these "
                                                                       "action sets (its seeds and budgets) [none]")
+    ap.add_argument("--action-set-selectors", nargs="+", choices=SELECTORS, help="exploration policies of the "
+                                                                               "--action-sets runs [agent]")
     ap.add_argument("--skip", nargs="+", choices=("counts", "ns", "three"), default=[],
                     help="leave out the 6/8-object runs ('counts'), the non-stationary runs ('ns') or the 3-object "
                          "stationary runs ('three': no targets but the rollouts')")
@@ -711,6 +722,10 @@ def main(argv=None) -> int:
         prof["ns_selectors"] = args.ns_selectors
     if args.action_sets:
         prof["action_sets"] = args.action_sets
+    if args.action_set_selectors:
+        if not args.action_sets:
+            ap.error("--action-set-selectors needs --action-sets (the action sets those policies train with)")
+        prof["action_set_selectors"] = args.action_set_selectors
     if args.count_seeds:
         prof["count_seeds"] = args.count_seeds
     if "counts" in args.skip:
@@ -785,6 +800,10 @@ def main(argv=None) -> int:
     results["targets"] = targets(agg)
     results["ratios"] = ratios(agg, [g for g in sets["groups"] if g.startswith("three_objects/")])
     results["ns_ratios"] = ns_ratios(agg)
+    # --action-set-selectors: the same ratios for the agent and the others trained with another action set
+    results["action_set_ratios"] = {a: r for a in prof.get("action_sets", [])
+                                    if (r := ratios(agg, [g for g in sets["groups"] if g.startswith("three_objects/")],
+                                                    actions=a))}
     results["wall_s"] = time.perf_counter() - t0
     results["finished_utc"] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
     text = report(results)

@@ -335,3 +335,32 @@ def test_ns_selectors_train_the_non_stationary_predictor_on_each_policys_data(tm
     sets = [g for g in bt.TRANSFER_SETS if g in a["scene"]]
     assert len(sets) >= 5 and cell["transfer_sets"] == pytest.approx(bt.geometric_mean(cell["per_set"][g] for g in sets))
     assert "sweep/agent" not in r["ns_ratios"]
+
+
+def test_action_set_selectors_train_each_policy_on_the_other_action_set(tmp_path):
+    """--action-set-selectors: the exploration policy as the variable with the 75 actions too, and
+    other / agent from the medians of those runs alone (not the 27-action ones)."""
+    import bench_transfer as bt
+
+    out = tmp_path / "a75.json"
+    assert bt.main(["--tiny", "--skip", "counts", "ns", "--selectors", "agent", "--action-sets", "75",
+                    "--action-set-selectors", "agent", "random", "--out", str(out)]) == 0
+    r = json.loads(out.read_text())
+    assert {run["key"] for run in r["runs"]} == {"three_objects/stationary/27/agent", "three_objects/stationary/75/agent",
+                                                 "three_objects/stationary/75/random"}
+    assert {run["config"]["action_set"] for run in r["runs"] if "/75/" in run["key"]} == {"75"}
+    per = r["action_set_ratios"]["75"]["random/agent"]["16"]
+    agg = r["aggregate"]
+    a, o = (agg[f"three_objects/stationary/75/{s}"]["16"]["scene"] for s in ("agent", "random"))
+    box = "three_objects/box"
+    assert per[box] == o[box]["pos_pushed_m"]["median"] / a[box]["pos_pushed_m"]["median"]
+    assert "random/agent" not in r["ratios"]  # no random run on the 27 actions
+    assert "75 actions, random/agent" in bt.report(r)
+
+
+def test_action_set_selectors_need_an_action_set(capsys):
+    import bench_transfer as bt
+
+    with pytest.raises(SystemExit):
+        bt.main(["--tiny", "--action-set-selectors", "random"])
+    assert "--action-set-selectors needs --action-sets" in capsys.readouterr().err
