@@ -737,6 +737,41 @@ def block_transfer_ns_selectors() -> str:
             + "; ".join(lines) + ".\n\n" + source(NS_SELECTORS))
 
 
+SELECTORS_75 = "docs/bench/transfer_75_selectors.json"  # agent, random and sweep trained on the 75 actions
+
+
+def block_transfer_75_selectors() -> str:
+    """Curiosity against random choices and the count sweep with the 75 actions (several magnitudes): each
+    policy's full coverage (the paper's metric), its predictor's pushed-sphere errors, and other / agent."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import bench_transfer
+
+    d = load(SELECTORS_75)
+    budget = str(max(d["profile"]["budgets"]))
+    rows = []
+    for sel in d["profile"]["action_set_selectors"]:
+        key = f"three_objects/stationary/75/{sel}"
+        cell = d["aggregate"][key][budget]["scene"]
+        full = [r["evals"][-1]["full_at"] for r in sorted((r for r in d["runs"] if r["key"] == key), key=lambda r: r["seed"])]
+        ratio = ("-" if sel == "agent" else
+                 f"{bench_transfer.geometric_mean(d['action_set_ratios']['75'][f'{sel}/agent'][budget][k] for k in bench_transfer.TRANSFER_SETS):.2f}")
+        rows.append([f"{sel}, 75 actions", ", ".join(str(x) if x else "not reached" for x in full)]
+                    + [_pushed_mm(cell, f"three_objects/{g}") for g in JITTER_GROUPS] + [ratio])
+    cell = d["aggregate"]["three_objects/stationary/27/agent"][budget]["scene"]
+    full = [r["evals"][-1]["full_at"] for r in sorted((r for r in d["runs"] if r["key"] == "three_objects/stationary/27/agent"),
+                                                      key=lambda r: r["seed"])]
+    rows.append(["agent, 27 actions", ", ".join(map(str, full))] + [_pushed_mm(cell, f"three_objects/{g}") for g in JITTER_GROUPS]
+                + ["-"])
+    return (f"`{d['command']}` ({d['machine']['cpu']}, {d['machine']['nproc']} vCPUs, {d['started_utc'][:10]}, commit "
+            f"{d['git']['commit']}): 3 objects, {budget} interactions, seeds {', '.join(map(str, d['profile']['seeds']))}; "
+            f"full coverage per seed (the paper's metric; K = 450 triples with the 75 actions, 162 with the 27), and the "
+            f"pushed sphere's position error [mm], median over seeds ('action set' is the 27 actions, a subset of the 75); "
+            f"the last column is that policy's error over the agent's, the geometric mean over the ten transfer sets "
+            f"(target: at least 2):\n\n"
+            + rp.markdown_table(["policy", "full coverage at", *[g.replace("_", " ") for g in JITTER_GROUPS],
+                                 "other / agent"], rows) + "\n\n" + source(SELECTORS_75))
+
+
 def block_transfer_data() -> str:
     """Why curiosity's data cannot be twice random's in the stationary problem: the distinct transitions each
     policy collects (bench_distinct), and random / agent of predictors fitted offline at small budgets."""
@@ -1194,6 +1229,8 @@ def block_transfer_targets() -> str:
     curious = [(rel, load(rel)["targets"]["random_over_agent"]["value"]) for rel in GLANCE_CURIOSITY]
     best_rel, best = max(curious, key=lambda c: c[1])
     ns_curious = load(NS_SELECTORS)["ns_ratios"]["random/agent"][str(budget)]["transfer_sets"]
+    per75 = load(SELECTORS_75)["action_set_ratios"]["75"]["random/agent"][str(budget)]
+    curious75 = bench_transfer.geometric_mean(per75[k] for k in bench_transfer.TRANSFER_SETS)
     rows = [
         [f"inside the action box, off the set: pushed sphere at most 1 mm and 0.05 m/s (3 objects, {budget})",
          f"{t['box_pushed_mm']['value']:.2f} mm / {t['box_pushed_ms']['value']:.3f} m/s, "
@@ -1217,7 +1254,8 @@ def block_transfer_targets() -> str:
         [f"curiosity's data against random data: at least 2x on the transfer sets ({budget})",
          f"{t['random_over_agent']['value']:.2f}x, {ok(t['random_over_agent']['met'])}",
          f"none of {len(curious)} measured predictors; the best {best:.2f}x (`{pathlib.PurePath(best_rel).name}`); "
-         f"in the non-stationary problem {ns_curious:.2f}x (`{pathlib.PurePath(NS_SELECTORS).name}`)", "-"],
+         f"in the non-stationary problem {ns_curious:.2f}x (`{pathlib.PurePath(NS_SELECTORS).name}`); with the 75 "
+         f"actions {curious75:.2f}x (`{pathlib.PurePath(SELECTORS_75).name}`)", "-"],
     ]
     return ("Medians over seeds, on this project's AMD EPYC runs; each figure is one of the blocks below. "
             "*Table 1 with them*: the options' worst ratio of means of interactions to full coverage against today's "
@@ -1231,7 +1269,7 @@ def block_transfer_targets() -> str:
                      *artefact_paths(GLANCE_ZERO_OPT[1][0]), *artefact_paths(GLANCE_ZERO_OPT[1][1]),
                      *artefact_paths(opt_t1[0]), *artefact_paths(opt_t1[1]),
                      *(rel for rel in GLANCE_CURIOSITY if rel != GLANCE_ONE_FRAME and rel != GLANCE_ZERO_SHOT),
-                     NS_SELECTORS))
+                     NS_SELECTORS, SELECTORS_75))
 
 
 def default_candidate(firsts: list[str], rel2: str, base: str | list[str] = "docs/bench/default_amd.json",
@@ -1530,6 +1568,7 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "transfer_offline": block_transfer_offline,
           "transfer_offline_control": block_transfer_offline_control, "transfer_data": block_transfer_data,
           "transfer_reset_jitter": block_transfer_reset_jitter, "transfer_ns_selectors": block_transfer_ns_selectors,
+          "transfer_75_selectors": block_transfer_75_selectors,
           "transfer_reset_jitter_offline": block_transfer_reset_jitter_offline,
           "transfer_ns_offline": lambda: block_transfer_ns_parts(
               [("the default, online", NS_PARTS), ("both options, online", NS_DAMPING_ALL[3][1]),
