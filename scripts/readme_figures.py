@@ -1418,6 +1418,42 @@ def block_envs8_e4(rel: str = "docs/bench/envs8_e4_contact.json",
             + source(table1, rel))
 
 
+def block_envs8_e4_seeds6(rel: str = "docs/bench/envs8_e4_seeds6.json") -> str:
+    """8 objects / 75 actions, E = 1 and E = 4 predictor_per_round, both to full coverage in one run of the
+    code as it is (the one-push table changed 8-object runs after the envs8_e4 block): per seed, the two
+    counts and their ratio, the ratio of means (issue 14's coverage rule) and the whole runs' speeds."""
+    d = load(rel)
+
+    def runs(e, mode):
+        return {r["seed"]: r for r in d["runs"] if r["envs"] == e and r["mode"] == mode and r["to_full"]}
+
+    one, four = runs(1, "per_transition"), runs(4, "predictor_per_round")
+    assert one and set(one) == set(four), "every seed needs both runs"
+    rows = []
+    for seed in sorted(one):
+        a, b = one[seed], four[seed]
+        rows.append([str(seed), str(a["full_at"] or "not reached"), str(b["full_at"] or "not reached"),
+                     fmt(b["full_at"] / a["full_at"], 2) if a["full_at"] and b["full_at"] else "-",
+                     fmt(a["interactions_per_s"], 1), fmt(b["interactions_per_s"], 1),
+                     fmt(b["interactions_per_s"] / a["interactions_per_s"], 2)])
+    covered = all(r["full_at"] for r in [*one.values(), *four.values()])
+    ratio = (statistics.mean(r["full_at"] for r in four.values()) / statistics.mean(r["full_at"] for r in one.values())
+             if covered else None)
+    speed = statistics.median(four[s]["interactions_per_s"] / one[s]["interactions_per_s"] for s in one)
+    tag = " + train_overlap" if next(iter(one.values())).get("overlap") else ""
+    return (f"`benchmarks/bench_envs.py --skip3 --envs 1,4 --modes per_transition,predictor_per_round --seeds8 "
+            f"{d['args']['seeds8']} --coverage8 1,4{' --overlap on' if tag else ''}` (commit {d['commit']}; {d['machine']}, "
+            f"{d['date'][:10]}; today's default predictor; one process, the runs one after another): 8 objects / 75 "
+            f"actions, E = 1 and E = 4 `predictor_per_round`, both{tag} (the same choices as without it), to full "
+            f"coverage; interactions to full coverage per seed and interactions/s over the whole run:\n\n"
+            + rp.markdown_table(["seed", "E = 1: full coverage at", "E = 4", "ratio", "E = 1: interactions/s",
+                                 "E = 4", "ratio"], rows) + "\n\n"
+            + ("" if ratio is None else f"Ratio of means of interactions to full coverage: {fmt(ratio, 3)} (issue 14's "
+               f"rule: at most 1.10, {'met' if ratio <= 1.10 else 'not met'}). ")
+            + f"Median speed ratio over the seeds: {fmt(speed, 2)}x (the target: at least 3x, "
+            f"{'met' if speed >= 3.0 else 'not met'}).\n\n" + source(rel))
+
+
 def block_envs_75k(rel: str = "docs/bench/envs_75k.json") -> str:
     d = load(rel)
     r, a = d["run"], d["args"]
@@ -1601,7 +1637,8 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "envs_75k_amd_1221": lambda: block_envs_75k("docs/bench/envs_75k_amd_1221.json"),
           "envs_tail": block_envs_tail, "one_push": block_one_push, "transfer_counts": block_transfer_counts,
           "default_pair_contact": block_default_pair_contact,
-          "transfer_small_budgets": block_transfer_small_budgets, "envs8_e4": block_envs8_e4}
+          "transfer_small_budgets": block_transfer_small_budgets, "envs8_e4": block_envs8_e4,
+          "envs8_e4_seeds6": block_envs8_e4_seeds6}
 PATTERN = re.compile(r"(<!-- generated:(\w+) -->\n)(.*?)(<!-- /generated:\2 -->)", re.S)
 
 
