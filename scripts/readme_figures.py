@@ -1454,6 +1454,53 @@ def block_envs8_e4_seeds6(rel: str = "docs/bench/envs8_e4_seeds6.json") -> str:
             f"{'met' if speed >= 3.0 else 'not met'}).\n\n" + source(rel))
 
 
+ENVS_75K_LATEST = ("docs/bench/envs_75k_amd_1223_step.json", "docs/bench/envs_75k_amd_1223_step_seed1.json")
+ENVS_SPEED3 = "docs/bench/envs_overlap_amd_1224.json"  # every mode, with and without train_overlap, 3 seeds
+ENVS_TAIL = "docs/bench/envs_tail.json"  # 3 objects, E = 1 and 4 in every mode, 12 seeds
+ENVS8_SEEDS6 = "docs/bench/envs8_e4_seeds6.json"  # 8 objects, E = 1 and 4 predictor_per_round, 6 seeds
+
+
+def block_envs_targets() -> str:
+    """Issue 14's targets, one line each, from the latest artefact that measures each on this machine."""
+    runs75 = [load(rel) for rel in ENVS_75K_LATEST]
+    t3 = load(ENVS_SPEED3)["targets"]
+    best3 = max((k for k in t3 if k.startswith("E4_3x_three_objects_")), key=lambda k: t3[k]["speedup"])
+    tail = {r["mode"]: r["milestones"]["1.0"] for r in load(ENVS_TAIL)["rows"] if r["envs"] == 4}
+    best_tail = min(tail, key=lambda m: tail[m]["over_E1"])
+    d8 = load(ENVS8_SEEDS6)
+
+    def runs8(e, mode):
+        return {r["seed"]: r for r in d8["runs"] if r["envs"] == e and r["mode"] == mode and r["to_full"]}
+
+    one, four = runs8(1, "per_transition"), runs8(4, "predictor_per_round")
+    speed8 = [four[k]["interactions_per_s"] / one[k]["interactions_per_s"] for k in sorted(one)]
+    cov8 = statistics.mean(r["full_at"] for r in four.values()) / statistics.mean(r["full_at"] for r in one.values())
+    ok = lambda met: "**met**" if met else "not met"  # noqa: E731
+    rows = [
+        ["8 objects / 75 actions: 75,000 interactions in at most 15 min",
+         "; ".join(f"seed {d['args']['seed']}: {fmt(d['minutes'], 1)} min" for d in runs75)
+         + f", {ok(all(d['met'] for d in runs75))}", "E = 8, `predictor_per_round` + `train_overlap`",
+         ", ".join(f"`{pathlib.PurePath(r).name}`" for r in ENVS_75K_LATEST)],
+        ["E = 4 at least 3x the interactions/s of E = 1, 8 objects",
+         f"median {fmt(statistics.median(speed8), 2)}x (min {fmt(min(speed8), 2)}) over {len(speed8)} seeds, "
+         f"{ok(min(speed8) >= 3.0)}", "`predictor_per_round` + `train_overlap`", f"`{pathlib.PurePath(ENVS8_SEEDS6).name}`"],
+        ["E = 4 at least 3x the interactions/s of E = 1, 3 objects",
+         f"{fmt(t3[best3]['speedup'], 2)}x at best, {ok(t3[best3]['met'])}",
+         "`" + best3.removeprefix("E4_3x_three_objects_").replace("_overlap", "` + `train_overlap") + "`",
+         f"`{pathlib.PurePath(ENVS_SPEED3).name}`"],
+        ["interactions to full coverage at most 1.10x E = 1's, 8 objects, E = 4",
+         f"{fmt(cov8, 3)} (ratio of means over {len(one)} seeds), {ok(cov8 <= 1.10)}", "`predictor_per_round`",
+         f"`{pathlib.PurePath(ENVS8_SEEDS6).name}`"],
+        ["interactions to full coverage at most 1.10x E = 1's, 3 objects, E = 4",
+         f"{fmt(tail[best_tail]['over_E1'], 2)} at best (ratio of means over {tail[best_tail]['n']} seeds), "
+         f"{ok(tail[best_tail]['over_E1'] <= 1.10)}", f"`{best_tail}`", f"`{pathlib.PurePath(ENVS_TAIL).name}`"],
+    ]
+    return ("On this project's AMD EPYC machine (2 vCPUs), from the latest artefact that measures each target; the "
+            "blocks below give each run in full:\n\n"
+            + rp.markdown_table(["target", "measured", "setting", "artefact"], rows) + "\n\n"
+            + source(*ENVS_75K_LATEST, ENVS8_SEEDS6, ENVS_SPEED3, ENVS_TAIL))
+
+
 def block_envs_75k(rel: str = "docs/bench/envs_75k.json") -> str:
     d = load(rel)
     r, a = d["run"], d["args"]
@@ -1638,7 +1685,7 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "envs_tail": block_envs_tail, "one_push": block_one_push, "transfer_counts": block_transfer_counts,
           "default_pair_contact": block_default_pair_contact,
           "transfer_small_budgets": block_transfer_small_budgets, "envs8_e4": block_envs8_e4,
-          "envs8_e4_seeds6": block_envs8_e4_seeds6}
+          "envs8_e4_seeds6": block_envs8_e4_seeds6, "envs_targets": block_envs_targets}
 PATTERN = re.compile(r"(<!-- generated:(\w+) -->\n)(.*?)(<!-- /generated:\2 -->)", re.S)
 
 
