@@ -1457,6 +1457,7 @@ def block_envs8_e4_seeds6(rel: str = "docs/bench/envs8_e4_seeds6.json") -> str:
 ENVS_75K_LATEST = ("docs/bench/envs_75k_amd_1223_step.json", "docs/bench/envs_75k_amd_1223_step_seed1.json")
 ENVS_SPEED3 = "docs/bench/envs_overlap_amd_1224.json"  # every mode, with and without train_overlap, 3 seeds
 ENVS_TAIL = "docs/bench/envs_tail.json"  # 3 objects, E = 1 and 4 in every mode, 12 seeds
+ENVS3_E8 = "docs/bench/envs3_e8_seeds12.json"  # 3 objects, E = 1 and 8 (per_transition, predictor_per_round), the same 12
 ENVS8_SEEDS6 = "docs/bench/envs8_e4_seeds6.json"  # 8 objects, E = 1 and 4 predictor_per_round, 6 seeds
 
 
@@ -1465,8 +1466,12 @@ def block_envs_targets() -> str:
     runs75 = [load(rel) for rel in ENVS_75K_LATEST]
     t3 = load(ENVS_SPEED3)["targets"]
     best3 = max((k for k in t3 if k.startswith("E4_3x_three_objects_")), key=lambda k: t3[k]["speedup"])
-    tail = {r["mode"]: r["milestones"]["1.0"] for r in load(ENVS_TAIL)["rows"] if r["envs"] == 4}
-    best_tail = min(tail, key=lambda m: tail[m]["over_E1"])
+    # E = 4 in every mode and E = 8 in two, the same twelve seeds (each artefact's E = 1 is the same runs)
+    tail = {(r["envs"], r["mode"]): r["milestones"]["1.0"] for rel in (ENVS_TAIL, ENVS3_E8) for r in load(rel)["rows"]
+            if r["envs"] > 1}
+    e1 = {rel: next(r["milestones"]["1.0"]["mean"] for r in load(rel)["rows"] if r["envs"] == 1) for rel in (ENVS_TAIL, ENVS3_E8)}
+    assert len(set(e1.values())) == 1, f"the two artefacts' one-environment runs differ: {e1}"
+    best_tail = min(tail, key=lambda k: tail[k]["over_E1"])
     d8 = load(ENVS8_SEEDS6)
 
     def runs8(e, mode):
@@ -1491,14 +1496,15 @@ def block_envs_targets() -> str:
         ["interactions to full coverage at most 1.10x E = 1's, 8 objects, E = 4",
          f"{fmt(cov8, 3)} (ratio of means over {len(one)} seeds), {ok(cov8 <= 1.10)}", "`predictor_per_round`",
          f"`{pathlib.PurePath(ENVS8_SEEDS6).name}`"],
-        ["interactions to full coverage at most 1.10x E = 1's, 3 objects, E = 4",
+        ["interactions to full coverage at most 1.10x E = 1's, 3 objects, E = 4 or 8",
          f"{fmt(tail[best_tail]['over_E1'], 2)} at best (ratio of means over {tail[best_tail]['n']} seeds), "
-         f"{ok(tail[best_tail]['over_E1'] <= 1.10)}", f"`{best_tail}`", f"`{pathlib.PurePath(ENVS_TAIL).name}`"],
+         f"{ok(tail[best_tail]['over_E1'] <= 1.10)}", f"E = {best_tail[0]}, `{best_tail[1]}`",
+         f"`{pathlib.PurePath(ENVS_TAIL).name}`, `{pathlib.PurePath(ENVS3_E8).name}`"],
     ]
     return ("On this project's AMD EPYC machine (2 vCPUs), from the latest artefact that measures each target; the "
             "blocks below give each run in full:\n\n"
             + rp.markdown_table(["target", "measured", "setting", "artefact"], rows) + "\n\n"
-            + source(*ENVS_75K_LATEST, ENVS8_SEEDS6, ENVS_SPEED3, ENVS_TAIL))
+            + source(*ENVS_75K_LATEST, ENVS8_SEEDS6, ENVS_SPEED3, ENVS_TAIL, ENVS3_E8))
 
 
 def block_envs_75k(rel: str = "docs/bench/envs_75k.json") -> str:
