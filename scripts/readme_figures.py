@@ -740,6 +740,11 @@ def block_transfer_ns_selectors() -> str:
 SELECTORS_75 = "docs/bench/transfer_75_selectors.json"  # agent, random and sweep trained on the 75 actions
 
 
+def _full_at_per_seed(d: dict, key: str) -> list:
+    """A bench_transfer artefact's full coverage (at its last budget) of the runs of `key`, in seed order."""
+    return [r["evals"][-1]["full_at"] for r in sorted((r for r in d["runs"] if r["key"] == key), key=lambda r: r["seed"])]
+
+
 def block_transfer_75_selectors() -> str:
     """Curiosity against random choices and the count sweep with the 75 actions (several magnitudes): each
     policy's full coverage (the paper's metric), its predictor's pushed-sphere errors, and other / agent."""
@@ -752,14 +757,13 @@ def block_transfer_75_selectors() -> str:
     for sel in d["profile"]["action_set_selectors"]:
         key = f"three_objects/stationary/75/{sel}"
         cell = d["aggregate"][key][budget]["scene"]
-        full = [r["evals"][-1]["full_at"] for r in sorted((r for r in d["runs"] if r["key"] == key), key=lambda r: r["seed"])]
+        full = _full_at_per_seed(d, key)
         ratio = ("-" if sel == "agent" else
                  f"{bench_transfer.geometric_mean(d['action_set_ratios']['75'][f'{sel}/agent'][budget][k] for k in bench_transfer.TRANSFER_SETS):.2f}")
         rows.append([f"{sel}, 75 actions", ", ".join(str(x) if x else "not reached" for x in full)]
                     + [_pushed_mm(cell, f"three_objects/{g}") for g in JITTER_GROUPS] + [ratio])
     cell = d["aggregate"]["three_objects/stationary/27/agent"][budget]["scene"]
-    full = [r["evals"][-1]["full_at"] for r in sorted((r for r in d["runs"] if r["key"] == "three_objects/stationary/27/agent"),
-                                                      key=lambda r: r["seed"])]
+    full = _full_at_per_seed(d, "three_objects/stationary/27/agent")
     rows.append(["agent, 27 actions", ", ".join(map(str, full))] + [_pushed_mm(cell, f"three_objects/{g}") for g in JITTER_GROUPS]
                 + ["-"])
     return (f"`{d['command']}` ({d['machine']['cpu']}, {d['machine']['nproc']} vCPUs, {d['started_utc'][:10]}, commit "
@@ -1418,17 +1422,22 @@ def block_envs8_e4(rel: str = "docs/bench/envs8_e4_contact.json",
             + source(table1, rel))
 
 
-def block_envs8_e4_seeds6(rel: str = "docs/bench/envs8_e4_seeds6.json") -> str:
-    """8 objects / 75 actions, E = 1 and E = 4 predictor_per_round, both to full coverage in one run of the
-    code as it is (the one-push table changed 8-object runs after the envs8_e4 block): per seed, the two
-    counts and their ratio, the ratio of means (issue 14's coverage rule) and the whole runs' speeds."""
-    d = load(rel)
-
+def _one_and_four(d: dict) -> tuple[dict, dict]:
+    """{seed: run} of a bench_envs artefact's coverage runs: E = 1 per_transition and E = 4 predictor_per_round."""
     def runs(e, mode):
         return {r["seed"]: r for r in d["runs"] if r["envs"] == e and r["mode"] == mode and r["to_full"]}
 
     one, four = runs(1, "per_transition"), runs(4, "predictor_per_round")
     assert one and set(one) == set(four), "every seed needs both runs"
+    return one, four
+
+
+def block_envs8_e4_seeds6(rel: str = "docs/bench/envs8_e4_seeds6.json") -> str:
+    """8 objects / 75 actions, E = 1 and E = 4 predictor_per_round, both to full coverage in one run of the
+    code as it is (the one-push table changed 8-object runs after the envs8_e4 block): per seed, the two
+    counts and their ratio, the ratio of means (issue 14's coverage rule) and the whole runs' speeds."""
+    d = load(rel)
+    one, four = _one_and_four(d)
     rows = []
     for seed in sorted(one):
         a, b = one[seed], four[seed]
@@ -1467,17 +1476,12 @@ def block_envs_targets() -> str:
     t3 = load(ENVS_SPEED3)["targets"]
     best3 = max((k for k in t3 if k.startswith("E4_3x_three_objects_")), key=lambda k: t3[k]["speedup"])
     # E = 4 in every mode and E = 8 in two, the same twelve seeds (each artefact's E = 1 is the same runs)
-    tail = {(r["envs"], r["mode"]): r["milestones"]["1.0"] for rel in (ENVS_TAIL, ENVS3_E8) for r in load(rel)["rows"]
-            if r["envs"] > 1}
-    e1 = {rel: next(r["milestones"]["1.0"]["mean"] for r in load(rel)["rows"] if r["envs"] == 1) for rel in (ENVS_TAIL, ENVS3_E8)}
+    rows3 = {rel: load(rel)["rows"] for rel in (ENVS_TAIL, ENVS3_E8)}
+    tail = {(r["envs"], r["mode"]): r["milestones"]["1.0"] for rs in rows3.values() for r in rs if r["envs"] > 1}
+    e1 = {rel: next(r["milestones"]["1.0"]["mean"] for r in rs if r["envs"] == 1) for rel, rs in rows3.items()}
     assert len(set(e1.values())) == 1, f"the two artefacts' one-environment runs differ: {e1}"
     best_tail = min(tail, key=lambda k: tail[k]["over_E1"])
-    d8 = load(ENVS8_SEEDS6)
-
-    def runs8(e, mode):
-        return {r["seed"]: r for r in d8["runs"] if r["envs"] == e and r["mode"] == mode and r["to_full"]}
-
-    one, four = runs8(1, "per_transition"), runs8(4, "predictor_per_round")
+    one, four = _one_and_four(load(ENVS8_SEEDS6))
     speed8 = [four[k]["interactions_per_s"] / one[k]["interactions_per_s"] for k in sorted(one)]
     cov8 = statistics.mean(r["full_at"] for r in four.values()) / statistics.mean(r["full_at"] for r in one.values())
     ok = lambda met: "**met**" if met else "not met"  # noqa: E731
