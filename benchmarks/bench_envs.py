@@ -52,6 +52,7 @@ def one(job: dict, on_point=None) -> dict:
     torch.set_num_threads(1)
     data = {"scene": job["scene"], "action_set": job["actions"], "seed": job["seed"],
             "parallel_updates": job["mode"], "train_overlap": job.get("overlap", False),
+            **({"overlap_worker": job["overlap_worker"]} if job.get("overlap_worker") else {}),
             "buffers.prediction_capacity": 200_000, **job.get("overrides", {})}
     cfg = AgentConfig.from_dict(data)
     worlds = [World(load_scene(job["scene"]), WorldConfig(mode="stationary", max_force=cfg.max_force))
@@ -82,11 +83,12 @@ def one(job: dict, on_point=None) -> dict:
 
     res = run_loop_many(worlds, agent, job["cap"], job.get("stop_at_full", True), watch)
     seconds = time.perf_counter() - t0
+    agent.close()  # train_overlap's worker process, if any
     for w in worlds:
         w.close()
     k = agent.coverage.K
     out = {**{key: job[key] for key in ("scene", "actions", "envs", "mode", "seed", "cap", "to_full")},
-           "overlap": job.get("overlap", False),
+           "overlap": job.get("overlap", False), "overlap_worker": job.get("overlap_worker"),
            "K": k, "full_at": res.full_at, "ratio_to_K": None if res.full_at is None else res.full_at / k,
            "interactions": res.interactions, "coverage": res.coverage, "seconds": seconds,
            "interactions_per_s": res.interactions / seconds, "mark": mark,
@@ -98,7 +100,8 @@ def one(job: dict, on_point=None) -> dict:
            "loadavg_1min": [load0, os.getloadavg()[0]]}
     full = "-" if res.full_at is None else f"{res.full_at} ({res.full_at / k:.2f} K)"
     print(f"  {job['scene']} |A|={job['actions']} E={job['envs']} {job['mode']:14s}"
-          f"{' overlap' if job.get('overlap') else ''} seed {job['seed']}: "
+          f"{' overlap' if job.get('overlap') else ''}{' ' + job['overlap_worker'] if job.get('overlap_worker') else ''}"
+          f" seed {job['seed']}: "
           f"{res.interactions} interactions in {seconds:.1f} s ({out['interactions_per_s']:.1f}/s), full at {full}",
           flush=True)
     return out
@@ -113,9 +116,18 @@ def second_half_rate(points) -> float | None:
 
 
 def jobs_of(args) -> list[dict]:
-    """Every variant of a seed before the next seed; each variant once per --overlap setting, in turn."""
-    overlaps = {"off": (False,), "on": (True,), "both": (False, True)}[args.overlap]
-    return [{**j, "overlap": o} for j in _variants(args) for o in overlaps]
+    """Every variant of a seed before the next seed; each variant once per --overlap setting, in turn
+    (workers: without train_overlap, with its thread worker, with its process worker)."""
+    w = args.overlap_worker
+    overlaps = {"off": ((False, None),), "on": ((True, w),), "both": ((False, None), (True, w)),
+                "workers": ((False, None), (True, "thread"), (True, "process"))}[args.overlap]
+    return [{**j, "overlap": o, "overlap_worker": worker} for j in _variants(args) for o, worker in overlaps]
+
+
+def overlap_of(r) -> object:
+    """A run's or row's train_overlap as one key: False, True (artefacts from before overlap_worker, whose
+    worker was a thread), 'thread' or 'process'."""
+    return bool(r.get("overlap")) and (r.get("overlap_worker") or True)
 
 
 def _variants(args) -> list[dict]:
@@ -151,21 +163,23 @@ def aggregate(runs: list[dict]) -> list[dict]:
     """One row per (scene, actions, E, mode, overlap): throughput and full coverage / K, and each over
     E = 1 with the same train_overlap (and, for throughput, over E = 1 without it: today's one environment)."""
     rows = []
-    keys = sorted({(r["scene"], r["actions"], r["envs"], r["mode"], r.get("overlap", False)) for r in runs},
-                  key=lambda k: (k[0] != "three_objects", k[1], k[2], MODES.index(k[3]), k[4]))
+    keys = sorted({(r["scene"], r["actions"], r["envs"], r["mode"], overlap_of(r)) for r in runs},
+                  key=lambda k: (k[0] != "three_objects", k[1], k[2], MODES.index(k[3]), str(k[4]) != "False",
+                                 str(k[4])))
     for scene, actions, e, mode, overlap in keys:
-        rs = [r for r in runs if (r["scene"], r["actions"], r["envs"], r["mode"], r.get("overlap", False))
+        rs = [r for r in runs if (r["scene"], r["actions"], r["envs"], r["mode"], overlap_of(r))
               == (scene, actions, e, mode, overlap)]
-        base = [r for r in runs if (r["scene"], r["actions"], r["envs"], r.get("overlap", False))
+        base = [r for r in runs if (r["scene"], r["actions"], r["envs"], overlap_of(r))
                 == (scene, actions, 1, overlap)]
-        plain = [r for r in runs if (r["scene"], r["actions"], r["envs"], r.get("overlap", False))
+        plain = [r for r in runs if (r["scene"], r["actions"], r["envs"], overlap_of(r))
                  == (scene, actions, 1, False)]
         full = [r["ratio_to_K"] for r in rs]
         thr = [r["interactions_per_s_at_mark"] or r["interactions_per_s"] for r in rs]
         thr1 = [r["interactions_per_s_at_mark"] or r["interactions_per_s"] for r in base]
         k1 = [r["ratio_to_K"] for r in base if r["ratio_to_K"] is not None]
         thr0 = [r["interactions_per_s_at_mark"] or r["interactions_per_s"] for r in plain]
-        row = {"scene": scene, "actions": actions, "envs": e, "mode": mode, "overlap": overlap, "runs": len(rs),
+        row = {"scene": scene, "actions": actions, "envs": e, "mode": mode, "overlap": bool(overlap),
+               "overlap_worker": overlap if isinstance(overlap, str) else None, "runs": len(rs),
                "interactions_per_s": stats(thr), "full_over_K": stats(full),
                "interactions_per_s_second_half": stats([r["interactions_per_s_second_half"] for r in rs
                                                         if r["to_full"]]),
@@ -200,7 +214,7 @@ def targets(rows: list[dict]) -> dict:
     """Issue 14's targets, measured: each with the figure it rests on (None where not measured)."""
     def row(scene, e, mode, overlap):
         return next((r for r in rows if r["scene"] == scene and r["envs"] == e and r["mode"] == mode
-                     and r.get("overlap", False) == overlap), None)
+                     and overlap_of(r) == overlap), None)
     out = {}
     for r in rows:  # a 75,000-interaction run in 15 min; the later half of a coverage run is what it would keep
         if r["scene"] == "eight_objects" and (r["envs"] == 1 or r["mode"] != "per_transition"):
@@ -209,7 +223,7 @@ def targets(rows: list[dict]) -> dict:
             out[f"eight_75_at_least_83_per_s_E{r['envs']}_{r['mode']}{_tag(r)}"] = {
                 "interactions_per_s": rate, "over": "second half of a coverage run" if late else
                 "the first --cap8 interactions", "minutes_for_75000": 75_000 / rate / 60, "met": rate >= 83}
-    for mode, overlap in ((m, o) for m in MODES for o in (False, True)):
+    for mode, overlap in ((m, o) for m in MODES for o in (False, True, "thread", "process")):
         for scene in ("three_objects", "eight_objects"):
             r = row(scene, 4, mode, overlap)
             if r and r["speedup_over_E1"] is not None:
@@ -223,7 +237,7 @@ def targets(rows: list[dict]) -> dict:
 
 
 def _tag(r) -> str:
-    return "_overlap" if r.get("overlap") else ""
+    return ("_overlap" + (f"_{r['overlap_worker']}" if r.get("overlap_worker") else "")) if r.get("overlap") else ""
 
 
 def table(rows: list[dict]) -> str:
@@ -235,7 +249,7 @@ def table(rows: list[dict]) -> str:
         sp = "-" if r["speedup_over_E1"] is None else f"{r['speedup_over_E1']:.2f}"
         kv = "-" if r["full_over_K_vs_E1"] is None else f"{r['full_over_K_vs_E1']:.2f}"
         full = s(r["full_over_K"], 2) + (f" {r['full_reached']}/{r['full_runs']}" if r["full_runs"] else "")
-        mode = r["mode"] + ("+overlap" if r.get("overlap") else "")
+        mode = r["mode"] + ("+overlap" if r.get("overlap") else "") + (f" {r['overlap_worker']}" if r.get("overlap_worker") else "")
         lines.append(f"{r['scene']:14s} {r['actions']:>3s} {r['envs']:2d} {mode:24s} {r['runs']:4d} "
                      f"{s(r['interactions_per_s']):>22s} {sp:>6s} {full if r['full_runs'] else '-':>22s} {kv:>6s}")
     return "\n".join(lines)
@@ -256,8 +270,11 @@ def main(argv=None) -> int:
     ap.add_argument("--cap-full8", type=int, default=16_800, help="cap of an 8-object coverage run (4 K)")
     ap.add_argument("--skip8", action="store_true", help="3-object runs only")
     ap.add_argument("--skip3", action="store_true", help="8-object runs only")
-    ap.add_argument("--overlap", choices=("off", "on", "both"), default="off",
-                    help="AgentConfig.train_overlap of the runs; both: each variant without and with it, in turn")
+    ap.add_argument("--overlap", choices=("off", "on", "both", "workers"), default="off",
+                    help="AgentConfig.train_overlap of the runs; both: each variant without and with it, in turn; "
+                         "workers: without it, with its thread worker and with its process worker, in turn")
+    ap.add_argument("--overlap-worker", choices=("process", "thread"), default="process",
+                    help="AgentConfig.overlap_worker of the runs with train_overlap (--overlap on or both)")
     ap.add_argument("--quick", action="store_true", help="a few minutes: 2 seeds, 8 objects capped at 300")
     ap.add_argument("--tiny", action="store_true", help="seconds: tiny networks, 9 actions, E = 1, 2")
     ap.add_argument("--json", default=str(ROOT / "docs" / "bench" / "envs.json"), help="'' for none")

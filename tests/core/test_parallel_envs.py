@@ -166,17 +166,20 @@ def test_bench_envs_tiny_runs_and_writes_its_json(tmp_path):
     import bench_envs
 
     out = tmp_path / "envs.json"
-    assert bench_envs.main(["--tiny", "--overlap", "both", "--json", str(out)]) == 0
+    assert bench_envs.main(["--tiny", "--overlap", "workers", "--json", str(out)]) == 0
     r = json.loads(out.read_text())
     assert r["benchmark"] == "bench_envs" and r["setting"] == "tiny" and r["machine"]
     variants = {(1, "per_transition"), *((2, m) for m in bench_envs.MODES)}
-    assert {(x["envs"], x["mode"], x["overlap"]) for x in r["rows"]} == {(*v, o) for v in variants for o in (False, True)}
+    overlaps = {(False, None), (True, "thread"), (True, "process")}  # without, the thread worker, the process one
+    assert {(x["envs"], x["mode"], x["overlap"], x["overlap_worker"]) for x in r["rows"]} == {
+        (*v, *o) for v in variants for o in overlaps}
+    assert {(x["overlap"], x["overlap_worker"]) for x in r["runs"]} == overlaps
     assert all(run["interactions"] > 0 and run["interactions_per_s"] > 0 for run in r["runs"])
     # train_overlap changes the speed only: each run's choices (its coverage counts) are its twin's
     twins = {}
     for run in r["runs"]:
         twins.setdefault((run["envs"], run["mode"], run["seed"]), []).append((run["interactions"], run["coverage"]))
-    assert all(len(t) == 2 and t[0] == t[1] for t in twins.values())
+    assert all(len(t) == 3 and t[0] == t[1] == t[2] for t in twins.values())
     # milestones: the interaction at which each share of the K triples was first tried, in order, and
     # full coverage's milestone is full_at itself
     for run in r["runs"]:
@@ -217,36 +220,121 @@ def test_predictor_per_round_trains_the_predictor_once_and_the_dqn_e_times(world
         act_slots.clear()
 
 
+def _record_where(role, log):
+    """Make role.train_batches append '<pid> <thread name>' to the file `log` at each call: a forked
+    worker's calls cannot be seen in the parent's memory, but they reach the file."""
+    import os
+    import threading
+
+    f = role.train_batches
+
+    def where(batches):
+        with open(log, "a") as out:
+            out.write(f"{os.getpid()} {threading.current_thread().name}\n")
+        return f(batches)
+    role.train_batches = where
+
+
+def _where(log) -> set:
+    return set(pathlib.Path(log).read_text().splitlines()) if pathlib.Path(log).exists() else set()
+
+
+@pytest.mark.parametrize("worker", ["process", "thread"])
 @pytest.mark.parametrize("e, mode, extra", [
     (1, "per_transition", {}),
     (3, "predictor_per_round", {"predictor.updates_per_step": 2}),
     (2, "per_transition", {"predictor.input_noise": 0.05}),  # torch's generator drawn in the worker
+    (2, "predictor_per_round", {"predictor.augment": "rotate_mirror"}),  # and again, per step
 ])
-def test_train_overlap_gives_what_one_after_the_other_gives(worlds, e, mode, extra):
+def test_train_overlap_gives_what_one_after_the_other_gives(worlds, tmp_path, worker, e, mode, extra):
+    import os
     import threading
+
+    import torch
 
     runs = []
     for overlap in (False, True):
-        agent = make(worlds[0], seed=4, parallel_updates=mode, train_overlap=overlap, **extra)
-        threads = set()
-        f = agent.predictor_role.train_batches
-
-        def where(batches, f=f, threads=threads):
-            threads.add(threading.current_thread().name)
-            return f(batches)
-        agent.predictor_role.train_batches = where
+        torch.manual_seed(11)  # the global generator both runs start from (input_noise and augment draw on it)
+        agent = make(worlds[0], seed=4, parallel_updates=mode, train_overlap=overlap, overlap_worker=worker, **extra)
+        log = tmp_path / f"where_{overlap}.txt"
+        _record_where(agent.predictor_role, log)
         infos = []
         res = run_loop_many(worlds[:e], agent, OVERLAP_CAP, False, infos.append)
-        runs.append((agent, res, infos, threads))
-    (a, res_a, infos_a, threads_a), (b, res_b, infos_b, threads_b) = runs
-    assert threads_a == {threading.main_thread().name}
-    assert threads_b and threading.main_thread().name not in threads_b  # the steps ran in the worker
+        runs.append((agent, res, infos, _where(log), torch.get_rng_state()))
+    (a, res_a, infos_a, where_a, rng_a), (b, res_b, infos_b, where_b, rng_b) = runs
+    main = f"{os.getpid()} {threading.main_thread().name}"
+    assert where_a == {main}
+    assert where_b and main not in where_b  # the steps ran in the worker
+    if worker == "process":
+        assert all(int(w.split()[0]) == b._worker.pid != os.getpid() for w in where_b)
+    else:
+        assert all(int(w.split()[0]) == os.getpid() for w in where_b)
+    assert b._worker.kind == worker
     assert res_a.interactions == res_b.interactions == OVERLAP_CAP
     assert [fields(i) for i in infos_a] == [fields(i) for i in infos_b]  # same choices, losses, rewards
     for p, q in zip(list(a.predictor.net.parameters()) + list(a.learner.net.parameters()),
                     list(b.predictor.net.parameters()) + list(b.learner.net.parameters())):
         assert bool((p == q).all())
+    # what the worker's steps left is in this process: Adam's moments and steps, the counts, the generator
+    for p, q in zip(a.predictor.net.parameters(), b.predictor.net.parameters()):
+        sa, sb = a.predictor.optimizer.state[p], b.predictor.optimizer.state[q]
+        assert sa.keys() == sb.keys() and all(torch.equal(sa[k], sb[k]) for k in sa)
+    assert a.predictor.updates == b.predictor.updates > 0
+    assert a.predictor_role.last_train_loss == b.predictor_role.last_train_loss
+    assert torch.equal(rng_a, rng_b)
     assert a.rng.random() == b.rng.random()
+    b.close()
+
+
+def test_a_process_worker_resumes_from_a_checkpoint_as_one_after_the_other_does(worlds):
+    """load_state_dict gives the optimizer new state tensors: the worker is stopped and the next round
+    starts one on the loaded state, so a resumed run is the run without the worker."""
+    runs = []
+    for overlap in (False, True):
+        agent = make(worlds[0], seed=5, parallel_updates="predictor_per_round", train_overlap=overlap)
+        run_loop_many(worlds[:2], agent, 40, False)
+        state = agent.state_dict()
+        first = agent._worker
+        run_loop_many(worlds[:2], agent, 60, False)  # moves on past the checkpoint
+        agent.load_state_dict(state)
+        assert agent._worker is None
+        infos = []
+        run_loop_many(worlds[:2], agent, 80, False, infos.append)
+        assert overlap is False or (agent._worker is not first and agent._worker.kind == "process")
+        runs.append(([fields(i) for i in infos], [p.detach().clone() for p in agent.predictor.net.parameters()]))
+        agent.close()
+    assert runs[0][0] == runs[1][0]
+    assert all(bool((p == q).all()) for p, q in zip(runs[0][1], runs[1][1]))
+
+
+def test_a_dead_process_worker_is_one_clear_error_not_a_hang(worlds):
+    import os
+    import signal
+
+    agent = make(worlds[0], seed=6, parallel_updates="predictor_per_round", train_overlap=True)
+    run_loop_many(worlds[:2], agent, 10, False)
+    before = [p.detach().clone() for p in agent.predictor.net.parameters()]
+    os.kill(agent._worker.pid, signal.SIGKILL)
+    agent._worker._proc.join(10)
+    with pytest.raises(RuntimeError, match=r"predictor's training process \(pid \d+\) ended without a reply"):
+        run_loop_many(worlds[:2], agent, 20, False)
+    assert all(bool((p == q).all()) for p, q in zip(before, agent.predictor.net.parameters()))
+    agent.close()
+    agent.config.overlap_worker = "thread"  # what the message offers: the agent trains on
+    run_loop_many(worlds[:2], agent, 20, False)
+    assert agent.interactions >= 20 and agent._worker.kind == "thread"
+    agent.close()
+
+
+def test_a_failing_step_in_the_process_worker_is_raised_with_its_traceback(worlds):
+    agent = make(worlds[0], seed=6, parallel_updates="predictor_per_round", train_overlap=True)
+
+    def broken(batches):
+        raise FloatingPointError("a step that fails")
+    agent.predictor_role.train_batches = broken
+    with pytest.raises(RuntimeError, match="(?s)failed in its process.*FloatingPointError: a step that fails"):
+        run_loop_many(worlds[:2], agent, 10, False)
+    agent.close()
 
 
 @pytest.mark.parametrize("clash", [{"dqn.refresh_reward": True}, {"dqn.encoder": "predictor"}])
@@ -283,21 +371,29 @@ def test_denormals_are_flushed_only_inside_the_block_and_thread():
         assert not _flushed()
 
 
-@pytest.mark.parametrize("overlap", [False, True])
+@pytest.mark.parametrize("overlap", [False, "thread", "process"])
 @pytest.mark.parametrize("flush", [True, False])
-def test_every_training_step_runs_with_denormals_flushed_as_configured(worlds, flush, overlap):
-    """AgentConfig.flush_denormal in both roles' steps, also in train_overlap's worker thread; the
-    acting and the loss that makes rewards are left as torch has them."""
-    agent = make(worlds[0], flush_denormal=flush, train_overlap=overlap, parallel_updates="predictor_per_round")
-    seen = {"predictor": set(), "dqn": set(), "loss": set()}
+def test_every_training_step_runs_with_denormals_flushed_as_configured(worlds, tmp_path, flush, overlap):
+    """AgentConfig.flush_denormal in both roles' steps, also in train_overlap's worker thread or process;
+    the acting and the loss that makes rewards are left as torch has them. Each step writes what it saw to
+    a file, which a forked worker's steps reach too."""
+    agent = make(worlds[0], flush_denormal=flush, train_overlap=bool(overlap), overlap_worker=overlap or "process",
+                 parallel_updates="predictor_per_round")
+    log = tmp_path / "flushed.txt"
     for role, obj, name in (("predictor", agent.predictor, "train_step"), ("dqn", agent.learner, "train_step"),
                             ("loss", agent.predictor, "loss")):
         f = getattr(obj, name)
 
         def spy(*a, f=f, role=role):
-            seen[role].add(_flushed())
+            with open(log, "a") as out:
+                out.write(f"{role} {_flushed()}\n")
             return f(*a)
         setattr(obj, name, spy)
     run_loop_many(worlds[:2], agent, 20, False)
+    seen = {}
+    for line in log.read_text().splitlines():
+        role, value = line.split()
+        seen.setdefault(role, set()).add(value == "True")
     assert seen == {"predictor": {flush}, "dqn": {flush}, "loss": {False}}
     assert not _flushed()
+    agent.close()

@@ -102,9 +102,9 @@ def read_sections(data: dict | None) -> dict[str, dict]:
 
 
 # The AgentConfig fields each agent node declares (the same skip lists as the nodes).
-# train_overlap is the in-process loop's (core.Agent): in the graph the two roles are processes already.
-NODE_SKIPS = {"actor": ("predictor.", "motivator.", "train_overlap"),
-              "predictor": ("dqn.", "motivator.", "ucb_c", "selector", "train_overlap")}
+# train_overlap and overlap_worker are the in-process loop's (core.Agent): in the graph the two roles are processes already.
+NODE_SKIPS = {"actor": ("predictor.", "motivator.", "train_overlap", "overlap_worker"),
+              "predictor": ("dqn.", "motivator.", "ucb_c", "selector", "train_overlap", "overlap_worker")}
 
 
 def preset_params(name: str) -> dict[str, dict]:

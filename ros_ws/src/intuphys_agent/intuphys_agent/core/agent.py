@@ -3,7 +3,6 @@ store -> train. The ROS nodes call the same parts (see the README), the no-ROS l
 `run_loop` with one World, `run_loop_many` with E of them (one batched choice and one loss pass a round)."""
 from __future__ import annotations
 
-import concurrent.futures
 import random
 import time
 from typing import Callable, NamedTuple
@@ -15,6 +14,7 @@ from .actions import Choice
 from .config import AgentConfig
 from .features import Featurizer
 from .motivator import Motivator
+from .overlap import make_worker
 from .roles import ActorRole, PredictorRole, make_selector  # noqa: F401 - make_selector re-exported
 from .seeding import seed_everything
 
@@ -58,7 +58,7 @@ class Agent:
         self.num_objects = self.actor_role.num_objects
         self.actions = self.actor_role.actions  # [A, 3] N
         self.num_actions = self.actor_role.num_actions
-        self._pool: concurrent.futures.ThreadPoolExecutor | None = None  # train_overlap's worker, made on first use
+        self._worker = None  # train_overlap's worker (core/overlap.py), made on first use
 
     # The parts, by the names the experiments and tests use.
     predictor = property(lambda self: self.predictor_role.predictor)
@@ -136,22 +136,23 @@ class Agent:
         """The training steps of one interaction (or of one round of E, latest = E, whose batches hold
         the E newest): predictor first (so fresh rewards see it), then `dqn_calls` times the DQN's.
         With config.train_overlap the predictor's batches are drawn first, as here, and its steps run in
-        a worker thread during the DQN's: the same random stream and arithmetic, on two cores."""
+        a worker (config.overlap_worker) during the DQN's: the same random stream and arithmetic, on two cores."""
         if not self.config.train_overlap:
             pl = self.predictor_role.train(latest)
             for _ in range(dqn_calls):
                 dl = self.actor_role.train(self._refreshed_rewards, latest)
             return pl, dl
-        if self._pool is None:
-            self._pool = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="predictor-train")
-        # torch releases the GIL inside its kernels: the predictor's big steps and the DQN's small,
-        # Python-bound ones share the two cores. Neither network reads the other (validated in config).
-        job = self._pool.submit(self.predictor_role.train_batches, self.predictor_role.sample_batches(latest))
+        if self._worker is None:
+            self._worker = make_worker(self.predictor_role, self.config.overlap_worker)
+        # Neither network reads the other during its step (validated in config), so the predictor's step
+        # runs beside the DQN's: in a forked process by default, whose shared weights the parent reads only
+        # after result() (a thread of this process shares the GIL with the DQN's small steps: core/overlap.py).
+        self._worker.submit(self.predictor_role.sample_batches(latest))
         try:
             for _ in range(dqn_calls):
                 dl = self.actor_role.train(None, latest)
         finally:
-            pl = job.result()  # a failure in the worker is raised here
+            pl = self._worker.result()  # a failure in the worker is raised here
         return pl, dl
 
     # -- persistence --------------------------------------------------------------------
@@ -168,7 +169,15 @@ class Agent:
             "py_rng": random.getstate(),
         }
 
+    def close(self) -> None:
+        """Stop train_overlap's worker, if one runs (a process worker also stops when the agent is collected
+        or the interpreter exits); the agent trains on, and starts a new one when it next needs it."""
+        if self._worker is not None:
+            self._worker.close()
+            self._worker = None
+
     def load_state_dict(self, state: dict) -> None:
+        self.close()  # the loaded optimizer state is new tensors: a process worker would step the old ones
         self.predictor_role.load_state_dict(state["predictor_role"])
         self.actor_role.load_state_dict(state["actor_role"])
         self.predictor_role.interactions = int(state["predictor_interactions"])

@@ -333,9 +333,13 @@ class AgentConfig(_Config):
     'predictor_per_round' trains the predictor once and the DQN E times (bench_envs: what coverage needs)."""
     train_overlap: bool = False
     """In-process loop only (core.Agent; the ROS graph's predictor and actor are processes of their own):
-    run each predictor step in a worker thread while the DQN steps of the same interaction or round run,
-    on a second core. Same choices and weights as one after the other (the batches are drawn first, in
+    run each predictor step in a worker (overlap_worker) while the DQN steps of the same interaction or round
+    run, on a second core. Same choices and weights as one after the other (the batches are drawn first, in
     the same order); needs dqn.refresh_reward and dqn.encoder 'predictor' off, which read the predictor."""
+    overlap_worker: str = "process"
+    """train_overlap's worker: 'process' (a forked child on the predictor's weights in shared memory; where
+    the platform cannot fork, a thread) or 'thread' (shares the GIL with the DQN's steps, which it slows
+    about 2x: core/overlap.py)."""
     features: FeatureConfig = dataclasses.field(default_factory=FeatureConfig)
     """Feature scaling."""
     predictor: PredictorConfig = dataclasses.field(default_factory=PredictorConfig)
@@ -349,7 +353,7 @@ class AgentConfig(_Config):
 
     CONSTRAINTS = {"action_set": OneOf(tuple(ACTION_SET_NAMES)), "max_force": POSITIVE, "ucb_c": POSITIVE,
                    "mode": OneOf(MODES), "selector": OneOf(SELECTORS), "seed": Range(0, integer=True),
-                   "parallel_updates": OneOf(PARALLEL_UPDATES),
+                   "parallel_updates": OneOf(PARALLEL_UPDATES), "overlap_worker": OneOf(("process", "thread")),
                    "train_threads": COUNT, "act_threads": COUNT}
 
     @property

@@ -120,7 +120,7 @@ class _Role:
 class PredictorRole(_Role):
     """The predictor node's core: loss of each new transition before training on it, store, train."""
 
-    UNUSED = ("dqn.", "motivator.", "ucb_c", "selector", "train_overlap")
+    UNUSED = ("dqn.", "motivator.", "ucb_c", "selector", "train_overlap", "overlap_worker")
 
     def __init__(self, config: AgentConfig, initial_position, radii, masses, rng=None, featurizer=None):
         super().__init__(config, initial_position, radii, masses, rng, featurizer)
@@ -239,7 +239,7 @@ class PredictorRole(_Role):
     def train_batches(self, batches) -> float:
         """One predictor step per batch; returns the last step's loss."""
         set_torch_threads(self.config.train_threads)
-        with denormals_flushed(self.config.flush_denormal):  # in the thread that trains (train_overlap's worker)
+        with denormals_flushed(self.config.flush_denormal):  # in the thread that trains (train_overlap's worker thread or process)
             for batch in batches:
                 self.last_train_loss = self.predictor.train_step(batch)
         return self.last_train_loss
@@ -258,7 +258,7 @@ class PredictorRole(_Role):
 class ActorRole(_Role):
     """The actor node's core: greedy choice, experience store, DQN training, coverage."""
 
-    UNUSED = ("predictor.", "motivator.", "train_overlap")
+    UNUSED = ("predictor.", "motivator.", "train_overlap", "overlap_worker")
 
     def __init__(self, config: AgentConfig, initial_position, radii, masses, rng=None, featurizer=None,
                  encoder=None):
