@@ -1331,7 +1331,8 @@ def block_envs(rel: str = "docs/bench/envs.json", prior: str = "none", alone: bo
     for r in d["rows"]:
         full = "-" if not r["full_runs"] else f"{span(r['full_over_K'], 2)}, {r['full_reached']}/{r['full_runs']}"
         rows.append([label.get(r["scene"], r["scene"]), r["actions"], str(r["envs"]),
-                     r["mode"] + (" + train_overlap" if r.get("overlap") else ""), str(r["runs"]),
+                     r["mode"] + (" + train_overlap" if r.get("overlap") else "")
+                     + (f" ({r['overlap_worker']})" if r.get("overlap_worker") else ""), str(r["runs"]),
                      span(r["interactions_per_s"]), fmt(r["speedup_over_E1"], 2)]
                     + ([fmt(r["speedup_over_E1_no_overlap"], 2)] if overlap else [])
                     + [span(r["interactions_per_s_second_half"]), full, fmt(r["full_over_K_vs_E1"], 2)])
@@ -1353,13 +1354,18 @@ def block_envs(rel: str = "docs/bench/envs.json", prior: str = "none", alone: bo
              + "). Interactions/s: median (min..max) over seeds, on 8 objects over the first "
              f"{d['args']['cap8']} interactions; x E = 1: ratio of the medians; full coverage / K: N of M runs "
              f"reached it. The whole benchmark took {fmt(d['seconds'] / 60, 1)} min.", "",
-             *([f"x E = 1: over E = 1 with the same train_overlap; x E = 1 without: over E = 1 without it "
-                "(one environment as it runs by default).", ""] if overlap else []),
+             *([f"x E = 1: over E = 1 with the same train_overlap"
+                + (" and worker" if any(r.get("overlap_worker") for r in d["rows"]) else "")
+                + "; x E = 1 without: over E = 1 without it (one environment as it runs by default).", ""]
+               if overlap else []),
              rp.markdown_table(["scene", "|A|", "E", "parallel_updates", "runs", "interactions/s", "x E = 1"]
                                + (["x E = 1 without"] if overlap else [])
                                + ["interactions/s, 2nd half of a coverage run", "full coverage / K", "x E = 1"], rows),
              "", "Issue 14's targets, from these figures:", ""]
-    def named(k):  # a target's key, without its _overlap tag, and the words for the tag
+    def named(k):  # a target's key, without its _overlap tag (and worker), and the words for the tag
+        for worker in ("thread", "process"):
+            if k.endswith(f"_overlap_{worker}"):
+                return k[: -len(f"_overlap_{worker}")], f" + train_overlap ({worker})"
         return (k[: -len("_overlap")], " + train_overlap") if k.endswith("_overlap") else (k, "")
     for k, t in eight:
         k, tag = named(k)

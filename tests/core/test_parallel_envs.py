@@ -397,3 +397,15 @@ def test_every_training_step_runs_with_denormals_flushed_as_configured(worlds, t
     assert seen == {"predictor": {flush}, "dqn": {flush}, "loss": {False}}
     assert not _flushed()
     agent.close()
+
+
+def test_bench_overlap_tiny_times_the_dqn_alone_and_beside_both_workers(tmp_path):
+    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "benchmarks"))
+    import bench_overlap
+
+    out = tmp_path / "overlap.json"
+    assert bench_overlap.main(["--tiny", "--json", str(out)]) == 0
+    (row,) = json.loads(out.read_text())["rows"]
+    assert row["calls"] == 10 and row["dqn_steps"] == 5
+    assert all(row[f"{k}_ms"] > 0 and len(row[f"{k}_quartiles_ms"]) == 3 for k in ("alone", "thread", "process"))
+    assert row["thread_over_alone"] == row["thread_ms"] / row["alone_ms"] and row["predictor_step_ms"] > 0
