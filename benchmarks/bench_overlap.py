@@ -3,7 +3,7 @@
 with the predictor's steps running in a thread of the same process (overlap_worker 'thread'), and with them
 running in a forked process (overlap_worker 'process'), the three interleaved call by call.
 
-    python benchmarks/bench_overlap.py                      # 3 and 8 objects (about a minute)
+    python benchmarks/bench_overlap.py                      # 3 and 8 objects, 3 repeats (about 3 minutes)
     python benchmarks/bench_overlap.py --tiny --json ''     # seconds: the script runs
 
 Both networks' steps are chains of small torch calls, each of which lets go of the GIL and takes it back; a
@@ -102,16 +102,33 @@ def one(scene: str, actions: str, warm: int, calls: int, overrides: dict) -> dic
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--calls", type=int, default=200, help="timed calls per setting and case")
+    ap.add_argument("--repeats", type=int, default=3, help="the whole measurement, each case anew, this often")
     ap.add_argument("--tiny", action="store_true", help="seconds: tiny networks, 3 objects, 9 actions")
     ap.add_argument("--json", default=str(ROOT / "docs" / "bench" / "overlap.json"), help="'' for none")
     args = ap.parse_args(argv)
     cases, warm, overrides = CASES, 200, {}
     if args.tiny:
-        cases, warm, args.calls, overrides = [("three_objects", "9")], 30, 10, bench_envs.TINY
+        cases, warm, args.calls, args.repeats, overrides = [("three_objects", "9")], 30, 10, 1, bench_envs.TINY
     print(f"machine: {machine()}; pid {os.getpid()}", flush=True)
-    rows = [one(scene, actions, warm, args.calls, overrides) for scene, actions in cases]
+    rows = []
+    for k in range(args.repeats):  # each repeat a fresh agent per case, the cases in turn
+        rows += [{**one(scene, actions, warm, args.calls, overrides), "repeat": k} for scene, actions in cases]
+    summary = []
+    for scene, actions in cases:
+        rs = [r for r in rows if (r["scene"], r["actions"]) == (scene, actions)]
+        summary.append({"scene": scene, "actions": actions, "repeats": len(rs), **{
+            key: {"median": statistics.median(r[key] for r in rs), "min": min(r[key] for r in rs),
+                  "max": max(r[key] for r in rs)}
+            for key in ("alone_ms", "thread_ms", "process_ms", "thread_over_alone", "process_over_alone",
+                        "predictor_step_ms")}})
+        m = summary[-1]
+        print(f"{scene} |A|={actions}, {len(rs)} repeats: beside a thread x{m['thread_over_alone']['median']:.2f} "
+              f"({m['thread_over_alone']['min']:.2f}..{m['thread_over_alone']['max']:.2f}), beside a process "
+              f"x{m['process_over_alone']['median']:.2f} ({m['process_over_alone']['min']:.2f}.."
+              f"{m['process_over_alone']['max']:.2f})", flush=True)
     if args.json:
-        write_json(args.json, "bench_overlap", args, {"setting": "tiny" if args.tiny else "full", "rows": rows})
+        write_json(args.json, "bench_overlap", args, {"setting": "tiny" if args.tiny else "full", "rows": rows,
+                                                      "summary": summary})
     return 0
 
 

@@ -405,7 +405,9 @@ def test_bench_overlap_tiny_times_the_dqn_alone_and_beside_both_workers(tmp_path
 
     out = tmp_path / "overlap.json"
     assert bench_overlap.main(["--tiny", "--json", str(out)]) == 0
-    (row,) = json.loads(out.read_text())["rows"]
-    assert row["calls"] == 10 and row["dqn_steps"] == 5
+    d = json.loads(out.read_text())
+    (row,), (summary,) = d["rows"], d["summary"]
+    assert row["calls"] == 10 and row["dqn_steps"] == 5 and summary["repeats"] == 1
+    assert summary["process_over_alone"]["median"] == row["process_over_alone"]
     assert all(row[f"{k}_ms"] > 0 and len(row[f"{k}_quartiles_ms"]) == 3 for k in ("alone", "thread", "process"))
     assert row["thread_over_alone"] == row["thread_ms"] / row["alone_ms"] and row["predictor_step_ms"] > 0
