@@ -1327,6 +1327,7 @@ def block_envs(rel: str = "docs/bench/envs.json", prior: str = "none", alone: bo
         return "-" if st is None else f"{fmt(st['median'], digits)} ({fmt(st['min'], digits)}..{fmt(st['max'], digits)})"
     label = {"three_objects": "3 objects", "eight_objects": "8 objects"}
     overlap = any(r.get("overlap") for r in d["rows"])  # artefacts of bench_envs --overlap on|both
+    skip8 = d["args"].get("skip8") == "True"  # 3-object runs only
     rows = []
     for r in d["rows"]:
         full = "-" if not r["full_runs"] else f"{span(r['full_over_K'], 2)}, {r['full_reached']}/{r['full_runs']}"
@@ -1347,12 +1348,14 @@ def block_envs(rel: str = "docs/bench/envs.json", prior: str = "none", alone: bo
              f"{d['machine']}, {d['date'][:16].replace('T', ' ')}; "
              f"one process, one torch thread, the variants interleaved per seed, "
              + ("nothing else running" if alone else "the 2 vCPUs shared with other work") + "; seeds "
-             + ("" if d['args'].get('skip3') == "True" else f"{d['args']['seeds3']} on 3 objects, ")
-             + f"{d['args']['seeds8']} on 8 objects; 8-object runs "
-             f"capped at {d['args']['cap8']} interactions"
-             + (f" except E = {d['args']['coverage8']}, which ran to full coverage" if d['args']['coverage8'] else "")
-             + "). Interactions/s: median (min..max) over seeds, on 8 objects over the first "
-             f"{d['args']['cap8']} interactions; x E = 1: ratio of the medians; full coverage / K: N of M runs "
+             + ("" if d['args'].get('skip3') == "True" else f"{d['args']['seeds3']} on 3 objects")
+             + ("" if skip8 else (", " if d['args'].get('skip3') != "True" else "")
+                + f"{d['args']['seeds8']} on 8 objects; 8-object runs "
+                f"capped at {d['args']['cap8']} interactions"
+                + (f" except E = {d['args']['coverage8']}, which ran to full coverage" if d['args']['coverage8'] else ""))
+             + "). Interactions/s: median (min..max) over seeds"
+             + ("" if skip8 else f", on 8 objects over the first {d['args']['cap8']} interactions")
+             + "; x E = 1: ratio of the medians; full coverage / K: N of M runs "
              f"reached it. The whole benchmark took {fmt(d['seconds'] / 60, 1)} min.", "",
              *([f"x E = 1: over E = 1 with the same train_overlap"
                 + (" and worker" if any(r.get("overlap_worker") for r in d["rows"]) else "")
@@ -1469,11 +1472,46 @@ def block_envs8_e4_seeds6(rel: str = "docs/bench/envs8_e4_seeds6.json") -> str:
             f"{'met' if speed >= 3.0 else 'not met'}).\n\n" + source(rel))
 
 
+def block_overlap_workers(rel: str = "docs/bench/overlap.json") -> str:
+    """bench_overlap: one interaction's DQN steps alone, beside a predictor-training thread, beside a
+    predictor-training process (the summary over the repeats)."""
+    d = load(rel)
+
+    def span(st, digits=2):
+        return f"{fmt(st['median'], digits)} ({fmt(st['min'], digits)}..{fmt(st['max'], digits)})"
+    rows = [[f"{NUMBER[m['scene'].split('_')[0]]}", m["actions"], span(m["alone_ms"]), span(m["thread_ms"]),
+             span(m["thread_over_alone"]), span(m["process_ms"]), span(m["process_over_alone"]),
+             span(m["predictor_step_ms"], 1)] for m in d["summary"]]
+    steps = d["rows"][0]["dqn_steps"]
+    return (f"`benchmarks/bench_overlap.py` (commit {d['commit']}; {d['machine']}, {d['date'][:10]}; nothing else "
+            f"running; one torch thread per process): one interaction's DQN steps ({steps}, `ActorRole.train`) after "
+            f"a 200-interaction default run, timed alone, beside the predictor's steps in a thread of the same "
+            f"process and beside them in a forked process, the three interleaved call by call, "
+            f"{d['rows'][0]['calls']} calls each; medians in ms, then median (min..max) over "
+            f"{d['summary'][0]['repeats']} repeats:\n\n"
+            + rp.markdown_table(["objects", "actions", "alone [ms]", "beside a thread [ms]", "x alone",
+                                 "beside a process [ms]", "x alone", "one predictor step [ms]"], rows)
+            + "\n\n" + source(rel))
+
+
+def block_envs_75k_worker_pair(rel: str = "docs/bench/envs_75k_worker_pair.json") -> str:
+    return block_envs_75k_pair(rel, "overlap_worker", "worker", ("process", "thread"))
+
+
 ENVS_75K_LATEST = ("docs/bench/envs_75k_amd_1223_step.json", "docs/bench/envs_75k_amd_1223_step_seed1.json")
-ENVS_SPEED3 = "docs/bench/envs_overlap_amd_1224.json"  # every mode, with and without train_overlap, 3 seeds
+ENVS_SPEED3 = "docs/bench/envs3_workers.json"  # E = 1 and 4, without train_overlap and with each worker, 6 seeds
 ENVS_TAIL = "docs/bench/envs_tail.json"  # 3 objects, E = 1 and 4 in every mode, 12 seeds
 ENVS3_E8 = "docs/bench/envs3_e8_seeds12.json"  # 3 objects, E = 1 and 8 (per_transition, predictor_per_round), the same 12
 ENVS8_SEEDS6 = "docs/bench/envs8_e4_seeds6.json"  # 8 objects, E = 1 and 4 predictor_per_round, 6 seeds
+
+
+def _setting(key: str) -> str:
+    """A bench_envs target key's mode and overlap tag in words: 'predictor_per_round_overlap_process' ->
+    `predictor_per_round` + `train_overlap` (process)."""
+    for worker in ("thread", "process"):
+        if key.endswith(f"_overlap_{worker}"):
+            return f"`{key[: -len(f'_overlap_{worker}')]}` + `train_overlap` ({worker} worker)"
+    return f"`{key[: -len('_overlap')]}` + `train_overlap`" if key.endswith("_overlap") else f"`{key}`"
 
 
 def block_envs_targets() -> str:
@@ -1494,14 +1532,15 @@ def block_envs_targets() -> str:
     rows = [
         ["8 objects / 75 actions: 75,000 interactions in at most 15 min",
          "; ".join(f"seed {d['args']['seed']}: {fmt(d['minutes'], 1)} min" for d in runs75)
-         + f", {ok(all(d['met'] for d in runs75))}", "E = 8, `predictor_per_round` + `train_overlap`",
+         + f", {ok(all(d['met'] for d in runs75))}", "E = 8, `predictor_per_round` + `train_overlap` (thread worker)",
          ", ".join(f"`{pathlib.PurePath(r).name}`" for r in ENVS_75K_LATEST)],
         ["E = 4 at least 3x the interactions/s of E = 1, 8 objects",
          f"median {fmt(statistics.median(speed8), 2)}x (min {fmt(min(speed8), 2)}) over {len(speed8)} seeds, "
-         f"{ok(min(speed8) >= 3.0)}", "`predictor_per_round` + `train_overlap`", f"`{pathlib.PurePath(ENVS8_SEEDS6).name}`"],
+         f"{ok(min(speed8) >= 3.0)}", "`predictor_per_round` + `train_overlap` (thread worker)",
+         f"`{pathlib.PurePath(ENVS8_SEEDS6).name}`"],
         ["E = 4 at least 3x the interactions/s of E = 1, 3 objects",
          f"{fmt(t3[best3]['speedup'], 2)}x at best, {ok(t3[best3]['met'])}",
-         "`" + best3.removeprefix("E4_3x_three_objects_").replace("_overlap", "` + `train_overlap") + "`",
+         _setting(best3.removeprefix("E4_3x_three_objects_")),
          f"`{pathlib.PurePath(ENVS_SPEED3).name}`"],
         ["interactions to full coverage at most 1.10x E = 1's, 8 objects, E = 4",
          f"{fmt(cov8, 3)} (ratio of means over {len(one)} seeds), {ok(cov8 <= 1.10)}", "`predictor_per_round`",
@@ -1673,6 +1712,8 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
               [("the default, online", NS_PARTS), ("both options, online", NS_DAMPING_ALL[3][1]),
                ("both options, fitted offline on the default's play", NS_OFFLINE)], None, budgets=(10000,)),
           "envs_overlap_amd_1224": lambda: block_envs("docs/bench/envs_overlap_amd_1224.json", "free_flight", True),
+          "overlap_workers": block_overlap_workers, "envs_75k_worker_pair": block_envs_75k_worker_pair,
+          "envs3_workers": lambda: block_envs("docs/bench/envs3_workers.json", "free_flight", True),
           "envs_seeds8": block_envs_seeds8, "envs_75k_e4": lambda: block_envs_75k("docs/bench/envs_75k_e4.json"),
           "envs_75k_seed1": lambda: block_envs_75k("docs/bench/envs_75k_seed1.json"),
           "envs_75k_amd": lambda: block_envs_75k("docs/bench/envs_75k_amd.json"),

@@ -338,8 +338,8 @@ class AgentConfig(_Config):
     the same order); needs dqn.refresh_reward and dqn.encoder 'predictor' off, which read the predictor."""
     overlap_worker: str = "process"
     """train_overlap's worker: 'process' (a forked child on the predictor's weights in shared memory; where
-    the platform cannot fork, a thread) or 'thread' (shares the GIL with the DQN's steps, which it slows
-    about 2x: core/overlap.py)."""
+    the platform cannot fork, a thread) or 'thread' (shares the GIL with the DQN's steps: on 3 objects they
+    took 1.8x their time alone beside it, 1.2x beside the process; core/overlap.py, bench_overlap.py)."""
     features: FeatureConfig = dataclasses.field(default_factory=FeatureConfig)
     """Feature scaling."""
     predictor: PredictorConfig = dataclasses.field(default_factory=PredictorConfig)

@@ -2,9 +2,10 @@
 interaction or round, run beside the DQN's steps on the second core.
 
 Why a process and not a thread: both networks' steps are chains of small torch calls, and every call
-releases and takes back the GIL. With the predictor's step in a thread of the same process, the DQN's five
-steps of a 3-object interaction took 10.8-11.3 ms instead of 5.6-6.1 (two runs each); with it in another
-process, 5.6-5.7 ms (README, *Training on two cores*). So the process worker forks a child that holds the
+releases and takes back the GIL. Beside the predictor's steps in a thread of the same process, a 3-object
+interaction's DQN steps took 1.81x their time alone, beside them in another process 1.16x (on 8 objects
+both about 1.6x: there the two share the cache and memory; benchmarks/bench_overlap.py, README *The worker
+is a process*). So the process worker forks a child that holds the
 same PredictorRole. The predictor's parameters and Adam moments are in shared memory, so the child's steps
 update the very tensors the parent evaluates, saves and checkpoints. Each job carries its batches (drawn
 by the parent, in the order of one-after-the-other training) and torch's generator state (augment and
