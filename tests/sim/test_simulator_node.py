@@ -251,9 +251,14 @@ def test_a_flood_of_bad_commands_is_counted_cheaply_and_does_not_starve_a_valid_
     c.close()
 
 
+def _seconds(stamp) -> float:
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
 def test_a_simulator_restarted_on_its_id_file_continues_after_every_id_it_sent(sim, tmp_path):
     """SIGKILL after three interactions; the next simulator on the same id_file waits for 3 even when
-    told first_interaction 1 (what a runner that missed the last transition would say)."""
+    told first_interaction 1 (what a runner that missed the last transition would say), and its sim
+    time goes on from its predecessor's: its stamps and /clock do not jump back to 0."""
     import signal
 
     ids = tmp_path / "state" / "simulator.id"
@@ -263,16 +268,21 @@ def test_a_simulator_restarted_on_its_id_file_continues_after_every_id_it_sent(s
     for k in range(3):
         c.send(k, 0, [100.0, 0.0, 0.0])
         spin_until(c.node, lambda: c.states[-1].interaction_id == k + 1, 10, f"interaction {k}")
-    assert IdFile(str(ids)).read() == (3, 3)  # stationary: three episodes pushed in, the fourth begun
+    assert IdFile(str(ids)).read() == (3, 3, 3)  # stationary: three episodes pushed in, the fourth begun; 3 frames
+    last = _seconds(c.states[-1].header.stamp)
+    assert last > 0
+    spin_until(c.node, lambda: c.clock and _seconds(c.clock[-1].clock) == last, 10, "the clock at the last state")
     proc.stop(sig=signal.SIGKILL)
     c.close()
     proc = sim("-p", f"id_file:={ids}", "-p", "first_interaction:=1")
     c = Client()
     c.wait_ready()
     assert c.states[-1].interaction_id == 3
+    assert _seconds(c.states[-1].header.stamp) == last  # the same frame: where the predecessor's clock stopped
     c.send(3, 1, [0.0, 100.0, 0.0])
     spin_until(c.node, lambda: c.transitions and c.states[-1].interaction_id == 4, 10, "interaction 3")
-    assert c.transitions[-1].interaction_id == 3 and IdFile(str(ids)).read() == (4, 4)
+    assert c.transitions[-1].interaction_id == 3 and IdFile(str(ids)).read() == (4, 4, 4)
+    assert _seconds(c.transitions[-1].header.stamp) > last and all(_seconds(m.clock) >= last for m in c.clock)
     # A larger first_interaction still wins (a runner that knows of later ids).
     proc.stop()
     c.close()
@@ -318,7 +328,7 @@ def test_a_restarted_simulator_does_not_replay_its_runs_first_layouts(sim, tmp_p
     c.wait_ready()
     c.send(0, 0, [10.0, 0.0, 0.0])  # stays in bounds: episode 0 goes on
     spin_until(c.node, lambda: c.transitions, 10, "interaction 0")
-    assert not c.transitions[-1].reset and IdFile(str(ns)).read() == (1, 1)
+    assert not c.transitions[-1].reset and IdFile(str(ns)).read() == (1, 1, 1)
     proc.stop()
     c.close()
 

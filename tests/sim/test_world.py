@@ -241,6 +241,24 @@ def test_a_world_begun_at_episode_k_counts_on_from_it_with_that_layout():
         w.close()
 
 
+def test_a_world_continued_at_frame_f_keeps_its_time_going_and_its_physics_unchanged():
+    """What a restarted simulator does with its predecessor's frame (continue_time): sim_time goes on from
+    it; the pushes are the same physics (time is a count, not a state of the simulation)."""
+    a, b = World(load_scene("three_objects")), World(load_scene("three_objects"))
+    for _ in range(5):
+        a.push(1, [0.0, 200.0, 0.0])
+    b.continue_time(a.frame)
+    assert b.frame == a.frame == 5 and b.sim_time == a.sim_time > 0
+    ra, rb = a.push(0, [300.0, 0.0, 0.0]), b.push(0, [300.0, 0.0, 0.0])
+    assert ra.sim_time == rb.sim_time == 6 * a.config.steps_per_frame * a.config.time_step
+    assert np.array_equal(ra.after_position, rb.after_position)
+    for bad in (-1, 2.0, True, "3"):
+        with pytest.raises(ValueError, match="frame must be an integer >= 0"):
+            b.continue_time(bad)
+    a.close()
+    b.close()
+
+
 def test_reset_jitter_validation():
     for bad in (-0.01, 0.6, float("nan"), "0.03"):
         with pytest.raises(ValueError, match="reset_jitter must be a number in"):

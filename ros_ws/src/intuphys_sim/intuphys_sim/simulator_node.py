@@ -76,10 +76,11 @@ PARAMETERS = {
                           Range(0, integer=True)),
     "transition_readers": readers_spec("transition", "predictor, motivator, recorder, ...; no command is taken "
                                                       "until then"),
-    "id_file": Spec("", "file that holds the next interaction id and episode, written before each transition is "
-                        "published; a simulator started on an existing one waits for max(first_interaction, its "
-                        "id) and begins episode max(first_episode, its episode), so a restart never reuses an id "
-                        "its killed predecessor may have sent, nor an episode it pushed in ('' = none)"),
+    "id_file": Spec("", "file that holds the next interaction id, episode and sim-time frame, written before each "
+                        "transition is published; a simulator started on an existing one waits for "
+                        "max(first_interaction, its id), begins episode max(first_episode, its episode) and goes "
+                        "on with its sim time, so a restart never reuses an id its killed predecessor may have "
+                        "sent, nor an episode it pushed in, and its /clock does not jump back ('' = none)"),
 }
 REPUBLISH_PERIOD = 0.5  # [s] at most this often the state is republished after refused commands
 
@@ -95,10 +96,11 @@ class SimulatorNode(Node):
             mode=p["mode"], max_force=float(p["max_force"]), bounds=float(p["bounds"]), gui=p["gui"],
             reset_jitter=float(p["reset_jitter"]), reset_seed=p["reset_seed"]))
         self.ids = IdFile(p["id_file"]) if p["id_file"] else None
-        stored = self.ids.read() if self.ids else NextIds(0, 0)
+        stored = self.ids.read() if self.ids else NextIds(0, 0, 0)
         self.expected_id = max(p["first_interaction"], stored.interaction)
         if max(p["first_episode"], stored.episode):
             self.world.begin_episode(max(p["first_episode"], stored.episode))
+        self.world.continue_time(stored.frame)  # the predecessor's clock goes on (0 without one)
         self.republish_due = False  # refused commands since the state was last published
         self.last_published = 0.0
         self.health = NodeHealth(self, self.status)
@@ -115,6 +117,7 @@ class SimulatorNode(Node):
             f"max_force {w.config.max_force} N"
             + (f", reset_jitter {w.config.reset_jitter} m (seed {w.config.reset_seed})" if w.config.reset_jitter else "")
             + (f", from episode {w.episode}" if w.episode else "")
+            + (f", sim time from {w.sim_time:.3f} s" if w.frame else "")
             + f"; waiting for interaction {self.expected_id}")
         # The transition publisher's gate: force_command is subscribed (and the first state published)
         # only once it opens, so no command is taken before every reader listens for its transition.
@@ -201,7 +204,7 @@ class SimulatorNode(Node):
         if self.ids:  # before publishing: a kill between the two skips an id (a named gap), never reuses it
             # The episode a successor begins: this one if the push ended it (the reset has begun the next,
             # with nothing pushed in it yet), else the next (this one's state dies with the process).
-            self.ids.write(cmd.interaction_id + 1, self.world.episode + (0 if result.reset else 1))
+            self.ids.write(cmd.interaction_id + 1, self.world.episode + (0 if result.reset else 1), self.world.frame)
         self.transitions.publish(msg)  # open: no command is taken before
         self.expected_id += 1
         self.publish_state()
@@ -213,7 +216,7 @@ class SimulatorNode(Node):
         # state, where the actor would learn from a state it never saw.
         self.expected_id += 1
         if self.ids:
-            self.ids.write(self.expected_id, self.world.episode)  # the reset began it: nothing pushed in it yet
+            self.ids.write(self.expected_id, self.world.episode, self.world.frame)  # the reset began it: nothing pushed
         self.publish_state()
         response.success = True
         response.message = (f"reset to the initial state; episode {self.world.episode}, "

@@ -258,6 +258,13 @@ class World:
         if self.config.reset_jitter > 0.0 and self.episode > 0:
             self._place(self.reset_layout(self.episode))
 
+    def continue_time(self, frame: int) -> None:
+        """Count simulation time on from `frame` (sim_time = frame x frame duration): what a restarted simulator
+        does, so that its stamps and /clock go on from its predecessor's instead of beginning again at 0."""
+        if isinstance(frame, bool) or not (isinstance(frame, (int, np.integer)) and frame >= 0):
+            raise ValueError(f"frame must be an integer >= 0, got {frame!r}")
+        self.frame = int(frame)
+
     def reset_layout(self, episode: int) -> np.ndarray:
         """[N, 3] m: the resting positions of `episode`'s layout (drawn from (reset_seed, episode) only),
         no two spheres closer than RESET_MIN_GAP surface to surface. Raises ValueError if none is found."""
