@@ -108,12 +108,15 @@ def test_every_node_killed_in_turn_the_run_still_covers_and_the_recording_names_
     assert resumed > killed_at["actor"] - 2 * EVERY, (resumed, killed_at["actor"])
     assert actor_after and min(actor_after) >= resumed, (resumed, actor_after[:5])
     # The restarted simulator continued the run's interaction ids instead of starting again at 0.
-    starts = re.findall(r" N(?:, from episode (\d+))?; waiting for interaction (\d+)", logs["simulator"])
-    waits = [int(w) for _, w in starts]  # its start lines
+    starts = re.findall(r" N(?:, from episode (\d+))?(?:, sim time from ([\d.]+) s)?; waiting for interaction (\d+)",
+                        logs["simulator"])
+    waits = [int(w) for _, _, w in starts]  # its start lines
     assert len(waits) == 2 and waits[0] == 0 and waits[1] > killed_at["simulator"], waits
     # ... and its episodes (with reset_jitter each is a layout): stationary, an episode per interaction, so
-    # it begins the episode of its first id, not episode 0 again.
-    assert starts[0][0] == "" and starts[1][0] == str(waits[1]), starts
+    # it begins the episode of its first id, not episode 0 again; and its sim time goes on (a frame a push)
+    assert starts[0][:2] == ("", "") and starts[1][0] == str(waits[1]), starts
+    # a frame (1/30 s) per push of its predecessor: /clock did not begin again at 0
+    assert 0 < float(starts[1][1]) <= waits[1] / 30 + 1e-3, starts
     assert "continuing the bag" in logs["recorder"]
 
     bag = run_dir / "recording"
