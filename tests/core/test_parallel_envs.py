@@ -158,7 +158,8 @@ def test_bad_parallel_updates_value_names_the_accepted_ones():
         AgentConfig.from_dict({"parallel_updates": "per_batch"})
     msg = str(err.value)
     assert "parallel_updates" in msg and "'per_transition'" in msg and "'per_round'" in msg and "per_batch" in msg
-    assert AgentConfig().parallel_updates == "per_transition"
+    # The default with E > 1, by measurement (README); with E = 1 every value is the same run (above).
+    assert AgentConfig().parallel_updates == "predictor_per_round"
 
 
 def test_bench_envs_tiny_runs_and_writes_its_json(tmp_path):

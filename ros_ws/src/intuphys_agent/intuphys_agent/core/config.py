@@ -328,9 +328,11 @@ class AgentConfig(_Config):
     slower on them (README "Denormals"). False: IEEE gradual underflow, torch's default."""
     ucb_c: float = 1.0
     """Exploration constant c of the UCB1 baseline."""
-    parallel_updates: str = "per_transition"
+    parallel_updates: str = "predictor_per_round"
     """E environments: 'per_transition' trains E times a round, 'per_round' once, each batch with the E newest;
-    'predictor_per_round' trains the predictor once and the DQN E times (bench_envs: what coverage needs)."""
+    'predictor_per_round' trains the predictor once and the DQN E times (bench_envs: what coverage needs).
+    With one environment the three are the same run; with E > 1 the default, by measurement (README,
+    *Parallel environments in the no-ROS loop*), is as good as per_transition to full coverage and faster."""
     train_overlap: bool = False
     """In-process loop only (core.Agent; the ROS graph's predictor and actor are processes of their own):
     run each predictor step in a worker (overlap_worker) while the DQN steps of the same interaction or round
