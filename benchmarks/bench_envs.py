@@ -88,7 +88,7 @@ def one(job: dict, on_point=None) -> dict:
         w.close()
     k = agent.coverage.K
     out = {**{key: job[key] for key in ("scene", "actions", "envs", "mode", "seed", "cap", "to_full")},
-           "overlap": job.get("overlap", False), "overlap_worker": job.get("overlap_worker"),
+           "overlap": job.get("overlap", False), "overlap_worker": cfg.overlap_worker if cfg.train_overlap else None,
            "K": k, "full_at": res.full_at, "ratio_to_K": None if res.full_at is None else res.full_at / k,
            "interactions": res.interactions, "coverage": res.coverage, "seconds": seconds,
            "interactions_per_s": res.interactions / seconds, "mark": mark,

@@ -1498,7 +1498,10 @@ def block_envs_75k_worker_pair(rel: str = "docs/bench/envs_75k_worker_pair.json"
     return block_envs_75k_pair(rel, "overlap_worker", "worker", ("process", "thread"))
 
 
-ENVS_75K_LATEST = ("docs/bench/envs_75k_amd_1223_step.json", "docs/bench/envs_75k_amd_1223_step_seed1.json")
+# the latest full runs, each with train_overlap's worker (the first two predate recording it: a thread then)
+ENVS_75K_LATEST = {"docs/bench/envs_75k_amd_1223_step.json": "thread",
+                   "docs/bench/envs_75k_amd_1223_step_seed1.json": "thread",
+                   "docs/bench/envs_75k_amd_1224_process.json": "process"}
 ENVS_SPEED3 = "docs/bench/envs3_workers.json"  # E = 1 and 4, without train_overlap and with each worker, 6 seeds
 ENVS_TAIL = "docs/bench/envs_tail.json"  # 3 objects, E = 1 and 4 in every mode, 12 seeds
 ENVS3_E8 = "docs/bench/envs3_e8_seeds12.json"  # 3 objects, E = 1 and 8 (per_transition, predictor_per_round), the same 12
@@ -1516,7 +1519,7 @@ def _setting(key: str) -> str:
 
 def block_envs_targets() -> str:
     """Issue 14's targets, one line each, from the latest artefact that measures each on this machine."""
-    runs75 = [load(rel) for rel in ENVS_75K_LATEST]
+    runs75 = [(load(rel), worker) for rel, worker in ENVS_75K_LATEST.items()]
     t3 = load(ENVS_SPEED3)["targets"]
     best3 = max((k for k in t3 if k.startswith("E4_3x_three_objects_")), key=lambda k: t3[k]["speedup"])
     # E = 4 in every mode and E = 8 in two, the same twelve seeds (each artefact's E = 1 is the same runs)
@@ -1531,8 +1534,8 @@ def block_envs_targets() -> str:
     ok = lambda met: "**met**" if met else "not met"  # noqa: E731
     rows = [
         ["8 objects / 75 actions: 75,000 interactions in at most 15 min",
-         "; ".join(f"seed {d['args']['seed']}: {fmt(d['minutes'], 1)} min" for d in runs75)
-         + f", {ok(all(d['met'] for d in runs75))}", "E = 8, `predictor_per_round` + `train_overlap` (thread worker)",
+         "; ".join(f"seed {d['args']['seed']}, {w} worker: {fmt(d['minutes'], 1)} min" for d, w in runs75)
+         + f", {ok(all(d['met'] for d, _ in runs75))}", "E = 8, `predictor_per_round` + `train_overlap`",
          ", ".join(f"`{pathlib.PurePath(r).name}`" for r in ENVS_75K_LATEST)],
         ["E = 4 at least 3x the interactions/s of E = 1, 8 objects",
          f"median {fmt(statistics.median(speed8), 2)}x (min {fmt(min(speed8), 2)}) over {len(speed8)} seeds, "
@@ -1556,14 +1559,18 @@ def block_envs_targets() -> str:
             + source(*ENVS_75K_LATEST, ENVS8_SEEDS6, ENVS_SPEED3, ENVS_TAIL, ENVS3_E8))
 
 
-def block_envs_75k(rel: str = "docs/bench/envs_75k.json") -> str:
+def block_envs_75k(rel: str = "docs/bench/envs_75k.json", worker: str | None = None) -> str:
+    """`worker`: train_overlap's worker where the artefact predates recording it (bench_envs.one records the
+    effective one since then)."""
     d = load(rel)
     r, a = d["run"], d["args"]
+    worker = r.get("overlap_worker") or worker
     rates = [x["interactions_per_s"] for x in d["segments"]]
     full = "not reached" if r["full_at"] is None else f"at {r['full_at']} interactions ({fmt(r['full_at'] / r['K'], 2)} K)"
     return (f"`benchmarks/bench_75k.py` (commit {d['commit']}; {d['machine']}, {d['date'][:16].replace('T', ' ')}; "
             f"one process): 8 objects / 75 actions, E = {a['envs']}, `parallel_updates: {a['mode']}`, "
-            f"`train_overlap: {str(r['overlap']).lower()}`, seed {a['seed']}, not stopped at full coverage. "
+            f"`train_overlap: {str(r['overlap']).lower()}`" + (f" ({worker} worker)" if r["overlap"] and worker else "")
+            + f", seed {a['seed']}, not stopped at full coverage. "
             f"{r['interactions']} interactions in {fmt(d['minutes'], 1)} min ({fmt(r['interactions_per_s'], 1)} "
             f"interactions/s; target: {fmt(d['target_minutes'], 0)} min, 83/s): "
             f"{'met' if d['met'] else 'not met'}. Rate over the run's spans of "
@@ -1737,6 +1744,7 @@ BLOCKS = {"make_run": block_make_run, "graph_repro": block_graph_repro, "table1"
           "envs_75k_amd_1223_seed1": lambda: block_envs_75k("docs/bench/envs_75k_amd_1223_seed1.json"),
           "envs_75k_amd_1223_step": lambda: block_envs_75k("docs/bench/envs_75k_amd_1223_step.json"),
           "envs_75k_amd_1223_step_seed1": lambda: block_envs_75k("docs/bench/envs_75k_amd_1223_step_seed1.json"),
+          "envs_75k_amd_1224_process": lambda: block_envs_75k("docs/bench/envs_75k_amd_1224_process.json", "process"),
           "envs_75k_contact_pair": block_envs_75k_contact_pair,
           "envs_75k_amd_1221": lambda: block_envs_75k("docs/bench/envs_75k_amd_1221.json"),
           "envs_tail": block_envs_tail, "one_push": block_one_push, "transfer_counts": block_transfer_counts,
