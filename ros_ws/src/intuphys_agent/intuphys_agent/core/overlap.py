@@ -109,7 +109,8 @@ class ProcessWorker:
         self._proc.join(1)
         return RuntimeError(f"train_overlap: the predictor's training process (pid {self._proc.pid}) ended without "
                             f"a reply (exit code {self._proc.exitcode}); the predictor's weights are those of its last "
-                            "finished step. Set overlap_worker 'thread' or train_overlap false to train in this process")
+                            "finished step (or part of the next, if it died inside one). Set overlap_worker 'thread' "
+                            "or train_overlap false to train in this process")
 
     def result(self) -> float:
         """The job's last loss; the parent's role then holds what the step left (loss, update count, generator)."""
