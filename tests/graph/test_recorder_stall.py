@@ -16,35 +16,42 @@ from intuphys_sim.ids import IdFile  # noqa: E402
 from rosutil import executable, publish_times, recorded  # noqa: E402
 
 CAP = 600
-STALL_AT = 100  # agent_status messages in the bag before the recorder is stopped
+STALL_AT = 100  # interactions made (the simulator's id file) when the recorder is stopped
 GO_ON = 60  # interactions the graph makes while the recorder is stopped (over force_command's old depth, 10)
 
 
 def run_with_a_stall(tmp_path, cap, stall_at, go_on, then_s):
-    """An experiment run to `cap` whose recorder is SIGSTOPped once the bag holds `stall_at`
-    agent_status, until the graph has gone on by `go_on` interactions or reached the cap (read from
-    the simulator's id file, so a slow machine stalls it longer, not less deep) and `then_s` seconds
-    more: (run folder, summary.json, runner output, stop and resume times)."""
+    """An experiment run to `cap` whose recorder is SIGSTOPped once the graph has made `stall_at`
+    interactions, until it has gone on by `go_on` more or reached the cap (both read from the simulator's
+    id file, which is written before each transition is published, so a fast or slow machine stalls it
+    at the same depth) and `then_s` seconds more: (run folder, summary.json, runner output, stop and
+    resume times). The trigger was the bag's count of agent_status once: the bag is written in chunks,
+    and on a fast day the run had reached its cap before the bag showed the count."""
     cmd = [str(executable("intuphys_agent", "experiment")), "--runs-dir", str(tmp_path / "runs"), "--quiet",
            "--max-interactions", str(cap), "--no-stop-at-full-coverage"]
     run = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.monotonic() + 120
-        run_dir = None
-        while time.monotonic() < deadline and run.poll() is None:
+        run_dir, pid, ids = None, None, None
+        while time.monotonic() < deadline and run.poll() is None and ids is None:
             dirs = list((tmp_path / "runs").glob("*"))
-            if dirs and (dirs[0] / "recording").is_dir():
+            if dirs and (dirs[0] / "state" / "simulator.id").is_file():
                 run_dir = dirs[0]
-                if recorded(run_dir).get("/agent_status", 0) >= stall_at:
+                ps = subprocess.run(["pgrep", "-af", "intuphys_agent/recorder"], capture_output=True, text=True).stdout
+                found = [int(line.split()[0]) for line in ps.splitlines() if str(run_dir) in line]
+                if found:
+                    (pid,) = found
+                    ids = IdFile(str(run_dir / "state" / "simulator.id"))
                     break
-            time.sleep(0.2)
-        assert run_dir is not None and run.poll() is None, "the run did not get going"
-        ps = subprocess.run(["pgrep", "-af", "intuphys_agent/recorder"], capture_output=True, text=True).stdout
-        (pid,) = [int(line.split()[0]) for line in ps.splitlines() if str(run_dir) in line]
+            time.sleep(0.1)
+        assert ids is not None and run.poll() is None, "the run did not get going"
+        while ids.read().interaction < stall_at and time.monotonic() < deadline and run.poll() is None:
+            time.sleep(0.005)
         os.kill(pid, signal.SIGSTOP)
         stopped = time.time_ns()
-        ids = IdFile(str(run_dir / "state" / "simulator.id"))
-        target, until = min(ids.read().interaction + go_on, cap), time.monotonic() + 90
+        at_stop = ids.read().interaction
+        assert stall_at <= at_stop < cap, f"the recorder was stopped at interaction {at_stop}, not in [{stall_at}, {cap})"
+        target, until = min(at_stop + go_on, cap), time.monotonic() + 90
         while ids.read().interaction < target and time.monotonic() < until and run.poll() is None:
             time.sleep(0.05)
         assert ids.read().interaction >= target, f"the graph did not go on by {go_on} interactions in 90 s"
