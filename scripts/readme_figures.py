@@ -1318,6 +1318,15 @@ def default_candidate(firsts: list[str], rel2: str, base: str | list[str] = "doc
 NUMBER = {"three": 3, "six": 6, "eight": 8}
 
 
+def _overlap_tag(key: str) -> tuple[str, str | None]:
+    """A bench_envs target key (bench_envs._tag) split into the key without its overlap tag and the worker:
+    None without train_overlap, '' with it and no worker recorded (artefacts from before overlap_worker)."""
+    for worker in ("thread", "process"):
+        if key.endswith(f"_overlap_{worker}"):
+            return key[: -len(f"_overlap_{worker}")], worker
+    return (key[: -len("_overlap")], "") if key.endswith("_overlap") else (key, None)
+
+
 def block_envs(rel: str = "docs/bench/envs.json", prior: str = "none", alone: bool = False) -> str:
     """`prior`: the predictor.prior its runs had (the default at the artefact's commit; its runs do not record it).
     `alone`: nothing else ran on the machine meanwhile (the artefact does not record it either)."""
@@ -1366,10 +1375,8 @@ def block_envs(rel: str = "docs/bench/envs.json", prior: str = "none", alone: bo
                                + ["interactions/s, 2nd half of a coverage run", "full coverage / K", "x E = 1"], rows),
              "", "Issue 14's targets, from these figures:", ""]
     def named(k):  # a target's key, without its _overlap tag (and worker), and the words for the tag
-        for worker in ("thread", "process"):
-            if k.endswith(f"_overlap_{worker}"):
-                return k[: -len(f"_overlap_{worker}")], f" + train_overlap ({worker})"
-        return (k[: -len("_overlap")], " + train_overlap") if k.endswith("_overlap") else (k, "")
+        base, worker = _overlap_tag(k)
+        return base, "" if worker is None else " + train_overlap" + (f" ({worker})" if worker else "")
     for k, t in eight:
         k, tag = named(k)
         e, mode = k.split("_per_s_E", 1)[1].split("_", 1)
@@ -1510,11 +1517,9 @@ ENVS8_SEEDS6 = "docs/bench/envs8_e4_seeds6.json"  # 8 objects, E = 1 and 4 predi
 
 def _setting(key: str) -> str:
     """A bench_envs target key's mode and overlap tag in words: 'predictor_per_round_overlap_process' ->
-    `predictor_per_round` + `train_overlap` (process)."""
-    for worker in ("thread", "process"):
-        if key.endswith(f"_overlap_{worker}"):
-            return f"`{key[: -len(f'_overlap_{worker}')]}` + `train_overlap` ({worker} worker)"
-    return f"`{key[: -len('_overlap')]}` + `train_overlap`" if key.endswith("_overlap") else f"`{key}`"
+    `predictor_per_round` + `train_overlap` (process worker)."""
+    base, worker = _overlap_tag(key)
+    return f"`{base}`" + ("" if worker is None else " + `train_overlap`" + (f" ({worker} worker)" if worker else ""))
 
 
 def block_envs_targets() -> str:

@@ -15,7 +15,7 @@ class NextIds(NamedTuple):
 
 
 class IdFile:
-    """The next interaction id and episode on disk, so that a simulator restarted after SIGKILL continues
+    """The next interaction id, episode and sim-time frame on disk, so that a simulator restarted after SIGKILL continues
     after every id its predecessor may have published, and does not begin an episode number again (with
     `reset_jitter` an episode number is a layout: a repeated one would replay the run's first layouts).
     The runner's own count (what its monitor received) is not enough: a killed writer's last samples

@@ -106,6 +106,13 @@ class StepResult(NamedTuple):
     sim_time: float  # simulation time of `after` [s]
 
 
+def _count(name: str, value) -> int:
+    """value as an int if it is an integer >= 0 (a bool is not), else ValueError naming it."""
+    if isinstance(value, bool) or not (isinstance(value, (int, np.integer)) and value >= 0):
+        raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
+    return int(value)
+
+
 class World:
     """A scene of spheres in pybullet, stepped one push (one frame) at a time."""
 
@@ -251,19 +258,16 @@ class World:
         """Rest at the start of `episode` and count on from it: what a restarted simulator does, so that it
         does not begin its run's episode numbers again (with reset_jitter, episode k is a layout, and a
         restart from 0 would replay the run's first ones). Episode 0 is the scene's layout, as always."""
-        if isinstance(episode, bool) or not (isinstance(episode, (int, np.integer)) and episode >= 0):
-            raise ValueError(f"episode must be an integer >= 0, got {episode!r}")
+        episode = _count("episode", episode)
         pybullet.restoreState(self._snapshot, physicsClientId=self._client)
-        self.episode = int(episode)
+        self.episode = episode
         if self.config.reset_jitter > 0.0 and self.episode > 0:
             self._place(self.reset_layout(self.episode))
 
     def continue_time(self, frame: int) -> None:
         """Count simulation time on from `frame` (sim_time = frame x frame duration): what a restarted simulator
         does, so that its stamps and /clock go on from its predecessor's instead of beginning again at 0."""
-        if isinstance(frame, bool) or not (isinstance(frame, (int, np.integer)) and frame >= 0):
-            raise ValueError(f"frame must be an integer >= 0, got {frame!r}")
-        self.frame = int(frame)
+        self.frame = _count("frame", frame)
 
     def reset_layout(self, episode: int) -> np.ndarray:
         """[N, 3] m: the resting positions of `episode`'s layout (drawn from (reset_seed, episode) only),
