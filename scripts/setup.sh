@@ -9,6 +9,13 @@ ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="$ROOT/.venv"
 cd "$ROOT"
 
+# One setup at a time per checkout: two make targets started together (make test beside make run)
+# would otherwise both rebuild the venv or ros_ws/install and leave it half written.
+if [ -z "${INTUPHYS_SETUP_LOCKED:-}" ] && command -v flock >/dev/null 2>&1; then
+  export INTUPHYS_SETUP_LOCKED=1
+  exec flock "$ROOT/.setup.lock" bash "$0" "$@"
+fi
+
 say() { printf '[setup] %s\n' "$*"; }
 UV_VERSION=0.13.15  # the installer of the venv (pip when uv fails)
 
