@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 import pathlib
 import shutil
@@ -51,11 +52,20 @@ def agent_job(job: dict) -> dict:
     t0 = time.perf_counter()
     budget = job["budget_s"]
     stopped = None
+    # Opt-in (benchmarks/bench_table1.py): the interaction at which each given share of the K triples had
+    # been tried, to see where a run's interactions go (the tail); None where the run stopped before it.
+    shares = sorted(float(s) for s in job.get("milestones") or ())
+    need = [max(1, math.ceil(s * agent.coverage.K - 1e-9)) for s in shares]
+    milestones, tried = [], [0]
 
     def callback(info):
         c = agent.coverage
         if c.interactions % every == 0 or info.new_triple and c.full:
             curve.append([c.interactions, c.action_coverage(), c.triple_fraction()])
+        if info.new_triple:
+            tried[0] += 1
+            while len(milestones) < len(need) and tried[0] >= need[len(milestones)]:
+                milestones.append(c.interactions)
         if time.perf_counter() - t0 > budget:
             raise _Stop()
 
@@ -74,6 +84,8 @@ def agent_job(job: dict) -> dict:
            "coverage": c.action_coverage(), "triple_fraction": c.triple_fraction(), "stopped": stopped,
            "seconds": seconds, "interactions_per_s": agent.interactions / max(seconds, 1e-9), "curve": curve,
            "config": cfg.to_dict()}
+    if shares:
+        out["milestones"] = {f"{s:g}": (milestones[k] if k < len(milestones) else None) for k, s in enumerate(shares)}
     if job.get("evaluate"):
         gen = []
         for s in ev.generalization_sets(scene, job["gen_count"], job["gen_seed"], "27", cfg.max_force):
