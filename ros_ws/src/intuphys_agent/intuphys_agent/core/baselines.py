@@ -127,11 +127,17 @@ class DQNSelector(Selector):
 
     uses_dqn = True
 
-    def __init__(self, learner: DQNLearner):
+    def __init__(self, learner: DQNLearner, tried=None):
+        """`tried()`: the bool [N, N-1, A] mask of the triples tried so far, read only where the learner's
+        config.untried_margin asks for it (DQNLearner.scores)."""
         self.learner = learner
+        self.tried = tried
+
+    def _tried(self):
+        return self.tried() if self.tried is not None and self.learner.config.untried_margin else None
 
     def select(self, pos=None, vel=None) -> Choice:
-        return self.learner.select(pos, vel)
+        return self.learner.select(pos, vel, self._tried())
 
     def select_many(self, pos, vel) -> list[Choice]:
-        return self.learner.select_many(pos, vel)
+        return self.learner.select_many(pos, vel, self._tried())

@@ -246,6 +246,15 @@ class DQNConfig(_Config):
     (not in the paper). It keeps the softmax from saturating: without it one entry of the
     8-object/27-action Q took all the mass, its gradient underflowed and the agent repeated it forever."""
 
+    untried_margin: float = 0.0
+    """Tie-break of the greedy choice toward untried triples (not in the paper; issue 42): an (i, r, a) the
+    agent has never tried is taken before a tried one whose normalized Q is higher by less than this, in
+    normalized-Q units (the n-scaled softmax has mean 1, R lies in [0, 1]); among the untried, and where a
+    tried one leads by more, the order is the normalized Q's, as in the paper's argmax (Eq. argmaxa). In
+    the tail of a stationary run the normalized Q is nearly flat over the last untried triples, and the
+    plain argmax spends most decisions on repeats (docs/research/table1-tail.md). "Tried" is the actor's
+    coverage matrix, which the paper's method does without. 0: the plain argmax."""
+
     gradient: str = "written"
     """How a training step's gradient is computed: 'written' (core/qgrad.py: autograd's own kernels called
     in autograd's order, without its graph; the same bits, and faster where the step is all overhead, as in
@@ -256,7 +265,7 @@ class DQNConfig(_Config):
                    "gradient": OneOf(("written", "autograd")),
                    "encoder": OneOf(("own", "predictor")), "ns_target": OneOf(("clipped", "saturating")),
                    "activation": OneOf(("relu", "leaky_relu", "silu", "elu")), "gamma": UNIT, "epsilon": UNIT,
-                   **{name: NON_NEGATIVE for name in ("init_logit_std", "logit_penalty", "grad_clip")}}
+                   **{name: NON_NEGATIVE for name in ("init_logit_std", "logit_penalty", "grad_clip", "untried_margin")}}
 
 
 @dataclasses.dataclass

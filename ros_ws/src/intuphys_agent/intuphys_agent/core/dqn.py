@@ -193,28 +193,43 @@ class DQNLearner:
             nq = normalize_q(q, self.config.normalize, self.config.scale_by_count).numpy()[inv]
         return nq[0] if one else nq
 
-    def greedy(self, normalized: np.ndarray) -> Choice:
-        """argmax_{i, r, a} of a [N, N-1, A] array (first index on ties) as (focus, relation object, action)."""
-        i, k, a = np.unravel_index(int(np.argmax(normalized)), normalized.shape)
+    def scores(self, normalized: np.ndarray, tried=None) -> np.ndarray:
+        """What the greedy choice takes the argmax of: the normalized Q [..., N, N-1, A], with every
+        untried entry raised by config.untried_margin where `tried` (a bool [N, N-1, A] mask, the
+        coverage matrix M) is given. An untried triple then wins over a tried one exactly when its
+        normalized Q is within the margin of it: a tie-break among near-equal normalized Q, not a
+        count bonus that grows (the untried ones keep the normalized Q's order among themselves)."""
+        margin = self.config.untried_margin
+        if not margin or tried is None:
+            return normalized
+        return normalized + margin * ~np.asarray(tried, bool)  # [N, N-1, A] broadcasts over a batch
+
+    def greedy(self, normalized: np.ndarray, tried=None) -> Choice:
+        """argmax_{i, r, a} of scores(normalized, tried) of a [N, N-1, A] array (first index on ties) as
+        (focus, relation object, action)."""
+        i, k, a = np.unravel_index(int(np.argmax(self.scores(normalized, tried))), normalized.shape)
         return Choice(i, int(self.pairs.relation(i, k)), a)
 
-    def select(self, pos, vel) -> Choice:
-        """Greedy choice in state (pos, vel) [N, 3]; uniform random with probability epsilon."""
+    def select(self, pos, vel, tried=None) -> Choice:
+        """Greedy choice in state (pos, vel) [N, 3] (`tried`: see scores); uniform random with probability
+        epsilon."""
         if self.config.epsilon > 0 and self.rng.random() < self.config.epsilon:
             n, n1, a = self.shape
             i = int(self.rng.integers(n))
             return Choice(i, int(self.pairs.relation(i, self.rng.integers(n1))), int(self.rng.integers(a)))
-        return self.greedy(self.normalized_q(pos, vel))
+        return self.greedy(self.normalized_q(pos, vel), tried)
 
-    def select_many(self, pos, vel) -> list[Choice]:
+    def select_many(self, pos, vel, tried=None) -> list[Choice]:
         """Choices for E states pos, vel [E, N, 3] from one forward pass, distinct within the call
         (baselines.distinct_argmax); each is uniform random with probability epsilon, drawn in the
-        order select draws it, so E = 1 gives select's choice and random stream."""
+        order select draws it, so E = 1 gives select's choice and random stream. `tried`: see scores
+        (the mask before the round: a round's choices are distinct anyway)."""
         pos, vel = np.asarray(pos, np.float64), np.asarray(vel, np.float64)
         n, n1, a = self.shape
         explore = [self.config.epsilon > 0 and self.rng.random() < self.config.epsilon for _ in range(len(pos))]
         greedy = [e for e in range(len(pos)) if not explore[e]]
-        flats = iter(distinct_argmax(self.normalized_q(pos[greedy], vel[greedy]).reshape(len(greedy), -1))
+        flats = iter(distinct_argmax(self.scores(self.normalized_q(pos[greedy], vel[greedy]), tried)
+                                     .reshape(len(greedy), -1))
                      if greedy else [])  # normalized_q: [E', N, N-1, A], one forward pass
         out = []
         for e in range(len(pos)):

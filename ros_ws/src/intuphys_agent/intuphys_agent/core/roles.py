@@ -30,11 +30,12 @@ from .seeding import denormals_flushed, seed_everything, set_torch_threads
 
 
 def make_selector(config: AgentConfig, learner: DQNLearner | None, num_objects: int, num_actions: int,
-                  rng: np.random.Generator) -> Selector:
-    """The selector named by config.selector."""
+                  rng: np.random.Generator, tried=None) -> Selector:
+    """The selector named by config.selector; `tried()` gives the DQN selectors the coverage matrix
+    (DQNConfig.untried_margin)."""
     name = config.selector
     if name in ("agent", "epsilon_greedy"):
-        return DQNSelector(learner)
+        return DQNSelector(learner, tried)
     if name == "random":
         return RandomSelector(num_objects, num_actions, rng)
     if name == "sweep":
@@ -271,14 +272,20 @@ class ActorRole(_Role):
         if config.selector in ("agent", "epsilon_greedy"):
             dqn_cfg = config.dqn
             if config.selector == "epsilon_greedy":
+                # The baseline is plain epsilon-greedy on raw Q: no tie-break toward untried triples.
                 dqn_cfg = type(dqn_cfg).from_dict({**dqn_cfg.to_dict(), "normalize": "none",
-                                                   "epsilon": dqn_cfg.epsilon or 0.1})
+                                                   "epsilon": dqn_cfg.epsilon or 0.1, "untried_margin": 0.0})
             self.learner = DQNLearner(self.featurizer, self.num_actions, dqn_cfg, config.mode == "stationary",
                                       self.rng, encoder)
-        self.selector = make_selector(config, self.learner, self.num_objects, self.num_actions, self.rng)
+        self.selector = make_selector(config, self.learner, self.num_objects, self.num_actions, self.rng,
+                                      tried=self.tried)
         self.buffer = (ActorBuffer(config.buffers.actor_capacity, self.num_objects, config.buffers.stratified)
                        if self.learner else None)
         self.last_train_loss = float("nan")
+
+    def tried(self) -> np.ndarray:
+        """The coverage matrix M [N, N-1, A]: the triples tried so far (DQNConfig.untried_margin)."""
+        return self.coverage.counts > 0
 
     def act(self, pos, vel) -> Choice:
         set_torch_threads(self.config.act_threads)
