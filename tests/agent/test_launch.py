@@ -351,13 +351,22 @@ def test_a_second_launch_in_the_same_folder_gets_its_own_recording(tmp_path):
     assert not (tmp_path / "intuphys_recording").exists()
 
 
-def test_the_launch_shuts_down_when_the_actor_exits():
+@pytest.mark.parametrize("returncode, shuts_down", [(0, True), (1, True), (-9, False), (-11, False)])
+def test_the_launch_shuts_down_when_the_actor_exits_but_not_when_it_is_killed(returncode, shuts_down):
+    """Done (0), an error or a clean stop: the run is over. SIGKILLed: the others go on, so that an
+    actor restarted by hand (`ros2 run`) continues the run, and the launch says how."""
+    from launch.actions import LogInfo
+
     launch = launchshim.evaluate(AGENT_LAUNCH)
     actor = launch.process("actor")
     (handler,) = [h for h in launch.event_handlers if isinstance(h, OnProcessExit)]
     assert handler.target_action is actor.action
-    (emit,) = handler.on_exit
-    assert isinstance(emit, EmitEvent) and isinstance(emit.event, Shutdown)
+    event = type("ProcessExited", (), {"returncode": returncode})()
+    (action,) = handler.on_exit(event, launch.context)
+    if shuts_down:
+        assert isinstance(action, EmitEvent) and isinstance(action.event, Shutdown)
+    else:
+        assert isinstance(action, LogInfo) and "ros2 run intuphys_agent actor" in action.msg[0].text
     assert own_params(actor)["exit_when_done"] is True
 
 
@@ -537,3 +546,109 @@ def test_the_launch_arguments_reach_the_running_graph(tmp_path):
     assert (status.num_objects, status.num_actions) == (6, 75)
     assert "actor for 6 spheres, 75 actions" in graph.log("actor")
     assert launched_params(launch.process("actor"))["seed"] == 3
+
+
+# -- roles for hosts, the stopping rule, values as users type them ----------------------------
+LEARNER = {"predictor", "motivator", "actor", "recorder"}
+
+
+@pytest.mark.parametrize("args, started", [
+    ([], [*LEARNER, "simulator"]),
+    (["role:=all"], [*LEARNER, "simulator"]),
+    (["role:=learner"], LEARNER),
+    (["role:=learner", "foxglove:=true", "envs:=2"], [*LEARNER, "foxglove"]),
+    (["role:=learner", "record:=false"], LEARNER - {"recorder"}),
+    (["role:=simulators"], ["simulator"]),
+    (["role:=simulators", "envs:=3", "foxglove:=true"], ["simulator"] * 3),
+    (["role:='learner'"], LEARNER),  # quoted as a YAML string
+])
+def test_a_role_starts_its_part_of_the_graph(args, started):
+    launch = launchshim.evaluate(AGENT_LAUNCH, args)
+    assert sorted(p.executable for p in launch.processes) == sorted(started)
+    assert bool([h for h in launch.event_handlers if isinstance(h, OnProcessExit)]) == ("actor" in started)
+
+
+def test_the_simulators_side_waits_for_the_readers_of_the_learners_side():
+    """The same count as with role all: the predictor, the motivator and the recorder (record, the
+    default, on both hosts), so the simulator takes no command before they all listen."""
+    for args in (["role:=simulators"], ["role:=simulators", "envs:=2"]):
+        sims = launchshim.evaluate(AGENT_LAUNCH, args).processes
+        assert [own_params(p)["transition_readers"] for p in sims] == [3] * len(sims)
+        assert [p.node_name for p in sims] == (["/simulator"] if len(sims) == 1 else ["/env0/simulator",
+                                                                                         "/env1/simulator"])
+
+
+@pytest.mark.parametrize("value", ["observer", "''", "'simulator'"])
+def test_an_unknown_role_stops_the_launch_with_the_choices(value):
+    with pytest.raises(RuntimeError, match="launch argument role: .* is not one of all, learner, simulators"):
+        launchshim.evaluate(AGENT_LAUNCH, [f"role:={value}"])
+
+
+@pytest.mark.parametrize("args, cap, stop", [([], 75000, True),
+                                             (["max_interactions:=500", "stop_at_full_coverage:=false"], 500, False),
+                                             (["stop_at_full_coverage:=False"], 75000, False)])
+def test_the_stopping_rule_reaches_the_actor(args, cap, stop):
+    process = launchshim.evaluate(AGENT_LAUNCH, args).process("actor")
+    n = construct("actor", ros_args(process))
+    try:
+        assert (n.get_parameter("max_interactions").value, n.get_parameter("stop_at_full_coverage").value) == (cap, stop)
+    finally:
+        destroy(n)
+
+
+def test_every_entry_point_has_one_stopping_default():
+    """ros2 launch, ros2 run actor, experiment and the no-ROS loop: full coverage, at most 75000."""
+    from intuphys_agent.core.config import ExperimentConfig
+    from intuphys_agent.experiment import parse_args
+
+    want = (ExperimentConfig().max_interactions, ExperimentConfig().stop_at_full_coverage)
+    assert want == (75000, True)
+    launch_defaults = defaults(AGENT_LAUNCH)
+    assert (int(launch_defaults["max_interactions"]), yaml.safe_load(launch_defaults["stop_at_full_coverage"])) == want
+    assert (declared("actor")["max_interactions"], declared("actor")["stop_at_full_coverage"]) == want
+    args = parse_args([])
+    assert (args.max_interactions, not args.no_stop_at_full_coverage) == want
+    shipped = yaml.safe_load((ROOT / "ros_ws/src/intuphys_agent/config/intuphys.yaml").read_text())
+    assert not {"max_interactions", "stop_at_full_coverage"} & set(shipped["/**/actor"]["ros__parameters"])
+
+
+@pytest.mark.parametrize("source", ["launch argument", "-p", "params file"])
+@pytest.mark.parametrize("typed", ["'75'", '"75"'])
+def test_a_quoted_string_is_taken_as_its_content_from_every_source(tmp_path, source, typed):
+    """`actions:="'75'"` reached the actor as the five characters '75' with the quotes, and it
+    stopped: a node must accept what a user types, wherever it comes from."""
+    if source == "launch argument":
+        args = ros_args(launchshim.evaluate(AGENT_LAUNCH, [f"actions:={typed}"]).process("actor"))
+    elif source == "-p":
+        # What rcl gets from `-p action_set:=<typed>` once the shell has taken its own quotes off
+        # (bash: action_set:="'75'" gives the YAML 'quoted' text, which rcl reads as 75, a string).
+        args = ["--ros-args", "-p", f"action_set:={yaml.safe_dump(typed).strip()}"]
+    else:
+        f = tmp_path / "p.yaml"
+        f.write_text(yaml.safe_dump({"/**/actor": {"ros__parameters": {"action_set": typed}}}))
+        args = ["--ros-args", "--params-file", str(f)]
+    n = construct("actor", args)
+    try:
+        assert n.get_parameter("action_set").value == "75"
+    finally:
+        destroy(n)
+
+
+@pytest.mark.parametrize("argv, started", [([], {"recorder", "simulator", "predictor", "motivator", "actor"}),
+                                           (["--role", "learner"], LEARNER),
+                                           (["--role", "learner", "--no-record"], LEARNER - {"recorder"}),
+                                           (["--role", "simulators", "--envs", "2"], {"simulator"})])
+def test_the_experiment_starts_the_nodes_of_its_role(tmp_path, monkeypatch, argv, started):
+    from intuphys_agent import experiment
+
+    spawned = []
+    monkeypatch.setattr(experiment.Graph, "spawn", lambda self, name, cmd: spawned.append(name))
+    args = experiment.parse_args(argv)
+    experiment.Graph(tmp_path, tmp_path / "params.yaml", False, not args.no_record, args.envs, args.role)
+    assert {n.rsplit("/", 1)[-1] for n in spawned} == started
+    assert len([n for n in spawned if n.endswith("simulator")]) == (args.envs if "simulator" in started else 0)
+    params = {k.rsplit("/", 1)[-1]: v["ros__parameters"]
+              for k, v in experiment.node_params(args, tmp_path, tmp_path / "rec").items() if k.startswith("/**/")}
+    # Each runner's monitor reads transition: the simulators' side counts the learner's runner and its own.
+    monitors = 2 if args.role == "simulators" else 1
+    assert params["simulator"]["transition_readers"] == 2 + monitors + (not args.no_record)

@@ -45,16 +45,32 @@ def test_a_gate_holds_its_messages_in_order_until_its_readers_have_matched(ros, 
         node.destroy_node()
 
 
-def test_a_gate_opens_after_its_timeout_and_a_zero_gate_at_once(ros):
+def test_a_gate_opens_its_timeout_after_the_first_reader_and_a_zero_gate_at_once(ros):
+    """5 readers wanted, 1 comes: the gate opens `timeout` after that one matched, not after it was made."""
     node = Node("gate_test")
     try:
         got = []
-        node.create_subscription(Int32, "late", lambda m: got.append(m.data), STREAM)
         gate = ReaderGate(node, node.create_publisher(Int32, "late", STREAM), 5, timeout=0.3)
         gate.publish(Int32(data=7))
-        spin_until(node, lambda: got == [7], 10, "the held message, once the gate timed out")
-        assert gate.is_open
+        spin_for(node, 1.0)  # 0.3 s and more with no reader at all: it keeps waiting
+        assert not gate.is_open and gate.first_reader is None
+        node.create_subscription(Int32, "late", lambda m: got.append(m.data), STREAM)
+        spin_until(node, lambda: got == [7], 10, "the held message, 0.3 s after its first reader matched")
+        assert gate.is_open and gate.first_reader is not None
         assert ReaderGate(node, node.create_publisher(Int32, "open", STREAM), 0).is_open
+    finally:
+        node.destroy_node()
+
+
+def test_a_gate_with_no_reader_waits_as_long_as_it_takes_and_says_so(ros):
+    """Either host of a split graph may come up minutes before the other: no clock opens the gate while
+    nobody listens, and the log says every `timeout` what it still waits for."""
+    node = Node("gate_test")
+    try:
+        gate = ReaderGate(node, node.create_publisher(Int32, "nobody", STREAM), 2, timeout=0.2)
+        gate.publish(Int32(data=1))
+        spin_for(node, 1.5)
+        assert not gate.is_open and len(gate.held) == 1 and gate.told > gate.started
     finally:
         node.destroy_node()
 

@@ -121,6 +121,12 @@ def test_find_package_share_uses_the_ament_index():
     assert pathlib.Path(path).is_file()
 
 
+def test_a_nested_list_is_not_a_path_component_in_jazzy():
+    """Jazzy's launch 3.4.3 refuses it when the launch file is loaded (later releases take it)."""
+    with pytest.raises(TypeError, match="Failed to normalize given item of type '<class 'list'>'"):
+        PathJoinSubstitution(["config", [LaunchConfiguration("preset"), ".yaml"]])
+
+
 def test_node_command_line_is_what_launch_ros_builds(tmp_path):
     shipped = PathJoinSubstitution([FindPackageShare("intuphys_agent"), "config", "intuphys.yaml"])
     node = Node(package="intuphys_agent", executable="actor", name="actor", output="screen",

@@ -69,6 +69,11 @@ def test_far_future_ids_cannot_push_a_real_held_transition_out():
 @pytest.mark.parametrize("value, default, want", [
     (75, "27", "75"), ("75", "27", "75"), (10, 400.0, 10.0), (3.0, 0, 3), (True, False, True),
     ("scene_state", ["a"], ["scene_state"]),
+    # Quoted as YAML strings by a user who learned the YAML rule: the quotes are not part of the value.
+    ("'75'", "27", "75"), ('"75"', "27", "75"), ("'six_objects'", "x", "six_objects"), ("''", "x", ""),
+    (["'scene_state'", '"markers"'], ["a"], ["scene_state", "markers"]), ("'a'", ["x"], ["a"]),
+    # Quotes inside a value, or only on one side, are the value's own.
+    ("it's", "x", "it's"), ("'a", "x", "'a"), ("'a\"", "x", "'a\""),
 ])
 def test_the_yaml_rule_gives_what_the_user_meant(value, default, want):
     got = coerce("p", value, default)
@@ -102,3 +107,22 @@ def test_rejections_count_every_one_and_log_each_reason_once_a_second():
     line = r.add("t", "bad focus", "f")
     assert "#1001" in line and "+999 more" in line
     assert r.total == 1002 and r.by_topic() == {"t": 1002}
+
+
+def test_a_lasting_wait_is_said_in_the_log_then_every_period():
+    from intuphys_sim.health import WAIT_LOG_AFTER, WAIT_LOG_PERIOD, WaitLog
+
+    now = [0.0]
+    log = WaitLog(clock=lambda: now[0])
+    said = []
+    for t in range(0, 70):  # one status a second
+        now[0] = float(t)
+        said.append((t, log.seen("waiting for the simulator's scene_state" if t < 60 else "acting")))
+    lines = [(t, line) for t, line in said if line]
+    assert [t for t, _ in lines] == [WAIT_LOG_AFTER, WAIT_LOG_AFTER + WAIT_LOG_PERIOD]
+    assert lines[0][1] == "waiting for the simulator's scene_state (for 5 s)"
+    # A state that is not a wait, or a wait shorter than WAIT_LOG_AFTER, is never said.
+    now[0] = 100.0
+    assert log.seen("waiting for interaction 3") is None
+    now[0] = 101.0
+    assert log.seen("waiting for interaction 4") is None

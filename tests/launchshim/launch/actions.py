@@ -101,3 +101,21 @@ class OpaqueFunction(Action):
 
     def execute(self, context):
         return self.__function(context, *self.__args, **self.__kwargs)
+
+
+class LogInfo(Action):
+    """log_info.py: logs `msg` (performed) at info level when executed."""
+
+    def __init__(self, *, msg, **kwargs):
+        super().__init__(**kwargs)
+        self.__msg = normalize_to_list_of_substitutions(msg)
+
+    @property
+    def msg(self):
+        return self.__msg
+
+    def execute(self, context):
+        import logging
+
+        logging.getLogger("launch").info(perform_substitutions(context, self.__msg))
+        return None

@@ -49,10 +49,13 @@ class LaunchConfiguration(Substitution):
 
 
 class PathJoinSubstitution(Substitution):
-    """path_join_substitution.py: os.path.join of the performed parts."""
+    """path_join_substitution.py (launch 3.4.3, Jazzy): os.path.join of the performed parts. Each part
+    is ONE str or Substitution: Jazzy normalizes the list as a whole, so a nested list as one path
+    component (`[LaunchConfiguration("x"), ".yaml"]`) is a TypeError at load time. Only later launch
+    releases accept it; the shim once did, and hid a launch file that Jazzy refused."""
 
     def __init__(self, substitutions):
-        self.substitutions = [normalize_to_list_of_substitutions(s) for s in substitutions]
+        self.substitutions = normalize_to_list_of_substitutions(substitutions)
 
     def perform(self, context) -> str:
-        return os.path.join(*[perform_substitutions(context, s) for s in self.substitutions])
+        return os.path.join(*[s.perform(context) for s in self.substitutions])

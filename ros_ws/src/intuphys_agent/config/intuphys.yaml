@@ -30,8 +30,6 @@
     mode: stationary
     max_force: 400.0
     selector: agent
-    max_interactions: 75000
-    stop_at_full_coverage: false
     reward_timeout: 10.0
     dqn.batch_size: 1024
     buffers.actor_capacity: 100000

@@ -61,15 +61,20 @@ from intuphys_sim.qos import COMMANDS, INBOX, LATCHED_INBOX, STREAM
 from intuphys_sim.readers import ReaderGate, readers_spec
 
 from .core import tensorboard_log
+from .core.config import ExperimentConfig
 from .core.lockstep import Env, Pending
 from .core.roles import ActorRole, RoleCache
 from .node_common import COMMON, checkpoint_path, declare_agent_config, run
 
 SECONDS = Range(0.0, low_open=True)
 PARAMETERS = {
-    "max_interactions": Spec(75000, "stop acting after this many interactions (paper's cap: 75000)",
+    # The run's stopping rule has one default, ExperimentConfig's (full coverage, at most the paper's 75000):
+    # `ros2 launch`, `ros2 run`, `experiment` and the no-ROS loop stop alike.
+    "max_interactions": Spec(ExperimentConfig.max_interactions, "stop acting after this many interactions (paper's "
+                             "cap: 75000)",
                              Range(1, integer=True), read_only=False),
-    "stop_at_full_coverage": Spec(False, "stop acting once action coverage reaches 1", read_only=False),
+    "stop_at_full_coverage": Spec(ExperimentConfig.stop_at_full_coverage, "stop acting once action coverage reaches "
+                                  "1 (false: run to max_interactions, the paper's protocol)", read_only=False),
     "reward_timeout": Spec(10.0, "seconds to wait for a reward before the watchdog acts [s]", SECONDS,
                            read_only=False),
     "command_timeout": Spec(2.0, "seconds after which a command the simulator still waits on is sent again; each "

@@ -14,6 +14,11 @@ params.yaml (the ROS parameters used), checkpoints/, the rosbag2/MCAP recording,
 metrics.csv, coverage.png, loss.png, report.md and tensorboard/ (`tensorboard --logdir runs`).
 With `--foxglove` the foxglove node serves every topic live (the runner prints its address).
 
+With `--role learner` it starts only the predictor, motivator, actor and recorder (and the foxglove
+node), with `--role simulators` only the E simulators: one host each, found through a Fast DDS
+Discovery Server (README, several hosts). Each side waits for the other as long as it takes, and
+both runners follow the run and stop at full coverage or the cap alike.
+
 With `--envs E` (E > 1) it starts E simulators, each its own process in namespace
 /env0 .. /env{E-1} (intuphys_sim.envs), for one actor, predictor and motivator; only
 env0's simulator publishes /clock. A simulator that dies then does not stop the run:
@@ -39,6 +44,7 @@ import yaml
 
 from intuphys_sim import envs as environments
 
+from .core.config import ExperimentConfig
 from .core.presets import PRESETS
 from .ros_params import preset_params, read_sections, section_key
 
@@ -46,6 +52,8 @@ RECORDER_STATUS = "intuphys: /recorder"  # the recorder's DiagnosticStatus name 
 RESET_SEED_STRIDE = 1000  # environment k of seed s draws its reset layouts from seed s + 1000 k
 NODES = [("intuphys_agent", "recorder"), ("intuphys_sim", "simulator"), ("intuphys_agent", "predictor"),
          ("intuphys_agent", "motivator"), ("intuphys_agent", "actor")]
+ROLES = {"all": {name for _, name in NODES}, "learner": {"recorder", "predictor", "motivator", "actor"},
+         "simulators": {"simulator"}}
 
 
 def parse_args(argv=None):
@@ -57,8 +65,11 @@ def parse_args(argv=None):
     ap.add_argument("--reset-jitter", type=float, default=0.0, metavar="M",
                     help="the simulator's reset_jitter: a new layout at each reset, each sphere moved by up to M "
                          "in x and y [m] (0: the paper's fixed layout) [0]")
-    ap.add_argument("--max-interactions", type=int, default=20000, help="interaction cap [20000]")
-    ap.add_argument("--no-stop-at-full-coverage", action="store_true", help="run to the cap")
+    stop = ExperimentConfig()  # the one stopping default of every entry point
+    ap.add_argument("--max-interactions", type=int, default=stop.max_interactions,
+                    help=f"interaction cap [{stop.max_interactions}, the paper's]")
+    ap.add_argument("--no-stop-at-full-coverage", action="store_true",
+                    help="run to the cap (the paper's protocol) instead of stopping at full coverage")
     ap.add_argument("--preset", default="none", choices=["none", *PRESETS],
                     help="none | paper: the paper's method (core/presets.py; the graph keeps the DQN's own "
                          "encoder) | rollouts: our opt-in options for long rollouts | transfer: ours for other "
@@ -72,6 +83,10 @@ def parse_args(argv=None):
                     help="extra ROS parameter file (/**/node: ros__parameters: ...; a bare `node:` key too)")
     ap.add_argument("--envs", type=int, default=1, metavar="E",
                     help="parallel environments: E simulators in namespaces /env0 .. /env{E-1}, one learner [1]")
+    ap.add_argument("--role", default="all", choices=sorted(ROLES),
+                    help="which nodes this host starts: all | learner (predictor, motivator, actor, recorder, "
+                         "foxglove) | simulators (the E simulators); give both hosts the same --envs, "
+                         "--no-record and --foxglove [all]")
     ap.add_argument("--runs-dir", type=pathlib.Path, default=pathlib.Path("runs"))
     ap.add_argument("--resume", type=pathlib.Path, metavar="RUN_DIR", help="continue a run from its checkpoints")
     ap.add_argument("--composed", action="store_true", help="all nodes in one process on one executor")
@@ -96,6 +111,9 @@ def node_params(args, run_dir: pathlib.Path, recording: pathlib.Path) -> dict:
     # readers, whichever they are, so every reader the run starts must be in it: with the foxglove node
     # left out, it and the recorder opened agent_status before this runner's monitor had matched it.
     everywhere = int(not getattr(args, "no_record", False)) + int(bool(getattr(args, "foxglove", False)))
+    # With the graph split over two hosts, each runner's monitor reads transition: the simulators' side
+    # counts the learner's runner and its own (intuphys_sim.readers waits for every reader it counts).
+    monitors = 2 if getattr(args, "role", "all") == "simulators" else 1
     params = {
         # The id file: a simulator restarted (--respawn) or resumed (--resume) continues after every id
         # its predecessor may have sent, even one that reached the recorder but not this runner.
@@ -103,7 +121,7 @@ def node_params(args, run_dir: pathlib.Path, recording: pathlib.Path) -> dict:
         # (re)started simulator takes commands only once all have matched its new publisher, so none
         # misses its first transitions.
         "simulator": {"scene": args.scene, "mode": args.mode, "id_file": str(run_dir / "state" / "simulator.id"),
-                      "transition_readers": 3 + everywhere},
+                      "transition_readers": 2 + monitors + everywhere},
         # The same for every stream topic (intuphys_sim.readers): prediction_loss is read by the
         # motivator, the monitor and the recorder; intrinsic_reward by the actor and the recorder;
         # force_command by the simulator and the recorder; agent_status by the monitor and the recorder.
@@ -159,7 +177,8 @@ def _die_with_parent():
 class Graph:
     """The node processes of a run."""
 
-    def __init__(self, run_dir: pathlib.Path, params_file: pathlib.Path, composed: bool, record: bool, envs: int = 1):
+    def __init__(self, run_dir: pathlib.Path, params_file: pathlib.Path, composed: bool, record: bool, envs: int = 1,
+                 role: str = "all"):
         self.logs = run_dir / "logs"
         self.logs.mkdir(parents=True, exist_ok=True)
         self.procs: dict[str, subprocess.Popen] = {}
@@ -169,7 +188,7 @@ class Graph:
         self.respawn_params = params_file.with_name(params_file.stem + "_respawn.yaml")
         self.envs = envs
         self.simulators: list[str] = []  # their names here: simulator, or env0/simulator, env1/simulator, ...
-        nodes = [n for n in NODES if record or n[1] != "recorder"]
+        nodes = [n for n in NODES if (record or n[1] != "recorder") and n[1] in ROLES[role]]
         if composed:
             names = ",".join(name for _, name in nodes)
             self.start("graph", self.exe("intuphys_agent", "graph"), "--nodes", names, params_file)
@@ -522,6 +541,7 @@ def write_outputs(run_dir: pathlib.Path, args, monitor: Monitor, wall: float, ou
         "reset_jitter": getattr(args, "reset_jitter", 0.0),  # > 0: a new layout at each reset, not the paper's world
         "restarts": restarts,
         "envs": getattr(args, "envs", 1),
+        "role": getattr(args, "role", "all"),
         "environments_lost": list(lost or []),
         # Whether the recorder confirmed every message of the run's end (wait_for_recording); null
         # without a recorder, or when the run ended otherwise (Ctrl-C, a death, the time limit).
@@ -670,6 +690,7 @@ def main(argv=None):
         if args.record_wait < 0:
             sys.exit(f"experiment: --record-wait must be >= 0 seconds, got {args.record_wait}")
         if args.respawn < 0:
+        args.role = saved.get("role", "all")  # a run folder is one host's part of the graph
             sys.exit(f"experiment: --respawn must be >= 0, got {args.respawn}")
         if not 1 <= args.envs <= environments.MAX_ENVS:
             sys.exit(f"experiment: --envs must be in [1, {environments.MAX_ENVS}], got {args.envs}")
@@ -687,6 +708,12 @@ def main(argv=None):
         run_dir.mkdir(parents=True, exist_ok=False)
         (run_dir / "args.json").write_text(json.dumps({k: str(v) if isinstance(v, pathlib.Path) else v
                                                        for k, v in vars(args).items()}, indent=2))
+        if args.role != "all" and args.composed:
+            sys.exit(f"experiment: --role {args.role} starts part of the graph; --composed starts all of it in one "
+                     "process")
+        if args.role == "simulators" and (args.fit_offline or args.foxglove):
+            sys.exit("experiment: --role simulators starts only the simulators; --fit-offline and --foxglove "
+                     "belong to the learner's host (--role learner)")
     session = len(list(run_dir.glob("recording*")))
     recording = run_dir / (f"recording_{session}" if session else "recording")
     params = node_params(args, run_dir, recording)
@@ -704,7 +731,13 @@ def main(argv=None):
     tensorboard = TensorBoardLog(run_dir / "tensorboard")
     print(f"experiment: {args.scene}, {args.actions} actions, {args.mode}, seed {args.seed}; "
           f"{'composed' if args.composed else 'separate processes'}; run folder {run_dir}", flush=True)
-    graph = Graph(run_dir, params_file, args.composed, not args.no_record, args.envs)
+    record = not args.no_record and args.role != "simulators"  # the recorder is the learner's
+    graph = Graph(run_dir, params_file, args.composed, record, args.envs, args.role)
+    if args.role != "all":
+        other = "simulators" if args.role == "learner" else "learner (predictor, motivator, actor)"
+        print(f"experiment: role {args.role}: waiting for the {other} of another host, as long as it takes "
+              f"(ROS_DOMAIN_ID {os.environ.get('ROS_DOMAIN_ID', '0')}, ROS_DISCOVERY_SERVER "
+              f"{os.environ.get('ROS_DISCOVERY_SERVER') or 'unset'})", flush=True)
     lost: list[dict] = []  # simulators the run went on without (--envs > 1)
     if args.foxglove:
         graph.start("foxglove", graph.exe("intuphys_agent", "foxglove"), None, None, params_file)
@@ -770,7 +803,7 @@ def main(argv=None):
             if args.timeout and time.time() - t_start > args.timeout:
                 outcome = f"wall-clock limit {args.timeout} s"
                 break
-        if not args.no_record and outcome in ("full coverage", "interaction cap"):
+        if record and outcome in ("full coverage", "interaction cap"):
             rec = "graph" if args.composed else "recorder"
             if graph.restarts_of(rec):
                 # Its counts start again with each new file, and what came while none ran is not

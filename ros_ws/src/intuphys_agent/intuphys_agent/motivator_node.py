@@ -108,6 +108,8 @@ class MotivatorNode(Node):
                   "transitions held [count]": sum(e.gate.holding for e in self.envs)}
         if self.num_envs > 1:
             values["environments served"] = sum(e.gate.scene is not None for e in self.envs)
+        if scene is None:
+            return "OK", "waiting for the simulator's scene_state", values
         return "OK", f"{self.count} rewards published", values
 
     def on_state(self, env: Env, msg: SceneState) -> None:

@@ -74,11 +74,39 @@ class Rates:
         return {name: (self.counts[name] - before[name]) / dt for name in self.counts}
 
 
+WAIT_LOG_AFTER = 5.0  # [s] a "waiting for ..." state that lasts this long is said in the log
+WAIT_LOG_PERIOD = 30.0  # [s] and again this often while it lasts
+
+
+class WaitLog:
+    """Says in the log what a node waits for, once it has waited WAIT_LOG_AFTER seconds and then every
+    WAIT_LOG_PERIOD: a learner started minutes before its simulators on another host (or the other way
+    round) tells why nothing happens, and a stalled lockstep names the interaction it is stuck on.
+    `seen(message)` takes the node's state message once a second; it returns the line to log or None."""
+
+    def __init__(self, clock: Callable[[], float] = time.monotonic):
+        self._clock = clock
+        self._state: str | None = None
+        self._since = self._told = 0.0
+
+    def seen(self, message: str) -> str | None:
+        now = self._clock()
+        if message != self._state:
+            self._state, self._since, self._told = message, now, 0.0
+        if not message.startswith("waiting") or now - self._since < WAIT_LOG_AFTER:
+            return None
+        if self._told and now - self._told < WAIT_LOG_PERIOD:
+            return None
+        self._told = now
+        return f"{message} (for {now - self._since:.0f} s)"
+
+
 class NodeHealth:
     """Rejections, rates and state of one node, published on /diagnostics once a second.
 
     `status()` returns (level, message, {key: value}) of the node's own state; the
-    level is raised to WARN while messages are being rejected."""
+    level is raised to WARN while messages are being rejected. A "waiting for ..." state
+    that lasts is said in the log too (WaitLog)."""
 
     def __init__(self, node, status: Callable[[], tuple[str, str, dict]], period: float = 1.0):
         from diagnostic_msgs.msg import DiagnosticArray
@@ -91,6 +119,7 @@ class NodeHealth:
         self.rates = Rates()
         self._status = status
         self._rejected_at_last = 0
+        self.waits = WaitLog()
         self.pub = node.create_publisher(DiagnosticArray, "/diagnostics", STREAM)
         self.timer = node.create_timer(period, self.publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -104,6 +133,9 @@ class NodeHealth:
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
         level, message, values = self._status()
+        line = self.waits.seen(message)
+        if line:
+            self.node.get_logger().info(line)
         rejected = self.rejections.total
         fresh = rejected - self._rejected_at_last
         self._rejected_at_last = rejected

@@ -86,6 +86,16 @@ class Spec:
     read_only: bool = True
 
 
+def unquoted(text: str) -> str:
+    """A string as its YAML string content: users who learned the YAML rule quote what they mean as text
+    (`action_set:="'75'"`), and a launch argument wrapped as a string parameter (ParameterValue, str), or a
+    params file value written `"'75'"`, then brings the quotes along. One pair of matching quotes around
+    the whole value is taken off; a value with quotes inside it stays as it is."""
+    if len(text) >= 2 and text[0] == text[-1] and text[0] in "'\"":
+        return text[1:-1]
+    return text
+
+
 def coerce(name: str, value, default):
     """The value meant by `value` (as YAML parsed it) for a parameter whose default is `default`.
 
@@ -113,13 +123,13 @@ def coerce(name: str, value, default):
             return str(value)
         if not isinstance(value, str):
             refuse("a string (quote it: name:=\"'value'\")")
-        return value
+        return unquoted(value)
     if isinstance(default, (list, tuple)):
         if isinstance(value, str):  # one topic given where a list is expected
-            return [value]
+            return [unquoted(value)]
         if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
             refuse("a list of strings")
-        return list(value)
+        return [unquoted(v) for v in value]
     return value
 
 
@@ -173,8 +183,8 @@ def declare(node, specs: dict[str, Spec], prefix: str = "",
         bare = ParameterDescriptor(description=full.description, dynamic_typing=full.dynamic_typing)
         raw = node.declare_parameter(prefix + name, spec.default, bare).value
         values[name] = validate(prefix + name, raw, spec)
-        if type(values[name]) is not type(raw):
-            # `ros2 param get` must show what the node uses ('75', not 75): store the coerced value.
+        if type(values[name]) is not type(raw) or values[name] != raw:
+            # `ros2 param get` must show what the node uses ('75', not 75 or "'75'"): store the coerced value.
             from rclpy.parameter import Parameter
 
             node.set_parameters([Parameter(prefix + name, value=values[name])])

@@ -11,10 +11,14 @@ first force_command.
 
 A node given `<topic>_readers` N > 0 wraps that publisher in a ReaderGate: what it
 publishes is held, in order, until the publisher has matched N readers (its own count,
-so it holds on a Fast DDS Discovery Server too), or READERS_TIMEOUT has passed; then
-the held messages go out and the gate stays open for good (a reader that restarts
-later is the recorder's gap, not a reason to stall the graph). 0 = publish at once,
-what `ros2 run` gives a user who starts nodes by hand.
+so it holds on a Fast DDS Discovery Server too), or READERS_TIMEOUT has passed since the
+first of them matched; then the held messages go out and the gate stays open for good (a
+reader that restarts later is the recorder's gap, not a reason to stall the graph). While
+no reader at all has matched, the gate waits as long as it takes, and says so every
+READERS_TIMEOUT: with the graph split over two hosts (role learner / simulators) either side
+may come up minutes before the other, and opening on a clock then would lose the first
+messages to the late side. 0 = publish at once, what `ros2 run` gives a user who starts nodes
+by hand.
 """
 from __future__ import annotations
 
@@ -25,7 +29,7 @@ from rclpy.clock import Clock, ClockType
 
 from .params import Range, Spec
 
-READERS_TIMEOUT = 30.0  # [s] after this a gate opens without the readers it waits for
+READERS_TIMEOUT = 30.0  # [s] after its first reader matched, a gate opens without the others it waits for
 POLL = 0.05  # [s] between two looks at the publisher's match count while it waits
 HELD_MAX = 1000  # messages held at most (the lockstep graph holds a few); beyond, the oldest go, counted
 
@@ -33,13 +37,15 @@ HELD_MAX = 1000  # messages held at most (the lockstep graph holds a few); beyon
 def readers_spec(topic: str, who: str) -> Spec:
     """The `<topic>_readers` parameter of a node (one description for every node that has one)."""
     return Spec(0, f"hold {topic} until its publisher has matched this many readers ({who}), at most "
-                   f"{READERS_TIMEOUT:.0f} s, so that none misses the first messages (0 = publish at once)",
+                   f"{READERS_TIMEOUT:.0f} s after the first of them (with none, as long as it takes), so that "
+                   "none misses the first messages (0 = publish at once)",
                 Range(0, integer=True))
 
 
 class ReaderGate:
     """Wraps `publisher`: `publish()` holds messages until `want` readers have matched it (or
-    `timeout` seconds since the gate was made), then publishes them in order; `on_open` is called
+    `timeout` seconds since the first of them matched; with none matched it waits on), then
+    publishes them in order; `on_open` is called
     once, when the gate opens. More than `held_max` held messages drop the oldest: `dropped` counts them,
     and the gate says how many when it opens (a memory bound, never a silent loss)."""
 
@@ -49,11 +55,13 @@ class ReaderGate:
         self.held: collections.deque = collections.deque(maxlen=int(held_max))
         self.dropped = 0
         self.started = time.monotonic()
+        self.first_reader: float | None = None  # when the first reader matched: the timeout counts from there
+        self.told = self.started  # when the log last said what the gate waits for
         self.is_open = False
         self.timer = None
         if not self.ready():
             node.get_logger().info(f"{self.topic}: waiting for {self.want} readers before the first message "
-                                   f"(at most {timeout:.0f} s)")
+                                   f"(as long as it takes for the first, then at most {timeout:.0f} s for the rest)")
             self.timer = node.create_timer(POLL, self.ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     @property
@@ -67,8 +75,15 @@ class ReaderGate:
         """True once open; opens the gate (publishing what it holds) when its readers are in."""
         if self.is_open:
             return True
-        have, waited = self.pub.get_subscription_count(), time.monotonic() - self.started
-        if have < self.want and waited < self.timeout:
+        now = time.monotonic()
+        have, waited = self.pub.get_subscription_count(), now - self.started
+        if have and self.first_reader is None:
+            self.first_reader = now
+        if have < self.want and (self.first_reader is None or now - self.first_reader < self.timeout):
+            if self.first_reader is None and now - self.told >= self.timeout:
+                self.told = now
+                self.node.get_logger().info(f"{self.topic}: still waiting for its {self.want} readers after "
+                                            f"{waited:.0f} s (none has matched yet)")
             return False
         log = self.node.get_logger()
         if have < self.want:
