@@ -16,14 +16,16 @@ RADII = np.full(3, 0.1)
 MASSES = np.array([1.0, 2.0, 3.0])
 
 
-def transitions(n: int, seed: int, sign: float = 1.0) -> PredictionBatch:
+def transitions(n: int, seed: int, sign: float = 1.0, uniform: bool = False) -> PredictionBatch:
     """`n` horizontal pushes from the resting layout: the pushed sphere moves by impulse / mass for
-    one frame (`sign` -1: the wrong way, targets no physics gives)."""
+    one frame (`sign` -1: the wrong way, targets no physics gives). The forces are a 3 x 3 grid in x, y
+    (27 distinct pushes at most, as an action set repeats them), or with `uniform` drawn in the square
+    (every push distinct)."""
     rng = np.random.default_rng(seed)
     focus = rng.integers(0, 3, n)
     relation = (focus + rng.integers(1, 3, n)) % 3
     force = np.zeros((n, 3))
-    force[:, :2] = rng.choice([-1000.0, 0.0, 1000.0], (n, 2))
+    force[:, :2] = rng.uniform(-1000.0, 1000.0, (n, 2)) if uniform else rng.choice([-1000.0, 0.0, 1000.0], (n, 2))
     before = np.repeat(INIT[None], n, 0)
     after_p, after_v = before.copy(), np.zeros_like(before)
     v = sign * force * (1 / 240) / MASSES[focus][:, None]  # [n, 3] m/s
@@ -32,9 +34,11 @@ def transitions(n: int, seed: int, sign: float = 1.0) -> PredictionBatch:
     return PredictionBatch(before, np.zeros_like(before), after_p, after_v, focus, relation, force)
 
 
-def fake_recording(monkeypatch, n: int, seed: int) -> PredictionBatch:
-    """load_transitions replaced: `n` synthetic transitions of a three_objects recording (no bag, no ROS)."""
-    data = transitions(n, seed)
+def fake_recording(monkeypatch, n: int, seed: int, data: PredictionBatch | None = None) -> PredictionBatch:
+    """load_transitions replaced: `n` synthetic transitions of a three_objects recording, distinct pushes
+    (or `data`), no bag, no ROS."""
+    data = transitions(n, seed, uniform=True) if data is None else data
+    n = len(data.focus)
     scene = {"initial_position": INIT, "radii": RADII, "masses": MASSES}
     info = [{"path": "synthetic", "transitions": n, "truncated": False, "scene_name": "three_objects"}]
     monkeypatch.setattr(tr, "load_transitions", lambda paths, warn=None: (data, scene, info))
@@ -178,7 +182,7 @@ def test_run_names_the_kept_epoch_in_stdout_json_and_checkpoint(tmp_path, monkey
     assert f"{saved['after']['pos_err_m']:.5f} m" in stdout
     # the checkpoint is the kept epoch, at the learning rate the training began with
     role = PredictorRole.load(out)
-    val = tr.split(data, args.val_fraction, args.seed)[1]
+    val = tr.split_held_out(data, args.val_fraction, args.seed).val
     assert tr.validation_loss(role.predictor, val) == pytest.approx(saved["val_loss"][saved["kept_epoch"]], rel=1e-6)
     assert role.predictor.optimizer.param_groups[0]["lr"] == pytest.approx(1e-3)
     assert min(saved["lr"]) < 1e-3, "the plateau schedule never lowered the rate (test too easy)"
@@ -270,3 +274,110 @@ def test_a_preset_and_a_set_that_clash_are_one_clear_error(capsys):
         tr.parse_args(["--bag", "x", "--init", "p.pt", "--preset", "transfer"])
     assert "--preset makes a new predictor" in capsys.readouterr().err
     assert tr.parse_args(["--bag", "x"]).overrides == {}
+
+
+# ---------------------------------------------------------------- issue 42: validation that is held out
+def repeated(distinct: int, copies, seed: int) -> tuple[PredictionBatch, np.ndarray]:
+    """A recording that repeats `distinct` pushes (each `copies` times, or copies[k] times), shuffled, as
+    the stationary problem does, and the push each transition is a copy of ([T] int, known by
+    construction). Copies get another relation object, and some a before-state off by float noise
+    (1e-12 m) or a force of -0.0 for 0.0: still the same push."""
+    base = transitions(distinct, seed, uniform=True)
+    base.force[::4, 1] = 0.0  # some zero components, for the -0.0 copies below
+    counts = np.broadcast_to(np.asarray(copies), (distinct,))
+    push = np.repeat(np.arange(distinct), counts)
+    rng = np.random.default_rng(seed + 1)
+    push = push[rng.permutation(len(push))]
+    data = tr.subset(base, push)
+    relation = (data.focus + rng.integers(1, 3, len(push))) % 3
+    noisy = rng.random(len(push)) < 0.3
+    before = data.before_pos.copy()
+    before[noisy] += 1e-12
+    force = data.force.copy()
+    force[(force == 0.0) & (rng.random(force.shape) < 0.5)] = -0.0  # some zeros signed
+    return data._replace(before_pos=before, relation=relation, force=force), push
+
+
+def test_repeated_transitions_are_held_out_whole(tmp_path, monkeypatch, capsys):
+    """No validation transition is a copy of a training transition: every copy of a held-out push (the
+    push each transition was made from, known by construction, not recomputed the split's way) is on
+    the validation side, and the counts the tool reports are those of the split."""
+    data, push = repeated(40, np.arange(40) % 9 + 1, seed=3)  # 40 pushes, 1 to 9 copies each: 190 transitions
+    s = tr.split_held_out(data, 0.2, seed=0)
+    train_push, val_push = set(push[s.train_idx].tolist()), set(push[s.val_idx].tolist())
+    assert s.val is not None and len(val_push) == 8 and len(train_push) == 32
+    assert not train_push & val_push, f"pushes on both sides: {sorted(train_push & val_push)}"
+    assert sorted(np.concatenate([s.train_idx, s.val_idx]).tolist()) == list(range(len(push)))
+    assert (s.distinct, s.train_distinct, s.val_distinct, s.shared_distinct) == (40, 32, 8, 0)
+    assert np.array_equal(s.val.after_pos, data.after_pos[s.val_idx]) and len(s.train.focus) == len(s.train_idx)
+    # end to end: what the tool reports and trains on is this split
+    fake_recording(monkeypatch, 0, 0, data)
+    out = tmp_path / "p.pt"
+    r = tr.run(tr.parse_args(["--bag", "x", "--epochs", "3", "--patience", "2", "--batch-size", "64",
+                              "--box-pushes", "10", "--set", "predictor.hidden=32", "--out", str(out), "--no-progress"]))
+    stdout = capsys.readouterr().out
+    assert (r["distinct"], r["train_distinct"], r["val_distinct"], r["shared_distinct"]) == (40, 32, 8, 0)
+    assert (r["train"], r["val"]) == (len(s.train_idx), len(s.val_idx)) and r["held_out"]
+    assert len(push) == 190
+    assert (f"190 transitions (40 distinct) from 1 bag(s): {r['train']} train (32 distinct), {r['val']} validation "
+            "(8 distinct, held out: 0 on both sides)") in stdout
+    assert "held-out recording (validation: 8 distinct transitions never trained on)" in stdout
+    assert "generalization (box pushes of the transfer benchmark: 10 generated pushes" in stdout
+    assert r["box"]["after"]["pushes"] == 10 and r["val_to_box"]["pos"] > 0
+
+
+def test_the_threshold_of_distinct_transitions():
+    """MIN_DISTINCT (25) distinct transitions hold out a fifth (5); one fewer holds out none."""
+    assert tr.MIN_DISTINCT == 25
+    few = tr.split_held_out(repeated(24, 3, seed=1)[0], 0.2, 0)
+    assert few.val is None and len(few.train_idx) == 72 and few.distinct == 24 and "too few" in few.note
+    enough = tr.split_held_out(repeated(25, 3, seed=1)[0], 0.2, 0)
+    assert enough.val is not None and enough.val_distinct == 5 and len(enough.val_idx) == 15
+
+
+def test_too_few_distinct_transitions_say_so_in_one_line_and_train_the_fixed_budget(tmp_path, monkeypatch, capsys):
+    """A recording of 12 pushes repeated 6 times: nothing to hold out, so no validation error (not a
+    0.00000 m of memory): one line says why, and FIXED_EPOCHS epochs run, the last kept, on every
+    transition; the generalization set is still scored."""
+    from intuphys_agent.core.roles import PredictorRole
+
+    data, _ = repeated(12, 6, seed=2)
+    fake_recording(monkeypatch, 0, 0, data)
+    out, js = tmp_path / "p.pt", tmp_path / "p.json"
+    r = tr.run(tr.parse_args(["--bag", "x", "--box-pushes", "10", "--set", "predictor.hidden=32", "--out", str(out),
+                              "--json", str(js), "--no-progress"]))
+    stdout = capsys.readouterr().out
+    says = [line for line in stdout.splitlines() if "too few" in line]
+    assert says == ["train_offline: 12 distinct transitions (72 in all): too few to hold any out (fewer than 25), so "
+                    "no validation error; training on all of them for a fixed budget of 300 epochs"], stdout
+    assert "validation 1-frame error" not in stdout and "held-out recording" not in stdout
+    assert "generalization (box pushes of the transfer benchmark: 10 generated pushes" in stdout
+    assert tr.FIXED_EPOCHS == 300
+    assert (r["epochs_run"], r["kept_epoch"], r["stopped"]) == (300, 300, tr.STOP_FIXED_BUDGET)
+    assert (r["train"], r["val"], r["distinct"], r["held_out"], r["after"], r["val_loss"]) == (72, 0, 12, False, None, [])
+    assert r["lr"] == [pytest.approx(1e-3)] * 300 and json.loads(js.read_text())["stopped"] == "fixed budget"
+    assert PredictorRole.load(out).interactions == 72
+    # --epochs below the budget caps it
+    r = tr.run(tr.parse_args(["--bag", "x", "--epochs", "4", "--box-pushes", "0", "--set", "predictor.hidden=32",
+                              "--out", str(out), "--no-progress"]))
+    assert r["epochs_run"] == 4 and r["box"]["after"] is None and "--box-pushes 0" in capsys.readouterr().out
+
+
+def test_the_held_out_figure_is_the_pushed_sphere_as_the_box_sets_is():
+    """batch_errors' pushed-sphere error (beside transfer_errors' pos_pushed_m in the ratio): the focus
+    sphere of the transitions with a non-zero force; a zero push (in the 27 actions) left out."""
+    from intuphys_agent.evaluation import batch_errors
+
+    p = predictor()
+    data = transitions(30, 5)
+    data.force[:4] = 0.0
+    e = batch_errors(p, data)
+    i = np.arange(30)
+    forces = np.zeros_like(data.before_pos)
+    forces[i, data.focus] = data.force
+    pp, pv = p.predict(data.before_pos, data.before_vel, forces, frames=1)
+    moved = np.any(data.force != 0, axis=-1)
+    assert e["pushed"] == int(moved.sum()) <= 26
+    want = np.linalg.norm(pp[i, data.focus] - data.after_pos[i, data.focus], axis=-1)[moved].mean()
+    assert e["pos_err_pushed_m"] == pytest.approx(want, rel=1e-6)
+    assert batch_errors(p, tr.subset(data, np.arange(4)))["pos_err_pushed_m"] is None

@@ -204,17 +204,24 @@ def one_frame_errors(predictor, evalset: EvalSet) -> dict:
 
 def batch_errors(predictor, batch) -> dict:
     """Mean 1-frame errors on a PredictionBatch of single-focus transitions (e.g. a validation split):
-    the paper's loss terms (focus and relation objects, Predictor.loss) and every object (rollout)."""
+    the paper's loss terms (focus and relation objects, Predictor.loss), every object (rollout), and the
+    pushed sphere (the focus object of the transitions with a non-zero force: transfer_errors' *_pushed
+    figure, so the two compare like with like; None when every force is zero)."""
     info = predictor.loss(batch)
+    b = np.arange(len(batch.focus))
     forces = np.zeros_like(batch.before_pos)
-    forces[np.arange(len(batch.focus)), batch.focus] = batch.force
+    forces[b, batch.focus] = batch.force
     # one frame from the transitions' own start spins (PredictionBatch.before_roll; prior_spin 'carried')
     ppos, pvel = (a[:, 0] for a in predictor.rollout(batch.before_pos, batch.before_vel, forces, 1,
                                                       batch.before_roll))
+    ep = np.linalg.norm(ppos - batch.after_pos, axis=-1)  # [B, N]
+    ev = np.linalg.norm(pvel - batch.after_vel, axis=-1)
+    pushed = np.any(np.asarray(batch.force) != 0, axis=-1)  # the 27 and 9 action sets hold the zero force
     return {"pos_err_m": float(info.pos_err.mean()), "vel_err_ms": float(info.vel_err.mean()),
-            "pos_err_all_m": float(np.linalg.norm(ppos - batch.after_pos, axis=-1).mean()),
-            "vel_err_all_ms": float(np.linalg.norm(pvel - batch.after_vel, axis=-1).mean()),
-            "loss": float(info.loss.mean()), "transitions": int(len(batch.focus))}
+            "pos_err_all_m": float(ep.mean()), "vel_err_all_ms": float(ev.mean()),
+            "pos_err_pushed_m": float(ep[b, batch.focus][pushed].mean()) if pushed.any() else None,
+            "vel_err_pushed_ms": float(ev[b, batch.focus][pushed].mean()) if pushed.any() else None,
+            "pushed": int(pushed.sum()), "loss": float(info.loss.mean()), "transitions": int(len(batch.focus))}
 
 
 # ---------------------------------------------------------------------------- (b) non-stationary test
