@@ -195,6 +195,19 @@ def test_fit_offline_skips_after_ctrl_c_and_reports_a_failed_fit(tmp_path, monke
     assert "`--preset rollouts`: **none** (" in report and "no recording*/ folder" in report
     assert ("`--preset transfer`: `predictor_offline_transfer.pt` (300 transitions, kept epoch 412 of 562; "
             "validation 1-frame error 0.00123 m, 0.0432 m/s") in report
+    # train_offline.fit_summary's figures (issue 42): the held-out validation beside the generated box pushes,
+    # and a recording with too few distinct transitions to hold any out
+    held = {"preset": "none", "checkpoint": "p.pt", "transitions": 3000, "distinct": 81, "val_distinct": 16,
+            "kept_epoch": 900, "epochs_run": 1050, "val_position_error_m": 0.0004, "val_velocity_error_ms": 0.03,
+            "val_pushed_position_error_m": 0.0006, "box_pushed_position_error_m": 0.0005, "box_pushes": 300}
+    fixed = {**held, "distinct": 12, "val_distinct": 0, "kept_epoch": 300, "epochs_run": 300,
+             "val_position_error_m": None, "val_velocity_error_ms": None, "val_pushed_position_error_m": None}
+    report = ex.offline_fits({"offline_fits": [held, fixed]})
+    assert ("(3000 transitions, kept epoch 900 of 1050; validation 1-frame error 0.00040 m, 0.0300 m/s on the "
+            "held-out recording (16 of 81 distinct transitions, never trained on); pushed sphere 0.600 mm held out "
+            "against 0.500 mm on 300 generated box pushes (generalization);") in report
+    assert ("(3000 transitions, 300 epochs, the fixed budget: 12 distinct transitions, too few to hold any out, no "
+            "validation error; pushed sphere 0.500 mm on 300 generated box pushes (generalization);") in report
     assert ex.fit_offline(tmp_path, parse_args(["--runs-dir", str(tmp_path)]), "full coverage") == []
 
 

@@ -59,13 +59,16 @@ def test_fit_offline_leaves_a_predictor_with_the_presets_options_and_the_run_as_
     (fit,) = summary["offline_fits"]
     assert fit["preset"] == "transfer" and pathlib.Path(fit["checkpoint"]) == run_dir / "predictor_offline_transfer.pt"
     detail = json.loads((run_dir / "offline_transfer.json").read_text())
-    assert detail["transitions"] == fit["transitions"] == 300 and detail["train"] == 240
+    # held out by distinct transition (issue 42): a fifth of the distinct pushes, with every copy
+    assert detail["transitions"] == fit["transitions"] == 300 and detail["train"] + detail["val"] == 300
+    assert detail["val_distinct"] == fit["val_distinct"] == round(0.2 * detail["distinct"]) >= 5
+    assert detail["shared_distinct"] == 0 and fit["box_pushes"] == 300 and fit["box_pushed_position_error_m"] > 0
     assert detail["bags"][0]["path"] == str(run_dir / "recording")
     assert fit["kept_epoch"] == detail["kept_epoch"] >= 1 and fit["epochs_run"] == detail["epochs_run"]
     assert fit["val_position_error_m"] == detail["after"]["pos_err_m"] < detail["before"]["pos_err_m"]
     fitted = PredictorRole.load(run_dir / "predictor_offline_transfer.pt")
     assert (fitted.config.predictor.frame, fitted.config.predictor.reach) == ("pair", 0.23)
-    assert fitted.interactions == 240 and fitted.config.seed == 1
+    assert fitted.interactions == detail["train"] and fitted.config.seed == 1
     online = PredictorRole.load(run_dir / "checkpoints" / "predictor.pt")
     assert (online.config.predictor.frame, online.config.predictor.reach) == ("world", 0.0)
     assert summary["preset"] == "none"

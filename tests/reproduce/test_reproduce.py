@@ -38,7 +38,8 @@ def test_offline_training_beats_untrained(recorded_run, tmp_path):
                       "--json", js)
     assert p.returncode == 0, p.stdout + p.stderr
     r = json.loads(js.read_text())
-    assert r["transitions"] == 300 and r["train"] + r["val"] == 300 and r["val"] == 60
+    assert r["transitions"] == 300 and r["train"] + r["val"] == 300 and r["val"] > 0
+    assert r["val_distinct"] == round(0.2 * r["distinct"]) and r["shared_distinct"] == 0  # held out (issue 42)
     assert r["after"]["pos_err_m"] < r["before"]["pos_err_m"]
     assert r["after"]["vel_err_ms"] < r["before"]["vel_err_ms"]
     assert f"{r['before']['pos_err_m']:.5f} m" in p.stdout and f"{r['after']['pos_err_m']:.5f} m" in p.stdout

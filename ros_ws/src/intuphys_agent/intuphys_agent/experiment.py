@@ -612,10 +612,22 @@ def offline_fits(s: dict) -> str:
     lines = []
     for f in s.get("offline_fits") or ():
         if "checkpoint" in f:
+            # train_offline's figures (fit_summary): the held-out recording's error beside the generated set's
+            if f.get("val_position_error_m") is None:
+                val = (f"{f['epochs_run']} epochs, the fixed budget: {f.get('distinct')} distinct transitions, too few "
+                       "to hold any out, no validation error")
+            else:
+                val = (f"kept epoch {f['kept_epoch']} of {f['epochs_run']}; validation 1-frame error "
+                       f"{f['val_position_error_m']:.5f} m, {f['val_velocity_error_ms']:.4f} m/s"
+                       + (f" on the held-out recording ({f['val_distinct']} of {f['distinct']} distinct transitions, "
+                          "never trained on)" if "val_distinct" in f else ""))
+            if f.get("box_pushed_position_error_m") is not None:
+                pushed = f.get("val_pushed_position_error_m")
+                val += ("; pushed sphere " + (f"{1000 * pushed:.3f} mm held out against " if pushed is not None else "")
+                        + f"{1000 * f['box_pushed_position_error_m']:.3f} mm on {f['box_pushes']} generated box "
+                        "pushes (generalization)")
             lines.append(f"- fitted offline, `--preset {f['preset']}`: `{pathlib.Path(f['checkpoint']).name}` "
-                         f"({f['transitions']} transitions, kept epoch {f['kept_epoch']} of {f['epochs_run']}; "
-                         f"validation 1-frame error {f['val_position_error_m']:.5f} m, "
-                         f"{f['val_velocity_error_ms']:.4f} m/s; predictor node: `-p initial_checkpoint:=...`)")
+                         f"({f['transitions']} transitions, {val}; predictor node: `-p initial_checkpoint:=...`)")
         else:
             lines.append(f"- fitted offline, `--preset {f['preset']}`: **none** ({f.get('error') or f.get('skipped')})")
     return "".join("\n" + line for line in lines)
@@ -889,9 +901,7 @@ def _fit_each(run_dir: pathlib.Path, args, outcome: str) -> list[dict]:
             print(f"experiment: --fit-offline {name}: {err}", file=sys.stderr, flush=True)
             fits.append({"preset": name, "error": str(err)})
             continue
-        fits.append({"preset": name, "checkpoint": r["out"], "transitions": r["transitions"],
-                     "kept_epoch": r["kept_epoch"], "epochs_run": r["epochs_run"],
-                     "val_position_error_m": r["after"]["pos_err_m"], "val_velocity_error_ms": r["after"]["vel_err_ms"],
+        fits.append({"preset": name, "checkpoint": r["out"], **train_offline.fit_summary(r),
                      "seconds": round(r["seconds"], 1)})
     return fits
 
