@@ -7,9 +7,12 @@ VALID_TRUE_EXPRESSIONS = ["true", "1"]
 VALID_FALSE_EXPRESSIONS = ["false", "0"]
 
 
-class InvalidConditionExpressionError(Exception):
+class InvalidConditionExpressionError(ValueError):
+    """invalid_condition_expression_error.py: a ValueError, with launch's own wording."""
+
     def __init__(self, expression, substitutions, valid_expressions):
-        super().__init__(f"Unexpected condition expression '{expression}', expected one of: {valid_expressions}")
+        super().__init__(f"invalid condition expression, expected one of [{', '.join(valid_expressions)}] but got "
+                         f"'{expression}', expanded from '{' + '.join(str(s) for s in substitutions)}'")
 
 
 def evaluate_condition_expression(context, expression) -> bool:
