@@ -54,7 +54,8 @@ def record(interactions: int, tmp: pathlib.Path) -> pathlib.Path:
 
 
 def pushed_rows(predictor, batch, keys) -> list[dict]:
-    """Per distinct transition of `batch`: its push, copies, and the pushed sphere's mean error and motion."""
+    """Per distinct transition of `batch`: its push, copies, the pushed sphere's mean error and motion, and how
+    far the spheres not pushed moved (> 0: the push made a collision within the frame)."""
     i = np.arange(len(batch.focus))
     forces = np.zeros_like(batch.before_pos)
     forces[i, batch.focus] = batch.force
@@ -65,8 +66,10 @@ def pushed_rows(predictor, batch, keys) -> list[dict]:
     for k in np.unique(keys):
         m = keys == k
         j = int(np.flatnonzero(m)[0])
+        others = np.delete(np.linalg.norm(batch.after_pos[j] - batch.before_pos[j], axis=-1), batch.focus[j])
         rows.append({"focus": int(batch.focus[j]), "force_n": batch.force[j].tolist(), "copies": int(m.sum()),
-                     "pos_err_mm": 1000 * float(err[m].mean()), "motion_mm": 1000 * float(motion[m].mean())})
+                     "pos_err_mm": 1000 * float(err[m].mean()), "motion_mm": 1000 * float(motion[m].mean()),
+                     "others_moved_mm": 1000 * float(others.max())})
     return sorted(rows, key=lambda r: -r["pos_err_mm"])
 
 
