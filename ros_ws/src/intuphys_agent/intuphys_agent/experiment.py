@@ -690,6 +690,7 @@ def main(argv=None):
             setattr(args, k, saved[k])
         args.envs = saved.get("envs", 1)  # the checkpoints' learners serve that many environments
         args.reset_jitter = saved.get("reset_jitter", 0.0)  # the run's world, as it was
+        args.role = saved.get("role", "all")  # a run folder is one host's part of the graph
     else:
         from intuphys_sim.scenes import SceneError, load_scene
 
@@ -702,12 +703,17 @@ def main(argv=None):
         if args.record_wait < 0:
             sys.exit(f"experiment: --record-wait must be >= 0 seconds, got {args.record_wait}")
         if args.respawn < 0:
-        args.role = saved.get("role", "all")  # a run folder is one host's part of the graph
             sys.exit(f"experiment: --respawn must be >= 0, got {args.respawn}")
         if not 1 <= args.envs <= environments.MAX_ENVS:
             sys.exit(f"experiment: --envs must be in [1, {environments.MAX_ENVS}], got {args.envs}")
         if args.envs > 1 and args.composed:
             sys.exit("experiment: --envs > 1 runs each simulator as its own process; --composed cannot")
+        if args.role != "all" and args.composed:
+            sys.exit(f"experiment: --role {args.role} starts part of the graph; --composed starts all of it in one "
+                     "process")
+        if args.role == "simulators" and (args.fit_offline or args.foxglove):
+            sys.exit("experiment: --role simulators starts only the simulators; --fit-offline and --foxglove "
+                     "belong to the learner's host (--role learner)")
         if args.reset_jitter:  # the simulator's own check (range, and room in the scene), in one line here
             from intuphys_sim.world import World, WorldConfig
 
@@ -720,12 +726,6 @@ def main(argv=None):
         run_dir.mkdir(parents=True, exist_ok=False)
         (run_dir / "args.json").write_text(json.dumps({k: str(v) if isinstance(v, pathlib.Path) else v
                                                        for k, v in vars(args).items()}, indent=2))
-        if args.role != "all" and args.composed:
-            sys.exit(f"experiment: --role {args.role} starts part of the graph; --composed starts all of it in one "
-                     "process")
-        if args.role == "simulators" and (args.fit_offline or args.foxglove):
-            sys.exit("experiment: --role simulators starts only the simulators; --fit-offline and --foxglove "
-                     "belong to the learner's host (--role learner)")
     session = len(list(run_dir.glob("recording*")))
     recording = run_dir / (f"recording_{session}" if session else "recording")
     params = node_params(args, run_dir, recording)
