@@ -95,3 +95,42 @@ def recorded(run_dir: pathlib.Path) -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return topic_counts(run_dir / "recording")
+
+
+class Launched:
+    """The processes of a launch, each in its own session (as launch starts them), logs to files."""
+
+    def __init__(self, launch, log_dir: pathlib.Path, cwd: pathlib.Path):
+        self.procs = {}
+        try:
+            for p in launch.processes:
+                log = open(log_dir / f"{p.executable}.log", "wb")
+                self.procs[p.executable] = (subprocess.Popen(p.cmd, stdout=log, stderr=subprocess.STDOUT, cwd=cwd,
+                                                             start_new_session=True), log)
+        except BaseException:
+            self.stop()  # none left behind
+            raise
+
+    def log(self, name) -> str:
+        popen, log = self.procs[name]
+        if not log.closed:
+            log.flush()
+        return pathlib.Path(log.name).read_text(errors="replace")
+
+    def dead(self) -> list:
+        return [n for n, (popen, _) in self.procs.items() if popen.poll() is not None]
+
+    def stop(self) -> dict:
+        """SIGINT to each (what launch sends on shutdown), SIGKILL after 15 s; the exit codes."""
+        for popen, _ in self.procs.values():
+            if popen.poll() is None:
+                os.killpg(popen.pid, signal.SIGINT)
+        deadline = time.monotonic() + 15
+        for popen, log in self.procs.values():
+            try:
+                popen.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                os.killpg(popen.pid, signal.SIGKILL)
+                popen.wait(5)
+            log.close()
+        return {n: popen.returncode for n, (popen, _) in self.procs.items()}

@@ -24,6 +24,7 @@ rclpy = pytest.importorskip("rclpy")
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests" / "launchshim"))
 import launchshim  # noqa: E402
+from rosutil import Launched  # noqa: E402
 from launch.actions import EmitEvent  # noqa: E402
 from launch.conditions import InvalidConditionExpressionError  # noqa: E402
 from launch.event_handlers import OnProcessExit  # noqa: E402
@@ -459,45 +460,6 @@ def test_foxglove_argument_adds_the_foxglove_node_only_when_true():
 
 
 # -- the graph, started from the launch's command lines ---------------------------------------
-class Launched:
-    """The processes of a launch, each in its own session (as launch starts them), logs to files."""
-
-    def __init__(self, launch, log_dir: pathlib.Path, cwd: pathlib.Path):
-        self.procs = {}
-        try:
-            for p in launch.processes:
-                log = open(log_dir / f"{p.executable}.log", "wb")
-                self.procs[p.executable] = (subprocess.Popen(p.cmd, stdout=log, stderr=subprocess.STDOUT, cwd=cwd,
-                                                             start_new_session=True), log)
-        except BaseException:
-            self.stop()  # none left behind
-            raise
-
-    def log(self, name) -> str:
-        popen, log = self.procs[name]
-        if not log.closed:
-            log.flush()
-        return pathlib.Path(log.name).read_text(errors="replace")
-
-    def dead(self) -> list:
-        return [n for n, (popen, _) in self.procs.items() if popen.poll() is not None]
-
-    def stop(self) -> dict:
-        """SIGINT to each (what launch sends on shutdown), SIGKILL after 15 s; the exit codes."""
-        for popen, _ in self.procs.values():
-            if popen.poll() is None:
-                os.killpg(popen.pid, signal.SIGINT)
-        deadline = time.monotonic() + 15
-        for popen, log in self.procs.values():
-            try:
-                popen.wait(max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                os.killpg(popen.pid, signal.SIGKILL)
-                popen.wait(5)
-            log.close()
-        return {n: popen.returncode for n, (popen, _) in self.procs.items()}
-
-
 def run_graph(tmp_path, args, until, timeout=90.0):
     """Start the launch's processes, wait for an agent_status that satisfies `until`, stop them."""
     from intuphys_msgs.msg import AgentStatus

@@ -149,7 +149,7 @@ def test_ten_thousand_malformed_messages_crash_stall_and_reset_nothing(ros, tmp_
     # than the actor counted (CI, 2026-12-24). The fuzzer reads force_command and agent_status too.
     params.write_text(yaml.safe_dump({
         "simulator": {"ros__parameters": {"transition_readers": 3}},  # predictor, motivator, recorder
-        "actor": {"ros__parameters": {"checkpoint_dir": ckpt, "max_interactions": CAP,
+        "actor": {"ros__parameters": {"checkpoint_dir": ckpt, "max_interactions": CAP, "stop_at_full_coverage": False,
                                       "command_readers": 3, "status_readers": 2}},  # (simulator,) recorder, fuzzer
         "predictor": {"ros__parameters": {"checkpoint_dir": ckpt, "loss_readers": 2}},  # motivator, recorder
         "motivator": {"ros__parameters": {"checkpoint_dir": ckpt, "reward_readers": 2}},  # actor, recorder

@@ -91,11 +91,12 @@ def test_lockstep_transitions_match_the_world(sim):
 
 
 BAD = [
-    ("wrong id", dict(interaction_id=5, focus=0, relation=1, force=[10, 0, 0]), "ahead of the expected 0"),
-    ("unknown focus", dict(interaction_id=0, focus=7, relation=1, force=[10, 0, 0]), "not an object index"),
-    ("bad relation", dict(interaction_id=0, focus=1, relation=1, force=[10, 0, 0]), "other than focus"),
-    ("non-finite", dict(interaction_id=0, focus=0, relation=1, force=[float("nan"), 0, 0]), "is not finite"),
-    ("too large", dict(interaction_id=0, focus=0, relation=1, force=[0, 0, 400.5]), "exceeds max_force"),
+    ("wrong id", dict(interaction_id=5, focus=0, relation=1, force=[10, 0, 0]), "ahead of the expected 1"),
+    ("stale id", dict(interaction_id=0, focus=0, relation=1, force=[10, 0, 0]), "older than the expected 1"),
+    ("unknown focus", dict(interaction_id=1, focus=7, relation=1, force=[10, 0, 0]), "not an object index"),
+    ("bad relation", dict(interaction_id=1, focus=1, relation=1, force=[10, 0, 0]), "other than focus"),
+    ("non-finite", dict(interaction_id=1, focus=0, relation=1, force=[float("nan"), 0, 0]), "is not finite"),
+    ("too large", dict(interaction_id=1, focus=0, relation=1, force=[0, 0, 400.5]), "exceeds max_force"),
 ]
 
 
@@ -103,22 +104,43 @@ def test_bad_commands_are_rejected_counted_and_change_nothing(sim):
     proc = sim("-p", "scene:=three_objects", "-p", "max_force:=400.0")
     c = Client()
     c.wait_ready()
+    c.send(0, 1, [400.0, 0.0, 0.0])  # taken: from now on only interaction 1 is
+    spin_until(c.node, lambda: c.states[-1].interaction_id == 1, 10, "interaction 0")
     first = c.states[-1]
     for count, (_, kwargs, why) in enumerate(BAD, start=1):
         c.send(**kwargs)
         spin_until(c.node, lambda: c.states[-1].rejected_commands == count, 10, f"rejection {count}")
         s = c.states[-1]
-        assert s.interaction_id == 0 and s.episode == 0
+        assert s.interaction_id == 1 and s.episode == first.episode
         assert np.array_equal(arrays(s.objects)["position"], arrays(first.objects)["position"])
         spin_until(c.node, lambda: why in proc.output(), 5, f"log line saying {why!r}")
-    assert not c.transitions
+    assert len(c.transitions) == 1
     assert proc.alive()
     # ... and it still takes a valid command.
-    c.send(0, 1, [400.0, 0.0, 0.0])
-    spin_until(c.node, lambda: c.transitions, 10, "a transition after the rejections")
-    assert c.transitions[0].interaction_id == 0
+    c.send(1, 0, [400.0, 0.0, 0.0])
+    spin_until(c.node, lambda: len(c.transitions) == 2, 10, "a transition after the rejections")
+    assert c.transitions[1].interaction_id == 1
     # One line per reason (each is new here); the flood case is in tests/graph/test_fuzz.py.
     assert proc.output().count("rejected force_command message #") == len(BAD)
+    c.close()
+
+
+def test_a_simulator_that_has_taken_no_command_joins_the_run_at_the_actors_id(sim):
+    """Started again by hand (no id_file) it would count from 0: until its first command it takes one whose
+    id is ahead, if the command is otherwise valid, and goes on from there; never once it has taken one."""
+    proc = sim("-p", "scene:=three_objects")
+    c = Client()
+    c.wait_ready()
+    c.send(7, 5, [10.0, 0.0, 0.0], relation=1)  # ahead, but no object 5: refused, adopts nothing
+    spin_until(c.node, lambda: c.states[-1].rejected_commands == 1, 10, "the refusal")
+    c.send(212, 0, [400.0, 0.0, 0.0])
+    spin_until(c.node, lambda: c.transitions, 10, "the adopted interaction")
+    assert c.transitions[0].interaction_id == 212
+    spin_until(c.node, lambda: c.states[-1].interaction_id == 213, 10, "the next state")
+    assert "joining the run at interaction 212" in proc.output()
+    c.send(500, 0, [400.0, 0.0, 0.0])  # ahead again, after a command was taken: refused
+    spin_until(c.node, lambda: c.states[-1].rejected_commands == 2, 10, "the refusal of an ahead id")
+    assert c.states[-1].interaction_id == 213 and len(c.transitions) == 1
     c.close()
 
 

@@ -55,7 +55,7 @@ from rclpy.node import Node
 from intuphys_sim import envs as environments
 from intuphys_sim import validation as v
 from intuphys_sim.conversions import arrays, vector3
-from intuphys_sim.health import NodeHealth
+from intuphys_sim.health import INSTANCE, NodeHealth
 from intuphys_sim.params import Range, Spec, declare
 from intuphys_sim.qos import COMMANDS, INBOX, LATCHED_INBOX, STREAM
 from intuphys_sim.readers import ReaderGate, readers_spec
@@ -89,6 +89,12 @@ PARAMETERS = {
 EXIT_LINGER = 1.0  # [s] between done and exit: the last agent_status reaches its subscribers
 PEERS_WITH_SCENE = ("predictor", "motivator")  # must have the scene (their /diagnostics say) before the first command
 PEER_SCENE_TIMEOUT = 10.0  # [s] then act anyway (a peer that publishes no diagnostics)
+# A predictor or motivator started again (a new `instance` on /diagnostics, with the scene): the reward of
+# an interaction sent before it will never come. After this grace (a reward already on its way) the actor
+# goes on without it instead of waiting reward_timeout. A peer's restarts count at most once per
+# NEWCOMER_INTERVAL, so a rogue /diagnostics publisher cannot make it drop every interaction.
+NEWCOMER_GRACE = 0.3  # [s]
+NEWCOMER_INTERVAL = 2.0  # [s]
 
 
 class ActorNode(Node):
@@ -136,11 +142,14 @@ class ActorNode(Node):
                                      LATCHED_INBOX)
             self.create_subscription(IntrinsicReward, self.topic(env, "intrinsic_reward"),
                                      lambda m, e=env: self.on_reward(e, m), INBOX)
-        self.create_timer(0.5, self.watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.create_timer(0.25, self.watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.waiting_logged = False
         self.peers_seen: float | None = None  # when all peers were first seen
         self.peers_with_scene: set[str] = set()
-        self.diag_sub = self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, 10)
+        self.instances: dict[str, str] = {}  # peer -> its process (NodeHealth's instance) with the scene
+        self.peer_states: dict[tuple[str, int], int] = {}  # (peer, env) -> interaction its latest state names
+        self.newcomer_at: dict[str, float] = {}  # peer -> when a restart of it was last taken
+        self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, 10)
 
     def topic(self, env: Env, name: str) -> str:
         return environments.topic(self.num_envs, env.k, name)
@@ -148,12 +157,39 @@ class ActorNode(Node):
     def on_diagnostics(self, msg: DiagnosticArray) -> None:
         """Which peers have the simulator's scene: only then has the simulator matched them, so the
         first transition is not published before they listen (on a loaded machine the first one
-        was lost to that race, and the loop waited reward_timeout for its reward)."""
+        was lost to that race, and the loop waited reward_timeout for its reward). And whether one of
+        them is a new process (started again by hand): see newcomer()."""
         for st in msg.status:
             name = st.name.rsplit("/", 1)[-1]
+            values = {kv.key: kv.value for kv in st.values}
             if name in PEERS_WITH_SCENE and st.name.endswith(f"{self.get_namespace().rstrip('/')}/{name}") \
-                    and any(kv.key == "scene" and kv.value for kv in st.values):
+                    and values.get("scene"):
                 self.peers_with_scene.add(name)
+                instance = values.get(INSTANCE, "")
+                if self.instances.setdefault(name, instance) != instance:
+                    self.instances[name] = instance
+                    self.newcomer(name)
+                for e in self.envs:
+                    state_id = values.get(environments.state_key(self.num_envs, e.k), "")
+                    if state_id.isascii() and state_id.isdigit():
+                        self.peer_states[(name, e.k)] = int(state_id)
+        if any(e.rejoined_at is not None for e in self.envs):
+            self.step()
+
+    def newcomer(self, name: str) -> None:
+        """A predictor or motivator restarted (by hand, or respawned without this actor's knowing): the
+        reward of each interaction sent before it came is lost with its predecessor; the actor goes on
+        without it after NEWCOMER_GRACE rather than after reward_timeout."""
+        now = time.monotonic()
+        if now - self.newcomer_at.get(name, -NEWCOMER_INTERVAL) < NEWCOMER_INTERVAL:
+            return
+        self.newcomer_at[name] = now
+        lost = [e for e in self.envs if e.pending is not None and e.pending.reward is None]
+        self.get_logger().info(f"the {name} is a new process (restarted?)"
+                               + (f"; going on without the reward of interaction "
+                                  f"{', '.join(e.label + str(e.pending.id) for e in lost)}" if lost else ""))
+        for e in lost:
+            e.pending.given_up_at = now + NEWCOMER_GRACE
 
     def on_param(self, name, value) -> None:
         if name in ("max_interactions", "stop_at_full_coverage") and self.done and self.done_at is None:
@@ -196,9 +232,9 @@ class ActorNode(Node):
                 self.get_logger().warning(f"the simulator runs mode {msg.mode!r} but this actor's targets are for "
                                           f"{self.config.mode!r}; set the actor's `mode` parameter to match")
         elif env.state is not None and msg.interaction_id < env.state.interaction_id:
+            env.restarted()
             self.get_logger().warning(f"{env.label}the simulator restarted (expects interaction {msg.interaction_id}); "
-                                      "following it")
-            env.reset()
+                                      f"following it, from the run's next interaction {env.floor}")
         if env.silent and (env.state is None or msg.interaction_id != env.state.interaction_id):
             env.silent = False  # it moves again
             self.get_logger().info(f"{env.label}the simulator answers again; it rejoins the rounds")
@@ -241,7 +277,7 @@ class ActorNode(Node):
 
     def watch(self, env: Env, now: float) -> None:
         p = env.pending
-        still_waits = p is not None and env.state is not None and env.state.interaction_id == p.id
+        still_waits = p is not None and env.waits_on(p)
         timeout = self.params["command_timeout"]
         if still_waits and p.resend_due(now, timeout):
             # The simulator never took the command (lost, or pushed out of its queue by a flood). A
@@ -254,6 +290,9 @@ class ActorNode(Node):
                                       f"{p.resend_after(timeout):.0f} s if it still waits)")
             p.reward = None
             env.cmd_pub.publish(p.command)
+        if p is not None and p.reward is None and p.given_up_at is not None and now > p.given_up_at:
+            env.pending, env.idle_since = None, now  # its reward went with a predictor or motivator (newcomer)
+            return
         if p is not None and not still_waits and now - p.sent > self.params["reward_timeout"]:
             what = "reward" if p.reward is None else "next state"
             self.get_logger().warning(f"{env.label}no {what} for interaction {p.id} after "
@@ -339,15 +378,29 @@ class ActorNode(Node):
         # is done once they have the latched scene_state, which their /diagnostics say.
         waited = time.monotonic() - self.peers_seen
         if self.peers_with_scene >= set(PEERS_WITH_SCENE) or waited > PEER_SCENE_TIMEOUT:
-            if self.diag_sub is not None:
-                self.destroy_subscription(self.diag_sub)  # not needed on the per-interaction path
-                self.diag_sub = None
             return waited > 0.5 and all([e.cmd_pub.ready() for e in self.envs] + [self.status_pub.ready()])
         return False
 
+    def rejoined(self, env: Env) -> bool:
+        """A simulator started again (no id_file) gets its first command, the run's next id, only once the
+        predictor and the motivator say they have its state: they have matched the new simulator then,
+        and its first transition, the one it adopts the id for, reaches them (as at the run's start)."""
+        if env.rejoined_at is None:
+            return True
+        # The new simulator counts from below the run's ids: a learner that has its state says an id no
+        # larger than that state's (before, it said the old simulator's, at least the run's).
+        seen = all(self.peer_states.get((peer, env.k), env.floor) <= env.state.interaction_id < env.floor
+                   for peer in PEERS_WITH_SCENE)
+        # Or it has taken the run's ids by itself: a command resent to the simulator that died (it had not
+        # taken it) reached the new one first, which adopted that id and now waits on the next.
+        joined = env.state.interaction_id >= env.floor
+        if seen or joined or time.monotonic() - env.rejoined_at > PEER_SCENE_TIMEOUT:
+            env.rejoined_at = None
+        return env.rejoined_at is None
+
     def act(self) -> None:
         """One batched selection (ActorRole.act_many) for every environment that waits."""
-        waiting = [e for e in self.envs if e.waiting()]
+        waiting = [e for e in self.envs if e.waiting() and self.rejoined(e)]
         if not waiting or self.done or not self.ready():
             return
         objects = waiting[0].next_states[waiting[0].state.interaction_id]
@@ -376,13 +429,13 @@ class ActorNode(Node):
                                         f"max_force {s.max_force} N; set max_force of both to the same value")
                 self.done = True
                 return
-            cmd = ForceCommand(interaction_id=s.interaction_id, focus=int(choice.focus),
+            cmd = ForceCommand(interaction_id=env.next_id(), focus=int(choice.focus),
                                relation=int(choice.relation), action=int(choice.action), force=vector3(force))
             # Sim time, like every stamp of the graph: the state it answers (the simulation waits meanwhile).
             cmd.header.stamp = s.header.stamp
             cmd.header.frame_id = s.header.frame_id
-            env.pending = Pending(s.interaction_id, choice, objects["position"], objects["velocity"], cmd)
-            env.last_sent = s.interaction_id
+            env.pending = Pending(cmd.interaction_id, choice, objects["position"], objects["velocity"], cmd)
+            env.last_sent = cmd.interaction_id
             env.cmd_pub.publish(cmd)
 
     def finished(self) -> bool:

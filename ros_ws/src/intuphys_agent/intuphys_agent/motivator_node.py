@@ -108,6 +108,8 @@ class MotivatorNode(Node):
                   "transitions held [count]": sum(e.gate.holding for e in self.envs)}
         if self.num_envs > 1:
             values["environments served"] = sum(e.gate.scene is not None for e in self.envs)
+        values.update({environments.state_key(self.num_envs, e.k): e.gate.state_id for e in self.envs
+                       if e.gate.scene is not None})
         if scene is None:
             return "OK", "waiting for the simulator's scene_state", values
         return "OK", f"{self.count} rewards published", values
@@ -116,7 +118,9 @@ class MotivatorNode(Node):
         problem, scene, objects = v.read_scene_state(msg, arrays)
         if problem:
             return self.health.reject(self.topic(env, "scene_state"), *problem)
-        if env.gate.on_state(scene, msg.interaction_id, msg.max_force):
+        first = env.gate.scene is None
+        restarted = env.gate.on_state(scene, msg.interaction_id, msg.max_force)
+        if restarted:
             # Another scene or a restarted simulator: its ids start again, the old ones mean nothing.
             for old_id, losses in env.held.items():
                 for _ in losses:
@@ -125,6 +129,10 @@ class MotivatorNode(Node):
             env.commands.clear()
             env.answered.clear()
             env.held.clear()
+        if first or restarted:
+            # Said at once: an actor waiting on a motivator started again by hand, or on the learners to
+            # have the state of a simulator started again, goes on (actor_node).
+            self.health.publish()
         for verdict in env.gate.release(arrays):
             self.take(env, *verdict)
 

@@ -121,6 +121,7 @@ class PredictorNode(Node):
         if self.num_envs > 1:
             values["environments served"] = len(served)
             values.update({f"env{e.k} last interaction_id": e.gate.last_id for e in served})
+        values.update({environments.state_key(self.num_envs, e.k): e.gate.state_id for e in served})
         return "OK", f"learning {first.gate.scene.name!r}", values
 
     def on_state(self, env: Env, msg: SceneState) -> None:
@@ -128,7 +129,8 @@ class PredictorNode(Node):
         if problem:
             return self.health.reject(environments.topic(self.num_envs, env.k, "scene_state"), *problem)
         other_scene = not scene.same(env.gate.scene)
-        env.gate.on_state(scene, msg.interaction_id, msg.max_force)
+        if env.gate.on_state(scene, msg.interaction_id, msg.max_force) and not other_scene:
+            self.health.publish()  # a restarted simulator: the actor waits to hear that this node has its state
         if other_scene:
             env.role, new = self.roles.get(scene.initial_position, scene.radius, scene.mass, scene=msg.scene)
             self.role = env.role
@@ -146,6 +148,9 @@ class PredictorNode(Node):
                     f"{msg.scene!r}: this scene's predictor starts untrained (initial_checkpoint_any_scene:=true "
                     "starts it from those weights)")
                 self.other_scene_said = True  # once: a rogue scene_state must not make it a flood
+            # Said at once, not at the next second: an actor waiting on this node (one started again by
+            # hand) learns that it is up and has the scene (actor_node: newcomers).
+            self.health.publish()
         for verdict in env.gate.release(arrays):
             self.learn(env, *verdict)
 

@@ -33,6 +33,15 @@ def topic(envs: int, k: int, name: str) -> str:
     return f"{ns}/{name}" if ns else name
 
 
+STATE_ID = "state interaction_id"  # the /diagnostics key: the interaction a node's latest scene_state names
+
+
+def state_key(envs: int, k: int) -> str:
+    """The /diagnostics key under which a learner says which interaction environment k's latest
+    scene_state names (the actor reads it to know the learners have seen a restarted simulator)."""
+    return STATE_ID if envs == 1 else f"{namespace(envs, k)} {STATE_ID}"
+
+
 def label(envs: int, k: int) -> str:
     """'env1: ' for log lines of one environment; '' with one environment (today's lines)."""
     return f"{namespace(envs, k)}: " if envs > 1 else ""

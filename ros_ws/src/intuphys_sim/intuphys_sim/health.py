@@ -15,6 +15,8 @@ clock, so it runs with use_sim_time too). rclpy is imported only inside it.
 from __future__ import annotations
 
 import collections
+import os
+import socket
 import time
 from typing import Callable
 
@@ -74,6 +76,7 @@ class Rates:
         return {name: (self.counts[name] - before[name]) / dt for name in self.counts}
 
 
+INSTANCE = "instance"  # the /diagnostics key naming a node's process (NodeHealth)
 WAIT_LOG_AFTER = 5.0  # [s] a "waiting for ..." state that lasts this long is said in the log
 WAIT_LOG_PERIOD = 30.0  # [s] and again this often while it lasts
 
@@ -106,7 +109,9 @@ class NodeHealth:
 
     `status()` returns (level, message, {key: value}) of the node's own state; the
     level is raised to WARN while messages are being rejected. A "waiting for ..." state
-    that lasts is said in the log too (WaitLog)."""
+    that lasts is said in the log too (WaitLog). Every status names its process (`instance`:
+    host, pid, start time), so a peer can tell a node restarted by hand from the one before it:
+    the actor then stops waiting for a reward the dead one would have sent."""
 
     def __init__(self, node, status: Callable[[], tuple[str, str, dict]], period: float = 1.0):
         from diagnostic_msgs.msg import DiagnosticArray
@@ -120,6 +125,7 @@ class NodeHealth:
         self._status = status
         self._rejected_at_last = 0
         self.waits = WaitLog()
+        self.instance = f"{socket.gethostname()}:{os.getpid()}:{time.time_ns()}"
         self.pub = node.create_publisher(DiagnosticArray, "/diagnostics", STREAM)
         self.timer = node.create_timer(period, self.publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -146,6 +152,7 @@ class NodeHealth:
         kv = [KeyValue(key=k, value=_fmt(v)) for k, v in values.items()]
         kv += [KeyValue(key=f"rate {name} [1/s]", value=f"{r:.3g}") for name, r in sorted(self.rates.rates().items())]
         kv.append(KeyValue(key="rejected [count]", value=str(rejected)))
+        kv.append(KeyValue(key=INSTANCE, value=self.instance))
         for topic, n in sorted(self.rejections.by_topic().items()):
             kv.append(KeyValue(key=f"rejected {topic} [count]", value=str(n)))
         for (topic, reason), n in sorted(self.rejections.counts.items()):

@@ -64,6 +64,18 @@ class ReaderGate:
                                    f"(as long as it takes for the first, then at most {timeout:.0f} s for the rest)")
             self.timer = node.create_timer(POLL, self.ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
+    def hold_again(self, want: int, timeout: float) -> None:
+        """Hold what is published from now on until `want` readers have matched, at most `timeout` s: a
+        node that finds itself joining a running graph (a simulator started again by hand, with
+        `transition_readers` 0) must not publish before the readers already there have matched its new
+        writer, or they miss that message for good."""
+        if self.pub.get_subscription_count() >= want:
+            return
+        self.want, self.timeout, self.is_open = int(want), timeout, False
+        self.started = self.first_reader = time.monotonic()
+        if self.timer is None:
+            self.timer = self.node.create_timer(POLL, self.ready, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
     @property
     def topic(self) -> str:
         return self.pub.topic_name

@@ -19,6 +19,11 @@ valid command out before it is taken; the actor resends a command that was lost.
 The reset service advances the expected interaction id: a command sent before
 the reset is refused as stale instead of being applied to the reset state.
 
+A simulator started again by hand (`ros2 run`, no id_file) would count the run's ids from 0 again.
+Until it has taken its first command it therefore takes one whose id is ahead of what it expects,
+and goes on from that id: the actor, which knows the run's next id, brings it up to date, and no id
+of the run is used twice (a stale id is still refused, and so is any command once one was taken).
+
 With `transition_readers` N > 0 the simulator takes commands (and publishes its
 first state) only once its transition publisher has matched N readers, or after
 intuphys_sim.readers.READERS_TIMEOUT (its ReaderGate). A restarted simulator is a new
@@ -83,6 +88,7 @@ PARAMETERS = {
                         "sent, nor an episode it pushed in, and its /clock does not jump back ('' = none)"),
 }
 REPUBLISH_PERIOD = 0.5  # [s] at most this often the state is republished after refused commands
+JOIN_WAIT = 2.0  # [s] joining a running graph, the first transition waits at most this long for its readers
 
 
 class SimulatorNode(Node):
@@ -101,6 +107,7 @@ class SimulatorNode(Node):
         if max(p["first_episode"], stored.episode):
             self.world.begin_episode(max(p["first_episode"], stored.episode))
         self.world.continue_time(stored.frame)  # the predecessor's clock goes on (0 without one)
+        self.commanded = False  # a command taken since start: only before it can the actor's id be adopted
         self.republish_due = False  # refused commands since the state was last published
         self.last_published = 0.0
         self.health = NodeHealth(self, self.status)
@@ -187,11 +194,21 @@ class SimulatorNode(Node):
 
     def on_command(self, cmd: ForceCommand) -> None:
         force = vector_array(cmd.force)
-        problem = (v.check_interaction_id(cmd.interaction_id, self.expected_id)
-                   or v.check_choice(cmd.focus, cmd.relation, self.world.num_objects)
-                   or v.check_force(force, self.world.config.max_force))
+        fields = (v.check_choice(cmd.focus, cmd.relation, self.world.num_objects)
+                  or v.check_force(force, self.world.config.max_force))
+        ahead = cmd.interaction_id > self.expected_id
+        if ahead and not self.commanded and not fields:
+            # The run's next id, from the actor (module docstring): this simulator joins the run there.
+            self.get_logger().info(f"joining the run at interaction {cmd.interaction_id} (the actor's command; "
+                                   f"this simulator had counted from {self.expected_id})")
+            self.expected_id = cmd.interaction_id
+            # The graph's readers of transition were there before this process: its first transition waits
+            # until they have matched this new writer (not at all if they have), JOIN_WAIT at most.
+            self.transitions.hold_again(self.count_subscribers("transition"), JOIN_WAIT)
+        problem = v.check_interaction_id(cmd.interaction_id, self.expected_id) or fields
         if problem:
             return self.reject(problem)
+        self.commanded = True
         try:
             result = self.world.push(cmd.focus, force)
         except CommandError as err:  # what the checks above let through but the world refuses

@@ -18,6 +18,7 @@ class Pending:
         self.sent = self.resent = time.monotonic()
         self.resends = 0  # since the simulator last published the state of this interaction
         self.reward = None  # the IntrinsicReward message, once it is in
+        self.given_up_at: float | None = None  # monotonic: its reward is lost (a restarted peer), go on then
 
     def resend_after(self, timeout: float) -> float:
         """Seconds after the last send that the next resend is due: `timeout`, doubled with each resend
@@ -50,6 +51,10 @@ class Env:
         self.next_states: dict[int, dict] = {}  # interaction id -> arrays of that state
         self.pending: Pending | None = None
         self.last_sent = -1  # interaction id of the last command sent: act once per state
+        # The run's next id for this simulator: no command goes out below it, so a simulator started again
+        # by hand (no id_file, counting from 0) is brought up to date instead of reusing the run's ids.
+        self.floor = 0
+        self.rejoined_at: float | None = None  # restarted: when; no command until the learners have its state
         # E > 1: its simulator looks dead (see stalled()): rounds go on without it.
         self.silent = False
         self.idle_since: float | None = None  # monotonic time its last interaction was learned or given up
@@ -57,6 +62,23 @@ class Env:
 
     def reset(self) -> None:
         self.pending, self.next_states, self.last_sent, self.silent, self.idle_since = None, {}, -1, False, None
+
+    def restarted(self) -> None:
+        """Its simulator started again and counts from an id below the run's (no id_file): what was in
+        flight is gone; the next command carries the run's next id, which the new simulator adopts."""
+        if self.state is not None:
+            self.floor = max(self.floor, self.last_sent + 1, self.state.interaction_id)
+        self.reset()
+        self.rejoined_at = time.monotonic()
+
+    def next_id(self) -> int:
+        """The interaction id of the command for the state the simulator waits on."""
+        return max(self.state.interaction_id, self.floor)
+
+    def waits_on(self, p: Pending) -> bool:
+        """The simulator still waits on the command of `p`: its state is that interaction's, or older (a
+        new simulator that has not yet taken the run's id)."""
+        return self.state is not None and self.state.interaction_id <= p.id
 
     def stalled(self, now: float, timeout: float) -> str | None:
         """What its simulator has not done for `timeout` s (it died?), or None: not taken the command
@@ -69,7 +91,7 @@ class Env:
         if p is not None:
             waited = now - p.sent
             return (f"has not taken interaction {p.id} for {waited:.1f} s"
-                    if self.state.interaction_id == p.id and waited > timeout else None)
+                    if self.waits_on(p) and waited > timeout else None)
         if self.idle_since is None or self.state.interaction_id > self.last_sent:
             return None
         waited = now - self.idle_since
