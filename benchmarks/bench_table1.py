@@ -33,11 +33,12 @@ for _pkg in ("intuphys_sim", "intuphys_agent"):
     sys.path.insert(0, str(ROOT / "ros_ws" / "src" / _pkg))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from common import cpu_model, write_json  # noqa: E402
+
 from intuphys_agent.reproduction.executor import PoolExecutor  # noqa: E402
 from intuphys_agent.reproduction.jobs import job_seconds  # noqa: E402
 from intuphys_agent.reproduction.provenance import git_info  # noqa: E402
-from intuphys_agent.reproduction.study import CONFIGS, K_of, SCENE_LABEL  # noqa: E402
-from common import cpu_model, write_json  # noqa: E402
+from intuphys_agent.reproduction.study import CONFIGS, SCENE_LABEL, K_of  # noqa: E402
 
 CAP = 75000
 # Shares of the K triples at which each run's interaction count is kept (where the tail begins).
@@ -75,6 +76,26 @@ def stats(counts: list[int], k: int) -> dict:
     return {**s, **{f"{n}_K": (v / k if v is not None else None) for n, v in s.items()}}
 
 
+def tail_split(runs: list[dict], k: int) -> dict | None:
+    """Where the interactions beyond K go: a run needs at least ceil(s K) interactions to have tried a
+    share s of the K triples; what it spends beyond that before the milestone, and beyond K - ceil(s K)
+    after it, is its excess over K, split at s = 0.9 and 0.95 (means over the runs that reached full
+    coverage, and the share of their summed excess that falls after the milestone)."""
+    runs = [r for r in runs if r.get("milestones") and r["milestones"].get("0.9") is not None]
+    if not runs:
+        return None
+    out = {"runs": len(runs), "mean_excess_over_K": float(np.mean([r["full_at"] - k for r in runs])),
+           "mean_interactions_to": {m: float(np.mean([r["milestones"][m] for r in runs]))
+                                    for m in map("{:g}".format, MILESTONES)}}
+    total = sum(r["full_at"] - k for r in runs)
+    for s in (0.9, 0.95):
+        need = max(1, int(np.ceil(s * k - 1e-9)))
+        after = [(r["full_at"] - r["milestones"][f"{s:g}"]) - (k - need) for r in runs]
+        out[f"mean_excess_after_{s:g}"] = float(np.mean(after))
+        out[f"share_of_excess_after_{s:g}"] = float(sum(after) / total) if total > 0 else None
+    return out
+
+
 def summarize(runs: list[dict], configs, seeds: dict) -> list[dict]:
     rows = []
     for scene, actions in configs:
@@ -92,6 +113,7 @@ def summarize(runs: list[dict], configs, seeds: dict) -> list[dict]:
         row["target"] = {"every_seed_at_most_2K": row["worst_K"] <= 2.0 and not row["not_reached"],
                          "mean_at_most_1.3K": row["mean_K"] <= 1.3}
         row["reached"] = len(reached)
+        row["tail"] = tail_split(reached, k)
         rows.append(row)
     return rows
 
@@ -107,6 +129,13 @@ def print_rows(rows: list[dict]) -> None:
               f"{r['mean_K']:.2f} | {r['median_K']:.2f} | {r['p90_K']:.2f} | {r['worst_K']:.2f} | "
               f"{'yes' if r['target']['every_seed_at_most_2K'] else 'no'} | "
               f"{'yes' if r['target']['mean_at_most_1.3K'] else 'no'} |")
+    for r in rows:
+        t = r.get("tail")
+        if t:
+            print(f"  {SCENE_LABEL[r['scene']]} / {r['actions']}: mean excess over K {t['mean_excess_over_K']:.0f} "
+                  f"interactions, {t['mean_excess_after_0.9']:.0f} of it after 90 % of K tried "
+                  f"({100 * (t['share_of_excess_after_0.9'] or 0):.0f} %), {t['mean_excess_after_0.95']:.0f} after 95 % "
+                  f"({100 * (t['share_of_excess_after_0.95'] or 0):.0f} %)")
     for r in rows:
         print(f"  {SCENE_LABEL[r['scene']]} / {r['actions']} per seed: "
               + ", ".join(f"{s}: {c}" for s, c in zip(r["seeds"], r["interactions"]))
@@ -177,7 +206,8 @@ def main(argv=None) -> int:
         return rows
 
     print(f"bench_table1: {len(jobs)} runs wanted, {len(jobs) - len(todo)} already in {partial}, {len(todo)} to run on "
-          f"{args.workers} processes; overrides {overrides}", flush=True)
+          f"{args.workers} processes; overrides {overrides}" + (" (--summary-only: none is run)" if args.summary_only else ""),
+          flush=True)
     if todo and not args.summary_only:
         info = git_info()  # the code each run starts with: the workers import the checkout now
         for j in todo:
