@@ -45,7 +45,7 @@ reproduce: setup
 	@$(ENV) python scripts/reproduce.py $(ARGS)
 
 train-offline: setup
-	@$(ENV) python -m intuphys_agent.train_offline $(ARGS)
+	@$(ENV) python -m intuphys_agent.offline $(ARGS)
 
 clean:
 	rm -rf .venv ros_ws/build ros_ws/install ros_ws/log ros_ws/.intuphys-build

@@ -20,9 +20,7 @@ Prints median and spread (min-max) over repeats, and naive / fast as a measured 
 from __future__ import annotations
 
 import argparse
-import os
 import pathlib
-import platform
 import statistics
 import sys
 import time
@@ -32,10 +30,19 @@ sys.path[:0] = [str(ROOT / "ros_ws" / "src" / "intuphys_agent"), str(ROOT / "ben
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-
 from common import machine, write_json  # noqa: E402
-from intuphys_agent.core import (ActorBatch, DQNConfig, DQNLearner, Featurizer, PredictionBatch,  # noqa: E402
-                                 Predictor, PredictorConfig, action_set, normalize_q)
+
+from intuphys_agent.core import (  # noqa: E402
+    ActorBatch,
+    DQNConfig,
+    DQNLearner,
+    Featurizer,
+    PredictionBatch,
+    Predictor,
+    PredictorConfig,
+    action_set,
+    normalize_q,
+)
 
 
 def scene(n, rng):

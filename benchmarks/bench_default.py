@@ -27,8 +27,9 @@ for _pkg in ("intuphys_sim", "intuphys_agent"):
     sys.path.insert(0, str(ROOT / "ros_ws" / "src" / _pkg))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from intuphys_agent import reproduction as reproduce  # noqa: E402
 from common import cpu_model, write_json  # noqa: E402
+
+from intuphys_agent import reproduction as reproduce  # noqa: E402
 
 
 def _value(text: str):

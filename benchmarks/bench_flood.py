@@ -39,8 +39,9 @@ def spin_for(rclpy, node, seconds):
 def one_run(flood_n: int, tmp: pathlib.Path) -> dict:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
-    from intuphys_msgs.msg import AgentStatus, ForceCommand
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from intuphys_msgs.msg import AgentStatus, ForceCommand
 
     from rosutil import executable
 

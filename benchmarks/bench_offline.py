@@ -22,7 +22,6 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
-
 from common import machine, write_json  # noqa: E402
 
 
@@ -46,7 +45,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from ament_index_python.packages import get_package_prefix
 
-    from intuphys_agent import train_offline as tr
+    from intuphys_agent import offline as tr
     from intuphys_agent.core.roles import PredictorRole
 
     lib = pathlib.Path(get_package_prefix("intuphys_agent")) / "lib" / "intuphys_agent"

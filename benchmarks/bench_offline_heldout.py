@@ -30,7 +30,6 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
-
 from common import machine, write_json  # noqa: E402
 
 BUDGET_MARKS = (0, 10, 30, 100, 200, 300, 500, 1000, 2000, 3000)  # epochs at which the fixed budget is scored
@@ -74,7 +73,7 @@ def pushed_rows(predictor, batch, keys) -> list[dict]:
 
 
 def defaults(run: pathlib.Path, seed: int, tmp: pathlib.Path) -> dict:
-    from intuphys_agent import train_offline as tr
+    from intuphys_agent import offline as tr
     from intuphys_agent.core.roles import PredictorRole
 
     t = time.perf_counter()
@@ -101,7 +100,7 @@ def new_role(scene, seed: int):
 
 def curve(run: pathlib.Path, seed: int, epochs: int) -> dict:
     """train_offline's training on its held-out split for `epochs` epochs (its schedule, no stop)."""
-    from intuphys_agent import train_offline as tr
+    from intuphys_agent import offline as tr
     from intuphys_agent.evaluation import batch_errors
 
     batch, scene, infos = tr.load_transitions([run])
@@ -131,7 +130,7 @@ def curve(run: pathlib.Path, seed: int, epochs: int) -> dict:
 
 def budget(run: pathlib.Path, epochs: int, seed: int = 0) -> dict:
     """The fixed budget on recordings with too few distinct transitions to hold any out."""
-    from intuphys_agent import train_offline as tr
+    from intuphys_agent import offline as tr
 
     batch, scene, infos = tr.load_transitions([run])
     keys = tr.transition_keys(batch)
@@ -171,7 +170,7 @@ def main(argv=None) -> int:
     ap.add_argument("--budget-epochs", type=int, default=3000, help="0: no fixed-budget sweep [3000]")
     ap.add_argument("--json", default=str(ROOT / "docs" / "bench" / "offline_heldout.json"), help="'' for none")
     args = ap.parse_args(argv)
-    from intuphys_agent import train_offline as tr
+    from intuphys_agent import offline as tr
 
     out = {"constants": {"KEY_DECIMALS": tr.KEY_DECIMALS, "MIN_DISTINCT": tr.MIN_DISTINCT,
                          "FIXED_EPOCHS": tr.FIXED_EPOCHS, "BOX_PUSHES": tr.BOX_PUSHES, "BOX_SEED": tr.BOX_SEED}}

@@ -25,8 +25,8 @@ sys.path[:0] = [str(ROOT / "ros_ws" / "src" / "intuphys_agent"), str(ROOT / "ros
 
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
-
 from common import machine, write_json  # noqa: E402
+
 from intuphys_agent.core import AgentConfig, Featurizer, Predictor  # noqa: E402
 from intuphys_agent.core import predictor as predictor_module  # noqa: E402
 from intuphys_agent.core.actions import action_set  # noqa: E402

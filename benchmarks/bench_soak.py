@@ -126,7 +126,9 @@ def main():
     args = ap.parse_args()
 
     import rclpy
+
     from intuphys_msgs.msg import AgentStatus
+
     from rosutil import executable
 
     with tempfile.TemporaryDirectory() as tmp:

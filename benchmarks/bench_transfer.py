@@ -34,11 +34,8 @@ import argparse
 import datetime
 import json
 import multiprocessing as mp
-import os
 import pathlib
-import platform
 import statistics
-import subprocess
 import sys
 import time
 
@@ -48,8 +45,6 @@ for _pkg in ("intuphys_sim", "intuphys_agent"):
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
-
-from common import cpu_model  # noqa: E402
 
 COUNTS = {"three_objects": 3, "six_objects": 6, "eight_objects": 8}
 SELECTORS = ("agent", "random", "sweep")
@@ -195,7 +190,7 @@ def evaluate_offline(job: dict, data: dict, world, agent) -> dict:
     offline options cannot change what the agent did."""
     from intuphys_agent.core import AgentConfig
     from intuphys_agent.core.roles import PredictorRole
-    from intuphys_agent.train_offline import fit, split_recording
+    from intuphys_agent.offline import fit, split_recording
 
     buf = agent.prediction_buffer
     batch = buf.get(np.arange(buf.size))._replace(before_roll=None)  # [T, ...] oldest first (no wrap below capacity)
@@ -735,7 +730,7 @@ def main(argv=None) -> int:
     if "three" in args.skip:  # the 3-object stationary runs (agent, other selectors, other action sets)
         prof["seeds"] = []
     if args.offline_set:
-        from intuphys_agent.train_offline import predictor_overrides
+        from intuphys_agent.offline import predictor_overrides
 
         try:
             prof["offline"] = predictor_overrides([kv for kv in args.offline_set if kv != "none"])
@@ -817,7 +812,6 @@ def main(argv=None) -> int:
 
 def _ref(kind: str):
     from intuphys_agent import evaluation as ev
-
     from intuphys_agent.core import physics
 
     if kind == "nochange":

@@ -22,6 +22,7 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("ROS_DOMAIN_ID", str(101 - os.getpid() % 50))
 
 from common import machine, summary, write_json  # noqa: E402
+
 from intuphys_sim.scenes import load_scene  # noqa: E402
 from intuphys_sim.world import World  # noqa: E402
 
@@ -47,10 +48,11 @@ def world_fps(scene, frames):
 
 
 def node_ips(scene, interactions, log_dir):
-    import rclpy
-    from intuphys_msgs.msg import ForceCommand, SceneState, Transition
     from rclpy.node import Node
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    from intuphys_msgs.msg import ForceCommand, SceneState, Transition
+
     from rosutil import Proc, spin_until
 
     proc = Proc("intuphys_sim", "simulator", "-p", f"scene:={scene}", log_dir=log_dir)

@@ -15,7 +15,6 @@ best untried over the best tried. nq is DQNConfig's normalized Q (n * softmax ov
 from __future__ import annotations
 
 import argparse
-import json
 import pathlib
 import sys
 

@@ -90,7 +90,7 @@ def recorded(run_dir: pathlib.Path) -> dict:
     """Messages per topic in a run's recording so far (a bag being written: read through, truncated)."""
     import warnings
 
-    from intuphys_agent.mcap_log import topic_counts
+    from intuphys_agent.recording import topic_counts
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

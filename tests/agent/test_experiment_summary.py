@@ -157,7 +157,7 @@ def test_fit_offline_skips_after_ctrl_c_and_reports_a_failed_fit(tmp_path, monke
     import signal
 
     from intuphys_agent import experiment as ex
-    from intuphys_agent import train_offline
+    from intuphys_agent import offline
 
     args = parse_args(["--runs-dir", str(tmp_path), "--fit-offline", "transfer", "--fit-offline", "none",
                        "--fit-offline", "transfer", "--quiet"])
@@ -168,7 +168,7 @@ def test_fit_offline_skips_after_ctrl_c_and_reports_a_failed_fit(tmp_path, monke
         calls.append(preset)
         raise AssertionError("fitted after Ctrl-C")
 
-    monkeypatch.setattr(train_offline, "fit_run", refuse)
+    monkeypatch.setattr(offline, "fit_run", refuse)
     handler = signal.getsignal(signal.SIGINT)
     fits = ex.fit_offline(tmp_path, args, "interrupted")
     assert [f["preset"] for f in fits] == ["transfer", "none"] and not calls  # each preset once
@@ -179,7 +179,7 @@ def test_fit_offline_skips_after_ctrl_c_and_reports_a_failed_fit(tmp_path, monke
         calls.append(preset)
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(train_offline, "fit_run", interrupted)
+    monkeypatch.setattr(offline, "fit_run", interrupted)
     fits = ex.fit_offline(tmp_path, args, "full coverage")
     assert calls == ["transfer"] and fits[0]["error"] == "interrupted" and "skipped" in fits[1]
 
@@ -212,7 +212,7 @@ def test_fit_offline_skips_after_ctrl_c_and_reports_a_failed_fit(tmp_path, monke
 
 
 def test_recordings_come_in_session_order(tmp_path):
-    from intuphys_agent.train_offline import recordings
+    from intuphys_agent.offline import recordings
 
     for name in ("recording_10", "recording", "recording_2", "recording_1"):
         (tmp_path / name).mkdir()

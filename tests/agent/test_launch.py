@@ -10,8 +10,6 @@ import functools
 import os
 import pathlib
 import re
-import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -24,7 +22,6 @@ rclpy = pytest.importorskip("rclpy")
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests" / "launchshim"))
 import launchshim  # noqa: E402
-from rosutil import Launched  # noqa: E402
 from launch.actions import EmitEvent  # noqa: E402
 from launch.conditions import InvalidConditionExpressionError  # noqa: E402
 from launch.event_handlers import OnProcessExit  # noqa: E402
@@ -32,6 +29,7 @@ from launch.events import Shutdown  # noqa: E402
 from launch.substitutions import LaunchConfiguration  # noqa: E402
 from launch_ros.actions import Node  # noqa: E402
 from launch_ros.parameter_descriptions import ParameterValue  # noqa: E402
+from rosutil import Launched  # noqa: E402
 
 AGENT_LAUNCH = ROOT / "ros_ws" / "src" / "intuphys_agent" / "launch" / "intuphys.launch.py"
 SIM_LAUNCH = ROOT / "ros_ws" / "src" / "intuphys_sim" / "launch" / "simulator.launch.py"
@@ -50,12 +48,12 @@ def in_tmp(tmp_path, monkeypatch):
 
 
 def node_classes():
-    from intuphys_agent.actor_node import ActorNode
-    from intuphys_agent.foxglove_node import FoxgloveNode
-    from intuphys_agent.motivator_node import MotivatorNode
-    from intuphys_agent.predictor_node import PredictorNode
-    from intuphys_agent.recorder_node import RecorderNode
-    from intuphys_sim.simulator_node import SimulatorNode
+    from intuphys_agent.nodes.actor import ActorNode
+    from intuphys_agent.nodes.foxglove import FoxgloveNode
+    from intuphys_agent.nodes.motivator import MotivatorNode
+    from intuphys_agent.nodes.predictor import PredictorNode
+    from intuphys_agent.nodes.recorder import RecorderNode
+    from intuphys_sim.nodes.simulator import SimulatorNode
 
     return {"simulator": SimulatorNode, "predictor": PredictorNode, "motivator": MotivatorNode,
             "actor": ActorNode, "recorder": RecorderNode, "foxglove": FoxgloveNode}
@@ -296,7 +294,7 @@ def test_each_node_starts_from_its_launch_command_line(path, args):
 
 @pytest.mark.parametrize("name", NODES)
 def test_the_launch_gives_each_node_only_parameters_it_declares(name):
-    from intuphys_sim.node_utils import warn_unknown_parameters
+    from intuphys_sim.plumbing.node_utils import warn_unknown_parameters
 
     process = launchshim.evaluate(AGENT_LAUNCH).process(name)
     n = construct(name, ros_args(process))
@@ -344,7 +342,7 @@ def test_string_arguments_reach_the_nodes_as_strings():
 def test_a_second_launch_in_the_same_folder_gets_its_own_recording(tmp_path):
     """The recorder refuses an output folder that exists: with the default `output` ('')
     each recorder names a new runs/recording-<date>-<time> itself."""
-    from intuphys_agent.recorder_node import PARAMETERS
+    from intuphys_agent.nodes.recorder import PARAMETERS
 
     outputs = [launched_params(launchshim.evaluate(AGENT_LAUNCH).process("recorder"))["output"] for _ in range(2)]
     assert outputs == ["", ""]
@@ -416,7 +414,7 @@ def test_each_simulator_waits_for_the_transition_readers_the_launch_starts(args,
 def test_every_learner_holds_its_first_messages_for_the_readers_the_launch_starts(args, record):
     """prediction_loss: the motivator; intrinsic_reward: the actor; force_command: the simulator;
     agent_status: nobody but the recorder and the foxglove node, which read every topic when started
-    (intuphys_sim.readers: a late reader of a volatile topic misses the first messages; a gate counts
+    (intuphys_sim.plumbing.readers: a late reader of a volatile topic misses the first messages; a gate counts
     readers, whichever they are, so every reader the launch starts is counted)."""
     launch = launchshim.evaluate(AGENT_LAUNCH, args)
     assert own_params(launch.process("predictor"))["loss_readers"] == 1 + record
@@ -463,8 +461,7 @@ def test_foxglove_argument_adds_the_foxglove_node_only_when_true():
 def run_graph(tmp_path, args, until, timeout=90.0):
     """Start the launch's processes, wait for an agent_status that satisfies `until`, stop them."""
     from intuphys_msgs.msg import AgentStatus
-
-    from intuphys_sim.qos import STREAM
+    from intuphys_sim.plumbing.qos import STREAM
 
     launch = launchshim.evaluate(AGENT_LAUNCH, args)
     logs = tmp_path / "logs"

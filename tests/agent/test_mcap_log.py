@@ -7,19 +7,33 @@ import warnings
 import pytest
 import yaml
 from mcap.reader import make_reader
-from mcap.stream_reader import StreamReader
 from mcap.records import Message
+from mcap.stream_reader import StreamReader
 from mcap.writer import Writer
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.interfaces import QosDurability, QosReliability
 from rosbags.rosbag2 import Reader as Rosbag2Reader
-from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from intuphys_agent.mcap_log import (
-    CUSTOM_GAP, CUSTOM_IDS, CUSTOM_RECOVERED, SEPARATOR, DefinitionNotFound, IdSet, McapError, McapWriter,
-    TruncatedMcapWarning, interaction_id, message_definition, new_bag_directory, qos_profile,
-    qos_profiles_yaml, read_messages, topic_counts)
+from intuphys_agent.recording import (
+    CUSTOM_GAP,
+    CUSTOM_IDS,
+    CUSTOM_RECOVERED,
+    SEPARATOR,
+    DefinitionNotFound,
+    IdSet,
+    McapError,
+    McapWriter,
+    TruncatedMcapWarning,
+    interaction_id,
+    message_definition,
+    new_bag_directory,
+    qos_profile,
+    qos_profiles_yaml,
+    read_messages,
+    topic_counts,
+)
 
 pytestmark = pytest.mark.skipif(
     not any((pathlib.Path(p) / "share/intuphys_msgs/msg/Transition.msg").is_file()
@@ -451,6 +465,6 @@ def test_parallel_environments_get_their_transition_ids_and_gaps_per_namespace(t
     ("/a/env0/transition", False), ("/env0/scene_state", False), ("/env\u0663/transition", False),
 ])
 def test_is_transition_topic(topic, is_one):
-    from intuphys_agent.mcap_log import is_transition_topic
+    from intuphys_agent.recording import is_transition_topic
 
     assert is_transition_topic(topic) is is_one

@@ -15,11 +15,11 @@ LAUNCH = ROOT / "ros_ws" / "src" / "intuphys_agent" / "launch" / "intuphys.launc
 
 
 def node_classes():
-    from intuphys_agent.actor_node import ActorNode
-    from intuphys_agent.motivator_node import MotivatorNode
-    from intuphys_agent.predictor_node import PredictorNode
-    from intuphys_agent.recorder_node import RecorderNode
-    from intuphys_sim.simulator_node import SimulatorNode
+    from intuphys_agent.nodes.actor import ActorNode
+    from intuphys_agent.nodes.motivator import MotivatorNode
+    from intuphys_agent.nodes.predictor import PredictorNode
+    from intuphys_agent.nodes.recorder import RecorderNode
+    from intuphys_sim.nodes.simulator import SimulatorNode
 
     return {"simulator": SimulatorNode, "predictor": PredictorNode, "motivator": MotivatorNode,
             "actor": ActorNode, "recorder": RecorderNode}
@@ -39,9 +39,8 @@ def stop(node):
 
 
 def every_key_declared(params_file, tmp_path):
-    from intuphys_sim.node_utils import warn_unknown_parameters
-
-    from intuphys_agent.ros_params import read_sections
+    from intuphys_agent.nodes.parameters import read_sections
+    from intuphys_sim.plumbing.node_utils import warn_unknown_parameters
 
     data = yaml.safe_load(pathlib.Path(params_file).read_text())
     # Every section is keyed /**/<node> (any namespace); a bare key would miss /env0/simulator.
@@ -78,8 +77,8 @@ def test_the_experiments_params_file_holds_only_declared_parameters(tmp_path):
 
 
 def test_a_typo_in_a_params_file_is_reported(tmp_path):
-    from intuphys_agent.motivator_node import MotivatorNode
-    from intuphys_sim.node_utils import warn_unknown_parameters
+    from intuphys_agent.nodes.motivator import MotivatorNode
+    from intuphys_sim.plumbing.node_utils import warn_unknown_parameters
 
     node = start(MotivatorNode, overrides=["motivator.uper_bound:=fixed"])
     try:
@@ -96,8 +95,8 @@ def test_a_typo_in_a_params_file_is_reported(tmp_path):
     ("motivator.phi:=cube", "phi must be one of"),
 ])
 def test_bad_values_fail_at_start_with_the_field_and_what_is_accepted(override, why):
-    from intuphys_agent.actor_node import ActorNode
-    from intuphys_agent.motivator_node import MotivatorNode
+    from intuphys_agent.nodes.actor import ActorNode
+    from intuphys_agent.nodes.motivator import MotivatorNode
 
     cls = MotivatorNode if override.startswith("motivator") else ActorNode
     rclpy.init(args=["--ros-args", "-p", override])
@@ -109,7 +108,7 @@ def test_bad_values_fail_at_start_with_the_field_and_what_is_accepted(override, 
 
 
 def test_parameters_have_descriptions():
-    from intuphys_agent.actor_node import ActorNode
+    from intuphys_agent.nodes.actor import ActorNode
 
     node = start(ActorNode)
     try:
@@ -142,7 +141,7 @@ def test_parameters_that_cannot_change_at_run_time_are_read_only_and_others_are_
     """`ros2 param set /simulator max_force 10` used to report success and change nothing."""
     from rclpy.parameter import Parameter
 
-    from intuphys_agent.actor_node import ActorNode
+    from intuphys_agent.nodes.actor import ActorNode
 
     node = start(ActorNode)
     try:
@@ -185,7 +184,7 @@ def test_every_parameter_has_its_range_or_choices_in_its_descriptor():
     ("seed:=3.0", "seed", 3),
 ])
 def test_values_typed_as_yaml_reads_them_are_taken_as_meant(override, name, value):
-    from intuphys_agent.actor_node import ActorNode
+    from intuphys_agent.nodes.actor import ActorNode
 
     node = start(ActorNode, overrides=[override])
     try:
@@ -202,7 +201,7 @@ def test_the_motivator_node_imports_no_torch():
 
     src = ROOT / "ros_ws" / "src"
     code = (f"import sys; sys.path[:0] = [{str(src / 'intuphys_agent')!r}, {str(src / 'intuphys_sim')!r}]; "
-            "import intuphys_agent.motivator_node; assert 'torch' not in sys.modules, 'torch imported'")
+            "import intuphys_agent.nodes.motivator; assert 'torch' not in sys.modules, 'torch imported'")
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
@@ -210,7 +209,8 @@ def test_the_motivator_resumes_from_json_and_from_an_earlier_torch_checkpoint(tm
     import json
 
     import torch
-    from intuphys_agent.motivator_node import MotivatorNode
+
+    from intuphys_agent.nodes.motivator import MotivatorNode
 
     ckpt = tmp_path / "ckpt"
     ckpt.mkdir()
@@ -243,12 +243,12 @@ def test_a_bad_initial_checkpoint_fails_at_start_and_one_of_another_scene_is_sai
     at start with one line, instead of an untrained predictor without a word; a checkpoint of another
     scene is loaded, and the first scene_state of a scene it does not fit says so, once."""
     import numpy as np
-    from intuphys_msgs.msg import SceneState
 
     from intuphys_agent.core import AgentConfig
     from intuphys_agent.core.roles import ActorRole, PredictorRole
-    from intuphys_agent.predictor_node import PredictorNode
-    from intuphys_sim.conversions import object_states
+    from intuphys_agent.nodes.predictor import PredictorNode
+    from intuphys_msgs.msg import SceneState
+    from intuphys_sim.plumbing.conversions import object_states
     from intuphys_sim.scenes import load_scene
     from intuphys_sim.world import World, WorldConfig
 
@@ -296,13 +296,13 @@ def test_initial_checkpoint_any_scene_starts_another_scene_from_its_weights(tmp_
     the same predictions as evaluation.predictor_for_scene) and an empty buffer; without it, untrained."""
     import numpy as np
     import torch
-    from intuphys_msgs.msg import SceneState
 
     from intuphys_agent.core import AgentConfig
     from intuphys_agent.core.roles import PredictorRole
     from intuphys_agent.evaluation import predictor_for_scene
-    from intuphys_agent.predictor_node import PredictorNode
-    from intuphys_sim.conversions import object_states
+    from intuphys_agent.nodes.predictor import PredictorNode
+    from intuphys_msgs.msg import SceneState
+    from intuphys_sim.plumbing.conversions import object_states
     from intuphys_sim.scenes import load_scene
     from intuphys_sim.world import World, WorldConfig
 

@@ -10,14 +10,15 @@ import yaml
 
 rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from intuphys_msgs.msg import ForceCommand, SceneState, Transition  # noqa: E402
 from mcap.records import Message  # noqa: E402
 from mcap.stream_reader import StreamReader  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
 
-from intuphys_agent.mcap_log import TruncatedMcapWarning, read_messages, ros_messages, topic_counts  # noqa: E402
+from intuphys_agent.recording import TruncatedMcapWarning, read_messages, ros_messages, topic_counts  # noqa: E402
+from intuphys_msgs.msg import ForceCommand, SceneState, Transition  # noqa: E402
+
 from rosutil import Proc, spin_until  # noqa: E402
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -158,7 +159,7 @@ def test_sigkill_leaves_a_prefix_readable_up_to_the_last_flushed_chunk(graph):
 def _counts(path):
     """Message counts per topic of a file that may still be being written: {} while not even its
     header is complete (a poll can come between the file's creation and its first write)."""
-    from intuphys_agent.mcap_log import McapError
+    from intuphys_agent.recording import McapError
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", TruncatedMcapWarning)  # a file still being written

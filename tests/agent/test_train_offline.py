@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from intuphys_agent import train_offline as tr
+from intuphys_agent import offline as tr
 from intuphys_agent.core import Featurizer, PredictionBatch, Predictor, PredictorConfig, seed_everything
 
 INIT = np.array([[0.0, 0.0, 0.1], [0.5, 0.0, 0.1], [0.0, 0.5, 0.1]])  # [N, 3] m, far apart
@@ -41,7 +41,8 @@ def fake_recording(monkeypatch, n: int, seed: int, data: PredictionBatch | None 
     n = len(data.focus)
     scene = {"initial_position": INIT, "radii": RADII, "masses": MASSES}
     info = [{"path": "synthetic", "transitions": n, "truncated": False, "scene_name": "three_objects"}]
-    monkeypatch.setattr(tr, "load_transitions", lambda paths, warn=None: (data, scene, info))
+    # Where run() looks it up: the command line's module of the package.
+    monkeypatch.setattr(tr.cli, "load_transitions", lambda paths, warn=None: (data, scene, info))
     return data
 
 

@@ -10,7 +10,7 @@ import torch
 
 from intuphys_agent.core import AgentConfig
 from intuphys_agent.core.adam import DIRECT, FusedAdam, clip_grad_norm, zero_grad
-from intuphys_agent.core.roles import ActorRole, PredictorRole
+from intuphys_agent.core.roles import PredictorRole
 
 SRC = pathlib.Path(__file__).resolve().parents[2] / "ros_ws" / "src"
 

@@ -148,7 +148,7 @@ def _dotted(d: dict, prefix: str = "") -> dict:
 def test_a_role_checkpoint_records_only_the_fields_its_node_declares(world, tmp_path):
     """The actor node does not declare predictor.* (the predictor node does): its role holds their
     defaults, and actor.pt must not present them as the run's predictor settings."""
-    from intuphys_agent.ros_params import flatten
+    from intuphys_agent.nodes.parameters import flatten
 
     agent = make(world, seed=5, **{"predictor.train_objects": "all", "dqn.lr": 5e-4})
     for role, cls, name in ((agent.actor_role, ActorRole, "actor"), (agent.predictor_role, PredictorRole, "predictor")):

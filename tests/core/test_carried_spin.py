@@ -7,7 +7,7 @@ import torch
 
 from intuphys_agent import evaluation as ev
 from intuphys_agent.core import AgentConfig, Featurizer, Predictor, PredictorConfig, as_batch
-from intuphys_agent.core.physics import free_flight, rolling_spin
+from intuphys_agent.core.physics import free_flight
 from intuphys_agent.core.roles import PredictorRole
 from intuphys_sim.scenes import load_scene
 from intuphys_sim.world import NON_STATIONARY, WorldConfig

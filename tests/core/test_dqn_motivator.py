@@ -5,9 +5,19 @@ import numpy as np
 import pytest
 import torch
 
-from intuphys_agent.core import (ActorBatch, DQNConfig, DQNLearner, Featurizer, Motivator, MotivatorConfig,
-                                 logit_spread, normalize_q, q_loss, stationary_target,
-                                 td_target)
+from intuphys_agent.core import (
+    ActorBatch,
+    DQNConfig,
+    DQNLearner,
+    Featurizer,
+    Motivator,
+    MotivatorConfig,
+    logit_spread,
+    normalize_q,
+    q_loss,
+    stationary_target,
+    td_target,
+)
 
 
 def test_softmax_normalization_on_hand_made_q():

@@ -3,9 +3,17 @@ import numpy as np
 import pytest
 import torch
 
+from intuphys_agent.core import (
+    DQNConfig,
+    DQNLearner,
+    Featurizer,
+    GraphPhysicsNetwork,
+    PairIndex,
+    Predictor,
+    PredictorConfig,
+    unique_states,
+)
 from intuphys_agent.core.features import CONTACT_DIM
-from intuphys_agent.core import (DQNConfig, DQNLearner, Featurizer, GraphPhysicsNetwork, PairIndex, Predictor,
-                                 PredictorConfig, unique_states)
 
 
 def scene(n, rng):

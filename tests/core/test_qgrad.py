@@ -148,8 +148,8 @@ def test_an_agents_run_is_the_same_run():
 
 
 def test_the_shared_encoder_trains_through_autograd():
-    from intuphys_agent.core.networks import ObjectQNetwork, RelationEncoder
     from intuphys_agent.core.features import PairIndex
+    from intuphys_agent.core.networks import ObjectQNetwork, RelationEncoder
 
     shared = ObjectQNetwork(3, 4, 8, 16, 2, 0.0, "silu", RelationEncoder(PairIndex(3), 8, 16, 2))
     assert not qgrad.supported(shared)

@@ -19,7 +19,8 @@ import yaml
 
 rclpy = pytest.importorskip("rclpy")
 
-from intuphys_agent.mcap_log import read_messages, topic_counts  # noqa: E402
+from intuphys_agent.recording import read_messages, topic_counts  # noqa: E402
+
 from rosutil import ROOT, Proc, executable, publish_times, recorded, spin_until  # noqa: E402
 
 ENV_TOPICS = ["scene_state", "force_command", "transition", "prediction_loss", "intrinsic_reward", "markers"]
@@ -44,11 +45,11 @@ def ros_here():
 
 
 def node_class(name):
-    from intuphys_agent.actor_node import ActorNode
-    from intuphys_agent.motivator_node import MotivatorNode
-    from intuphys_agent.predictor_node import PredictorNode
-    from intuphys_agent.recorder_node import RecorderNode
-    from intuphys_sim.simulator_node import SimulatorNode
+    from intuphys_agent.nodes.actor import ActorNode
+    from intuphys_agent.nodes.motivator import MotivatorNode
+    from intuphys_agent.nodes.predictor import PredictorNode
+    from intuphys_agent.nodes.recorder import RecorderNode
+    from intuphys_sim.nodes.simulator import SimulatorNode
 
     return {"simulator": SimulatorNode, "predictor": PredictorNode, "motivator": MotivatorNode, "actor": ActorNode,
             "recorder": RecorderNode}[name]
@@ -89,9 +90,10 @@ def test_a_wildcard_section_applies_under_a_namespace_and_a_bare_one_only_withou
 def test_a_simulator_process_in_a_namespace_takes_its_section(ros_here, tmp_path):
     """The executable, started as the launch file and experiment start it: the shipped params file's
     /**/simulator section and a non-default scene reach /env0/simulator, in its own frame."""
-    from intuphys_msgs.msg import SceneState
-    from intuphys_sim.qos import LATCHED
     from rclpy.node import Node
+
+    from intuphys_msgs.msg import SceneState
+    from intuphys_sim.plumbing.qos import LATCHED
 
     shipped = ROOT / "ros_ws" / "src" / "intuphys_agent" / "config" / "intuphys.yaml"
     mine = tmp_path / "mine.yaml"
@@ -169,8 +171,8 @@ def test_a_bad_envs_value_is_refused_at_start(bad):
     """What `envs:=<bad>` gives the node (YAML) is refused by the check every node's declare() runs.
     (Not a node construction: a node whose __init__ raised stays alive in this process and would be
     seen by the discovery probes below.)"""
-    from intuphys_sim.envs import ENVS
-    from intuphys_sim.params import validate
+    from intuphys_sim.plumbing.envs import ENVS
+    from intuphys_sim.spec import validate
 
     with pytest.raises(ValueError, match="envs"):
         validate("envs", yaml.safe_load(bad), ENVS)
@@ -301,8 +303,9 @@ def run2(tmp_path_factory):
 
 
 def test_two_environments_reach_full_coverage_counted_once(run2):
-    from intuphys_msgs.msg import AgentStatus, ForceCommand
     from rclpy.serialization import deserialize_message
+
+    from intuphys_msgs.msg import AgentStatus, ForceCommand
 
     run_dir, _, _, _, _ = run2
     summary = json.loads((run_dir / "summary.json").read_text())
@@ -353,7 +356,7 @@ def test_two_environments_reach_full_coverage_counted_once(run2):
     # Each simulator counts its own ids: the bag's metadata.yaml sums them up per namespace.
     import yaml
 
-    from intuphys_agent.mcap_log import IdSet, interaction_id
+    from intuphys_agent.recording import IdSet, interaction_id
     meta = yaml.safe_load((run_dir / "recording" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     for k in (0, 1):
         ids = IdSet()
@@ -365,7 +368,7 @@ def test_two_environments_reach_full_coverage_counted_once(run2):
 def test_train_offline_reads_every_environments_transitions(run2, capsys):
     """A recording of E = 2 has /env0/transition and /env1/transition, no /transition: train_offline
     (and experiment --fit-offline) trains on both, and says how many came from each."""
-    from intuphys_agent import train_offline as tr
+    from intuphys_agent import offline as tr
 
     run_dir = run2[0]
     counts = {t: sum(1 for _ in read_messages(run_dir / "recording", topics=[t]))
@@ -410,8 +413,9 @@ def test_a_dead_simulator_does_not_stop_the_other(run2):
     # The command the dead simulator never took is resent, each time after twice the wait before (the
     # publishers' own times; command_timeout 2 s, up to 16 x): not every 2 s for the rest of the run.
     # A simulator killed after publishing its transition has no command in flight, and nothing is resent.
-    from intuphys_msgs.msg import ForceCommand
     from rclpy.serialization import deserialize_message
+
+    from intuphys_msgs.msg import ForceCommand
 
     ids = [deserialize_message(m.data, ForceCommand).interaction_id
            for m in read_messages(run_dir / "recording", topics=["/env1/force_command"])]

@@ -17,9 +17,17 @@ import yaml
 rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import Point, Vector3  # noqa: E402
-from intuphys_msgs.msg import (AgentStatus, ForceCommand, IntrinsicReward, ObjectState,  # noqa: E402
-                               PredictionLoss, SceneState, Transition)
-from intuphys_sim.qos import INBOX, LATCHED_INBOX  # noqa: E402
+
+from intuphys_msgs.msg import (  # noqa: E402
+    AgentStatus,
+    ForceCommand,
+    IntrinsicReward,
+    ObjectState,
+    PredictionLoss,
+    SceneState,
+    Transition,
+)
+from intuphys_sim.plumbing.qos import INBOX, LATCHED_INBOX  # noqa: E402
 
 from rosutil import Proc, spin_until  # noqa: E402
 

@@ -20,7 +20,8 @@ from mcap.reader import make_reader  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
 
-from intuphys_agent.mcap_log import read_messages, topic_counts  # noqa: E402
+from intuphys_agent.recording import read_messages, topic_counts  # noqa: E402
+
 from rosutil import executable, experiment  # noqa: E402
 
 TOPICS = ["/scene_state", "/force_command", "/transition", "/prediction_loss", "/intrinsic_reward",
@@ -144,8 +145,9 @@ def test_one_time_base_and_no_status_outside_its_range(graph_run300):
 
 def _first_command_and_its_state(recording):
     """(first force_command, the scene_state it answered) of a recording, as message objects."""
-    from intuphys_msgs.msg import ForceCommand, SceneState
     from rclpy.serialization import deserialize_message
+
+    from intuphys_msgs.msg import ForceCommand, SceneState
 
     cmd = deserialize_message(next(read_messages(recording, topics=["/force_command"])).data, ForceCommand)
     states = [deserialize_message(m.data, SceneState) for m in read_messages(recording, topics=["/scene_state"])]
@@ -154,10 +156,11 @@ def _first_command_and_its_state(recording):
 
 def test_resume_continues_without_repeating_coverage(graph_run300, tmp_path):
     import torch
+
     from intuphys_agent.core import AgentConfig
     from intuphys_agent.core.roles import ActorRole
-    from intuphys_sim import validation
-    from intuphys_sim.conversions import arrays
+    from intuphys_sim.plumbing import validation
+    from intuphys_sim.plumbing.conversions import arrays
 
     # The first session is graph_run300's, copied: resume regenerates every path from the folder it is given,
     # so the copy is a run folder of its own (one graph start fewer than a session of its own).

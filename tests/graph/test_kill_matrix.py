@@ -24,7 +24,8 @@ import yaml
 rclpy = pytest.importorskip("rclpy")
 from rosbags.highlevel import AnyReader  # noqa: E402
 
-from intuphys_agent.mcap_log import IdSet, interaction_id, read_messages, topic_counts  # noqa: E402
+from intuphys_agent.recording import IdSet, interaction_id, read_messages, topic_counts  # noqa: E402
+
 from rosutil import executable, spin_until  # noqa: E402
 
 ORDER = ["actor", "predictor", "motivator", "simulator", "recorder"]
@@ -40,8 +41,9 @@ def pids(run_dir, name):
 
 
 def test_every_node_killed_in_turn_the_run_still_covers_and_the_recording_names_its_gap(ros, tmp_path):
-    from intuphys_msgs.msg import AgentStatus
     from rclpy.node import Node
+
+    from intuphys_msgs.msg import AgentStatus
 
     extra = tmp_path / "extra.yaml"
     extra.write_text(yaml.safe_dump({

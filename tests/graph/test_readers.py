@@ -1,4 +1,4 @@
-"""First messages reach every reader: the `<topic>_readers` gates (intuphys_sim.readers).
+"""First messages reach every reader: the `<topic>_readers` gates (intuphys_sim.plumbing.readers).
 
 A run's monitor once missed 13 of its first 300 prediction_loss messages and its recorder the
 first force_command: the streams are volatile, and those readers had not matched the
@@ -8,13 +8,14 @@ import time
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-from intuphys_msgs.msg import ForceCommand, PredictionLoss, SceneState, Transition  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from std_msgs.msg import Int32  # noqa: E402
 
-from intuphys_sim.qos import STREAM  # noqa: E402
-from intuphys_sim.readers import ReaderGate  # noqa: E402
+from intuphys_msgs.msg import ForceCommand, PredictionLoss, SceneState, Transition  # noqa: E402
+from intuphys_sim.plumbing.qos import STREAM  # noqa: E402
+from intuphys_sim.plumbing.readers import ReaderGate  # noqa: E402
+
 from rosutil import Proc, spin_until  # noqa: E402
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)

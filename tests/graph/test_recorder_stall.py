@@ -1,6 +1,6 @@
 """A recorder that stalls mid-run (all its threads stopped, SIGSTOP, as a starved or swapped-out
 process is) still records every interaction once it runs again: the graph's writers hold what it
-has not acknowledged (intuphys_sim.qos: depth 1000). With force_command at depth 10 the bag lost 89
+has not acknowledged (intuphys_sim.plumbing.qos: depth 1000). With force_command at depth 10 the bag lost 89
 of 400 commands to a 3 s stall."""
 import json
 import os
@@ -11,8 +11,9 @@ import time
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-from intuphys_agent.mcap_log import read_messages  # noqa: E402
-from intuphys_sim.ids import IdFile  # noqa: E402
+from intuphys_agent.recording import read_messages  # noqa: E402
+from intuphys_sim.plumbing.ids import IdFile  # noqa: E402
+
 from rosutil import executable, publish_times, recorded  # noqa: E402
 
 CAP = 600
@@ -69,8 +70,9 @@ def run_with_a_stall(tmp_path, cap, stall_at, go_on, then_s):
 
 
 def all_recorded_once(run_dir, cap):
-    from intuphys_msgs.msg import AgentStatus
     from rclpy.serialization import deserialize_message
+
+    from intuphys_msgs.msg import AgentStatus
 
     status = [deserialize_message(m.data, AgentStatus).interactions
               for m in read_messages(run_dir / "recording", topics=["/agent_status"])]

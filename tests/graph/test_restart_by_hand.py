@@ -21,10 +21,11 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from intuphys_msgs.msg import Transition  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 
-from intuphys_sim.qos import STREAM  # noqa: E402
+from intuphys_msgs.msg import Transition  # noqa: E402
+from intuphys_sim.plumbing.qos import STREAM  # noqa: E402
+
 from rosutil import ROOT, Launched, Proc  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "tests" / "launchshim"))
@@ -38,6 +39,8 @@ PKG = {"simulator": "intuphys_sim"}
 ORDER = ["motivator", "predictor", "simulator", "actor", "recorder"]
 ARGS = ["stop_at_full_coverage:=false", "actions:=75"]  # K = 450: the run lasts through every restart
 LIMIT = 2.0  # [s] the longest pause after the new node is up
+# What a user passes by hand: the actor as the launch gave it its run (the launch says so when it is killed).
+BY_HAND = {"actor": ("-p", "action_set:=75", "-p", "stop_at_full_coverage:=false")}
 
 
 class Watch:
@@ -96,7 +99,7 @@ def restart_each_node_by_hand(tmp_path, watch, pid_of) -> dict:
             os.kill(pid, signal.SIGKILL)
             watch.spin(1.0)
             killed_at = len(watch.transitions)
-            by_hand.append(Proc(PKG.get(name, "intuphys_agent"), name, log_dir=tmp_path))
+            by_hand.append(Proc(PKG.get(name, "intuphys_agent"), name, *BY_HAND.get(name, ()), log_dir=tmp_path))
             up = lambda: set(watch.instances.get(name, {})) - before  # noqa: E731
             watch.spin(60, until=lambda: up() and len(watch.transitions) > killed_at)
             assert up(), f"the new {name} never said on /diagnostics that it is up:\n{by_hand[-1].output()[-2000:]}"
@@ -120,16 +123,23 @@ def restart_each_node_by_hand(tmp_path, watch, pid_of) -> dict:
 
 def assert_recorded_without_a_gap(tmp_path):
     """The launched recorder (killed last) holds every transition from the run's first to its last,
-    across the restarts of the others: the restarted simulator's first ones too, and no id twice."""
+    across the restarts of the others, and no id twice. One id may be missing, and only the one right
+    before the restarted simulator's first: the command in flight when its predecessor was killed, which
+    that one may or may not have taken; the run skips it rather than risk using an id twice."""
+    import re
     import warnings
 
-    from intuphys_agent.mcap_log import interaction_id, read_messages
+    from intuphys_agent.recording import interaction_id, read_messages
 
     first = sorted((tmp_path / "runs").glob("recording-*"))[0]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # a SIGKILLed recorder's file is truncated: read through
         ids = [interaction_id(m.data) for m in read_messages(first, topics=["/transition"])]
-    assert ids and sorted(ids) == list(range(min(ids), max(ids) + 1)), "a gap or a repeat in the recording"
+    assert ids and ids == sorted(set(ids)), "an id twice, or out of order, in the recording"
+    joined = {int(n) for log in tmp_path.glob("simulator-*.log")
+              for n in re.findall(r"joining the run at interaction (\d+)", log.read_text())}
+    missing = set(range(min(ids), max(ids) + 1)) - set(ids)
+    assert missing <= {n - 1 for n in joined}, f"a gap in the recording: {sorted(missing)} (joined at {joined})"
 
 
 @pytest.mark.slow

@@ -13,7 +13,6 @@ carried the traffic (its packet counters). With INTUPHYS_REAL_ROS2 set, the same
 """
 import json
 import os
-import pathlib
 import shutil
 import subprocess
 import sys
@@ -98,7 +97,7 @@ def stop(p, timeout=30):
 
 
 def check_the_run(hosts, recording, before_a):
-    from intuphys_agent.mcap_log import topic_counts
+    from intuphys_agent.recording import topic_counts
 
     a, va = hosts["A"]
     b, vb = hosts["B"]

@@ -24,9 +24,9 @@ websockets = pytest.importorskip("websockets")
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests"))
-from rosutil import executable  # noqa: E402
+from intuphys_agent.recording import message_definition, read_messages  # noqa: E402
 
-from intuphys_agent.mcap_log import message_definition, read_messages  # noqa: E402
+from rosutil import executable  # noqa: E402
 
 CONFIG = ROOT / "ros_ws" / "src" / "intuphys_agent" / "config"
 GRAPH_TOPICS = {"/scene_state", "/force_command", "/transition", "/prediction_loss", "/intrinsic_reward",
@@ -141,8 +141,9 @@ def scalars(log_dir):
 
 
 def test_the_run_folder_has_tensorboard_scalars(live):
-    from intuphys_msgs.msg import AgentStatus
     from rclpy.serialization import deserialize_message
+
+    from intuphys_msgs.msg import AgentStatus
 
     tb = live["run_dir"] / "tensorboard"
     steps = scalars(tb)
@@ -201,10 +202,12 @@ def test_the_rviz_config_shows_the_markers_in_the_world_frame():
 def test_a_late_client_gets_the_current_latched_scene_at_once(ros, tmp_path):
     """The SDK keeps no history: without the node's resend, a client that subscribes after the
     last scene_state would see no scene until the next push (in a paused graph, never)."""
-    from intuphys_msgs.msg import SceneState
-    from intuphys_sim.qos import LATCHED
     from rclpy.node import Node
     from rclpy.serialization import deserialize_message
+
+    from intuphys_msgs.msg import SceneState
+    from intuphys_sim.plumbing.qos import LATCHED
+
     from rosutil import Proc, spin_until
 
     port = free_port()

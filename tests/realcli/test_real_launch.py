@@ -122,7 +122,7 @@ def recordings(tmp_path):
 
 @pytest.mark.slow
 def test_ros2_launch_with_no_arguments_stops_by_itself_at_full_coverage(tmp_path):
-    from intuphys_agent.mcap_log import topic_counts
+    from intuphys_agent.recording import topic_counts
 
     code, out = launch_to_end(tmp_path)
     assert code == 0, out[-4000:]

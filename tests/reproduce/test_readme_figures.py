@@ -16,6 +16,7 @@ import pytest
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "scripts"))
 import readme_figures as rf  # noqa: E402 (it puts the workspace's packages on sys.path)
+
 from intuphys_agent import reproduction as rp  # noqa: E402
 from intuphys_agent.reproduction import aggregation  # noqa: E402
 

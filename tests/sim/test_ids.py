@@ -1,7 +1,7 @@
-"""The simulator's id file (intuphys_sim.ids): what a restarted simulator continues from."""
+"""The simulator's id file (intuphys_sim.plumbing.ids): what a restarted simulator continues from."""
 import pytest
 
-from intuphys_sim.ids import IdFile, NextIds
+from intuphys_sim.plumbing.ids import IdFile, NextIds
 
 
 def test_a_new_file_reads_0_and_a_write_is_read_back(tmp_path):

@@ -5,17 +5,18 @@ import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-from intuphys_msgs.msg import ForceCommand, SceneState, Transition  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
-from intuphys_sim.conversions import arrays  # noqa: E402
-from intuphys_sim.ids import IdFile  # noqa: E402
+from intuphys_msgs.msg import ForceCommand, SceneState, Transition  # noqa: E402
+from intuphys_sim.plumbing.conversions import arrays  # noqa: E402
+from intuphys_sim.plumbing.ids import IdFile  # noqa: E402
 from intuphys_sim.scenes import load_scene  # noqa: E402
 from intuphys_sim.world import World, WorldConfig  # noqa: E402
+
 from rosutil import Proc, spin_until  # noqa: E402
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -37,9 +38,11 @@ class Client:
     def wait_ready(self):
         spin_until(self.node, lambda: self.states and self.pub.get_subscription_count() > 0, 20, "the simulator")
 
-    def send(self, interaction_id, focus, force, relation=None, action=0):
+    def send(self, interaction_id, focus, force, relation=None, action=0, header=None):
         relation = (1 if focus == 0 else 0) if relation is None else relation  # any object but the focus
         cmd = ForceCommand(interaction_id=interaction_id, focus=focus, relation=relation, action=action)
+        if header is not None:
+            cmd.header = header
         cmd.force.x, cmd.force.y, cmd.force.z = (float(f) for f in force)
         self.pub.publish(cmd)
 
@@ -131,15 +134,18 @@ def test_a_simulator_that_has_taken_no_command_joins_the_run_at_the_actors_id(si
     proc = sim("-p", "scene:=three_objects")
     c = Client()
     c.wait_ready()
-    c.send(7, 5, [10.0, 0.0, 0.0], relation=1)  # ahead, but no object 5: refused, adopts nothing
+    mine = c.states[-1].header  # a command answers the state it was made for (its stamp and frame)
+    c.send(7, 5, [10.0, 0.0, 0.0], relation=1, header=mine)  # ahead, but no object 5: refused, adopts nothing
     spin_until(c.node, lambda: c.states[-1].rejected_commands == 1, 10, "the refusal")
-    c.send(212, 0, [400.0, 0.0, 0.0])
+    c.send(100, 0, [400.0, 0.0, 0.0])  # ahead and valid, but made for another state (a predecessor's)
+    spin_until(c.node, lambda: c.states[-1].rejected_commands == 2, 10, "the refusal of another state's command")
+    c.send(212, 0, [400.0, 0.0, 0.0], header=mine)
     spin_until(c.node, lambda: c.transitions, 10, "the adopted interaction")
     assert c.transitions[0].interaction_id == 212
     spin_until(c.node, lambda: c.states[-1].interaction_id == 213, 10, "the next state")
     assert "joining the run at interaction 212" in proc.output()
-    c.send(500, 0, [400.0, 0.0, 0.0])  # ahead again, after a command was taken: refused
-    spin_until(c.node, lambda: c.states[-1].rejected_commands == 2, 10, "the refusal of an ahead id")
+    c.send(500, 0, [400.0, 0.0, 0.0], header=c.states[-1].header)  # ahead again, after a command was taken
+    spin_until(c.node, lambda: c.states[-1].rejected_commands == 3, 10, "the refusal of an ahead id")
     assert c.states[-1].interaction_id == 213 and len(c.transitions) == 1
     c.close()
 

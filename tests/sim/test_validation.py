@@ -5,9 +5,9 @@ from types import SimpleNamespace as NS
 import numpy as np
 import pytest
 
-from intuphys_sim import validation as v
-from intuphys_sim.health import Rejections
-from intuphys_sim.params import OneOf, Range, Spec, coerce, validate
+from intuphys_sim.plumbing import validation as v
+from intuphys_sim.plumbing.health import Rejections
+from intuphys_sim.spec import OneOf, Range, Spec, coerce, validate
 
 SCENE = v.SceneRef("three_objects", np.array([[0.0, 0, 0.075], [0.2, 0, 0.075], [0.4, 0, 0.075]]),
                    np.full(3, 0.075), np.ones(3))
@@ -19,7 +19,7 @@ def obj(k, radius=0.075):
 
 
 def arrays(objects):
-    from intuphys_sim.conversions import arrays as real
+    from intuphys_sim.plumbing.conversions import arrays as real
 
     return real(objects)
 
@@ -110,7 +110,7 @@ def test_rejections_count_every_one_and_log_each_reason_once_a_second():
 
 
 def test_a_lasting_wait_is_said_in_the_log_then_every_period():
-    from intuphys_sim.health import WAIT_LOG_AFTER, WAIT_LOG_PERIOD, WaitLog
+    from intuphys_sim.plumbing.health import WAIT_LOG_AFTER, WAIT_LOG_PERIOD, WaitLog
 
     now = [0.0]
     log = WaitLog(clock=lambda: now[0])

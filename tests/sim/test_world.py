@@ -6,7 +6,7 @@ import sys
 import numpy as np
 import pytest
 
-from intuphys_sim.scenes import SceneError, available_scenes, load_scene, parse_scene
+from intuphys_sim.scenes import load_scene, parse_scene
 from intuphys_sim.world import NON_STATIONARY, STATIONARY, CommandError, World, WorldConfig
 
 DT = 1.0 / 240.0

@@ -23,14 +23,14 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "recorder = intuphys_agent.recorder_node:main",
-            "foxglove = intuphys_agent.foxglove_node:main",
-            "predictor = intuphys_agent.predictor_node:main",
-            "motivator = intuphys_agent.motivator_node:main",
-            "actor = intuphys_agent.actor_node:main",
-            "graph = intuphys_agent.composed:main",
-            "experiment = intuphys_agent.experiment:main",
-            "train_offline = intuphys_agent.train_offline:main",
+            "recorder = intuphys_agent.nodes.recorder:main",
+            "foxglove = intuphys_agent.nodes.foxglove:main",
+            "predictor = intuphys_agent.nodes.predictor:main",
+            "motivator = intuphys_agent.nodes.motivator:main",
+            "actor = intuphys_agent.nodes.actor:main",
+            "graph = intuphys_agent.nodes.composed:main",
+            "experiment = intuphys_agent.experiment.cli:main",
+            "train_offline = intuphys_agent.offline.cli:main",
         ],
     },
 )

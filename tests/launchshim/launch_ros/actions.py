@@ -22,12 +22,15 @@ from tempfile import NamedTemporaryFile
 
 import yaml
 
-from launch.actions import Action
-from launch.utilities import (normalize_to_list_of_substitutions, normalize_typed_substitution,
-                              perform_substitutions, perform_typed_substitution)
-
 from .substitutions import ExecutableInPackage
 from .utilities import evaluate_parameters, normalize_parameters
+from launch.actions import Action
+from launch.utilities import (
+    normalize_to_list_of_substitutions,
+    normalize_typed_substitution,
+    perform_substitutions,
+    perform_typed_substitution,
+)
 
 
 @dataclasses.dataclass

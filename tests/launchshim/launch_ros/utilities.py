@@ -14,10 +14,9 @@ from collections.abc import Mapping
 
 import yaml
 
+from .parameter_descriptions import ParameterValue
 from launch.substitution import Substitution
 from launch.utilities import normalize_to_list_of_substitutions, perform_substitutions
-
-from .parameter_descriptions import ParameterValue
 
 
 class ParameterFile:

@@ -59,14 +59,14 @@ def text(argument):
     return ParameterValue(LaunchConfiguration(argument), value_type=str)
 
 
-MAX_ENVS = 64  # intuphys_sim.envs.MAX_ENVS (not imported: a launch file needs only launch and launch_ros)
+MAX_ENVS = 64  # intuphys_sim.plumbing.envs.MAX_ENVS (not imported: a launch file needs only launch and launch_ros)
 ROLES = ("all", "learner", "simulators")
 
 
 def role(context) -> str:
     """The `role` launch argument (`role:="'learner'"`, quoted as YAML, is learner too); anything else stops
     the launch with what was given and accepted."""
-    from intuphys_sim.params import unquoted  # the nodes' own rule for a quoted string
+    from intuphys_sim.spec import unquoted  # the nodes' own rule for a quoted string
 
     value = unquoted(LaunchConfiguration("role").perform(context).strip())
     if value not in ROLES:
@@ -149,7 +149,7 @@ def simulators(context, params_file, respawn):
 def learners(context, params_file, preset, respawn):
     """The predictor, the motivator and the actor. Each holds its first messages until their
     readers have matched it (`loss_readers`, `reward_readers`, `command_readers`, `status_readers`,
-    see intuphys_sim.readers): the recorder and the foxglove node, when started, read every topic."""
+    see intuphys_sim.plumbing.readers): the recorder and the foxglove node, when started, read every topic."""
     if role(context) == "simulators":
         return []
     everywhere = every_topic_readers(context)

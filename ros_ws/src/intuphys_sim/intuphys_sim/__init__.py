@@ -2,5 +2,5 @@
 
 `intuphys_sim.scenes` and `intuphys_sim.world` never import rclpy, so the physics
 can be tested and reused (offline evaluation, the no-ROS loop) on its own;
-`intuphys_sim.simulator_node` is the thin rclpy adapter.
+`intuphys_sim.nodes.simulator` is the thin rclpy adapter.
 """

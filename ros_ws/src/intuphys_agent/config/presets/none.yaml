@@ -1,5 +1,5 @@
 # Preset 'none' as ROS parameters: generated from intuphys_agent/core/presets.py by
-# `python -m intuphys_agent.ros_params --write-presets`; do not edit (a test compares them).
+# `python -m intuphys_agent.nodes.parameters --write-presets`; do not edit (a test compares them).
 # The launch file applies it on top of params_file: `preset:=none`.
 # Sections are keyed /**/<node>, so they apply in any namespace.
 # No overrides: each section sets checkpoint_dir, which the launch file overrides in turn.

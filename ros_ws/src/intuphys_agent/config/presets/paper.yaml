@@ -1,5 +1,5 @@
 # Preset 'paper' as ROS parameters: generated from intuphys_agent/core/presets.py by
-# `python -m intuphys_agent.ros_params --write-presets`; do not edit (a test compares them).
+# `python -m intuphys_agent.nodes.parameters --write-presets`; do not edit (a test compares them).
 # The launch file applies it on top of params_file: `preset:=paper`.
 # Sections are keyed /**/<node>, so they apply in any namespace.
 # Graph exception: dqn.encoder = 'own' (the preset's 'predictor' needs the no-ROS loop).

@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from intuphys_sim.params import OneOf, Range
+from intuphys_sim.spec import OneOf, Range
 
 from .actions import NAMES as ACTION_SET_NAMES
 
@@ -55,7 +55,7 @@ class _Config:
 
     CONSTRAINTS: dict = {}
     """{field: Range or OneOf}: what each field accepts; validate() checks them, and the ROS
-    parameter of the field carries the same range or choices (ros_params)."""
+    parameter of the field carries the same range or choices (nodes.parameters)."""
 
     def validate(self) -> None:
         for name, constraint in self.CONSTRAINTS.items():

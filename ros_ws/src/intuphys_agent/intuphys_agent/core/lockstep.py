@@ -1,11 +1,11 @@
-"""The actor's lockstep bookkeeping (actor_node): the interaction in flight to each simulator, when its
+"""The actor's lockstep bookkeeping (nodes.actor): the interaction in flight to each simulator, when its
 command is resent, and when a simulator counts as stalled (dead?) among E. Interaction ids and
 monotonic times only; the messages are held, never read here, so no rclpy import."""
 from __future__ import annotations
 
 import time
 
-from intuphys_sim import envs as environments
+from intuphys_sim.plumbing import envs as environments
 
 RESEND_DOUBLINGS = 4  # a command the simulator never takes is resent after 1, 2, 4, 8, then every 16 command_timeouts
 
@@ -19,6 +19,7 @@ class Pending:
         self.resends = 0  # since the simulator last published the state of this interaction
         self.reward = None  # the IntrinsicReward message, once it is in
         self.given_up_at: float | None = None  # monotonic: its reward is lost (a restarted peer), go on then
+        self.rejoin = False  # the run's next id to a simulator started again, which adopts it
 
     def resend_after(self, timeout: float) -> float:
         """Seconds after the last send that the next resend is due: `timeout`, doubled with each resend

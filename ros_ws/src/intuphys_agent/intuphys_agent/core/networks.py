@@ -21,7 +21,6 @@ from torch import nn
 
 from .features import FEATURE_DIM, PairIndex
 
-
 ACTIVATIONS = {"relu": nn.ReLU, "leaky_relu": lambda: nn.LeakyReLU(0.1), "silu": nn.SiLU, "elu": nn.ELU}
 
 

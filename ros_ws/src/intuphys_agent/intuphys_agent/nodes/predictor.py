@@ -10,7 +10,7 @@ The scene it learns is the one the simulator's latched `scene_state` names; a
 transition is taken only if it fits that scene (object count, spheres, finite
 values in range, force within max_force, focus and relation valid) and is the
 interaction the simulator is running (not older than its state, not a repeat).
-Anything else is refused and counted (intuphys_sim.health), so no message can
+Anything else is refused and counted (intuphys_sim.plumbing.health), so no message can
 crash the node or make it discard what it learned. A transition ahead of the
 latest scene_state this node has seen waits for it (a few at most).
 
@@ -19,7 +19,7 @@ stops it at start. That predictor serves the scene it was trained on; with
 `initial_checkpoint_any_scene` any other scene starts from its weights too (zero-shot,
 PredictorRole.carried_to), instead of untrained.
 
-With `envs` E > 1 it learns from every environment (intuphys_sim.envs): it follows
+With `envs` E > 1 it learns from every environment (intuphys_sim.plumbing.envs): it follows
 `env<k>/scene_state` and `env<k>/transition` for each k, each environment through its
 own gate (its own interaction ids), and answers on `env<k>/prediction_loss`; one
 network and one replay buffer take them all. With the AgentConfig field
@@ -31,19 +31,19 @@ from __future__ import annotations
 
 import pathlib
 
-from intuphys_msgs.msg import PredictionLoss, SceneState, Transition
 from rclpy.node import Node
 
-from intuphys_sim import envs as environments
-from intuphys_sim import validation as v
-from intuphys_sim.conversions import arrays, vector_array
-from intuphys_sim.health import NodeHealth
-from intuphys_sim.params import Spec, declare
-from intuphys_sim.qos import INBOX, LATCHED_INBOX, STREAM
-from intuphys_sim.readers import ReaderGate, readers_spec
-
-from .core.roles import PredictorRole, RoleCache
-from .node_common import checkpoint_path, declare_agent_config, declare_common, run
+from intuphys_agent.core.roles import PredictorRole, RoleCache
+from intuphys_agent.nodes.common import checkpoint_path, declare_agent_config, declare_common, run
+from intuphys_msgs.msg import PredictionLoss, SceneState, Transition
+from intuphys_sim.plumbing import envs as environments
+from intuphys_sim.plumbing import validation as v
+from intuphys_sim.plumbing.conversions import arrays, vector_array
+from intuphys_sim.plumbing.health import NodeHealth
+from intuphys_sim.plumbing.params import declare
+from intuphys_sim.plumbing.qos import INBOX, LATCHED_INBOX, STREAM
+from intuphys_sim.plumbing.readers import ReaderGate, readers_spec
+from intuphys_sim.spec import Spec
 
 LOSS_READERS = readers_spec("prediction_loss", "motivator, recorder, a runner's monitor, ...")
 
@@ -130,7 +130,7 @@ class PredictorNode(Node):
             return self.health.reject(environments.topic(self.num_envs, env.k, "scene_state"), *problem)
         other_scene = not scene.same(env.gate.scene)
         if env.gate.on_state(scene, msg.interaction_id, msg.max_force) and not other_scene:
-            self.health.publish()  # a restarted simulator: the actor waits to hear that this node has its state
+            self.health.publish_now()  # a restarted simulator: the actor waits to hear that this node has its state
         if other_scene:
             env.role, new = self.roles.get(scene.initial_position, scene.radius, scene.mass, scene=msg.scene)
             self.role = env.role
@@ -149,8 +149,8 @@ class PredictorNode(Node):
                     "starts it from those weights)")
                 self.other_scene_said = True  # once: a rogue scene_state must not make it a flood
             # Said at once, not at the next second: an actor waiting on this node (one started again by
-            # hand) learns that it is up and has the scene (actor_node: newcomers).
-            self.health.publish()
+            # hand) learns that it is up and has the scene (nodes.actor: newcomers).
+            self.health.publish_now()
         for verdict in env.gate.release(arrays):
             self.learn(env, *verdict)
 

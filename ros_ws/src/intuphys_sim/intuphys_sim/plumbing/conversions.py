@@ -10,6 +10,7 @@ from typing import Sequence
 
 import numpy as np
 from geometry_msgs.msg import Point, Vector3
+
 from intuphys_msgs.msg import ObjectState
 
 

@@ -49,7 +49,7 @@ class SceneRef:
 
 
 def check_objects(objects: dict, ids, ref: SceneRef | None = None, what: str = "objects") -> Problem:
-    """An ObjectState[] as arrays (intuphys_sim.conversions.arrays) and its ids."""
+    """An ObjectState[] as arrays (intuphys_sim.plumbing.conversions.arrays) and its ids."""
     n = len(objects["radius"])
     if ref is not None and n != ref.num_objects:
         return "object count", f"{what}: {n} objects, the scene {ref.name!r} has {ref.num_objects}"

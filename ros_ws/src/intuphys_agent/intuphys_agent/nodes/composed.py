@@ -14,16 +14,15 @@ import sys
 
 from rclpy.utilities import remove_ros_args
 
-from intuphys_sim.node_utils import run_nodes
+from intuphys_sim.plumbing.node_utils import run_nodes
 
 
 def factories():
-    from intuphys_sim.simulator_node import SimulatorNode
-
-    from .actor_node import ActorNode
-    from .motivator_node import MotivatorNode
-    from .predictor_node import PredictorNode
-    from .recorder_node import RecorderNode
+    from intuphys_agent.nodes.actor import ActorNode
+    from intuphys_agent.nodes.motivator import MotivatorNode
+    from intuphys_agent.nodes.predictor import PredictorNode
+    from intuphys_agent.nodes.recorder import RecorderNode
+    from intuphys_sim.nodes.simulator import SimulatorNode
 
     return {"simulator": SimulatorNode, "predictor": PredictorNode, "motivator": MotivatorNode, "actor": ActorNode,
             "recorder": RecorderNode}

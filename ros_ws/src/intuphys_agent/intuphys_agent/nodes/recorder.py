@@ -1,6 +1,6 @@
 """ROS 2 node `recorder`: every topic of the graph into one rosbag2 directory (MCAP storage).
 
-A thin adapter over intuphys_agent.mcap_log.McapWriter. Subscriptions are raw (the CDR
+A thin adapter over intuphys_agent.recording.McapWriter. Subscriptions are raw (the CDR
 bytes are written as they arrive, never deserialized) and are made once a listed topic
 has a publisher: the QoS requested follows the publishers' offers (reliable if all
 offer it, else best effort; transient local if all offer it, so the latched
@@ -10,15 +10,15 @@ a SIGKILL loses at most that much. SIGINT or SIGTERM: the file is finalised (sum
 metadata.yaml), the counts per topic are logged, exit code 0.
 
 Restarted with the `output` of a killed recorder, it continues that bag in the next
-file (`<name>_<k>.mcap`, see mcap_log.McapWriter.create_bag); on close, metadata.yaml
+file (`<name>_<k>.mcap`, see recording.McapWriter.create_bag); on close, metadata.yaml
 lists every file, and its custom_data names the transition ids no file holds (the
 gap while no recorder ran). A finished bag is refused unless `append` is true.
 
-With `envs` E > 1 each listed topic of one environment (intuphys_sim.envs.ENV_TOPICS:
+With `envs` E > 1 each listed topic of one environment (intuphys_sim.plumbing.envs.ENV_TOPICS:
 scene_state, transition, ...) is recorded in every namespace, `env0/scene_state` to
 `env<E-1>/scene_state`; agent_status and /clock once. Each simulator counts its own
 interaction ids, so metadata.yaml's transition-id summary (and its gap) is per namespace
-(mcap_log.transition_summary: `intuphys.transition_gap.env1`, ...).
+(recording.transition_summary: `intuphys.transition_gap.env1`, ...).
 """
 from __future__ import annotations
 
@@ -29,14 +29,22 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from intuphys_sim import envs as environments
-from intuphys_sim.health import NodeHealth
-from intuphys_sim.node_utils import run_nodes
-from intuphys_sim.params import OneOf, Range, Spec, declare
-from intuphys_sim.qos import graph_topics
-
-from .mcap_log import (CUSTOM_GAP, CUSTOM_IDS, McapWriter, new_bag_directory, qos_profile, transition_summary,
-                       type_hash)
+from intuphys_agent.recording import (
+    CUSTOM_GAP,
+    CUSTOM_IDS,
+    McapWriter,
+    interaction_id,
+    new_bag_directory,
+    qos_profile,
+    transition_summary,
+    type_hash,
+)
+from intuphys_sim.plumbing import envs as environments
+from intuphys_sim.plumbing.health import NodeHealth
+from intuphys_sim.plumbing.node_utils import run_nodes
+from intuphys_sim.plumbing.params import declare
+from intuphys_sim.plumbing.qos import graph_topics
+from intuphys_sim.spec import OneOf, Range, Spec
 
 GRAPH_TOPICS = ["scene_state", "force_command", "transition", "prediction_loss", "intrinsic_reward",
                 "agent_status", "markers", "/clock"]
@@ -83,8 +91,15 @@ class RecorderNode(Node):
         self.subs = {}
         # It records what comes, as it comes (a rogue message too: the recording is the evidence), so
         # it refuses nothing; /diagnostics says what it wrote.
+        # The interaction each environment's latest scene_state names, as the learners say theirs: the actor
+        # waits for it too before it brings a simulator started again by hand up to date (nodes.actor), so
+        # the recording misses none of the new simulator's first transitions.
+        self.num_envs = E
+        self.state_topics = {self.resolve_topic_name(environments.topic(E, k, "scene_state")): k for k in range(E)}
+        self.state_ids: dict[int, int] = {}
         self.health = NodeHealth(self, lambda: ("OK", f"recording to {self.writer.path}", {
-            f"recorded {t} [count]": n for t, n in self.writer.counts.items()}))
+            **{f"recorded {t} [count]": n for t, n in self.writer.counts.items()},
+            **{environments.state_key(E, k): i for k, i in sorted(self.state_ids.items())}}))
         steady = Clock(clock_type=ClockType.STEADY_TIME)  # timers run even when /clock stands still
         self.create_timer(p["discovery_period"], self.discover, clock=steady)
         if p["flush_period"] > 0:
@@ -98,7 +113,7 @@ class RecorderNode(Node):
             if topic in known:
                 name, offer = known[topic]
                 # Same reliability and durability as the offer, but keep all (as every input of the
-                # graph, intuphys_sim.qos.INBOX): a latched depth-1 reader would drop samples whenever
+                # graph, intuphys_sim.plumbing.qos.INBOX): a latched depth-1 reader would drop samples whenever
                 # a burst (a flood of rogue messages on a topic, say) outruns this callback.
                 qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=offer.reliability,
                                  durability=offer.durability)
@@ -139,6 +154,19 @@ class RecorderNode(Node):
         self.health.rates.add("messages")
         now = self.get_clock().now().nanoseconds
         self.writer.write(topic, type_name, data, now, info.get("source_timestamp") or now)
+        k = self.state_topics.get(topic)
+        if k is not None:
+            self.on_state_id(k, data)
+
+    def on_state_id(self, k: int, data) -> None:
+        try:
+            state_id = interaction_id(data)
+        except ValueError:
+            return  # recorded all the same; it names no interaction
+        restarted = state_id < self.state_ids.get(k, -1)
+        self.state_ids[k] = state_id
+        if restarted:
+            self.health.publish_now()  # at once: the actor waits to hear it (see __init__)
 
     def destroy_node(self):
         w = self.writer

@@ -12,7 +12,7 @@ agent), /clock and /diagnostics do not. No rclpy import here.
 """
 from __future__ import annotations
 
-from .params import Range, Spec
+from intuphys_sim.spec import Range, Spec
 
 MAX_ENVS = 64
 ENV_TOPICS = ("scene_state", "force_command", "transition", "prediction_loss", "intrinsic_reward", "markers")

@@ -5,14 +5,14 @@
 A thin adapter over the official Foxglove SDK (PyPI foxglove-sdk): its WebSocket
 server on `host`:`port` (127.0.0.1:8765; never another interface unless asked),
 one channel per topic with message encoding `cdr` and a `ros2msg` schema holding
-the full definition, the very text the recorder writes (mcap_log.message_definition).
+the full definition, the very text the recorder writes (recording.message_definition).
 Subscriptions are raw: each message's CDR bytes go to the clients as they came,
 never deserialized, so the loop pays for one more reader and a copy, not a decode.
 The reader QoS is the recorder's: the offer's reliability and durability, a deep
 history. The latched topics (scene_state, markers) are read transient local, and
 their last message is sent again to each client that subscribes later, so a
 client sees the current scene at once (the SDK itself keeps no history).
-With `envs` E > 1 each listed topic of one environment (intuphys_sim.envs.ENV_TOPICS)
+With `envs` E > 1 each listed topic of one environment (intuphys_sim.plumbing.envs.ENV_TOPICS)
 stands for its E copies `env<k>/<topic>`, as in the recorder: every environment's scene
 is on its own channel, in its own frame.
 """
@@ -25,12 +25,12 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile
 
-from intuphys_sim import envs as environments
-from intuphys_sim.params import Range, Spec, declare
-from intuphys_sim.qos import graph_topics
-
-from .mcap_log import message_definition
-from .node_common import run
+from intuphys_agent.nodes.common import run
+from intuphys_agent.recording import message_definition
+from intuphys_sim.plumbing import envs as environments
+from intuphys_sim.plumbing.params import declare
+from intuphys_sim.plumbing.qos import graph_topics
+from intuphys_sim.spec import Range, Spec
 
 TOPICS = list(graph_topics())
 PARAMETERS = {

@@ -4,7 +4,7 @@ Every leaf field of a config dataclass becomes one ROS parameter named by its
 dotted path (`dqn.lr`, `motivator.upper_bound`, ...), with the field's default,
 its docstring as the description and the field's range or choices
 (`ros2 param describe /actor dqn.lr`), read-only. Values typed on the command line
-follow the YAML rule (intuphys_sim.params: `dqn.lr:=1` is a float, `action_set:=75`
+follow the YAML rule (intuphys_sim.spec: `dqn.lr:=1` is a float, `action_set:=75`
 the string '75'). The values read back go through the dataclass's own
 `from_dict`/`validate`, so a bad value fails at start with the config's message.
 
@@ -45,10 +45,10 @@ def flatten(config, prefix: str = "") -> dict[str, tuple[object, str]]:
 
 
 def specs(config, prefix: str = "") -> dict:
-    """{dotted name: intuphys_sim.params.Spec} for every leaf field: default, docstring, the
+    """{dotted name: intuphys_sim.spec.Spec} for every leaf field: default, docstring, the
     field's range or choices (the config class's CONSTRAINTS). Read-only: a node builds its
     networks and buffers from these once, so a change at run time would be ignored."""
-    from intuphys_sim.params import Spec
+    from intuphys_sim.spec import Spec
 
     out = {}
     docs = field_docs(type(config))
@@ -66,7 +66,7 @@ def specs(config, prefix: str = "") -> dict:
 def declare_config(node, config, skip=(), prefix: str = "") -> object:
     """Declare every leaf of `config` as a ROS parameter `<prefix><dotted name>` of `node`;
     return the config built (and validated) from the values."""
-    from intuphys_sim.params import declare
+    from intuphys_sim.plumbing.params import declare
 
     wanted = {name: spec for name, spec in specs(config).items() if name not in skip}
     return type(config).from_dict(declare(node, wanted, prefix=prefix))
@@ -110,8 +110,8 @@ NODE_SKIPS = {"actor": ("predictor.", "motivator.", "train_overlap", "overlap_wo
 def preset_params(name: str) -> dict[str, dict]:
     """A core preset (core.presets) as ROS parameters, {node: {parameter: value}}, with the values
     the graph can run (the preset's GRAPH_EXCEPTIONS): each field goes to every node that declares it."""
-    from .core import AgentConfig
-    from .core.presets import preset_overrides
+    from intuphys_agent.core import AgentConfig
+    from intuphys_agent.core.presets import preset_overrides
 
     overrides = preset_overrides(name, graph=True)
     declared = {node: {k for k in flatten(AgentConfig()) if not k.startswith(skip)} for node, skip in NODE_SKIPS.items()}
@@ -128,13 +128,13 @@ def preset_params(name: str) -> dict[str, dict]:
 
 def preset_file_text(name: str) -> str:
     """The ROS parameter file of a preset (config/presets/<name>.yaml, installed; the launch file's
-    `preset:=<name>`). Generated: `python -m intuphys_agent.ros_params --write-presets`."""
+    `preset:=<name>`). Generated: `python -m intuphys_agent.nodes.parameters --write-presets`."""
     import yaml
 
-    from .core.presets import GRAPH_EXCEPTIONS, PRESETS
+    from intuphys_agent.core.presets import GRAPH_EXCEPTIONS, PRESETS
 
     head = [f"# Preset {name!r} as ROS parameters: generated from intuphys_agent/core/presets.py by",
-            "# `python -m intuphys_agent.ros_params --write-presets`; do not edit (a test compares them).",
+            "# `python -m intuphys_agent.nodes.parameters --write-presets`; do not edit (a test compares them).",
             "# The launch file applies it on top of params_file: `preset:=" + name + "`.",
             "# Sections are keyed /**/<node>, so they apply in any namespace."]
     for key, value in GRAPH_EXCEPTIONS.get(name, {}).items():
@@ -154,10 +154,10 @@ if __name__ == "__main__":
     import pathlib
     import sys
 
-    from .core.presets import PRESETS
+    from intuphys_agent.core.presets import PRESETS
 
     if sys.argv[1:] != ["--write-presets"]:
-        sys.exit("usage: python -m intuphys_agent.ros_params --write-presets")
+        sys.exit("usage: python -m intuphys_agent.nodes.parameters --write-presets")
     folder = pathlib.Path(__file__).resolve().parents[1] / "config" / "presets"
     folder.mkdir(exist_ok=True)
     for preset in ("none", *PRESETS):

@@ -1,6 +1,6 @@
 """A publisher that waits for its readers before its first message goes out.
 
-Every stream topic of the graph is reliable and volatile (intuphys_sim.qos.STREAM): a
+Every stream topic of the graph is reliable and volatile (intuphys_sim.plumbing.qos.STREAM): a
 message published before a reader has matched the publisher never reaches that reader
 (no history is kept for a late match). At the start of a run, and after a restart (a
 new process is a new DDS writer), readers match a publisher at different moments. A
@@ -27,7 +27,7 @@ import time
 
 from rclpy.clock import Clock, ClockType
 
-from .params import Range, Spec
+from intuphys_sim.spec import Range, Spec
 
 READERS_TIMEOUT = 30.0  # [s] after its first reader matched, a gate opens without the others it waits for
 POLL = 0.05  # [s] between two looks at the publisher's match count while it waits

@@ -3,11 +3,11 @@ from __future__ import annotations
 
 import pathlib
 
-from intuphys_sim.node_utils import run_nodes
-from intuphys_sim.params import Range, Spec, declare
-
-from .core.config import AgentConfig
-from .ros_params import declare_config
+from intuphys_agent.core.config import AgentConfig
+from intuphys_agent.nodes.parameters import declare_config
+from intuphys_sim.plumbing.node_utils import run_nodes
+from intuphys_sim.plumbing.params import declare
+from intuphys_sim.spec import Range, Spec
 
 COMMON = {
     "checkpoint_dir": Spec("", "folder of this node's checkpoint (<dir>/<node>.pt; the motivator's "
@@ -20,7 +20,7 @@ COMMON = {
 
 def declare_agent_config(node, skip_prefixes=()) -> AgentConfig:
     """Declare the AgentConfig fields this node uses as ROS parameters (dotted names) and validate them."""
-    from .ros_params import flatten
+    from intuphys_agent.nodes.parameters import flatten
 
     skip = {name for name in flatten(AgentConfig()) if name.startswith(tuple(skip_prefixes))}
     return declare_config(node, AgentConfig(), skip=skip)
@@ -35,5 +35,5 @@ def checkpoint_path(params: dict, name: str) -> pathlib.Path | None:
 
 
 def run(node_factory, args=None) -> None:
-    """The main of an agent node (intuphys_sim.node_utils.run_nodes)."""
+    """The main of an agent node (intuphys_sim.plumbing.node_utils.run_nodes)."""
     run_nodes([node_factory], node_factory.NODE_NAME, args)

@@ -1,7 +1,7 @@
 """What a node tells about itself: rejected messages per topic and reason, rates, its state.
 
 A topic is an open door: any process on the domain can publish anything on it. So
-every subscriber of the graph checks what it takes (intuphys_sim.validation), and
+every subscriber of the graph checks what it takes (intuphys_sim.plumbing.validation), and
 each refusal goes through `Rejections`: counted per (topic, reason), logged at
 most once a second per reason (with how many came since the last line), and
 reported on /diagnostics. The cost of a refusal is O(1): no republishing, no
@@ -77,6 +77,7 @@ class Rates:
 
 
 INSTANCE = "instance"  # the /diagnostics key naming a node's process (NodeHealth)
+NOW_PERIOD = 0.2  # [s] NodeHealth.publish_now publishes at most this often
 WAIT_LOG_AFTER = 5.0  # [s] a "waiting for ..." state that lasts this long is said in the log
 WAIT_LOG_PERIOD = 30.0  # [s] and again this often while it lasts
 
@@ -117,7 +118,7 @@ class NodeHealth:
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.clock import Clock, ClockType
 
-        from .qos import STREAM
+        from intuphys_sim.plumbing.qos import STREAM
 
         self.node = node
         self.rejections = Rejections()
@@ -166,7 +167,14 @@ class NodeHealth:
         return out
 
     def publish(self) -> None:
+        self._published = time.monotonic()
         self.pub.publish(self.report())
+
+    def publish_now(self) -> None:
+        """Publish at once what changed (a scene or a restart a peer waits to hear of), but at most every
+        NOW_PERIOD: a stream of rogue messages that each look like such a change cannot make a flood of it."""
+        if time.monotonic() - getattr(self, "_published", -NOW_PERIOD) >= NOW_PERIOD:
+            self.publish()
 
 
 def _fmt(v) -> str:

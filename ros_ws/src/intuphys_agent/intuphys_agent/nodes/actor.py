@@ -12,7 +12,7 @@ over); if the simulator moved on but no reward (or no next state) came within
 on without it. A restarted actor resumes from its
 checkpoint and acts on the latched state. All maths is core.roles.ActorRole.
 
-Every message is checked first (intuphys_sim.validation): a scene_state must be a
+Every message is checked first (intuphys_sim.plumbing.validation): a scene_state must be a
 well-formed scene; a reward is taken only for the command this actor sent (same
 interaction id, focus, relation and action), finite and in [0, 1]. A refused one
 is counted and reported on /diagnostics. The scene it acts in changes only when
@@ -20,7 +20,7 @@ the simulator's scene_state names another scene; the role of the scene it left i
 kept (core.roles.RoleCache).
 
 With `envs` E > 1 one actor acts for E simulators in namespaces env0 .. env<E-1>
-(intuphys_sim.envs), in rounds: it waits until every environment it sent a command
+(intuphys_sim.plumbing.envs), in rounds: it waits until every environment it sent a command
 has its reward and next state in, learns from them, then selects for every
 environment that waits with ONE batched call (ActorRole.act_many: one forward
 pass, distinct choices, so E environments in the same state do not all push the
@@ -37,7 +37,7 @@ actor follows the simulator to another scene, as before).
 
 With `command_readers` / `status_readers` N > 0 the first command waits until
 force_command (of every environment) and agent_status have matched N readers each
-(intuphys_sim.readers), so that a recorder or a runner's monitor gets the first ones.
+(intuphys_sim.plumbing.readers), so that a recorder or a runner's monitor gets the first ones.
 """
 from __future__ import annotations
 
@@ -48,23 +48,23 @@ import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
-from intuphys_msgs.msg import AgentStatus, ForceCommand, IntrinsicReward, SceneState
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from intuphys_sim import envs as environments
-from intuphys_sim import validation as v
-from intuphys_sim.conversions import arrays, vector3
-from intuphys_sim.health import INSTANCE, NodeHealth
-from intuphys_sim.params import Range, Spec, declare
-from intuphys_sim.qos import COMMANDS, INBOX, LATCHED_INBOX, STREAM
-from intuphys_sim.readers import ReaderGate, readers_spec
-
-from .core import tensorboard_log
-from .core.config import ExperimentConfig
-from .core.lockstep import Env, Pending
-from .core.roles import ActorRole, RoleCache
-from .node_common import COMMON, checkpoint_path, declare_agent_config, run
+from intuphys_agent.core import tensorboard_log
+from intuphys_agent.core.config import ExperimentConfig
+from intuphys_agent.core.lockstep import Env, Pending
+from intuphys_agent.core.roles import ActorRole, RoleCache
+from intuphys_agent.nodes.common import COMMON, checkpoint_path, declare_agent_config, run
+from intuphys_msgs.msg import AgentStatus, ForceCommand, IntrinsicReward, SceneState
+from intuphys_sim.plumbing import envs as environments
+from intuphys_sim.plumbing import validation as v
+from intuphys_sim.plumbing.conversions import arrays, vector3
+from intuphys_sim.plumbing.health import INSTANCE, NodeHealth
+from intuphys_sim.plumbing.params import declare
+from intuphys_sim.plumbing.qos import COMMANDS, INBOX, LATCHED_INBOX, STREAM
+from intuphys_sim.plumbing.readers import ReaderGate, readers_spec
+from intuphys_sim.spec import Range, Spec
 
 SECONDS = Range(0.0, low_open=True)
 PARAMETERS = {
@@ -94,6 +94,8 @@ PEER_SCENE_TIMEOUT = 10.0  # [s] then act anyway (a peer that publishes no diagn
 # goes on without it instead of waiting reward_timeout. A peer's restarts count at most once per
 # NEWCOMER_INTERVAL, so a rogue /diagnostics publisher cannot make it drop every interaction.
 NEWCOMER_GRACE = 0.3  # [s]
+PEER_FRESH = 3.0  # [s] a reader that said nothing for this long is gone: a rejoin does not wait for it
+REJOIN_RESEND = 0.25  # [s] the first command to a rejoined simulator goes again this often until taken
 NEWCOMER_INTERVAL = 2.0  # [s]
 
 
@@ -131,7 +133,7 @@ class ActorNode(Node):
         self.done = False
         self.done_at: float | None = None
         self.health = NodeHealth(self, self.status)
-        # Gated (intuphys_sim.readers), and the first command waits until every gate is open (ready()),
+        # Gated (intuphys_sim.plumbing.readers), and the first command waits until every gate is open (ready()),
         # so nothing is ever held: the recorder and a runner's monitor get the first command and status.
         self.status_pub = ReaderGate(self, self.create_publisher(AgentStatus, "agent_status", STREAM),
                                      self.params["status_readers"])
@@ -147,7 +149,8 @@ class ActorNode(Node):
         self.peers_seen: float | None = None  # when all peers were first seen
         self.peers_with_scene: set[str] = set()
         self.instances: dict[str, str] = {}  # peer -> its process (NodeHealth's instance) with the scene
-        self.peer_states: dict[tuple[str, int], int] = {}  # (peer, env) -> interaction its latest state names
+        # (peer's status name, env) -> (interaction its latest state names, when it said so)
+        self.peer_states: dict[tuple[str, int], tuple[int, float]] = {}
         self.newcomer_at: dict[str, float] = {}  # peer -> when a restart of it was last taken
         self.create_subscription(DiagnosticArray, "/diagnostics", self.on_diagnostics, 10)
 
@@ -169,10 +172,11 @@ class ActorNode(Node):
                 if self.instances.setdefault(name, instance) != instance:
                     self.instances[name] = instance
                     self.newcomer(name)
-                for e in self.envs:
-                    state_id = values.get(environments.state_key(self.num_envs, e.k), "")
-                    if state_id.isascii() and state_id.isdigit():
-                        self.peer_states[(name, e.k)] = int(state_id)
+            # Every reader of the simulators that says which state it has (predictor, motivator, recorder).
+            for e in self.envs:
+                state_id = values.get(environments.state_key(self.num_envs, e.k), "")
+                if state_id.isascii() and state_id.isdigit():
+                    self.peer_states[(st.name, e.k)] = (int(state_id), time.monotonic())
         if any(e.rejoined_at is not None for e in self.envs):
             self.step()
 
@@ -279,6 +283,10 @@ class ActorNode(Node):
         p = env.pending
         still_waits = p is not None and env.waits_on(p)
         timeout = self.params["command_timeout"]
+        if still_waits and p.rejoin and p.resend_due(now, min(timeout, REJOIN_RESEND)):
+            p.mark_resent(now)  # quietly: until the new simulator has matched this writer (act())
+            env.cmd_pub.publish(p.command)
+            return
         if still_waits and p.resend_due(now, timeout):
             # The simulator never took the command (lost, or pushed out of its queue by a flood). A
             # reward that came meanwhile cannot be for it: drop it and wait for the real one. Each
@@ -382,15 +390,18 @@ class ActorNode(Node):
         return False
 
     def rejoined(self, env: Env) -> bool:
-        """A simulator started again (no id_file) gets its first command, the run's next id, only once the
-        predictor and the motivator say they have its state: they have matched the new simulator then,
-        and its first transition, the one it adopts the id for, reaches them (as at the run's start)."""
+        """A simulator started again (no id_file) gets its first command, the run's next id, only once
+        every reader that says which state it has (the predictor, the motivator and the recorder, on
+        /diagnostics, within PEER_FRESH) has its state: they have matched the new simulator then, and its
+        first transition, the one it adopts the id for, reaches them all (as at the run's start)."""
         if env.rejoined_at is None:
             return True
         # The new simulator counts from below the run's ids: a learner that has its state says an id no
         # larger than that state's (before, it said the old simulator's, at least the run's).
-        seen = all(self.peer_states.get((peer, env.k), env.floor) <= env.state.interaction_id < env.floor
-                   for peer in PEERS_WITH_SCENE)
+        now = time.monotonic()
+        peers = [said for (_, k), (said, at) in self.peer_states.items() if k == env.k and now - at < PEER_FRESH]
+        seen = len(peers) >= len(PEERS_WITH_SCENE) and all(
+            said <= env.state.interaction_id < env.floor for said in peers)
         # Or it has taken the run's ids by itself: a command resent to the simulator that died (it had not
         # taken it) reached the new one first, which adopted that id and now waits on the next.
         joined = env.state.interaction_id >= env.floor
@@ -435,6 +446,9 @@ class ActorNode(Node):
             cmd.header.stamp = s.header.stamp
             cmd.header.frame_id = s.header.frame_id
             env.pending = Pending(cmd.interaction_id, choice, objects["position"], objects["velocity"], cmd)
+            # The run's next id to a simulator that counts from below it: the new simulator's command
+            # reader may not have matched this writer yet, so it goes again soon (see watch()).
+            env.pending.rejoin = cmd.interaction_id > s.interaction_id
             env.last_sent = cmd.interaction_id
             env.cmd_pub.publish(cmd)
 

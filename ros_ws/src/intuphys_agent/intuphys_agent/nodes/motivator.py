@@ -7,19 +7,19 @@ core.motivator.Motivator.
 A loss is taken only for an interaction the graph is running: the motivator also
 follows `scene_state` and `transition` (published by the simulator, which checked
 the command; a transition must pass the same gate as in the predictor,
-intuphys_sim.validation.TransitionGate), and a loss must name an interaction id
+intuphys_sim.plumbing.validation.TransitionGate), and a loss must name an interaction id
 it has seen there, not yet rewarded, with the same focus, relation and action,
 and be finite and >= 0 (-0.0 included: no loss is negative zero). A loss that
-comes before its transition waits for it (a few at most). Everything else is refused and counted (intuphys_sim.health): one bad
+comes before its transition waits for it (a few at most). Everything else is refused and counted (intuphys_sim.plumbing.health): one bad
 message can neither crash the node nor set U for good.
 
 With `envs` E > 1 one motivator (one upper bound U) serves every environment
-(intuphys_sim.envs): it follows `env<k>/scene_state`, `env<k>/transition` and
+(intuphys_sim.plumbing.envs): it follows `env<k>/scene_state`, `env<k>/transition` and
 `env<k>/prediction_loss` for each k, each environment with its own gate, ids and held
 losses, and answers on `env<k>/intrinsic_reward`.
 
 With `reward_readers` N > 0 its rewards are held until intrinsic_reward has matched N
-readers (intuphys_sim.readers): a (re)started motivator's first rewards reach them all.
+readers (intuphys_sim.plumbing.readers): a (re)started motivator's first rewards reach them all.
 
 Its checkpoint is `motivator.json` in checkpoint_dir: four numbers, so the node never imports
 torch (2.5 s of CPU at every start on the test machines). A `motivator.pt` written by an
@@ -29,21 +29,21 @@ from __future__ import annotations
 
 import collections
 import json
-from intuphys_msgs.msg import IntrinsicReward, PredictionLoss, SceneState, Transition
+
 from rclpy.node import Node
 
-from intuphys_sim import envs as environments
-from intuphys_sim import validation as v
-from intuphys_sim.conversions import arrays
-from intuphys_sim.health import NodeHealth
-from intuphys_sim.params import declare
-from intuphys_sim.qos import INBOX, LATCHED_INBOX, STREAM
-from intuphys_sim.readers import ReaderGate, readers_spec
-
-from .core.config import MotivatorConfig
-from .core.motivator import Motivator
-from .node_common import checkpoint_path, declare_common, run
-from .ros_params import declare_config
+from intuphys_agent.core.config import MotivatorConfig
+from intuphys_agent.core.motivator import Motivator
+from intuphys_agent.nodes.common import checkpoint_path, declare_common, run
+from intuphys_agent.nodes.parameters import declare_config
+from intuphys_msgs.msg import IntrinsicReward, PredictionLoss, SceneState, Transition
+from intuphys_sim.plumbing import envs as environments
+from intuphys_sim.plumbing import validation as v
+from intuphys_sim.plumbing.conversions import arrays
+from intuphys_sim.plumbing.health import NodeHealth
+from intuphys_sim.plumbing.params import declare
+from intuphys_sim.plumbing.qos import INBOX, LATCHED_INBOX, STREAM
+from intuphys_sim.plumbing.readers import ReaderGate, readers_spec
 
 REWARD_READERS = readers_spec("intrinsic_reward", "actor, recorder, ...")
 RECENT = 16  # transitions remembered (and losses held) for matching; the loop runs one at a time
@@ -131,8 +131,8 @@ class MotivatorNode(Node):
             env.held.clear()
         if first or restarted:
             # Said at once: an actor waiting on a motivator started again by hand, or on the learners to
-            # have the state of a simulator started again, goes on (actor_node).
-            self.health.publish()
+            # have the state of a simulator started again, goes on (nodes.actor).
+            self.health.publish_now()
         for verdict in env.gate.release(arrays):
             self.take(env, *verdict)
 

@@ -4,9 +4,9 @@ Lockstep protocol: publish `scene_state` (the state and the interaction_id the
 node expects), wait for a `force_command` carrying that id, push, publish
 `transition`, reset if due, publish the next `scene_state`.
 
-QoS: see intuphys_sim.qos (scene_state and markers are latched, so a late
+QoS: see intuphys_sim.plumbing.qos (scene_state and markers are latched, so a late
 subscriber still gets the state the simulator waits on). Topic names are relative, so `--ros-args -r __ns:=/env0` runs several
-simulators side by side (intuphys_sim.envs): each in its own frame (`env0/world`),
+simulators side by side (intuphys_sim.plumbing.envs): each in its own frame (`env0/world`),
 and only one of them (env0's) publishes the absolute /clock.
 
 force_command is an open door: a refused command (stale or future id, bad index,
@@ -14,19 +14,21 @@ non-finite or too large force) costs O(1): it is counted per reason, logged at
 most once a second per reason, and the latched state is republished at most
 twice a second with the new rejected_commands count (so a sender still learns
 what the simulator waits for), never once per refused command. The command
-queue is deep (intuphys_sim.qos.INBOX), so a flood does not push the actor's
+queue is deep (intuphys_sim.plumbing.qos.INBOX), so a flood does not push the actor's
 valid command out before it is taken; the actor resends a command that was lost.
 The reset service advances the expected interaction id: a command sent before
 the reset is refused as stale instead of being applied to the reset state.
 
 A simulator started again by hand (`ros2 run`, no id_file) would count the run's ids from 0 again.
 Until it has taken its first command it therefore takes one whose id is ahead of what it expects,
+if the command was made for its own state (the header stamp and frame of the state it published),
 and goes on from that id: the actor, which knows the run's next id, brings it up to date, and no id
-of the run is used twice (a stale id is still refused, and so is any command once one was taken).
+of the run is used twice (a command resent to the dead predecessor, a stale id, and any command once
+one was taken are still refused).
 
 With `transition_readers` N > 0 the simulator takes commands (and publishes its
 first state) only once its transition publisher has matched N readers, or after
-intuphys_sim.readers.READERS_TIMEOUT (its ReaderGate). A restarted simulator is a new
+intuphys_sim.plumbing.readers.READERS_TIMEOUT (its ReaderGate). A restarted simulator is a new
 DDS writer: a reader that has not matched it yet misses its first samples (reliable,
 volatile: no history for a late match), which is how a recorder lost a restarted
 simulator's first transitions.
@@ -36,7 +38,6 @@ from __future__ import annotations
 import time
 
 from builtin_interfaces.msg import Time
-from intuphys_msgs.msg import ForceCommand, SceneState, Transition
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
@@ -44,16 +45,18 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
-from . import validation as v
-from .conversions import object_states, vector_array
-from .health import NodeHealth
-from .ids import IdFile, NextIds
-from .node_utils import run_nodes
-from .params import OneOf, Range, Spec, declare
-from .qos import CLOCK, INBOX, LATCHED, STREAM
-from .readers import ReaderGate, readers_spec
-from .scenes import load_scene
-from .world import MAX_RESET_JITTER, MODES, CommandError, World, WorldConfig
+from intuphys_msgs.msg import ForceCommand, SceneState, Transition
+from intuphys_sim.plumbing import validation as v
+from intuphys_sim.plumbing.conversions import object_states, vector_array
+from intuphys_sim.plumbing.health import NodeHealth
+from intuphys_sim.plumbing.ids import IdFile, NextIds
+from intuphys_sim.plumbing.node_utils import run_nodes
+from intuphys_sim.plumbing.params import declare
+from intuphys_sim.plumbing.qos import CLOCK, INBOX, LATCHED, STREAM
+from intuphys_sim.plumbing.readers import ReaderGate, readers_spec
+from intuphys_sim.scenes import load_scene
+from intuphys_sim.spec import OneOf, Range, Spec
+from intuphys_sim.world import MAX_RESET_JITTER, MODES, CommandError, World, WorldConfig
 
 PARAMETERS = {
     "scene": Spec("three_objects", "scene name (file share/intuphys_sim/scenes/<name>.yaml) or path to a scene .yaml"),
@@ -197,7 +200,11 @@ class SimulatorNode(Node):
         fields = (v.check_choice(cmd.focus, cmd.relation, self.world.num_objects)
                   or v.check_force(force, self.world.config.max_force))
         ahead = cmd.interaction_id > self.expected_id
-        if ahead and not self.commanded and not fields:
+        # Made for this simulator's own state (the actor stamps a command with the state it answers): a
+        # command resent to the dead predecessor, which that one may have taken already, is not adopted.
+        mine = (cmd.header.stamp.sec, cmd.header.stamp.nanosec, cmd.header.frame_id) == (
+            self.last_state.header.stamp.sec, self.last_state.header.stamp.nanosec, self.last_state.header.frame_id)
+        if ahead and mine and not self.commanded and not fields:
             # The run's next id, from the actor (module docstring): this simulator joins the run there.
             self.get_logger().info(f"joining the run at interaction {cmd.interaction_id} (the actor's command; "
                                    f"this simulator had counted from {self.expected_id})")

@@ -1,0 +1,1 @@
+"""The simulator's ROS node (`ros2 run intuphys_sim simulator`): one per file."""
