@@ -16,7 +16,7 @@ PAPER_AS_WRITTEN = {
     "dqn.scale_by_count": False,  # normalized Q in [0, 1]
     "motivator.phi": "identity",  # Experiment Setup
     "motivator.upper_bound": "fixed",  # U "infinity": fixed and large
-    "motivator.fixed_value": 100.0,
+    "motivator.fixed_value": 2.71e38,  # issue 41's rule: 3.196 (the smallest largest loss) / 2^-126
     "motivator.outlier_ratio": 0.0,
     "dqn.activation": "relu",  # silence
     "dqn.logit_penalty": 0.0,
@@ -34,9 +34,18 @@ PAPER_AS_WRITTEN = {
     "predictor.reach": 0.0,  # every pair has a relation
     "predictor.contact": "none",  # the decoders take s_i and r_ij, no contact features
     "dqn.ns_target": "clipped",  # Eq. dqn
+    "dqn.gamma": 0.9,  # silence (issue 41 names it)
     "dqn.batch_size": 1024,
     "predictor.batch_size": 1024,
+    "dqn.lr": 1e-3,  # silences: learning rates and network sizes
+    "predictor.lr": 1e-3,
+    "dqn.hidden": 128,
+    "dqn.layers": 2,
+    "predictor.hidden": 128,
+    "predictor.layers": 2,
+    "predictor.relation_dim": 64,
     "buffers.prediction_capacity": 2_500_000,
+    "buffers.actor_capacity": 100_000,  # silence
     "buffers.stratified": True,
     "dqn.refresh_reward": False,
     "dqn.epsilon": 0.0,
@@ -75,9 +84,31 @@ def test_a_changed_preset_value_is_caught(key, monkeypatch):
 
     old = presets.PAPER[key]
     new = {str: lambda v: v + "x", bool: lambda v: not v, int: lambda v: v + 1,
-           float: lambda v: v + 0.5}[type(old.value)](old.value)
+           float: lambda v: v * 1.5 + 0.5}[type(old.value)](old.value)  # * 1.5: 2.71e38 + 0.5 is 2.71e38
     monkeypatch.setitem(presets.PAPER, key, presets.Setting(new, old.basis))
     assert preset_overrides("paper") != PAPER_AS_WRITTEN
+
+
+def test_the_papers_u_follows_its_rule_from_the_committed_loss_scale():
+    """Issue 41: U = (the smallest largest loss of a run) / FLT_MIN, rounded down to three digits, from the
+    artefact of benchmarks/bench_paper_u.py; every such run's largest reward is then a normal float32 (not read
+    as 0 by the DQN), and the reproduction's copy of the value is the preset's."""
+    import json
+    import math
+
+    from intuphys_agent.reproduction.study import PAPER_U
+
+    art = json.loads((ROOT / "docs" / "bench" / "paper_u_rule.json").read_text())
+    tiny = float(np.finfo(np.float32).tiny)
+    lmax = min(r["max_loss"] for r in art["runs"])
+    assert {(r["scene"], r["actions"]) for r in art["runs"]} == {(s, a) for s in ("three_objects", "six_objects",
+                                                                  "eight_objects") for a in ("27", "75")}
+    u = PAPER["motivator.fixed_value"].value
+    exact = lmax / tiny
+    e = math.floor(math.log10(exact)) - 2
+    assert u == PAPER_U == float(math.floor(exact / 10 ** e) * 10 ** e)  # rounded down, to three digits
+    assert np.float32(lmax / u) >= tiny  # the run with the smallest largest loss: one reward not read as 0
+    assert np.float32(lmax / (lmax / tiny * 1.01)) < tiny  # 1 % more and it would be
 
 
 def test_the_graph_variant_differs_only_in_its_named_exceptions():

@@ -24,8 +24,14 @@ PAPER: dict[str, Setting] = {
     "motivator.phi": Setting("identity", 'paper: "phi to be an identity function" (Experiment Setup)'),
     "motivator.upper_bound": Setting("fixed", "contradiction: U is 'infinity' (Experiment Setup), which makes "
                                      "every R = loss / U zero; R must lie in [0, 1] (Eq. normR): U fixed and large"),
-    "motivator.fixed_value": Setting(100.0, "contradiction: as above; 100, above every loss of a 400 N push "
-                                     "(about 7 m/s + 0.03 m per object), so R stays in [0, 1] unclipped"),
+    "motivator.fixed_value": Setting(2.71e38, "contradiction: as above; the largest U for which no run's rewards "
+                                     "are all read as 0 by the DQN (issue 41's rule): the float32 actor buffer, "
+                                     "read with denormals flushed, makes any R below 2^-126 zero, and the smallest "
+                                     "largest loss of a run measured is 3.196 (6 objects / 27 actions, seed 3; "
+                                     "docs/bench/paper_u_rule.json): U = 3.196 / 2^-126, rounded down. Every R is "
+                                     "then below 1.2e-38, far below the float32 resolution of the normalized Q it "
+                                     "is compared with, so the DQN sees U = infinity; the U-sensitivity table of "
+                                     "the reproduction shows what finite U do (docs/research/paper-method.md)"),
     "motivator.outlier_ratio": Setting(0.0, "paper: no outlier guard (unused with a fixed U)"),
     "dqn.activation": Setting("relu", "silence: no activation is named; ReLU, the default of the DQN papers "
                               "it cites"),
@@ -53,10 +59,30 @@ PAPER: dict[str, Setting] = {
     "predictor.contact": Setting("none", "paper: the decoders take s_i and r_ij (Position & Velocity "
                                  "Decoders); no contact features"),
     "dqn.ns_target": Setting("clipped", "paper: Eq. dqn, min(1, R + gamma max Q')"),
-    "dqn.batch_size": Setting(1024, 'paper: "a sampling batch size of 1024" (Stationary State)'),
+    "dqn.gamma": Setting(0.9, "silence: the discount of Eq. dqn is given only as 'in [0, 1]'; 0.9. It acts only "
+                         "in the non-stationary problem (the stationary target is R); the reproduction runs 0.99, "
+                         "the DQN paper's it cites (Mnih et al. 2015), beside it"),
+    "dqn.batch_size": Setting(1024, 'paper: "a sampling batch size of 1024" (Stationary State); silence: whether '
+                              "per object or in total: 1024 in total, split evenly over the objects (stratified), "
+                              'as "samples 1024 past experiences for all objects" reads; its "525 unique actions '
+                              '... from 1024 samples" reads per object, which the reproduction runs beside it '
+                              "(batch 1024 N)"),
     "predictor.batch_size": Setting(1024, "silence: the predictor's batch is not given; the actor's 1024"),
-    "buffers.prediction_capacity": Setting(2_500_000, "paper: the prediction replay buffer holds 2.5e6 (Fig. "
-                                           "'Prediction replay buffer')"),
+    "dqn.lr": Setting(1e-3, "silence: no optimiser or learning rate is given; Adam at 1e-3 (the reproduction "
+                      "runs 1e-4 beside it)"),
+    "predictor.lr": Setting(1e-3, "silence: as for the DQN, Adam at 1e-3"),
+    "dqn.hidden": Setting(128, "silence: no network sizes are given; MLPs of 128 hidden units"),
+    "dqn.layers": Setting(2, "silence: as above, 2 hidden layers"),
+    "predictor.hidden": Setting(128, "silence: as above, 128 hidden units"),
+    "predictor.layers": Setting(2, "silence: as above, 2 hidden layers"),
+    "predictor.relation_dim": Setting(64, "silence: the size of r_ij is not given; 64 (the DQN reads the same "
+                                      "relations, dqn.encoder 'predictor')"),
+    "buffers.prediction_capacity": Setting(2_500_000, 'paper: "the prediction buffer of size 2.5e+6" (Stationary '
+                                           "State, Action Coverage; the figure of it is commented out of the "
+                                           "source). The reproduction runs 200,000, never full below 75,000 "
+                                           "interactions, and 2.5e6 beside it"),
+    "buffers.actor_capacity": Setting(100_000, "silence: the actor buffer's size is not given; 100,000, split "
+                                      "evenly over the focus objects"),
     "buffers.stratified": Setting(True, 'paper: "the actor replay buffer samples experiences of every object" '
                                   "(Deep Q Network)"),
     "dqn.refresh_reward": Setting(False, "paper: rewards are stored, not recomputed"),
