@@ -304,6 +304,40 @@ def test_every_table_cell_comes_from_the_run(tiny_report):
     assert (again / "REPORT.md").read_text() == report
 
 
+def test_a_sweep_cut_short_goes_on_with_resume(tiny_report, tmp_path):
+    """Issue 41: --resume keeps the finished runs of runs.partial.jsonl (a line a kill cut short is dropped),
+    runs the missing ones and those that ended in an error again, and the report has every job and both parts."""
+    out, _ = tiny_report
+    done = json.loads((out / "results.json").read_text())
+    first = [r for r in done["runs"] if r["kind"] in ("agent", "random")]
+    assert first
+    d = tmp_path / "cut"
+    d.mkdir()
+    shutil.copy(out / "sweep.json", d / "sweep.json")
+    broken = {**first[-1], "error": "RuntimeError: the worker was killed", "config": None}
+    lines = [json.dumps({**r, "part": 0}) for r in first[:-1]] + [json.dumps({**broken, "part": 0}), '{"kind": "ag']
+    (d / "runs.partial.jsonl").write_text("\n".join(lines) + "\n")
+    # a partial folder renders, marked partial, with what is missing
+    assert rp.main(["--render", str(d)]) == 0
+    assert "This report is partial" in (d / "REPORT.md").read_text()
+    assert rp.main(["--resume", str(d)]) == 0
+    res = json.loads((d / "results.json").read_text())
+    key = rp.job_key
+    want = {key(j) for j in rp.jobs_of(rp.PROFILES["tiny"])}
+    got = [key(r) for r in res["runs"]] + [key({**res[k], "kind": k, "actions": "9", "mode": "non_stationary"})
+                                           for k in ("nonstationary", "nonstationary_paper")]
+    assert sorted(got) == sorted(want)  # every job once
+    kept = {key(r): r for r in res["runs"] if r["part"] == 0}
+    assert set(kept) == {key(r) for r in first[:-1]}  # the kept ones were not run again
+    assert all(kept[key(r)]["seconds"] == r["seconds"] for r in first[:-1])
+    rerun = [r for r in res["runs"] if key(r) == key(broken)]
+    assert len(rerun) == 1 and "error" not in rerun[0] and rerun[0]["part"] == 1
+    assert [e["error"] for e in res["retried_errors"]] == [broken["error"]]
+    assert len(res["parts"]) == 2 and res["parts"][1]["runs"] == len(want) - len(first) + 1
+    assert "Run in parts" in (d / "REPORT.md").read_text() and not (d / "runs.partial.jsonl").exists()
+    assert rp.main(["--resume", str(d)]) == 2  # a finished sweep is not run again
+
+
 # ------------------------------------------------------------------------------ what each column runs
 def _flat(cfg) -> dict:
     out = {}
@@ -324,9 +358,12 @@ def test_each_ablation_differs_from_ours_in_exactly_the_fields_it_names(kind):
     assert {k for k in ours if ours[k] != abl[k]} == set(overrides), label
     # the label names each changed field's idea (no silent extra change hides behind a label)
     words = {"dqn.normalize": "softmax", "dqn.scale_by_count": "factor n", "motivator.upper_bound": "U fixed",
-             "motivator.fixed_value": "100", "dqn.updates_per_step": "1 DQN update", "dqn.include_latest": "newest",
-             "predictor.include_latest": "newest", "dqn.logit_penalty": "logit penalty", "dqn.activation": "ReLU",
-             "dqn.init_logit_std": "default", "dqn.encoder": "encoder", "predictor.train_loss": "paper's loss"}
+             "motivator.fixed_value": "the paper preset's", "dqn.updates_per_step": "1 DQN update",
+             "dqn.include_latest": "newest", "predictor.include_latest": "newest", "dqn.logit_penalty": "logit penalty",
+             "dqn.activation": "ReLU", "dqn.init_logit_std": "default", "dqn.encoder": "encoder",
+             "predictor.train_loss": "paper's loss", "predictor.prior": "free-flight prior",
+             "predictor.contact": "contact features", "predictor.prior_spin": "carried spin",
+             "predictor.grad_clip": "gradient clipping"}
     for key in overrides:
         assert words[key] in label, (key, label)
     # the jobs of the full profile run exactly these overrides

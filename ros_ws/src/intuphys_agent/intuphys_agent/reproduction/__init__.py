@@ -2,6 +2,7 @@
 
     make reproduce                 # full profile (prints its expected run time first)
     make reproduce ARGS=--quick    # a few minutes
+    python scripts/reproduce.py --resume reports/<date>   # go on with a sweep that stopped
     python scripts/reproduce.py --tiny --out /tmp/rep   # test profile (< 1 min)
     python scripts/reproduce.py --ray-address HOST:PORT  # the runs on a Ray cluster (or RAY_ADDRESS)
 
@@ -30,14 +31,65 @@ run in a worker, a profile's job list), `executor` (a local process pool, or Ray
 Nothing in it imports rclpy at module level.
 """
 from .aggregation import aggregate, summarize
-from .executor import ExecutorError, PoolExecutor, RayExecutor, make_executor
-from .jobs import agent_job, baseline_job, expected_seconds, graph_check, job_seconds, jobs_of, run_job
-from .report import (ABLATION_COLUMNS, DEVIATION_COLUMNS, DEVIATIONS, GEN_COLUMNS, ROLLOUT_COLUMNS, TABLE1_COLUMNS,
-                     ablation_rows, caps_text, cell, deviation_rows, fmt, generalization_rows, markdown_table, ns_rows,
-                     paper_cell, render, rollout_rows, seed_text, table1_rows, write_report)
-from .study import (ABLATION, ABLATIONS, CONFIGS, LOOP_KINDS, NS_KINDS, NUM_ACTIONS, PAPER_KIND, PAPER_NS,
-                    PAPER_OWN_KIND, PAPER_PRED, PAPER_SOURCE, PAPER_TABLE1, PROFILES, SCENE_LABEL, SCENES, TABLE_KINDS,
-                    THREE, K_of, paper_overrides)
 from .cli import main  # noqa: E402 (cli reads this package's docstring)
+from .executor import ExecutorError, PoolExecutor, RayExecutor, make_executor
+from .jobs import agent_job, baseline_job, expected_seconds, graph_check, job_key, job_seconds, jobs_of, run_job
+from .report import (
+                     ABLATION_COLUMNS,
+                     DEVIATION_COLUMNS,
+                     DEVIATIONS,
+                     GEN_COLUMNS,
+                     OTHER_COLUMNS,
+                     PAPER_SILENCE_COLUMNS,
+                     ROLLOUT_COLUMNS,
+                     SILENCE_COLUMNS,
+                     TABLE1_COLUMNS,
+                     U_COLUMNS,
+                     ablation_rows,
+                     caps_text,
+                     cell,
+                     deviation_rows,
+                     fmt,
+                     generalization_rows,
+                     markdown_table,
+                     ns_rows,
+                     other_rows,
+                     paper_cell,
+                     paper_silence_rows,
+                     ratio_cell,
+                     render,
+                     rollout_rows,
+                     seed_text,
+                     silence_rows,
+                     table1_rows,
+                     u_rows,
+                     write_report,
+)
+from .study import (
+                     ABLATION,
+                     ABLATIONS,
+                     CONFIGS,
+                     LOOP_KINDS,
+                     NS_ALL,
+                     NS_KINDS,
+                     NS_PAPER_KINDS,
+                     NUM_ACTIONS,
+                     PAPER_KIND,
+                     PAPER_NS,
+                     PAPER_OWN_KIND,
+                     PAPER_PRED,
+                     PAPER_SOURCE,
+                     PAPER_TABLE1,
+                     PAPER_U,
+                     PROFILES,
+                     SCENE_LABEL,
+                     SCENES,
+                     SILENCES,
+                     TABLE_KINDS,
+                     THREE,
+                     U_KINDS,
+                     K_of,
+                     paper_overrides,
+)
 
 __all__ = [n for n in dir() if not n.startswith("_")]

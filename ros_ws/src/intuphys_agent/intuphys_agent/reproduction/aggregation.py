@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .study import CONFIGS, NS_KINDS, PAPER_TABLE1, SCENES, TABLE_KINDS, K_of
+from .study import CONFIGS, NS_ALL, PAPER_KIND, PAPER_TABLE1, SCENES, TABLE_KINDS, K_of
 
 
 def summarize(runs: list[dict], K: int) -> dict:
@@ -43,20 +43,27 @@ def aggregate(results: dict) -> None:
                                           for kind in TABLE_KINDS}}
     results["table1"] = table
     results["ns_coverage"] = {kind: summarize([r for r in runs if r.get("kind") == kind], K_of("three_objects", "9"))
-                              for kind in NS_KINDS}
+                              for kind in NS_ALL}
+    results["prediction_error"] = prediction_error(runs, "agent")
+    results["prediction_error_paper"] = prediction_error(runs, PAPER_KIND)
+
+
+def prediction_error(runs: list[dict], kind: str) -> dict:
+    """The 1-frame errors against the number of focus objects of the 27-action predictors of `kind`, per scene:
+    the mean over predictors (and its sd) of each error."""
     pe = {}
     for scene in SCENES:
-        gens = [r["generalization"] for r in runs if r.get("kind") == "agent" and r["scene"] == scene
-                and r["actions"] == "27" and "generalization" in r]
-        if not gens:
+        mine = [r for r in runs if r.get("kind") == kind and r["scene"] == scene and r["actions"] == "27"
+                and "generalization" in r]
+        if not mine:
             continue
+        gens = [r["generalization"] for r in mine]
         ks = [g["k"] for g in gens[0]]
         arr = lambda name: np.array([[g[i][name] for i in range(len(ks))] for g in gens])  # noqa: E731
-        pe[scene] = {"k": ks, "n_predictors": len(gens), "seeds": [r["seed"] for r in runs if r.get("kind") == "agent"
-                                                                   and r["scene"] == scene and r["actions"] == "27"
-                                                                   and "generalization" in r]}
+        pe[scene] = {"k": ks, "n_predictors": len(gens), "seeds": [r["seed"] for r in mine],
+                     "interactions": [r["interactions"] for r in mine]}
         for name in ("pos_err_m", "vel_err_ms", "pos_err_pushed_m", "vel_err_pushed_ms"):
             pe[scene][name] = arr(name).mean(0).tolist()
         pe[scene]["pos_err_sd_m"] = arr("pos_err_m").std(0).tolist()
         pe[scene]["vel_err_sd_ms"] = arr("vel_err_ms").std(0).tolist()
-    results["prediction_error"] = pe
+    return pe

@@ -18,8 +18,24 @@ import time
 
 import numpy as np
 
-from .study import (K_of, NUM_ACTIONS, PAPER_KIND, PAPER_OWN_KIND, PAPER_SPEEDUP, SCENES, SPEED, CONFIGS, ABLATIONS,
-                    NS_KINDS, paper_overrides)
+from .study import (
+    ABLATIONS,
+    CONFIGS,
+    CPU_S,
+    NS_KINDS,
+    NS_PAPER_KINDS,
+    NUM_ACTIONS,
+    PAPER_CPU_S,
+    PAPER_KIND,
+    PAPER_OWN_KIND,
+    SCENES,
+    SILENCES,
+    U_KINDS,
+    K_of,
+    paper_overrides,
+    silence_overrides,
+    u_overrides,
+)
 
 
 # ----------------------------------------------------------------------------- workers (separate processes)
@@ -49,17 +65,19 @@ def agent_job(job: dict) -> dict:
     agent = Agent(cfg, world.initial_position, world.radii, world.masses)
     every = _curve_every(cap)
     curve = [[0, 0.0, 0.0]]
-    t0 = time.perf_counter()
-    budget = job["budget_s"]
+    t0, c0 = time.perf_counter(), time.process_time()
+    budget = job.get("budget_s") or math.inf  # None: no wall guard
     stopped = None
     # Opt-in (benchmarks/bench_table1.py): the interaction at which each given share of the K triples had
     # been tried, to see where a run's interactions go (the tail); None where the run stopped before it.
     shares = sorted(float(s) for s in job.get("milestones") or ())
     need = [max(1, math.ceil(s * agent.coverage.K - 1e-9)) for s in shares]
     milestones, tried = [], [0]
+    largest = [0.0]  # the run's largest loss: the loss scale of issue 41's U rule (benchmarks/bench_paper_u.py)
 
     def callback(info):
         c = agent.coverage
+        largest[0] = max(largest[0], float(info.loss))
         if c.interactions % every == 0 or info.new_triple and c.full:
             curve.append([c.interactions, c.action_coverage(), c.triple_fraction()])
         if info.new_triple:
@@ -73,7 +91,7 @@ def agent_job(job: dict) -> dict:
         run_loop(world, agent, cap, job.get("stop_at_full", True), callback)
     except _Stop:
         stopped = "wall budget"
-    seconds = time.perf_counter() - t0
+    seconds, cpu_s = time.perf_counter() - t0, time.process_time() - c0
     c = agent.coverage
     if curve[-1][0] != c.interactions:
         curve.append([c.interactions, c.action_coverage(), c.triple_fraction()])
@@ -82,8 +100,8 @@ def agent_job(job: dict) -> dict:
     out = {"kind": job.get("kind", job["selector"]), "scene": scene, "actions": actions, "seed": seed, "mode": cfg.mode,
            "K": c.K, "cap": cap, "budget_s": budget, "interactions": agent.interactions, "full_at": c.full_at,
            "coverage": c.action_coverage(), "triple_fraction": c.triple_fraction(), "stopped": stopped,
-           "seconds": seconds, "interactions_per_s": agent.interactions / max(seconds, 1e-9), "curve": curve,
-           "config": cfg.to_dict()}
+           "seconds": seconds, "cpu_s": cpu_s, "interactions_per_s": agent.interactions / max(seconds, 1e-9),
+           "curve": curve, "config": cfg.to_dict(), "largest_loss": largest[0]}
     if shares:
         out["milestones"] = {f"{s:g}": (milestones[k] if k < len(milestones) else None) for k, s in enumerate(shares)}
     if job.get("evaluate"):
@@ -196,65 +214,106 @@ def _seeds(spec, key) -> list:
     return spec[key] if isinstance(spec, dict) else spec
 
 
+# The order the sweep runs in (issue 41's priorities), so that a sweep cut short has the most wanted runs:
+# 1 the U sensitivity of the paper's method (and the preset's own U) on 3 objects; 2 the paper's method to
+# the paper's stopping rule on 6 and 8 objects; 3 the paper's silences both ways; 4 the one-change
+# ablations of ours (and ours on 3 objects, their reference); 5 the rest of Table 1 (ours, the baselines,
+# the paper's method with its own encoder); 6 the non-stationary runs (rollouts and coverage).
+PRIORITY = {"u": 1, "paper": 2, "silence": 3, "ablation": 4, "table": 5, "nonstationary": 6}
+# Within priority 1: the preset's own U first, then the other U from the largest down (the small ones, and the
+# running max, are the ones that may run to the cap).
+U_ORDER = ["paper_u_inf", "paper_u1e5", "paper_u1e4", "paper_u1e3", "paper_u100", "paper_u10", "paper_u_running_max"]
+
+
+def job_key(j: dict) -> tuple:
+    """What identifies a run of a sweep (a job and its result alike), for resuming from runs.partial.jsonl."""
+    kind = j["kind"] if "kind" in j else j["selector"]
+    return (kind, j["scene"], str(j["actions"]), int(j["seed"]), j.get("mode", "stationary"))
+
+
 def jobs_of(prof: dict) -> list[dict]:
     jobs = []
     budget = prof["run_budget_s"]
 
-    def loop(kind, key, seed, cap, overrides=None, **extra):
+    def loop(kind, key, seed, cap, overrides=None, priority="table", sub=None, **extra):
         jobs.append({"selector": "agent", "kind": kind, "overrides": overrides or {}, "scene": key[0],
-                     "actions": key[1], "seed": seed, "cap": min(75000, cap), "budget_s": budget, **extra})
+                     "actions": key[1], "seed": seed, "cap": min(75000, cap), "budget_s": budget,
+                     "priority": PRIORITY[priority] + (sub + 1) / 100 if sub is not None else PRIORITY[priority],
+                     **extra})
 
+    gen = {"gen_count": prof["gen_count"], "gen_seed": prof["gen_seed"]}
     for key in CONFIGS:
+        three = key[0] == "three_objects"
         seeds = prof["seeds"][:1] if prof.get("quick_single_seed") and key != ("three_objects", "27") else prof["seeds"]
         for seed in seeds:
-            loop("agent", key, seed, prof["agent_caps"][key], evaluate=key[1] == "27", gen_count=prof["gen_count"],
-                 gen_seed=prof["gen_seed"])
+            loop("agent", key, seed, prof["agent_caps"][key], priority="ablation" if three else "table",
+                 evaluate=key[1] == "27", **gen)
         if key in prof["paper_caps"]:
             for seed in _seeds(prof["paper_seeds"], key):
-                loop(PAPER_KIND, key, seed, prof["paper_caps"][key], paper_overrides())
+                # The paper's predictor is evaluated too (its figures beside ours, issue 41).
+                loop(PAPER_KIND, key, seed, prof["paper_caps"][key], paper_overrides(),
+                     priority="u" if three else "paper", evaluate=key[1] == "27", **gen)
+        if key in prof.get("u_caps", {}):
+            for kind in U_KINDS:
+                for seed in _seeds(prof["u_seeds"], key):
+                    loop(kind, key, seed, prof["u_caps"][key], {**paper_overrides(), **u_overrides(kind)}, priority="u",
+                         sub=U_ORDER.index(kind))
+        if key in prof.get("silence_caps", {}):
+            for kind in SILENCES:
+                for seed in _seeds(prof["silence_seeds"], key):
+                    loop(kind, key, seed, prof["silence_caps"][key],
+                         {**paper_overrides(), **silence_overrides(kind, SCENES[key[0]])}, priority="silence")
         if key in prof["paper_own_caps"]:
             for seed in _seeds(prof["paper_own_seeds"], key):
                 loop(PAPER_OWN_KIND, key, seed, prof["paper_own_caps"][key], paper_overrides(graph=True))
         if key in prof["ablation_caps"]:
             for kind, (_, overrides) in ABLATIONS.items():
                 for seed in _seeds(prof["ablation_seeds"], key):
-                    loop(kind, key, seed, prof["ablation_caps"][key], overrides)
+                    loop(kind, key, seed, prof["ablation_caps"][key], overrides, priority="ablation")
         for seed in prof["eps_seeds"]:
             jobs.append({"selector": "epsilon_greedy", "scene": key[0], "actions": key[1], "seed": seed,
-                         "cap": min(75000, prof["eps_caps"][key]), "budget_s": budget})
+                         "cap": min(75000, prof["eps_caps"][key]), "budget_s": budget, "priority": PRIORITY["table"]})
         for sel in ("random", "ucb1", "sweep"):
             for seed in prof["baseline_seeds"]:
                 jobs.append({"selector": sel, "scene": key[0], "actions": key[1], "seed": seed,
-                             "cap": prof["baseline_cap"], "budget_s": budget})
-    jobs.append({"selector": "agent", "kind": "nonstationary", "scene": prof["ns_scene"], "actions": "9", "seed": 0,
-                 "mode": "non_stationary", "cap": prof["ns_interactions"], "budget_s": max(budget, 60),
-                 "stop_at_full": False, "nonstationary": True, "ns_cases": prof["ns_cases"], "ns_seed": prof["ns_seed"]})
-    # Coverage in the non-stationary problem, our target against the paper's (DQNConfig.ns_target).
+                             "cap": prof["baseline_cap"], "budget_s": budget, "priority": PRIORITY["table"]})
+    ns = {"selector": "agent", "scene": prof["ns_scene"], "actions": "9", "mode": "non_stationary",
+          "priority": PRIORITY["nonstationary"]}
+    # The rollout test, our agent and the paper's method (its figure for its own predictor, issue 41).
+    for kind, overrides in (("nonstationary", {}), ("nonstationary_paper", paper_overrides())):
+        jobs.append({**ns, "kind": kind, "overrides": overrides, "seed": 0, "cap": prof["ns_interactions"],
+                     "budget_s": max(budget, 60) if budget else None, "stop_at_full": False, "nonstationary": True,
+                     "ns_cases": prof["ns_cases"], "ns_seed": prof["ns_seed"]})
+    # Coverage in the non-stationary problem, our target against the paper's (DQNConfig.ns_target), and the
+    # paper's method with gamma both ways (a silence of the paper that acts only here).
     for kind, (_, overrides) in NS_KINDS.items():
         for seed in prof["ns_cov_seeds"]:
-            jobs.append({"selector": "agent", "kind": kind, "overrides": overrides, "scene": prof["ns_scene"],
-                         "actions": "9", "seed": seed, "mode": "non_stationary", "cap": prof["ns_cov_cap"],
+            jobs.append({**ns, "kind": kind, "overrides": overrides, "seed": seed, "cap": prof["ns_cov_cap"],
                          "budget_s": budget})
+    for kind, (_, overrides) in NS_PAPER_KINDS.items():
+        for seed in prof.get("ns_paper_seeds", []):
+            jobs.append({**ns, "kind": kind, "overrides": {**paper_overrides(), **overrides}, "seed": seed,
+                         "cap": prof["ns_paper_cap"], "budget_s": budget, "priority": PRIORITY["silence"]})
     return jobs
 
 
 def job_seconds(j: dict) -> float:
-    """Guessed wall time of one job: our agent covers in about 1.2-1.5 K; the other loop runs mostly
-    run to their caps (the paper's method faster per interaction); the count-based ones take no time."""
+    """Guessed CPU time of one job (study.CPU_S, PAPER_CPU_S): our agent covers in about 1.2-1.5 K; the
+    paper's method in about 6-25 K on 3 objects (reports/2026-12-15b) and is assumed to run to its cap
+    elsewhere; the other loop runs mostly run to their caps; the count-based ones take no time."""
     if j["selector"] not in ("agent", "epsilon_greedy"):
         return 0.0
     kind = j.get("kind", j["selector"])
+    paper = kind.startswith("paper") or kind.startswith("ns_paper") or kind == "nonstationary_paper"
+    per = (PAPER_CPU_S if paper else CPU_S)[j["scene"]]
     if j.get("mode", "stationary") != "stationary":
-        return min(j["budget_s"], j["cap"] / 40) + 5
-    # Coverage stops a run: ours at about 1.5 K, the paper's method at 5-11 K (3 objects, 2026-12-15).
+        return j["cap"] * per + 5
     k = K_of(j["scene"], j["actions"])
-    n = min(j["cap"], 1.5 * k if kind == "agent" else 12 * k if kind.startswith("paper") else j["cap"])
-    speed = SPEED[j["scene"]] * (PAPER_SPEEDUP if kind.startswith("paper") else 1)
-    return min(j["budget_s"], n / speed) + 5
+    n = min(j["cap"], 1.5 * k if kind == "agent" else 15 * k if paper and j["scene"] == "three_objects" else j["cap"])
+    return n * per + 5
 
 
 def expected_seconds(prof: dict, jobs: list[dict], workers: int | None = None) -> float:
-    """On `workers` parallel workers (the profile's pool by default)."""
+    """On `workers` parallel workers (the profile's pool by default), each with a core to itself."""
     work = sum(job_seconds(j) for j in jobs)
     return work / (workers or prof["workers"]) + (60 if prof["graph"] else 0) + 20
-
