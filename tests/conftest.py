@@ -1,24 +1,18 @@
 """Test setup shared by every layer.
 
-The pure-Python modules are imported from the source tree (so an edit is tested
-without a rebuild); node tests start the installed executables of the colcon
+The pure-Python modules are imported from the source tree (pytest.ini's pythonpath, so an
+edit is tested without a rebuild); node tests start the installed executables of the colcon
 workspace. `make test` runs scripts/setup.sh first, which builds that workspace.
 """
 import os
-import pathlib
-import sys
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
-for pkg in ("intuphys_sim", "intuphys_agent"):
-    sys.path.insert(0, str(ROOT / "ros_ws" / "src" / pkg))
+import pytest
 
 # DDS discovery stays on this host, and this test process gets its own domain id
-# so that parallel runs never cross-talk (ids 1..100 are free of the default 0).
+# so that parallel runs never cross-talk (ids 1..100 are free of the default 0);
+# set before any test imports rclpy.
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
-
-
-import pytest  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -13,6 +13,14 @@ import time
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 INSTALL = ROOT / "ros_ws" / "install"
+SOURCES = (ROOT / "ros_ws" / "src" / "intuphys_agent", ROOT / "ros_ws" / "src" / "intuphys_sim")
+
+
+def source_env(*first) -> dict:
+    """This process's environment with `first` and the source packages ahead on PYTHONPATH: a Python child
+    imports what the test process imports (the source tree: pytest.ini's pythonpath), not the install."""
+    rest = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([*map(str, first), *map(str, SOURCES), *rest])}
 
 
 def executable(pkg: str, name: str) -> pathlib.Path:

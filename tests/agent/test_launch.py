@@ -10,7 +10,6 @@ import functools
 import os
 import pathlib
 import re
-import sys
 import tempfile
 import time
 
@@ -19,8 +18,6 @@ import yaml
 
 rclpy = pytest.importorskip("rclpy")
 
-ROOT = pathlib.Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "tests" / "launchshim"))
 import launchshim  # noqa: E402
 from launch.actions import EmitEvent  # noqa: E402
 from launch.conditions import InvalidConditionExpressionError  # noqa: E402
@@ -29,7 +26,7 @@ from launch.events import Shutdown  # noqa: E402
 from launch.substitutions import LaunchConfiguration  # noqa: E402
 from launch_ros.actions import Node  # noqa: E402
 from launch_ros.parameter_descriptions import ParameterValue  # noqa: E402
-from rosutil import Launched  # noqa: E402
+from rosutil import ROOT, Launched  # noqa: E402
 
 AGENT_LAUNCH = ROOT / "ros_ws" / "src" / "intuphys_agent" / "launch" / "intuphys.launch.py"
 SIM_LAUNCH = ROOT / "ros_ws" / "src" / "intuphys_sim" / "launch" / "simulator.launch.py"

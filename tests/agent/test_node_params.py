@@ -199,10 +199,10 @@ def test_the_motivator_node_imports_no_torch():
     2.5 s torch import at every motivator start. Broken by hand (core/__init__ eager again), this fails."""
     import subprocess
 
-    src = ROOT / "ros_ws" / "src"
-    code = (f"import sys; sys.path[:0] = [{str(src / 'intuphys_agent')!r}, {str(src / 'intuphys_sim')!r}]; "
-            "import intuphys_agent.nodes.motivator; assert 'torch' not in sys.modules, 'torch imported'")
-    subprocess.run([sys.executable, "-c", code], check=True)
+    from rosutil import source_env
+
+    code = "import sys, intuphys_agent.nodes.motivator; assert 'torch' not in sys.modules, 'torch imported'"
+    subprocess.run([sys.executable, "-c", code], check=True, env=source_env())
 
 
 def test_the_motivator_resumes_from_json_and_from_an_earlier_torch_checkpoint(tmp_path):

@@ -1,6 +1,5 @@
 """core/adam.py: Adam stepped by its fused kernel is optimizer.step() to the bit, from the first
 step on, and a learner process never imports torch._dynamo (2.4 s of CPU per process here)."""
-import pathlib
 import subprocess
 import sys
 
@@ -12,7 +11,7 @@ from intuphys_agent.core import AgentConfig
 from intuphys_agent.core.adam import DIRECT, FusedAdam, clip_grad_norm, zero_grad
 from intuphys_agent.core.roles import PredictorRole
 
-SRC = pathlib.Path(__file__).resolve().parents[2] / "ros_ws" / "src"
+from rosutil import source_env
 
 
 def net(seed):
@@ -115,8 +114,6 @@ def test_a_learner_process_never_imports_torch_dynamo():
     assert set(DIRECT) == {"add_param_group", "zero_grad", "state_dict", "load_state_dict"}
     code = """
 import sys, tempfile, pathlib
-for pkg in sys.argv[1:]:
-    sys.path.insert(0, pkg)
 import numpy as np
 from intuphys_agent.core import AgentConfig
 from intuphys_agent.core.roles import ActorRole, PredictorRole
@@ -137,4 +134,4 @@ assert actor.learner.updates > 0 and pred.predictor.updates > 0
 bad = [m for m in sys.modules if m.startswith("torch._dynamo")]
 assert not bad, bad[:5]
 """
-    subprocess.run([sys.executable, "-c", code, str(SRC / "intuphys_agent"), str(SRC / "intuphys_sim")], check=True)
+    subprocess.run([sys.executable, "-c", code], check=True, env=source_env())

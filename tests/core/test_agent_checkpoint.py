@@ -186,10 +186,9 @@ def test_loop_reports_loss_reward_and_coverage(world):
 
 
 def test_core_never_imports_ros():
-    code = ("import sys; sys.path.insert(0, sys.argv[1]); import intuphys_agent.core, intuphys_agent.core.checkpoint,"
-            " intuphys_agent.core.lockstep;"
+    from rosutil import source_env
+
+    code = ("import sys; import intuphys_agent.core, intuphys_agent.core.checkpoint, intuphys_agent.core.lockstep;"
             "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'rosidl_runtime_py', 'intuphys_msgs')];"
             "assert not bad, bad")
-    import pathlib
-    src = pathlib.Path(__file__).resolve().parents[2] / "ros_ws" / "src" / "intuphys_agent"
-    subprocess.run([sys.executable, "-c", code, str(src)], check=True)
+    subprocess.run([sys.executable, "-c", code], check=True, env=source_env())

@@ -1,13 +1,11 @@
 """scripts/uv_args.py: setup.sh's uv gets the package sources pip is configured with, or it would
 install other files than pip (this machine's torch CPU wheel lies only in a local folder)."""
-import pathlib
 import subprocess
 import sys
 
 import pytest
 
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "scripts"))
-import uv_args  # noqa: E402
+import uv_args  # scripts/ (pytest.ini's pythonpath)
 
 # What `pip config list` printed on this project's CI machine (2026-12-22).
 LISTED = """:env:.cert='/etc/ssl/certs/ca-certificates.crt'

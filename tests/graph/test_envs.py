@@ -179,7 +179,6 @@ def test_a_bad_envs_value_is_refused_at_start(bad):
 
 
 def test_the_launch_file_with_envs():
-    sys.path.insert(0, str(ROOT / "tests" / "launchshim"))
     import launchshim
 
     launch_file = ROOT / "ros_ws" / "src" / "intuphys_agent" / "launch" / "intuphys.launch.py"

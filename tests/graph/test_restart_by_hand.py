@@ -14,7 +14,6 @@ what `ros2 run <pkg> <node>` runs: the installed executable with its default par
 import os
 import pathlib
 import signal
-import sys
 import time
 
 import pytest
@@ -26,12 +25,9 @@ from rclpy.node import Node  # noqa: E402
 from intuphys_msgs.msg import Transition  # noqa: E402
 from intuphys_sim.plumbing.qos import STREAM  # noqa: E402
 
-from rosutil import ROOT, Launched, Proc  # noqa: E402
-
-sys.path.insert(0, str(ROOT / "tests" / "launchshim"))
-sys.path.insert(0, str(ROOT / "tests" / "realcli"))
 import launchshim  # noqa: E402
 import realtools  # noqa: E402
+from rosutil import ROOT, Launched, Proc  # noqa: E402
 
 AGENT_LAUNCH = ROOT / "ros_ws" / "src" / "intuphys_agent" / "launch" / "intuphys.launch.py"
 PKG = {"simulator": "intuphys_sim"}

@@ -20,10 +20,8 @@ import time
 
 import pytest
 
+import realtools
 from rosutil import ROOT, executable
-
-sys.path.insert(0, str(ROOT / "tests" / "realcli"))
-import realtools  # noqa: E402
 
 pytestmark = pytest.mark.slow
 NET = f"10.{200 + os.getpid() % 50}.{os.getpid() % 250}"  # a /24 of this test process's own

@@ -15,16 +15,13 @@ from __future__ import annotations
 import dataclasses
 import importlib.util
 import pathlib
-import sys
 
+import launch
+
+# pytest.ini puts this folder on the path; a real `launch` ahead of it would be tested instead of the shim.
 SHIM = pathlib.Path(__file__).resolve().parent
-if str(SHIM) not in sys.path:
-    sys.path.insert(0, str(SHIM))
-
-import launch  # noqa: E402
-
 assert pathlib.Path(launch.__file__).resolve().is_relative_to(SHIM), \
-    f"`launch` resolved to {launch.__file__}, not the shim"
+    f"`launch` resolved to {launch.__file__}, not the shim (tests/launchshim first on the path: pytest.ini)"
 
 
 def parse_launch_arguments(arguments) -> dict[str, str]:

@@ -6,7 +6,7 @@ import tempfile
 import pytest
 import yaml
 
-import launchshim  # noqa: F401  (puts the shim first on sys.path)
+import launchshim  # noqa: F401  (asserts that `launch` below is the shim)
 from launch import LaunchContext, LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition, InvalidConditionExpressionError

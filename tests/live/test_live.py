@@ -9,11 +9,9 @@ foxglove.websocket.v1): JSON advertise/subscribe, binary message data frames (op
 import asyncio
 import importlib
 import json
-import pathlib
 import socket
 import struct
 import subprocess
-import sys
 import time
 
 import pytest
@@ -22,11 +20,9 @@ import yaml
 pytest.importorskip("rclpy")
 websockets = pytest.importorskip("websockets")
 
-ROOT = pathlib.Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "tests"))
 from intuphys_agent.recording import message_definition, read_messages  # noqa: E402
 
-from rosutil import executable  # noqa: E402
+from rosutil import ROOT, executable  # noqa: E402
 
 CONFIG = ROOT / "ros_ws" / "src" / "intuphys_agent" / "config"
 GRAPH_TOPICS = {"/scene_state", "/force_command", "/transition", "/prediction_loss", "/intrinsic_reward",

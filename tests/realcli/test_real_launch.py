@@ -17,10 +17,8 @@ import time
 import pytest
 import yaml
 
+import launchshim
 from realtools import ROOT, Started, needs_real_ros2, run
-
-sys.path.insert(0, str(ROOT / "tests" / "launchshim"))
-import launchshim  # noqa: E402
 
 pytestmark = [needs_real_ros2, pytest.mark.real_ros2]
 AGENT_LAUNCH = ROOT / "ros_ws" / "src" / "intuphys_agent" / "launch" / "intuphys.launch.py"

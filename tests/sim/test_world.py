@@ -135,14 +135,12 @@ def test_determinism_in_process_and_across_processes(mode):
     a = rollout(mode)
     b = rollout(mode)
     assert a.tobytes() == b.tobytes()
+    from rosutil import source_env  # here, not at the top: the child imports this module without tests/
+
     here = pathlib.Path(__file__).resolve().parent
-    code = (
-        "import sys; sys.path[:0] = [%r, %r]; import test_world as t; "
-        "sys.stdout.buffer.write(t.rollout(%r).tobytes())"
-        % (str(here), str(here.parent.parent / "ros_ws" / "src" / "intuphys_sim"), mode)
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, check=True,
-                         cwd=pathlib.Path(__file__).parent).stdout
+    code = "import sys, test_world as t; sys.stdout.buffer.write(t.rollout(%r).tobytes())" % mode
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, check=True, cwd=here,
+                         env=source_env(here)).stdout
     assert out[-a.nbytes:] == a.tobytes()  # pybullet prints its build time first
 
 

@@ -7,7 +7,7 @@ does: launch arguments and their defaults, substitutions, conditions, and the co
 launch_ros builds for each node (with its parameter files). Each class names the real
 module it follows. Anything the launch files do not use raises instead of guessing.
 
-Never on the installed path: tests put tests/launchshim on sys.path themselves.
+Never on the installed path: pytest.ini puts tests/launchshim on the test process's path.
 """
 from .launch_context import LaunchContext
 from .launch_description import LaunchDescription
