@@ -1,101 +1,203 @@
-"""End-to-end speed of the closed loop: the process graph, the composed graph, and no ROS at all.
+"""The ROS graph against the no-ROS loop, per node and per message.
 
-    make bench      # or: . scripts/env.sh && python benchmarks/bench_graph.py [--repeats 3] [--interactions 300]
+    make bench      # or: . scripts/env.sh && python benchmarks/bench_graph.py [--envs 1,2,4,8] [--repeats 3]
 
-For each scene, the same agent (default AgentConfig, 27 actions, stationary,
-seed 0) runs a fixed number of interactions three ways:
-- process graph: `experiment` with simulator, predictor, motivator, actor and
-  recorder as five processes (what `make run` and the launch file start);
-- composed: the same node classes in one process on one executor (`--composed`);
-- no ROS: core.agent.run_loop with the pybullet World, in this process.
-Interactions per second are measured from the first to the last interaction
-(start-up excluded). Variants run interleaved, so drifts of the shared host hit
-all of them alike; median (min..max) of the repeats.
+For each number of environments E, the graph (the installed `experiment`: simulators, predictor,
+motivator, actor, recorder and the runner, each its own process; recorder on unless --no-record)
+and the no-ROS loop (core.agent.run_loop_many over E pybullet Worlds, one process) run the same agent
+(the defaults, the scene and action set given, exploring: --no-stop-at-full-coverage) for the same
+number of interactions, interleaved, so drifts of the shared host hit both alike.
+
+- interactions/s: of the steady part, from the interaction at 20 % of the run to the one at 90 %
+  (start-up and the end excluded), watched on agent_status by this process;
+- per node: its CPU over that same window (utime + stime from /proc), as % of one core and as
+  milliseconds per interaction;
+- per topic: the messages per interaction and their mean size in the recording.
+Median (min..max) over the repeats, and every measurement in the artefact (docs/bench/graph_envs.json).
 """
 import argparse
 import json
 import os
 import pathlib
+import re
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 
+from common import machine, summary, write_json
+
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-sys.path[:0] = [str(ROOT / "ros_ws" / "src" / "intuphys_sim"), str(ROOT / "ros_ws" / "src" / "intuphys_agent"),
-                str(ROOT / "benchmarks"), str(ROOT / "tests")]
-os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-
-from common import machine, summary, write_json  # noqa: E402
-
-SCENES = ["three_objects", "six_objects", "eight_objects"]
+WINDOW = (0.2, 0.9)  # the steady part of a run, as fractions of its interactions
+HZ = os.sysconf("SC_CLK_TCK")
 
 
-def graph_rate(scene, n, composed, tmp):
-    from rosutil import executable
+def children(pid: int) -> dict[int, str]:
+    """{pid: node name} of the processes the runner started (its children), named by their command line."""
+    out = {}
+    for stat in pathlib.Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            cmd = (stat.parent / "cmdline").read_bytes().decode(errors="replace").split("\0")
+        except (OSError, IndexError, ValueError):
+            continue
+        if ppid != pid:
+            continue
+        exe = next((c.rsplit("/", 1)[-1] for c in cmd if "/lib/intuphys_" in c), None)
+        ns = next((c.split(":=/")[1] for c in cmd if c.startswith("__ns:=/")), "")
+        if exe:
+            out[int(stat.parent.name)] = f"{ns}/{exe}" if ns else exe
+    return out
 
-    runs = pathlib.Path(tempfile.mkdtemp(dir=tmp))
-    env = dict(os.environ, ROS_DOMAIN_ID=str(150 + os.getpid() % 50))
-    cmd = [str(executable("intuphys_agent", "experiment")), "--scene", scene, "--max-interactions", str(n),
-           "--no-stop-at-full-coverage", "--runs-dir", str(runs), "--quiet"] + (["--composed"] if composed else [])
-    subprocess.run(cmd, check=True, capture_output=True, env=env, timeout=1800)
+
+def cpu_seconds(pid: int) -> float:
+    try:
+        fields = pathlib.Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return float("nan")
+    return (int(fields[11]) + int(fields[12])) / HZ
+
+
+def snapshot(runner: int) -> dict[str, float]:
+    procs = {runner: "runner", **children(runner)}
+    return {name: cpu_seconds(pid) for pid, name in procs.items()}
+
+
+def graph_run(args, envs: int, domain: int) -> dict:
+    """One graph run; the steady rate, the CPU of each node over the window, the recording's topics."""
+    import rclpy
+    from rclpy.node import Node
+
+    from intuphys_msgs.msg import AgentStatus
+    from intuphys_sim.plumbing.qos import STREAM
+
+    n = args.interactions
+    marks = [int(f * n) for f in WINDOW]
+    runs = pathlib.Path(tempfile.mkdtemp(dir=args.tmp))
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    exe = ROOT / "ros_ws" / "install" / "intuphys_agent" / "lib" / "intuphys_agent" / "experiment"
+    cmd = [str(exe), "--scene", args.scene, "--actions", args.actions, "--envs", str(envs), "--max-interactions",
+           str(n), "--no-stop-at-full-coverage", "--runs-dir", str(runs), "--quiet"]
+    cmd += ["--no-record"] if args.no_record else []
+    os.environ["ROS_DOMAIN_ID"] = str(domain)
+    rclpy.init()
+    node = Node("bench_graph_watch")
+    seen = []  # (monotonic time, interactions, {node: cpu s}) at each mark
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+
+    def on_status(m):
+        if len(seen) < len(marks) and m.interactions >= marks[len(seen)]:
+            seen.append((time.monotonic(), m.interactions, snapshot(proc.pid)))
+
+    node.create_subscription(AgentStatus, "agent_status", on_status, STREAM)
+    try:
+        while proc.poll() is None:
+            rclpy.spin_once(node, timeout_sec=0.2)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+    assert proc.returncode == 0 and len(seen) == 2, (proc.returncode, seen)
+    (t0, i0, c0), (t1, i1, c1) = seen
+    done = i1 - i0
+    cpu = {name: {"core_percent": 100 * (c1[name] - c0[name]) / (t1 - t0),
+                  "ms_per_interaction": 1e3 * (c1[name] - c0[name]) / done}
+           for name in c1 if name in c0}
     (run_dir,) = runs.iterdir()
-    s = json.loads((run_dir / "summary.json").read_text())
-    assert s["interactions"] == n, s
-    return s["interactions_per_second"]
+    out = {"interactions_per_s": done / (t1 - t0), "window": [i0, i1], "cpu": cpu,
+           "summary_rate": json.loads((run_dir / "summary.json").read_text())["interactions_per_second"]}
+    if not args.no_record:
+        out["topics"] = topics(run_dir / "recording", n)
+    return out
 
 
-def noros_rate(scene, n):
-    """The no-ROS loop in its own process, like the graph variants (this process stays idle, so
-    nothing of it competes with the variant being measured)."""
-    out = subprocess.run([sys.executable, __file__, "--noros-child", scene, str(n)], check=True,
-                         capture_output=True, text=True, timeout=1800).stdout
-    return float(out.strip().splitlines()[-1])
+def topics(recording: pathlib.Path, n: int) -> dict:
+    """{topic: {per_interaction, mean_bytes}} of a recording, the E environments' topics summed by name."""
+    from intuphys_agent.recording import read_messages
+
+    count, size = {}, {}
+    for m in read_messages(recording):
+        name = re.sub(r"^/env\d+/", "/env*/", m.topic)
+        count[name] = count.get(name, 0) + 1
+        size[name] = size.get(name, 0) + len(m.data)
+    return {t: {"per_interaction": count[t] / n, "mean_bytes": size[t] / count[t]} for t in sorted(count)}
 
 
-def noros_child(scene, n):
-    from intuphys_agent.core.agent import Agent, run_loop
+def loop_run(args, envs: int) -> dict:
+    """The no-ROS loop in a child process (this one stays idle): its steady rate over the same window."""
+    out = subprocess.run([sys.executable, __file__, "--loop-child", str(envs), "--scene", args.scene,
+                          "--actions", args.actions, "--interactions", str(args.interactions)],
+                         check=True, capture_output=True, text=True, timeout=3600).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def loop_child(args, envs: int) -> None:
+    from intuphys_agent.core.agent import Agent, run_loop_many
     from intuphys_agent.core.config import AgentConfig
     from intuphys_sim.scenes import load_scene
     from intuphys_sim.world import World
 
-    world = World(load_scene(scene))
-    agent = Agent(AgentConfig(scene=scene), world.initial_position, world.radii, world.masses)
-    run_loop(world, agent, 1, stop_at_full_coverage=False)  # first step (lazy allocations) excluded
-    t = time.perf_counter()
-    run_loop(world, agent, n, stop_at_full_coverage=False)
-    rate = (n - 1) / (time.perf_counter() - t)
-    world.close()
-    return rate
+    worlds = [World(load_scene(args.scene)) for _ in range(envs)]
+    w = worlds[0]
+    agent = Agent(AgentConfig(action_set=args.actions), w.initial_position, w.radii, w.masses)
+    n = args.interactions
+    marks = [int(f * n) for f in WINDOW]
+    run_loop_many(worlds, agent, marks[0], stop_at_full_coverage=False)
+    t0, i0, c0 = time.perf_counter(), agent.interactions, time.process_time()
+    run_loop_many(worlds, agent, marks[1], stop_at_full_coverage=False)
+    t1, i1, c1 = time.perf_counter(), agent.interactions, time.process_time()
+    print(json.dumps({"interactions_per_s": (i1 - i0) / (t1 - t0), "core_percent": 100 * (c1 - c0) / (t1 - t0),
+                      "ms_per_interaction": 1e3 * (c1 - c0) / (i1 - i0)}))
+
+
+def median(values):
+    return statistics.median(values) if values else float("nan")
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scene", default="eight_objects")
+    ap.add_argument("--actions", default="75")
+    ap.add_argument("--envs", default="1,2,4,8", help="numbers of environments, comma-separated [1,2,4,8]")
+    ap.add_argument("--interactions", type=int, default=3000)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--interactions", type=int, default=300)
-    ap.add_argument("--scenes", default=",".join(SCENES))
-    ap.add_argument("--noros-child", nargs=2, metavar=("SCENE", "N"), help=argparse.SUPPRESS)
-    ap.add_argument("--json", default=str(pathlib.Path(__file__).resolve().parents[1] / "docs" / "bench" / "graph.json"),
-                    help="raw measurements to this file [docs/bench/graph.json]; '' for none")
-    args, _ = ap.parse_known_args()
-    if args.noros_child:
-        print(noros_child(args.noros_child[0], int(args.noros_child[1])))
-        return
+    ap.add_argument("--no-record", action="store_true", help="the graph without its recorder")
+    ap.add_argument("--loop-child", type=int, metavar="E", help=argparse.SUPPRESS)
+    ap.add_argument("--json", default=str(ROOT / "docs" / "bench" / "graph_envs.json"),
+                    help="raw measurements to this file [docs/bench/graph_envs.json]; '' for none")
+    args = ap.parse_args()
+    if args.loop_child:
+        return loop_child(args, args.loop_child)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     print(f"machine: {machine()}")
-    print(f"closed loop, {args.interactions} interactions, interactions/s median (min..max) of {args.repeats}")
-    print(f"  {'scene':14s} {'process graph':>26s} {'composed':>26s} {'no ROS':>26s}   graph/noROS")
-    data = {"interactions_per_s": {}}
+    print(f"{args.scene}, {args.actions} actions, {args.interactions} interactions (steady window "
+          f"{WINDOW[0]:.0%}..{WINDOW[1]:.0%}), {'no recorder' if args.no_record else 'recorder on'}; "
+          f"interactions/s, median (min..max) of {args.repeats}")
+    data = {"envs": {}}
+    domain = 150 + os.getpid() % 50
     with tempfile.TemporaryDirectory() as tmp:
-        for scene in args.scenes.split(","):
-            g, c, r = [], [], []
+        args.tmp = tmp
+        for e in [int(x) for x in args.envs.split(",")]:
+            g, loop = [], []
             for _ in range(args.repeats):  # interleaved
-                g.append(graph_rate(scene, args.interactions, False, tmp))
-                c.append(graph_rate(scene, args.interactions, True, tmp))
-                r.append(noros_rate(scene, args.interactions))
-            data["interactions_per_s"][scene] = {"process_graph": g, "composed": c, "no_ros": r}
-            ratio = sorted(x / y for x, y in zip(g, r))
-            print(f"  {scene:14s} {summary(g):>26s} {summary(c):>26s} {summary(r):>26s}   "
-                  f"{ratio[len(ratio) // 2]:.2f} ({ratio[0]:.2f}..{ratio[-1]:.2f})", flush=True)
+                g.append(graph_run(args, e, domain))
+                loop.append(loop_run(args, e))
+            data["envs"][str(e)] = {"graph": g, "loop": loop}
+            gr, lr = [x["interactions_per_s"] for x in g], [x["interactions_per_s"] for x in loop]
+            ratio = sorted(a / b for a, b in zip(gr, lr))
+            print(f"E = {e}: graph {summary(gr)}   loop {summary(lr)}   graph/loop {ratio[len(ratio) // 2]:.2f} "
+                  f"({ratio[0]:.2f}..{ratio[-1]:.2f})", flush=True)
+            names = sorted({n for x in g for n in x["cpu"]})
+            for n in names:
+                pct = [x["cpu"][n]["core_percent"] for x in g if n in x["cpu"]]
+                ms = [x["cpu"][n]["ms_per_interaction"] for x in g if n in x["cpu"]]
+                print(f"    {n:18s} {median(pct):6.1f} % of a core   {median(ms):6.2f} ms/interaction")
+            total = [sum(v["core_percent"] for v in x["cpu"].values()) for x in g]
+            print(f"    {'all nodes':18s} {median(total):6.1f} %   (the loop: {median([x['core_percent'] for x in loop]):.1f} %,"
+                  f" {median([x['ms_per_interaction'] for x in loop]):.2f} ms/interaction)")
+            if not args.no_record:
+                for t, v in g[0]["topics"].items():
+                    print(f"    {t:26s} {v['per_interaction']:5.2f} messages/interaction, {v['mean_bytes']:7.0f} bytes")
     if args.json:
         write_json(args.json, "bench_graph", args, data)
 

@@ -32,7 +32,9 @@ def graph(ros, tmp_path):
 
     def start(*recorder_args, wait=True):
         nonlocal client
-        procs.append(Proc("intuphys_sim", "simulator", "-p", "scene:=three_objects", log_dir=tmp_path))
+        # markers_rate 0: a MarkerArray with every state, so the bag's counts are exact
+        procs.append(Proc("intuphys_sim", "simulator", "-p", "scene:=three_objects", "-p", "markers_rate:=0",
+                          log_dir=tmp_path))
         rec = Proc("intuphys_agent", "recorder", "-p", f"output:={tmp_path / 'bag'}",
                    "-p", "discovery_period:=0.1", *recorder_args, log_dir=tmp_path)
         procs.append(rec)

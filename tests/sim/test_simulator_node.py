@@ -1,5 +1,6 @@
 """The simulator node across two processes: lockstep, QoS, bad commands, services."""
 import math
+import time
 
 import numpy as np
 import pytest
@@ -399,3 +400,25 @@ def test_a_simulator_waits_for_its_transition_readers_before_it_takes_commands(s
     spin_until(c.node, lambda: c.transitions and second, 10, "the first transition on both readers")
     assert c.transitions[0].interaction_id == second[0].interaction_id == 0
     c.close()
+
+
+def test_markers_go_out_at_most_at_markers_rate_and_the_last_state_s_always(sim):
+    """A live view needs no more than markers_rate MarkerArrays a second (each is rebuilt from scene_state
+    and the scene if need be); the state the simulator ends up waiting on always gets its markers."""
+    sim("-p", "markers_rate:=5")
+    c = Client()
+    c.wait_ready()
+    spin_until(c.node, lambda: c.markers, 10, "the first markers")
+    first = len(c.markers)
+    t0 = time.monotonic()
+    for k in range(40):  # as fast as the simulator takes them
+        c.send(k, 0, [100.0, 0.0, 0.0])
+        spin_until(c.node, lambda: c.states[-1].interaction_id == k + 1, 10, f"interaction {k}")
+    took = time.monotonic() - t0
+    last = c.states[-1]
+    spin_until(c.node, lambda: c.markers[-1].markers[0].header.stamp == last.header.stamp, 5,
+               "the markers of the state it waits on")
+    sent = len(c.markers) - first
+    assert 1 <= sent <= 5 * took + 2, (sent, took)
+    assert sent < 40
+

@@ -190,8 +190,7 @@ def main(argv=None):
             for name, code in dead:
                 monitor.spin(0.2)  # what the dead node sent last (a simulator's id_file keeps ids unique)
                 n = monitor.status[-1][1].interactions if monitor.status else 0
-                k = graph.simulators.index(name) if name in graph.simulators else 0
-                graph.restart(name, code, t_start, monitor.next_ids[k], n)
+                graph.restart(name, code, t_start, n)
                 print(f"\nexperiment: {name} exited with {code}; restarted it "
                       f"({graph.restarts_of(name)} of {args.respawn})", flush=True)
             if monitor.status:

@@ -78,26 +78,21 @@ class Monitor:
     def __init__(self, envs: int = 1):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
 
-        from intuphys_msgs.msg import AgentStatus, PredictionLoss
+        from intuphys_msgs.msg import AgentStatus, PredictionLoss, Transition
+        from intuphys_sim.plumbing import validation as v
+        from intuphys_sim.plumbing.node_utils import quiet_events
+        from intuphys_sim.plumbing.qos import STREAM
 
         self.rclpy = rclpy
-        from intuphys_msgs.msg import SceneState, Transition
-        from intuphys_sim.plumbing import validation as v
-        from intuphys_sim.plumbing.qos import LATCHED, STREAM
-
         self.v = v
         self.node = Node("experiment_monitor")
         self.status = []  # (wall time, AgentStatus)
         self.losses = []  # (interaction_id, loss, position_error, velocity_error)
-        self.rejected = 0  # messages refused (malformed: they must not stop the run or set its ids)
+        self.rejected = 0  # messages refused (malformed: they must not stop the run)
         self.envs = envs
-        # Per environment (its simulator's ids): no id below this one may be used again (a restarted
-        # simulator's first). The same gate as the predictor's: a rogue transition with id 10^15
-        # would otherwise become the first id of a respawned simulator.
-        self.next_ids = [0] * envs
-        self.gates = [v.TransitionGate() for _ in range(envs)]
         # Messages received per topic (before validation: the recorder records rogue ones too), and the
         # recorder's own counts from its /diagnostics: what wait_for_recording compares.
         self.received: dict[str, int] = {}
@@ -108,14 +103,15 @@ class Monitor:
             topic = lambda name, k=k: environments.topic(envs, k, name)  # noqa: E731
             self.node.create_subscription(PredictionLoss, topic("prediction_loss"),
                                           lambda m, k=k: self.on_loss(m, k), 100)
-            self.node.create_subscription(SceneState, topic("scene_state"), lambda m, k=k: self.on_state(m, k),
-                                          LATCHED)
-            self.node.create_subscription(Transition, topic("transition"), lambda m, k=k: self.on_transition(m, k),
-                                          STREAM)
-
-    @property
-    def next_interaction(self) -> int:
-        return self.next_ids[0]
+            # Transitions are only counted (what the recorder must have at the end), never decoded: the
+            # largest messages of the graph, one per interaction. The restarted simulator's ids come from
+            # its id_file, not from here.
+            self.node.create_subscription(Transition, topic("transition"),
+                                          lambda _, k=k: self.count(environments.topic(self.envs, k, "transition")),
+                                          STREAM, raw=True)
+        quiet_events(self.node)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
 
     def count(self, topic: str) -> None:
         name = self.node.resolve_topic_name(topic)
@@ -152,35 +148,10 @@ class Monitor:
         self.losses.append((m.interaction_id, m.loss, m.position_error, m.velocity_error)
                            + ((k,) if self.envs > 1 else ()))
 
-    def on_state(self, m, k: int = 0) -> None:
-        from intuphys_sim.plumbing.conversions import arrays
-
-        problem, scene, _ = self.v.read_scene_state(m, arrays)
-        if problem:
-            self.rejected += 1
-            return
-        self.gates[k].on_state(scene, m.interaction_id, m.max_force)
-        self.next_ids[k] = max(self.next_ids[k], m.interaction_id)
-        self.on_verdicts(self.gates[k].release(arrays), k)
-
-    def on_transition(self, m, k: int = 0) -> None:
-        from intuphys_sim.plumbing.conversions import arrays
-
-        self.count(environments.topic(self.envs, k, "transition"))
-
-        self.on_verdicts(self.gates[k].offer(m, arrays), k)
-
-    def on_verdicts(self, verdicts, k: int = 0) -> None:
-        for msg, problem, _, _ in verdicts:
-            if problem:
-                self.rejected += 1
-            else:
-                self.next_ids[k] = max(self.next_ids[k], msg.interaction_id + 1)
-
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
-            self.rclpy.spin_once(self.node, timeout_sec=max(0.0, end - time.monotonic()))
+            self.executor.spin_once(timeout_sec=max(0.0, end - time.monotonic()))
 
 
 class TensorBoardLog:

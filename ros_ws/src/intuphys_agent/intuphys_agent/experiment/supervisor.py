@@ -107,8 +107,6 @@ class Graph:
         self.procs: dict[str, subprocess.Popen] = {}
         self.cmds: dict[str, list[str]] = {}
         self.restarts: list[dict] = []  # {node, time, seconds, exit_code, interactions}
-        # Given to a restarted simulator, so that it continues the run's interaction count.
-        self.respawn_params = params_file.with_name(params_file.stem + "_respawn.yaml")
         self.envs = envs
         self.simulators: list[str] = []  # their names here: simulator, or env0/simulator, env1/simulator, ...
         nodes = [n for n in NODES if (record or n[1] != "recorder") and n[1] in ROLES[role]]
@@ -151,17 +149,11 @@ class Graph:
     def restarts_of(self, name: str) -> int:
         return sum(r["node"] == name for r in self.restarts)
 
-    def restart(self, name: str, exit_code: int, t_start: float, next_interaction: int, interactions: int) -> None:
+    def restart(self, name: str, exit_code: int, t_start: float, interactions: int) -> None:
         """Start a dead node again: the same command line and log file (appended), so it resumes
-        from its checkpoint (actor, predictor, motivator) or continues the bag (recorder); the
-        simulator also gets the run's next interaction id, so no id is used twice in a run."""
+        from its checkpoint (actor, predictor, motivator), continues the bag (recorder) or, a simulator,
+        the run's interaction ids from its id_file (written before each transition is published)."""
         cmd = list(self.cmds[name])
-        if name in ("graph", *self.simulators):
-            key = "/" + name if name.startswith("env") else section_key("simulator")
-            path = (self.respawn_params if name in ("simulator", "graph") else
-                    self.respawn_params.with_name(f"{self.respawn_params.stem}_{name.split('/')[0]}.yaml"))
-            path.write_text(yaml.safe_dump({key: {"ros__parameters": {"first_interaction": int(next_interaction)}}}))
-            cmd += ["--params-file", str(path)]
         now = time.time()
         with open(self.log_path(name), "ab") as log:
             log.write(f"\n--- experiment: {name} exited with {exit_code}; restarted "

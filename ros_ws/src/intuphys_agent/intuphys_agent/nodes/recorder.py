@@ -41,7 +41,7 @@ from intuphys_agent.recording import (
 )
 from intuphys_sim.plumbing import envs as environments
 from intuphys_sim.plumbing.health import NodeHealth
-from intuphys_sim.plumbing.node_utils import run_nodes
+from intuphys_sim.plumbing.node_utils import quiet_events, run_nodes
 from intuphys_sim.plumbing.params import declare
 from intuphys_sim.plumbing.qos import graph_topics
 from intuphys_sim.spec import OneOf, Range, Spec
@@ -147,6 +147,7 @@ class RecorderNode(Node):
         self.subs[topic] = self.create_subscription(
             msg_class, topic, lambda data, info, t=topic, n=type_name: self.on_message(t, n, data, info),
             qos, raw=True)
+        quiet_events(self)  # created after start: out of the wait set too (node_utils.quiet_events)
         self.get_logger().info(f"recording {topic} ({type_name}, {qos.reliability.name.lower()}, "
                                f"{qos.durability.name.lower()})")
 

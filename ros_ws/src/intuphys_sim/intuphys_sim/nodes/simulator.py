@@ -66,8 +66,11 @@ PARAMETERS = {
     "bounds": Spec(3.0, "side of the square objects must stay in, non_stationary mode [m]", Range(0.0, low_open=True)),
     "frame_id": Spec("", "frame of every position, velocity and marker; '' = 'world' prefixed by the node's "
                          "namespace: world without one (one environment), env0/world under /env0"),
-    "publish_markers": Spec(True, "publish visualization_msgs/MarkerArray on 'markers' with every scene_state",
-                            read_only=False),
+    "publish_markers": Spec(True, "publish visualization_msgs/MarkerArray on 'markers' (the spheres, for RViz and "
+                                  "Foxglove)", read_only=False),
+    "markers_rate": Spec(10.0, "at most this many MarkerArrays a second, the latest state's always last (a live "
+                               "view needs no more; each is rebuilt from scene_state and the scene if need be); "
+                               "0 = one with every scene_state [Hz]", Range(0.0), read_only=False),
     "publish_clock": Spec(True, "publish /clock (sim time) with every scene_state; only one simulator of a graph "
                                 "may (with several environments, env0's: the launch file and experiment set "
                                 "false for the others)"),
@@ -91,6 +94,7 @@ PARAMETERS = {
                         "sent, nor an episode it pushed in, and its /clock does not jump back ('' = none)"),
 }
 REPUBLISH_PERIOD = 0.5  # [s] at most this often the state is republished after refused commands
+MARKERS_TRAILING = 0.1  # [s] a MarkerArray held back by markers_rate goes out this long after, if still due
 JOIN_WAIT = 2.0  # [s] joining a running graph, the first transition waits at most this long for its readers
 
 
@@ -121,6 +125,11 @@ class SimulatorNode(Node):
         self.create_service(Trigger, "reset", self.on_reset)
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(REPUBLISH_PERIOD, self.republish, clock=steady)
+        self.markers_due = None  # (positions, stamp) of the latest state whose markers are not out yet
+        self.markers_at = -1e9  # monotonic time the last MarkerArray went out
+        # Armed only while a MarkerArray is held back, so an idle simulator has no timer to wake for.
+        self.markers_timer = self.create_timer(MARKERS_TRAILING, self.publish_markers, clock=steady)
+        self.markers_timer.cancel()
         w = self.world
         self.get_logger().info(
             f"scene {w.scene.name!r} ({w.num_objects} spheres), mode {w.config.mode}, "
@@ -162,7 +171,24 @@ class SimulatorNode(Node):
         self.state_pub.publish(msg)
         self.republish_due, self.last_published = False, time.monotonic()
         if self.params["publish_markers"]:
-            self.marker_pub.publish(self.markers(pos, stamp))
+            self.markers_due = (pos, stamp)
+            self.publish_markers()
+
+    def publish_markers(self) -> None:
+        """The latest state's MarkerArray, if one is due and markers_rate allows it now; else the timer
+        sends it a little later, so the live view always ends on the state the simulator waits on."""
+        rate = self.params["markers_rate"]
+        if self.markers_due is None:
+            self.markers_timer.cancel()
+            return
+        if rate > 0 and time.monotonic() - self.markers_at < 1.0 / rate:
+            if self.markers_timer.is_canceled():
+                self.markers_timer.reset()
+            return
+        pos, stamp = self.markers_due
+        self.markers_due, self.markers_at = None, time.monotonic()
+        self.markers_timer.cancel()
+        self.marker_pub.publish(self.markers(pos, stamp))
 
     def markers(self, pos, stamp) -> MarkerArray:
         out = MarkerArray()

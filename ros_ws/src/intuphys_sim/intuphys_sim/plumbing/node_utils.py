@@ -15,6 +15,48 @@ def warn_unknown_parameters(node) -> list[str]:
     return unknown
 
 
+def quiet_events(node) -> int:
+    """Keep the QoS event handlers rclpy gives every publisher and subscription by default (a warning on
+    an incompatible QoS or type) out of the executor's wait set; returns how many.
+
+    Each is a waitable that rclpy's executor adds to, and checks in, the wait set it builds anew at
+    every wake-up, with a list lookup per waitable: a node with E environments' topics had dozens, and
+    a trivial echo spent a third of its CPU per message on them (measured here: 30 subscriptions,
+    1.0 ms a message with them, 0.66 ms without). They stay the node's (destroyed with their publisher
+    or subscription) in a callback group that never runs, which the executor leaves out. The graph's
+    publishers offer the most accepting QoS (reliable, and transient local where latched), so what
+    these handlers would warn of does not arise between its own nodes. Call it again after creating an
+    entity later (the recorder does)."""
+    from rclpy.event_handler import EventHandler
+
+    handlers = [w for w in node.waitables if isinstance(w, EventHandler) and w.callback_group is not _never()]
+    for h in handlers:
+        h.callback_group = _never()
+    return len(handlers)
+
+
+_NEVER = []
+
+
+def _never():
+    """One callback group for the process whose entities the executor never waits on."""
+    if not _NEVER:
+        from rclpy.callback_groups import CallbackGroup
+
+        class Never(CallbackGroup):
+            def can_execute(self, entity) -> bool:
+                return False
+
+            def beginning_execution(self, entity) -> bool:
+                return False
+
+            def ending_execution(self, entity) -> None:
+                pass
+
+        _NEVER.append(Never())
+    return _NEVER[0]
+
+
 def run_nodes(factories, name: str, args=None, errors: tuple = ()) -> None:
     """Create the nodes (in order) and spin them on one executor until Ctrl-C, SIGTERM or shutdown.
 
@@ -48,6 +90,7 @@ def run_nodes(factories, name: str, args=None, errors: tuple = ()) -> None:
         for factory in factories:
             nodes.append(factory())
             warn_unknown_parameters(nodes[-1])
+            quiet_events(nodes[-1])
             executor.add_node(nodes[-1])
         executor.spin()
     except (ValueError, ParameterException, *errors) as err:
