@@ -7,7 +7,7 @@ ENV := . scripts/env.sh &&
 # Extra options, e.g. make run ARGS="--scene six_objects --actions 75 --seed 3"
 ARGS ?=
 
-.PHONY: help setup run test bench soak bench-transfer clean reproduce train-offline
+.PHONY: help setup run test bench soak bench-transfer clean reproduce train-offline docs figures
 help:
 	@echo "make run    - the main job (see README)"
 	@echo "make test   - every test (unit, node, end to end)"
@@ -16,6 +16,8 @@ help:
 	@echo "make bench-transfer [ARGS=--quick] - generalization benchmark of the predictor (docs/bench/transfer.json)"
 	@echo "make reproduce [ARGS=--quick] - the paper's tables and figures into reports/<date>/"
 	@echo "make train-offline ARGS=\"--bag runs/<run>/recording --out predictor.pt\" - predictor from MCAP"
+	@echo "make docs   - the documentation site into docs/_build/html (Sphinx, warnings as errors)"
+	@echo "make figures - regenerate the generated blocks of README.md and docs/ from their artefacts"
 	@echo "make setup  - only bring the environment up"
 	@echo "make clean  - remove .venv and the colcon build"
 
@@ -46,6 +48,15 @@ reproduce: setup
 
 train-offline: setup
 	@$(ENV) python -m intuphys_agent.offline $(ARGS)
+
+# Sphinx + MyST (docs/conf.py); the ROS reference is generated from the nodes at every build
+# (docs/_ext/rosref.py). -W: any warning fails the build; --keep-going: all of them are listed first.
+docs: setup
+	@$(ENV) start=$$(date +%s.%N) && sphinx-build -W --keep-going -q -b html docs docs/_build/html \
+	  && echo "docs: docs/_build/html/index.html ($$(python -c "print(round($$(date +%s.%N) - $$start, 1))") s)"
+
+figures: setup
+	@$(ENV) python scripts/docs_figures.py
 
 clean:
 	rm -rf .venv ros_ws/build ros_ws/install ros_ws/log ros_ws/.intuphys-build

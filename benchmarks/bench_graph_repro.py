@@ -45,14 +45,16 @@ def one(args, runs_dir: pathlib.Path, keep_to=None) -> dict:
     env = dict(os.environ)
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env["ROS_DOMAIN_ID"] = str(150 + os.getpid() % 50)
+    # The kept run prints its live progress, as `make run` does: its output is the README's example.
     p = subprocess.run([experiment_exe(), "--seed", str(args.seed), "--max-interactions", str(args.max_interactions),
-                        "--runs-dir", str(runs_dir), "--quiet", "--timeout", "600"],
+                        "--runs-dir", str(runs_dir), "--timeout", "600"] + ([] if keep_to else ["--quiet"]),
                        capture_output=True, text=True, env=env, timeout=700)
     if p.returncode != 0:
         raise SystemExit(f"experiment exited {p.returncode}: {p.stderr[-2000:]}")
     (run_dir,) = [d for d in runs_dir.iterdir() if d.is_dir()]
     if keep_to:
         keep(run_dir, keep_to)
+        (keep_to / "output.txt").write_text(p.stdout.replace(str(runs_dir), "runs"))
     s = json.loads((run_dir / "summary.json").read_text())
     rows = list(csv.DictReader(open(run_dir / "metrics.csv")))
     return {"interactions": s["interactions"], "full_coverage_at": s["full_coverage_at"],
@@ -64,10 +66,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--max-interactions", type=int, default=20000)
+    ap.add_argument("--max-interactions", type=int, default=75000)  # experiment's default
     ap.add_argument("--json", default=str(ROOT / "docs" / "bench" / "graph_repro.json"), help="'' for none")
     ap.add_argument("--keep-run", type=pathlib.Path, metavar="DIR",
-                    help="copy the first run's summary, report and plots to DIR (docs/make_run)")
+                    help="copy the first run's summary, report, plots and output to DIR (docs/make_run)")
     args = ap.parse_args(argv)
     runs = []
     for i in range(args.runs):

@@ -1,0 +1,342 @@
+"""Table 1 and what the full reproduction measured: the report's Table 1, the README's short table, the ablations
+and deviations, the same seeds on two machines, the predictor's errors, the non-stationary target, the real
+`make run`, and Table 1 under the free-flight prior."""
+
+from __future__ import annotations
+
+import statistics
+
+from intuphys_agent import reproduction as rp
+
+from .common import REPORT, ROOT, SCENE_N, fmt, load, per_seed, source
+
+
+def _readme_cell(s: dict) -> str:
+    return rp.cell(s).replace(" +- ", " ± ")
+
+
+def block_table1() -> str:
+    rel = f"{REPORT}/results.json"
+    r = load(rel)
+    rp.aggregate(r)
+    prof, m = r["settings"], r["machine"]
+    rows = []
+    for key in rp.CONFIGS:
+        t = r["table1"][f"{key[0]}/{key[1]}"]
+        rows.append(
+            [
+                rp.SCENE_LABEL[key[0]],
+                key[1],
+                str(t["K"]),
+                rp.paper_cell(key),
+                _readme_cell(t[rp.PAPER_KIND]),
+                _readme_cell(t["agent"]),
+                f"{fmt(t['agent']['coverage_mean'], 3)} ± {fmt(t['agent']['coverage_sd'], 3)}",
+                _readme_cell(t["random"]),
+                f"{fmt(t['ucb1']['mean'])} / {fmt(t['sweep']['mean'])}",
+            ]
+        )
+    head = [
+        "Scene",
+        "|A|",
+        "K = N(N-1)|A|",
+        "Paper (Table 1)",
+        "The paper's method (preset `paper`)",
+        "Ours",
+        "Ours: action coverage at stop",
+        "Uniform random",
+        "UCB1 / sweep (= K by construction)",
+    ]
+    agent = [x for x in r["runs"] if x.get("kind") == "agent"]
+    reached = [x for x in agent if x["full_at"] is not None]
+    per_cfg = {k: r["table1"][f"{k[0]}/{k[1]}"]["agent"] for k in rp.CONFIGS}
+    ratios = [
+        rp.PAPER_TABLE1[k]["interactions"] / s["mean"]
+        for k, s in per_cfg.items()
+        if s["reached"] == s["n"] and s["n"] and rp.PAPER_TABLE1[k]["sd"] is not None
+    ]
+    failed = [
+        f"{rp.SCENE_LABEL[x['scene']]} / {x['actions']} seed {x['seed']} (action coverage {fmt(x['coverage'], 3)}, "
+        f"triples {fmt(x['triple_fraction'], 3)} at {x['interactions']}"
+        f"{', stopped by the wall budget' if x['stopped'] == 'wall budget' else ''})"
+        for x in agent
+        if x["full_at"] is None
+    ]
+    longest = max(agent, key=lambda x: x["seconds"])
+    paper = [x for x in r["runs"] if x.get("kind") == rp.PAPER_KIND]
+    text = [
+        f"**Latest full run:** `{REPORT}/REPORT.md`, {fmt(r['wall_s'] / 60, 1)} min "
+        f"({r['started'][:16].replace('T', ' ')}) on {m['cpu']} ({m['nproc']} vCPUs, {prof['workers']} worker "
+        f"processes), torch {m['torch']}, pybullet {m['pybullet']}, commit {r['git']['commit']}. The no-ROS loop "
+        f"(`core.agent.run_loop` with the pybullet World, the library the nodes run). Ours: seeds {prof['seeds']}, "
+        f"capped at the paper's 75000 interactions and {prof['run_budget_s']} s of wall time per run. The paper's "
+        f"method: seeds {rp.seed_text(prof['paper_seeds'])}, caps {rp.caps_text(prof['paper_caps'])}. Uniform random, "
+        f"UCB1 and the sweep: seeds {prof['baseline_seeds']}. Cells: interactions to full action coverage (the "
+        "paper's metric), mean ± sample sd over the seeds that reached it, / K, and how many did; each seed that "
+        "did not is listed as 'seed s: action coverage / triples tried at the interaction count where it stopped'.",
+        "",
+        rp.markdown_table(head, rows),
+        "",
+        f"- Ours: {len(reached)} of {len(agent)} runs reach full coverage."
+        + (
+            f" Where every seed of a configuration did, the paper needed {fmt(min(ratios), 1)}-{fmt(max(ratios), 1)} "
+            "times as many interactions (its mean over ours)."
+            if ratios
+            else ""
+        )
+        + (" Not reached: " + "; ".join(failed) + "." if failed else ""),
+        f"- The paper's method, as the paper writes it (`core/presets.py`): "
+        f"{sum(x['full_at'] is not None for x in paper)} of {len(paper)} runs reach full coverage within their caps.",
+        "- UCB1 and the sweep are K by construction (reward-free, on the coverage matrix), not a result.",
+        f"- The longest run: {longest['kind']} {rp.SCENE_LABEL[longest['scene']]} / {longest['actions']} seed "
+        f"{longest['seed']}, {longest['interactions']} interactions in {fmt(longest['seconds'])} s, with another "
+        "run on the second core.",
+        "",
+        source(rel),
+    ]
+    return "\n".join(text)
+
+
+def block_ablations() -> str:
+    rel = f"{REPORT}/results.json"
+    r = load(rel)
+    rp.aggregate(r)
+    prof = r["settings"]
+    text = [
+        f"Each row is our agent with one change (seeds {rp.seed_text(prof['ablation_seeds'])}, caps "
+        f"{rp.caps_text(prof['ablation_caps'])}), then the paper's method in its two forms. '/ ours': the ratio of "
+        "the mean interactions to full coverage to ours, where every seed of both reached it.",
+        "",
+        rp.markdown_table(rp.ABLATION_COLUMNS, rp.ablation_rows(r)),
+        "",
+        "Every deviation from the paper, with its measured effect where the run measures it:",
+        "",
+        rp.markdown_table(rp.DEVIATION_COLUMNS, rp.deviation_rows(r)),
+        "",
+        source(rel),
+    ]
+    return "\n".join(text)
+
+
+OLD_REPORT = "reports/2026-12-15"  # the previous full run, on another CPU
+
+
+def block_machines() -> str:
+    rels = (f"{OLD_REPORT}/results.json", f"{REPORT}/results.json")
+    old, new = (load(r) for r in rels)
+    rows = []
+    for key in rp.CONFIGS:
+        a = {x["seed"]: x for x in old["runs"] if x.get("kind") == "agent" and (x["scene"], x["actions"]) == key}
+        b = {x["seed"]: x for x in new["runs"] if x.get("kind") == "agent" and (x["scene"], x["actions"]) == key}
+        for seed in sorted(set(a) & set(b)):
+
+            def one(x):
+                return str(x["full_at"]) if x["full_at"] is not None else f"not by {x['interactions']}"
+
+            rows.append([rp.SCENE_LABEL[key[0]], key[1], str(seed), one(a[seed]), one(b[seed])])
+
+    def flat(d, prefix=""):
+        out = {}
+        for k, v in d.items():
+            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {prefix + k: v})
+        return out
+
+    ca = flat(next(x for x in old["runs"] if x.get("kind") == "agent")["config"])
+    cb = flat(next(x for x in new["runs"] if x.get("kind") == "agent")["config"])
+    skip = {"scene", "action_set", "seed"}
+    diff = [
+        f"`{k}` {ca.get(k, 'absent')} -> {cb.get(k, 'absent')}"
+        for k in sorted(set(ca) | set(cb))
+        if k not in skip and ca.get(k, "absent") != cb.get(k, "absent")
+    ]
+    return (
+        "Our agent, interactions to full coverage, the same seed on two machines:\n\n"
+        + rp.markdown_table(
+            [
+                "Scene",
+                "|A|",
+                "seed",
+                f"{old['machine']['cpu']} ({old['started'][:10]})",
+                f"{new['machine']['cpu']} ({new['started'][:10]})",
+            ],
+            rows,
+        )
+        + "\n\nThe agent's configuration (results.json `config`) of the two runs differs in: "
+        + ("; ".join(diff) or "nothing")
+        + ".\n\n"
+        + source(*rels)
+    )
+
+
+def block_prediction() -> str:
+    rel = f"{REPORT}/results.json"
+    r = load(rel)
+    pe = r["prediction_error"]
+    one = []
+    for scene, g in pe.items():
+        i = g["k"].index(1)
+        one.append(
+            f"{rp.SCENE_LABEL[scene]}: pushed object {fmt(g['pos_err_pushed_m'][i], 5)} m / "
+            f"{fmt(g['vel_err_pushed_ms'][i], 4)} m/s, all objects {fmt(g['pos_err_m'][i], 5)} m / "
+            f"{fmt(g['vel_err_ms'][i], 4)} m/s"
+        )
+    allk = [
+        f"{rp.SCENE_LABEL[s]} {fmt(g['pos_err_m'][-1], 4)} m / {fmt(g['vel_err_ms'][-1], 3)} m/s" for s, g in pe.items()
+    ]
+    ns = r["nonstationary"]["rollout"]
+    hz = ", ".join(f"{fmt(e, 3)}" for e in ns["pos_err_m"])
+    text = [
+        "Prediction, on the training pushes (the resting start state and the 27 actions, generated by the "
+        "simulator; after full coverage every one-object push in it is one the agent trained on, so this is fit, "
+        "not transfer): mean 1-frame errors of our agent's predictors at their stopping point, one focus object: "
+        + "; ".join(one)
+        + ". The paper reports within 0.002 m and 0.15 m/s, without saying over which objects. "
+        "Pushing all N objects at once (never trained): " + "; ".join(allk) + ".",
+        "",
+        f"Non-stationary rollouts ({rp.SCENE_LABEL[r['nonstationary']['scene']]} scene, 9 xy actions, "
+        f"{ns['cases']} colliding cases, a predictor trained for {r['nonstationary']['interactions']} "
+        f"interactions): {hz} m after {', '.join(map(str, ns['horizons']))} frames, and predicted spheres "
+        f"interpenetrate in {fmt(100 * ns['interpenetration_pred_all_frames'], 1)} % of predicted frames "
+        f"(pybullet {fmt(100 * ns['interpenetration_true_all_frames'], 1)} %): the paper's stated limitation, "
+        "measured.",
+        "",
+    ]
+    g = r.get("graph")
+    if g and "error" not in g:
+        s, o = g["summary"], g["offline"]
+        text += [
+            f"The real graph once (`experiment --max-interactions {r['settings']['graph']} --seed 0`): "
+            f"{fmt(s.get('interactions'))} interactions, full coverage at {fmt(s.get('full_coverage_at'))}; "
+            + (
+                f"`train_offline` on its recording ({o['train']} / {o['val']} transitions): validation 1-frame "
+                f"error {fmt(o['before']['pos_err_m'], 5)} -> {fmt(o['after']['pos_err_m'], 5)} m."
+                if "error" not in o
+                else "train_offline failed (see the report)."
+            ),
+            "",
+        ]
+    text.append(source(rel))
+    return "\n".join(text)
+
+
+def block_ns_target() -> str:
+    rel = "docs/bench/ns_target.json"
+    d = load(rel)
+    parts = []
+    for form in ("clipped", "saturating"):
+        rs = [x for x in d["runs"] if x["form"] == form]
+        full = [x["full_at"] for x in rs if x["full_at"] is not None]
+        parts.append(
+            f"{form}: full coverage at {', '.join(str(x['full_at']) for x in rs)} (K = {rs[0]['K']}; "
+            f"median {fmt(statistics.median(full)) if full else '-'}), bootstrapped targets at exactly 1 "
+            f"while R < 1: median {fmt(statistics.median(x['clipped_fraction'] for x in rs), 3)} "
+            f"({fmt(min(x['clipped_fraction'] for x in rs), 3)}..{fmt(max(x['clipped_fraction'] for x in rs), 3)})"
+        )
+    return (
+        f"`benchmarks/bench_ns_target.py` ({d['machine']}, {d['date'][:10]}; 3-object scene, 9 actions, "
+        f"seeds {d['args']['seeds']}): " + "; ".join(parts) + ".\n\n" + source(rel)
+    )
+
+
+def block_default_prior() -> str:
+    rel = "docs/bench/default_prior.json"
+    d = load(rel)
+    sets = ", ".join(f"`{k}: {v}`" for k, v in d["overrides"].items())
+    rows = []
+    for r in d["rows"]:
+        ratio = f"{r['ratio']:.3f}" if r["ratio"] is not None else "-"
+        rows.append(
+            [
+                f"{SCENE_N[r['scene']]} / {r['actions']}",
+                ", ".join(str(x) for x in r["baseline"]),
+                fmt(r["baseline_mean"]),
+                per_seed(r["candidate"]),
+                fmt(r["candidate_mean"]) if r["candidate_mean"] is not None else "-",
+                ratio,
+            ]
+        )
+    rerun = "; ".join(
+        f"{SCENE_N[x['scene']]} / {x['actions']} seed {x['seed']}: {x['full_at']} (report {x['report']})"
+        for x in d["baseline_rerun"]
+    )
+    return (
+        f"`benchmarks/bench_default.py` ({d['machine']}, {d['date'][:10]}, commit {d['commit']}, "
+        f"{d['wall_s'] / 60:.0f} min): our agent's Table 1 runs (cap 75000) with {sets}, beside "
+        f"`{d['baseline_report']}`'s runs of the same seeds; interactions to full coverage per seed:\n\n"
+        + rp.markdown_table(
+            [
+                "objects / actions",
+                "report, per seed",
+                "report, mean",
+                "with the change, per seed",
+                "with the change, mean",
+                "ratio of means",
+            ],
+            rows,
+        )
+        + f"\n\nThe report's runs rerun here give the report's counts: {rerun}.\n\n"
+        + source(rel)
+    )
+
+
+MAKE_RUN = "docs/make_run"  # a real `make run` of today's default (benchmarks/bench_graph_repro.py --keep-run)
+
+
+def block_make_run() -> str:
+    """`make run`'s own output, from the kept run: its first line, its last live line (the terminal rewrites
+    one line in place) and its closing lines; then what that run was."""
+    s = load(f"{MAKE_RUN}/summary.json")
+    machine = load(f"{MAKE_RUN}/machine.json")["machine"]
+    out = (ROOT / MAKE_RUN / "output.txt").read_text()
+    stamp = load(f"{MAKE_RUN}/machine.json")["run_folder"].rsplit("__", 1)[1]
+    lines = [seg for line in out.splitlines() for seg in line.split("\r") if seg.strip()]
+    live = [x for x in lines if x.startswith("interactions ")]
+    shown = [lines[0], live[-1], *[x for x in lines if not x.startswith("interactions ")][1:]]
+    shown = [x.replace(stamp, "<time>") for x in shown]
+    paper = rp.PAPER_TABLE1[("three_objects", "27")]
+    return (
+        "```\n$ make run\n" + "\n".join(shown) + "\n```\n\n"
+        f"The last live line is the one the terminal keeps (it is rewritten in place). That run ({machine}; "
+        f"{fmt(s['wall_seconds_this_session'])} s of graph wall time, start-up included) reached full action "
+        f"coverage after {s['full_coverage_at']} interactions, {s['ratio_to_K']:.2f} x the lower bound "
+        f"K = N(N-1)|A| = {s['lower_bound_K']} (the paper: {paper['interactions']:.0f} ± {paper['sd']:.0f}, in its "
+        f"own simulator). `docs/make_run/` keeps its output, summary, report and plots.\n\n"
+        + source(f"{MAKE_RUN}/output.txt", f"{MAKE_RUN}/summary.json", f"{MAKE_RUN}/machine.json")
+    )
+
+
+def block_readme_table1() -> str:
+    """Table 1 on the paper's metric, short: the paper's published figure, ours and uniform random's, each with
+    K; the caveats beside it (which loop ran it, the simulators differ, the report's date and defaults)."""
+    rel = f"{REPORT}/results.json"
+    r = load(rel)
+    rp.aggregate(r)
+    m = r["machine"]
+    rows = []
+    for key in rp.CONFIGS:
+        t = r["table1"][f"{key[0]}/{key[1]}"]
+        rows.append(
+            [
+                rp.SCENE_LABEL[key[0]],
+                key[1],
+                str(t["K"]),
+                rp.paper_cell(key),
+                _readme_cell(t["agent"]),
+                _readme_cell(t["random"]),
+            ]
+        )
+    return (
+        rp.markdown_table(["Scene", "|A|", "K = N(N-1)|A|", "Paper (its Table 1)", "Ours", "Uniform random"], rows)
+        + "\n\n"
+        "Interactions to full action coverage (the paper's metric), mean ± sd over the seeds that reached it, "
+        "/ K, and how many did. Read it with its caveats:\n\n"
+        "- **The comparison crosses simulators.** The paper's column is its published figure, from its own "
+        "simulator and scenes; ours and uniform random ran here in pybullet on our scenes (the paper gives no "
+        "layout).\n"
+        f"- **No-ROS loop.** These runs are `core.agent.run_loop` with the pybullet World, the library the nodes "
+        f"run; the ROS graph gives the same kind of run (the example above).\n"
+        f"- **Its artefact:** [`{REPORT}/REPORT.md`]({REPORT}/REPORT.md) ({r['started'][:10]}, {m['cpu']}, "
+        f"{m['nproc']} vCPUs, commit {r['git']['commit']}, seeds {r['settings']['seeds']}). Each default adopted "
+        "since then kept these counts within a tenth, seed for seed ([Table 1](docs/results/table1.md)).\n\n"
+        + source(rel)
+    )

@@ -1,0 +1,200 @@
+"""Throughput: the simulator alone and through its node, the learning core's steps, the closed loop three ways, the
+one-push table and the DQN step."""
+
+from __future__ import annotations
+
+import statistics
+
+from intuphys_agent import reproduction as rp
+
+from .common import NUMBER, default_candidate, fmt, load, med, source
+
+
+def block_world() -> str:
+    rel = "docs/bench/world.json"
+    d = load(rel)
+    rows = [
+        [
+            s.replace("_objects", " objects").replace("three", "3").replace("six", "6").replace("eight", "8"),
+            med(d["world_fps"][s]),
+            med(d["node_interactions_per_s"][s]) if s in d["node_interactions_per_s"] else "-",
+        ]
+        for s in d["world_fps"]
+    ]
+    return (
+        f"`benchmarks/bench_world.py` (part of `make bench`), {d['machine']}, {d['date'][:16].replace('T', ' ')}, "
+        f"median (min..max) of {d['args']['repeats']} runs:\n\n"
+        + rp.markdown_table(
+            ["scene", "world module alone [frames/s]", "through the node, client in another process [interactions/s]"],
+            rows,
+        )
+        + "\n\n"
+        + source(rel)
+    )
+
+
+def block_core() -> str:
+    rel = "docs/bench/core.json"
+    d = load(rel)
+    rows = []
+    for x in d["rows"]:
+        if x["what"] == "select":
+            continue
+        ratio = statistics.median(x["naive_ms"]) / statistics.median(x["stationary_ms"])
+        rows.append(
+            [
+                str(x["threads"]),
+                str(x["N"]),
+                str(x["A"]),
+                "predictor" if x["what"] == "predictor" else "DQN",
+                fmt(statistics.median(x["stationary_ms"])),
+                fmt(statistics.median(x["distinct_ms"])),
+                fmt(statistics.median(x["naive_ms"])),
+                f"{ratio:.1f}x",
+            ]
+        )
+    sel = [x for x in d["rows"] if x["what"] == "select"]
+    sel_txt = ", ".join(
+        f"N {x['N']} / {x['A']} actions {fmt(statistics.median(x['stationary_ms']), 2)} ms"
+        for x in sel
+        if x["threads"] == 1
+    )
+    return (
+        f"`benchmarks/bench_core.py`, {d['machine']}, {d['date'][:16].replace('T', ' ')}, batch {d['batch']}, "
+        f"hidden {d['hidden']}, the default DQN (SiLU, logit penalty); medians in ms:\n\n"
+        + rp.markdown_table(
+            ["threads", "N", "|A|", "step", "core, stationary", "core, distinct states", "naive", "naive / core"], rows
+        )
+        + f"\n\nGreedy selection (batch 1, 1 thread): {sel_txt}.\n\n"
+        + source(rel)
+    )
+
+
+def block_graph() -> str:
+    rel = "docs/bench/graph.json"
+    d = load(rel)
+    rows = []
+    for s, v in d["interactions_per_s"].items():
+        ratio = [a / b for a, b in zip(v["process_graph"], v["no_ros"])]
+        rows.append(
+            [
+                s.replace("_objects", " objects"),
+                med(v["process_graph"]),
+                med(v["composed"]),
+                med(v["no_ros"]),
+                med(ratio).replace("1.00", "1.00"),
+            ]
+        )
+    return (
+        f"`benchmarks/bench_graph.py`, {d['machine']}, {d['date'][:16].replace('T', ' ')}: "
+        f"{d['args']['interactions']} interactions, interactions per second, start-up excluded, median "
+        f"(min..max) of {d['args']['repeats']} interleaved repeats:\n\n"
+        + rp.markdown_table(["scene", "process graph", "composed", "no ROS", "process graph / no ROS"], rows)
+        + "\n\n"
+        + source(rel)
+    )
+
+
+def block_default_one_push() -> str:
+    """Table 1 with the one-push table (a change of code: 6 and 8 objects add in another order) against the
+    contact artefacts' runs of today's default before it, the same seeds; 3 / 27 as the check that 3-object
+    runs keep their bits."""
+    return default_candidate(
+        ["docs/bench/default_one_push.json", "docs/bench/default_one_push_big.json"],
+        "docs/bench/default_one_push_seeds3_9.json",
+        base=["docs/bench/default_contact.json", "docs/bench/default_contact_big.json"],
+        base2="docs/bench/default_contact_seeds3_9.json",
+        label="the one-push table (code, no config change)",
+    )
+
+
+def block_overlap_workers(rel: str = "docs/bench/overlap.json") -> str:
+    """bench_overlap: one interaction's DQN steps alone, beside a predictor-training thread, beside a
+    predictor-training process (the summary over the repeats)."""
+    d = load(rel)
+
+    def span(st, digits=2):
+        return f"{fmt(st['median'], digits)} ({fmt(st['min'], digits)}..{fmt(st['max'], digits)})"
+
+    rows = [
+        [
+            f"{NUMBER[m['scene'].split('_')[0]]}",
+            m["actions"],
+            span(m["alone_ms"]),
+            span(m["thread_ms"]),
+            span(m["thread_over_alone"]),
+            span(m["process_ms"]),
+            span(m["process_over_alone"]),
+            span(m["predictor_step_ms"], 1),
+        ]
+        for m in d["summary"]
+    ]
+    steps = d["rows"][0]["dqn_steps"]
+    return (
+        f"`benchmarks/bench_overlap.py` (commit {d['commit']}; {d['machine']}, {d['date'][:10]}; nothing else "
+        f"running; one torch thread per process): one interaction's DQN steps ({steps}, `ActorRole.train`) after "
+        f"a 200-interaction default run, timed alone, beside the predictor's steps in a thread of the same "
+        f"process and beside them in a forked process, the three interleaved call by call, "
+        f"{d['rows'][0]['calls']} calls each; medians in ms, then median (min..max) over "
+        f"{d['summary'][0]['repeats']} repeats:\n\n"
+        + rp.markdown_table(
+            [
+                "objects",
+                "actions",
+                "alone [ms]",
+                "beside a thread [ms]",
+                "x alone",
+                "beside a process [ms]",
+                "x alone",
+                "one predictor step [ms]",
+            ],
+            rows,
+        )
+        + "\n\n"
+        + source(rel)
+    )
+
+
+def block_dqn_step(rel: str = "docs/bench/dqn_step.json") -> str:
+    """bench_dqn_step: one DQN step with the written gradient and with autograd, interleaved."""
+    d = load(rel)
+    rows = [
+        "| objects | actions | written [ms] | autograd [ms] | autograd / written (IQR) | steps | losses the same |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in d["rows"]:
+        rows.append(
+            f"| {r['scene'].split('_')[0]} | {r['actions']} | {fmt(r['written_ms'], 3)} | {fmt(r['autograd_ms'], 3)} | "
+            f"{fmt(r['autograd_over_written'], 2)} ({fmt(r['ratio_iqr'][0], 2)}..{fmt(r['ratio_iqr'][1], 2)}) | "
+            f"{r['steps']} | {'yes' if r['same_losses'] else 'no'} |"
+        )
+    return (
+        f"`benchmarks/bench_dqn_step.py` (commit {d['commit']}; {d['machine']}, {d['date'][:10]}; one torch thread, "
+        f"nothing else running): the default DQN after a 200-interaction default run, both gradients stepping "
+        f"the same batches, one after the other, step by step; medians, and the median and quartiles of the "
+        f"per-step ratio:\n\n" + "\n".join(rows) + "\n\n" + source(rel)
+    )
+
+
+def block_one_push(rel: str = "docs/bench/one_push.json") -> str:
+    """bench_one_push: a predictor training step with every relation decoded and with the one-push table."""
+    d = load(rel)
+    rows = [
+        "| objects | actions | train_objects | every relation [ms] | one push [ms] | every / one push | "
+        "relations left | the predictor takes |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in d["rows"]:
+        rows.append(
+            f"| {r['objects']} | {r['actions']} | {r['train_objects']} | {med(r['ms']['every relation'])} | "
+            f"{med(r['ms']['one push'])} | {fmt(r['ratio'], 2)} | {fmt(r['relation_share'], 2)} | "
+            f"{r['default_takes']} |"
+        )
+    return (
+        f"`benchmarks/bench_one_push.py` (commit {d['commit']}; {d['machine']}, {d['date'][:10]}; one torch "
+        f"thread, nothing else running): one predictor training step on a stationary batch of {d['batch']} on "
+        f"each scene's spheres, the default predictor, both paths on the same batch and weights, alternated; "
+        f'median (min..max) of {len(d["rows"][0]["ms"]["one push"])} steps each. "relations left" is the share '
+        f"of the relations the table decodes; the predictor takes it at {fmt(d['one_push_at'], 2)} or less "
+        f"(`core/predictor.py`, `ONE_PUSH_AT`):\n\n" + "\n".join(rows) + "\n\n" + source(rel)
+    )
