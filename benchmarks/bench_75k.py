@@ -22,11 +22,10 @@ import time
 
 import yaml
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))
+import bench_envs
+from common import machine, write_json
 
-import bench_envs  # noqa: E402  (puts the workspace packages on the path)
-from common import machine, write_json  # noqa: E402
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 TARGET_MINUTES = 15.0
 TARGET_INTERACTIONS = 75_000
@@ -38,8 +37,9 @@ def main(argv=None) -> int:
     ap.add_argument("--mode", default="predictor_per_round", choices=bench_envs.MODES)
     ap.add_argument("--no-overlap", action="store_true", help="train_overlap false (one core for training)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--cap", type=int, default=75_000)
-    ap.add_argument("--tiny", action="store_true", help="seconds: tiny networks, 3 objects, 9 actions, 200 interactions")
+    ap.add_argument("--cap", type=int, help="interactions [75,000; --tiny: 200]")
+    ap.add_argument("--tiny", action="store_true",
+                    help="seconds: tiny networks, 3 objects, 9 actions, 200 interactions (unless --cap)")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                     help="an AgentConfig field (dotted, YAML value), e.g. predictor.contact=none; repeatable")
     ap.add_argument("--json", default=str(ROOT / "docs" / "bench" / "envs_75k.json"), help="'' for none")
@@ -51,8 +51,10 @@ def main(argv=None) -> int:
             ap.error(f"--set {item!r}: expected FIELD=VALUE")
         overrides[field] = yaml.safe_load(value)
     if args.tiny:
-        scene, actions, args.cap = "three_objects", "9", 200
+        scene, actions = "three_objects", "9"
         overrides = {**bench_envs.TINY, **overrides}
+    if args.cap is None:
+        args.cap = 200 if args.tiny else TARGET_INTERACTIONS
     job = {"scene": scene, "actions": actions, "envs": args.envs, "mode": args.mode, "seed": args.seed,
            "cap": args.cap, "mark": args.cap, "to_full": False, "stop_at_full": False,
            "overlap": not args.no_overlap, "overrides": overrides}

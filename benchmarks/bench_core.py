@@ -15,24 +15,19 @@ selection (batch 1), for N = 3, 6, 8 objects and |A| = 27, 75, on 1 and 2 torch 
                    forward on every sample's state).
 
 Prints median and spread (min-max) over repeats, and naive / fast as a measured ratio.
-    .venv/bin/python benchmarks/bench_core.py [--quick]
+    . scripts/env.sh && python benchmarks/bench_core.py [--quick]
 """
 from __future__ import annotations
 
 import argparse
 import pathlib
 import statistics
-import sys
 import time
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
-sys.path[:0] = [str(ROOT / "ros_ws" / "src" / "intuphys_agent"), str(ROOT / "benchmarks")]
+import numpy as np
+import torch
 
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from common import machine, write_json  # noqa: E402
-
-from intuphys_agent.core import (  # noqa: E402
+from intuphys_agent.core import (
     ActorBatch,
     DQNConfig,
     DQNLearner,
@@ -43,6 +38,10 @@ from intuphys_agent.core import (  # noqa: E402
     action_set,
     normalize_q,
 )
+
+from common import machine, write_json
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
 
 
 def scene(n, rng):

@@ -22,14 +22,11 @@ import statistics
 import sys
 import time
 
+from intuphys_agent import reproduction as reproduce
+
+from common import cpu_model, write_json
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-for _pkg in ("intuphys_sim", "intuphys_agent"):
-    sys.path.insert(0, str(ROOT / "ros_ws" / "src" / _pkg))
-sys.path.insert(0, str(ROOT / "benchmarks"))
-
-from common import cpu_model, write_json  # noqa: E402
-
-from intuphys_agent import reproduction as reproduce  # noqa: E402
 
 
 def _value(text: str):

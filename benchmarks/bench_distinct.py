@@ -27,7 +27,6 @@ import time
 import numpy as np
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))
 
 FULL = {"selectors": ["agent", "random", "sweep"], "seeds": [0, 1, 2], "budgets": [100, 215, 500, 1000, 3000],
         "ns_budgets": [1000]}
@@ -74,7 +73,8 @@ def run(selector: str, seed: int, mode: str, actions: str, budgets: list[int]) -
 
 
 def main(argv=None) -> int:
-    from bench_transfer import git_info, machine
+    from intuphys_agent.evaluation.transfer import git_info
+    from intuphys_agent.reproduction.provenance import machine
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tiny", action="store_true", help="the test setting (seconds)")

@@ -19,11 +19,10 @@ import time
 
 import numpy as np
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))
+import bench_envs
+from common import machine, write_json
 
-import bench_envs  # noqa: E402,F401  (puts the workspace packages on the path)
-from common import machine, write_json  # noqa: E402
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 CASES = [("three_objects", "27"), ("three_objects", "75"), ("eight_objects", "27"), ("eight_objects", "75")]
 

@@ -24,12 +24,9 @@ import statistics
 import sys
 import time
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-for _pkg in ("intuphys_sim", "intuphys_agent"):
-    sys.path.insert(0, str(ROOT / "ros_ws" / "src" / _pkg))
-sys.path.insert(0, str(ROOT / "benchmarks"))
+from common import machine, write_json
 
-from common import machine, write_json  # noqa: E402
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 MODES = ("per_transition", "per_round", "predictor_per_round")  # the order of the rows
 # Where a run spends its interactions: when it has tried these fractions of the K triples. Full coverage

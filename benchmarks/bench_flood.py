@@ -17,17 +17,15 @@ import json
 import os
 import pathlib
 import subprocess
-import sys
 import tempfile
 import time
 
+from common import machine
+
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-sys.path[:0] = [str(ROOT / "ros_ws" / "src" / "intuphys_sim"), str(ROOT / "ros_ws" / "src" / "intuphys_agent"),
-                str(ROOT / "benchmarks"), str(ROOT / "tests")]
+# Before rclpy is imported (in main): this process listens on its own domain, on this host only.
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ["ROS_DOMAIN_ID"] = str(101 + os.getpid() % 40)
-
-from common import machine  # noqa: E402
 
 
 def spin_for(rclpy, node, seconds):
@@ -43,7 +41,7 @@ def one_run(flood_n: int, tmp: pathlib.Path) -> dict:
 
     from intuphys_msgs.msg import AgentStatus, ForceCommand
 
-    from rosutil import executable
+    from common import executable
 
     runs = pathlib.Path(tempfile.mkdtemp(dir=tmp))
     exp = subprocess.Popen([str(executable("intuphys_agent", "experiment")), "--max-interactions", "100000",

@@ -20,12 +20,9 @@ import sys
 
 import numpy as np
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-for _pkg in ("intuphys_sim", "intuphys_agent"):
-    sys.path.insert(0, str(ROOT / "ros_ws" / "src" / _pkg))
-sys.path.insert(0, str(ROOT / "benchmarks"))
+from common import machine, write_json
 
-from common import machine, write_json  # noqa: E402
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 NS_SEED = 4321  # bench_transfer's rollout cases
 HORIZONS = (1, 2, 4, 10, 15, 30, 45)

@@ -17,12 +17,9 @@ import pathlib
 import statistics
 import sys
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-for _pkg in ("intuphys_sim", "intuphys_agent"):
-    sys.path.insert(0, str(ROOT / "ros_ws" / "src" / _pkg))
-sys.path.insert(0, str(ROOT / "benchmarks"))
+from common import machine, write_json
 
-from common import machine, write_json  # noqa: E402
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 FORMS = ("clipped", "saturating")
 

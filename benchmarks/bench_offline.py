@@ -18,11 +18,11 @@ import sys
 import tempfile
 import time
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))
+import numpy as np
 
-import numpy as np  # noqa: E402
-from common import machine, write_json  # noqa: E402
+from common import machine, write_json
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def pushed_errors(predictor, b) -> dict:

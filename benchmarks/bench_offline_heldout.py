@@ -26,11 +26,11 @@ import sys
 import tempfile
 import time
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))
+import numpy as np
 
-import numpy as np  # noqa: E402
-from common import machine, write_json  # noqa: E402
+from common import machine, write_json
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 BUDGET_MARKS = (0, 10, 30, 100, 200, 300, 500, 1000, 2000, 3000)  # epochs at which the fixed budget is scored
 

@@ -19,18 +19,17 @@ import statistics
 import sys
 import time
 
+import numpy as np
+import torch
+
+from intuphys_agent.core import AgentConfig, Featurizer, Predictor
+from intuphys_agent.core import predictor as predictor_module
+from intuphys_agent.core.actions import action_set
+from intuphys_agent.core.predictor import as_batch
+
+from common import machine, write_json
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT / "ros_ws" / "src" / "intuphys_agent"), str(ROOT / "ros_ws" / "src" / "intuphys_sim"),
-                str(ROOT / "benchmarks")]
-
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from common import machine, write_json  # noqa: E402
-
-from intuphys_agent.core import AgentConfig, Featurizer, Predictor  # noqa: E402
-from intuphys_agent.core import predictor as predictor_module  # noqa: E402
-from intuphys_agent.core.actions import action_set  # noqa: E402
-from intuphys_agent.core.predictor import as_batch  # noqa: E402
 
 PATHS = {"every relation": 0.0, "one push": float("inf")}  # ONE_PUSH_AT: never, always
 

@@ -23,11 +23,10 @@ import sys
 import threading
 import time
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))
+import bench_envs
+from common import machine, write_json
 
-import bench_envs  # noqa: E402,F401  (puts the workspace packages on the path)
-from common import machine, write_json  # noqa: E402
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 CASES = [("three_objects", "27"), ("eight_objects", "75")]
 

@@ -26,12 +26,9 @@ import sys
 
 import numpy as np
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-for _pkg in ("intuphys_sim", "intuphys_agent"):
-    sys.path.insert(0, str(ROOT / "ros_ws" / "src" / _pkg))
-sys.path.insert(0, str(ROOT / "benchmarks"))
+from common import write_json
 
-from common import write_json  # noqa: E402
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 CONFIGS = [("three_objects", "27"), ("three_objects", "75"), ("six_objects", "27"), ("six_objects", "75"),
            ("eight_objects", "27"), ("eight_objects", "75")]

@@ -30,13 +30,12 @@ import sys
 import tempfile
 import time
 
+from common import commit_fields, machine
+
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-sys.path[:0] = [str(ROOT / "benchmarks"), str(ROOT / "tests")]
 # Before rclpy is imported: this process listens on the run's own domain, on this host only.
 os.environ["ROS_DOMAIN_ID"] = str(200 + os.getpid() % 30)
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-
-from common import commit_fields, machine  # noqa: E402
 
 FRACTIONS = (0.1, 0.5, 0.9, 1.0)
 
@@ -129,7 +128,7 @@ def main():
 
     from intuphys_msgs.msg import AgentStatus
 
-    from rosutil import executable
+    from common import executable
 
     with tempfile.TemporaryDirectory() as tmp:
         runs = args.runs_dir or pathlib.Path(tmp)

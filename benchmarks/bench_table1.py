@@ -28,17 +28,14 @@ import time
 
 import numpy as np
 
+from intuphys_agent.reproduction.executor import PoolExecutor
+from intuphys_agent.reproduction.jobs import job_seconds
+from intuphys_agent.reproduction.provenance import git_info
+from intuphys_agent.reproduction.study import CONFIGS, SCENE_LABEL, K_of
+
+from common import cpu_model, write_json
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-for _pkg in ("intuphys_sim", "intuphys_agent"):
-    sys.path.insert(0, str(ROOT / "ros_ws" / "src" / _pkg))
-sys.path.insert(0, str(ROOT / "benchmarks"))
-
-from common import cpu_model, write_json  # noqa: E402
-
-from intuphys_agent.reproduction.executor import PoolExecutor  # noqa: E402
-from intuphys_agent.reproduction.jobs import job_seconds  # noqa: E402
-from intuphys_agent.reproduction.provenance import git_info  # noqa: E402
-from intuphys_agent.reproduction.study import CONFIGS, SCENE_LABEL, K_of  # noqa: E402
 
 CAP = 75000
 # Shares of the K triples at which each run's interaction count is kept (where the tail begins).

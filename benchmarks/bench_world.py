@@ -10,21 +10,20 @@ sends the next command (the lockstep protocol).
 import argparse
 import os
 import pathlib
-import sys
 import tempfile
 import time
 
 import numpy as np
 
+from intuphys_sim.scenes import load_scene
+from intuphys_sim.world import World
+
+from common import machine, summary, write_json
+
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-sys.path[:0] = [str(ROOT / "ros_ws" / "src" / "intuphys_sim"), str(ROOT / "tests"), str(ROOT / "benchmarks")]
+# Before rclpy is imported (in node_ips): this process's domain, on this host only.
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("ROS_DOMAIN_ID", str(101 - os.getpid() % 50))
-
-from common import machine, summary, write_json  # noqa: E402
-
-from intuphys_sim.scenes import load_scene  # noqa: E402
-from intuphys_sim.world import World  # noqa: E402
 
 SCENES = ["three_objects", "six_objects", "eight_objects"]
 
@@ -53,7 +52,7 @@ def node_ips(scene, interactions, log_dir):
 
     from intuphys_msgs.msg import ForceCommand, SceneState, Transition
 
-    from rosutil import Proc, spin_until
+    from common import Proc, spin_until
 
     proc = Proc("intuphys_sim", "simulator", "-p", f"scene:={scene}", log_dir=log_dir)
     node = Node("bench_client")

@@ -1,20 +1,29 @@
-"""Shared bits of the benchmark scripts: machine description and robust statistics."""
+"""Shared bits of the benchmark scripts: the artefact and machine description from the package
+(intuphys_agent.reproduction.provenance, so that a benchmark's artefact and a report agree), robust
+statistics, and the installed executables and test-client helpers of the ROS benchmarks.
+
+The benchmarks import the installed packages: run them with `. scripts/env.sh` (the Makefile does).
+"""
 import os
-import pathlib
-import platform
+import signal
 import statistics
-import sys
+import subprocess
+import time
 
-# One definition of the machine description and the JSON of numpy values, the reproduction's
-# (intuphys_agent.reproduction.provenance), so that a benchmark's artefact and a report agree.
-sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "ros_ws" / "src" / "intuphys_agent"))
-from intuphys_agent.reproduction.provenance import cpu_model, jsonable  # noqa: E402,F401
-from intuphys_agent.reproduction.provenance import machine as machine_info  # noqa: E402,F401
+from intuphys_agent.reproduction.provenance import (  # noqa: F401  (the benchmarks' names for them)
+    commit_fields,
+    cpu_model,
+    git,
+    git_commit,
+    jsonable,
+    started_at_commit,
+    write_json,
+)
+from intuphys_agent.reproduction.provenance import machine as machine_info  # noqa: F401
+from intuphys_agent.reproduction.provenance import machine_line as machine  # noqa: F401
 
-
-def machine() -> str:
-    return (f"{cpu_model()}, {os.cpu_count()} vCPUs, {platform.system()} {platform.release()}, "
-            f"Python {platform.python_version()}")
+# The commit this benchmark run starts at, read now, before any measurement (provenance.started_at_commit).
+started_at_commit()
 
 
 def summary(values) -> str:
@@ -23,46 +32,40 @@ def summary(values) -> str:
     return f"{statistics.median(v):10.1f}  ({v[0]:.1f}..{v[-1]:.1f})"
 
 
-def git(*args, cwd=None) -> str:
-    """Output of a git command in the repository ('' where git is missing or fails)."""
-    import subprocess
+def executable(pkg: str, name: str) -> str:
+    """The installed `ros2 run <pkg> <name>` executable (lib/<pkg>/<name> under the package's prefix)."""
+    from ament_index_python.packages import get_package_prefix
 
-    try:
-        return subprocess.run(["git", *args], cwd=cwd or os.path.dirname(os.path.abspath(__file__)),
-                              capture_output=True, text=True, timeout=20).stdout.strip()
-    except Exception:  # noqa: BLE001
-        return ""
+    return os.path.join(get_package_prefix(pkg), "lib", pkg, name)
 
 
-def git_commit() -> str:
-    """The short commit of HEAD now ('' without git)."""
-    return git("rev-parse", "--short", "HEAD")
+class Proc:
+    """A node process with its output captured to a file; stopped with SIGINT, then SIGKILL."""
+
+    def __init__(self, pkg: str, name: str, *ros_args: str, log_dir):
+        self.log_path = os.path.join(log_dir, f"{name}-{time.monotonic_ns()}.log")
+        self._log = open(self.log_path, "wb")
+        cmd = [executable(pkg, name), *(["--ros-args", *ros_args] if ros_args else [])]
+        self.popen = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT, start_new_session=True)
+
+    def stop(self, timeout: float = 10.0) -> int:
+        if self.popen.poll() is None:
+            os.killpg(self.popen.pid, signal.SIGINT)
+            try:
+                self.popen.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(self.popen.pid, signal.SIGKILL)
+                self.popen.wait(5)
+        self._log.close()
+        return self.popen.returncode
 
 
-# A benchmark runs for minutes to hours while commits may land: its artefact names the code it ran,
-# which is the commit when it started (read at import, before any measurement), not when it wrote.
-STARTED_AT_COMMIT = git_commit()
+def spin_until(node, predicate, timeout=10.0, what="condition"):
+    """Spin `node` until predicate() is true; a TimeoutError naming `what` after `timeout` seconds."""
+    import rclpy
 
-
-def commit_fields() -> dict:
-    """The artefact's commit: the one the run started at, and the one at writing only where they differ."""
-    now = git_commit()
-    return {"commit": STARTED_AT_COMMIT, **({"commit_at_write": now} if now != STARTED_AT_COMMIT else {})}
-
-
-def write_json(path, benchmark: str, args, data: dict, quiet: bool = False) -> None:
-    """The artefact behind a benchmark's README figures: the raw measurements, the machine, the
-    date, the commit and the arguments (README figures are generated from it: scripts/readme_figures.py)."""
-    import datetime
-    import json
-    import pathlib
-
-    out = {"benchmark": benchmark, "date": datetime.datetime.now().isoformat(timespec="seconds"),
-           "machine": machine(), **commit_fields(), "args": {k: str(v) for k, v in vars(args).items()}, **data}
-    p = pathlib.Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = p.with_name(p.name + ".tmp")  # a reader (or a kill) never sees half a file
-    tmp.write_text(json.dumps(out, indent=1))
-    tmp.replace(p)
-    if not quiet:
-        print(f"wrote {p}")
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"timed out after {timeout} s waiting for {what}")
+        rclpy.spin_once(node, timeout_sec=0.05)

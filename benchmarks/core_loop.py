@@ -6,30 +6,27 @@ to full coverage, K = N (N-1) |A|, their ratio, interactions/s, and the 1-frame
 position and velocity errors on a held-out set of random pushes made by a second
 World (continuous random forces, not the training transitions).
 
-    .venv/bin/python benchmarks/core_loop.py --scene three_objects --actions 27 --seed 0
-    .venv/bin/python benchmarks/core_loop.py --selector random      # a baseline
-    .venv/bin/python benchmarks/core_loop.py --set dqn.updates_per_step=3 --set predictor.hidden=64
-    .venv/bin/python benchmarks/core_loop.py --tensorboard runs/core_loop   # then tensorboard --logdir runs
+    . scripts/env.sh && python benchmarks/core_loop.py --scene three_objects --actions 27 --seed 0
+    python benchmarks/core_loop.py --selector random      # a baseline
+    python benchmarks/core_loop.py --set dqn.updates_per_step=3 --set predictor.hidden=64
+    python benchmarks/core_loop.py --tensorboard runs/core_loop   # then tensorboard --logdir runs
 """
 from __future__ import annotations
 
 import argparse
 import json
 import pathlib
-import sys
 import time
 
+import numpy as np
+import yaml
+
+from intuphys_agent.core import Agent, AgentConfig, as_batch, run_loop
+from intuphys_agent.core.tensorboard_log import RunLoopScalars
+from intuphys_sim.scenes import load_scene
+from intuphys_sim.world import World, WorldConfig
+
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-for pkg in ("intuphys_sim", "intuphys_agent"):
-    sys.path.insert(0, str(ROOT / "ros_ws" / "src" / pkg))
-
-import numpy as np  # noqa: E402
-import yaml  # noqa: E402
-
-from intuphys_agent.core import Agent, AgentConfig, as_batch, run_loop  # noqa: E402
-from intuphys_agent.core.tensorboard_log import RunLoopScalars  # noqa: E402
-from intuphys_sim.scenes import load_scene  # noqa: E402
-from intuphys_sim.world import World, WorldConfig  # noqa: E402
 
 
 def held_out(scene_name: str, count: int, seed: int, max_force: float, actions=None):

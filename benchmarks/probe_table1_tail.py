@@ -20,13 +20,10 @@ import sys
 
 import numpy as np
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-for _pkg in ("intuphys_sim", "intuphys_agent"):
-    sys.path.insert(0, str(ROOT / "ros_ws" / "src" / _pkg))
-sys.path.insert(0, str(ROOT / "benchmarks"))
+from bench_table1 import CAP, _seeds, _value
+from common import write_json
 
-from bench_table1 import CAP, _seeds, _value  # noqa: E402
-from common import write_json  # noqa: E402
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 PHASES = ((0.0, 0.5), (0.5, 0.9), (0.9, 0.95), (0.95, 1.0))
 Q = (0.1, 0.25, 0.5, 0.75, 0.9)

@@ -9,6 +9,7 @@ import os
 import pathlib
 import signal
 import subprocess
+import sys
 import time
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
@@ -21,6 +22,17 @@ def source_env(*first) -> dict:
     imports what the test process imports (the source tree: pytest.ini's pythonpath), not the install."""
     rest = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
     return {**os.environ, "PYTHONPATH": os.pathsep.join([*map(str, first), *map(str, SOURCES), *rest])}
+
+
+def run_script(rel: str, *args, timeout: float = 300, check: bool = True) -> subprocess.CompletedProcess:
+    """A repository script (e.g. "benchmarks/bench_envs.py") run to its end as users run it, in its own
+    process on the source tree (source_env): its output as text; with `check`, a failure fails the test
+    with that output. Tests run scripts this way and never import them (issue 39)."""
+    out = subprocess.run([sys.executable, str(ROOT / rel), *map(str, args)], capture_output=True, text=True,
+                         timeout=timeout, env=source_env(), cwd=ROOT)
+    if check:
+        assert out.returncode == 0, f"{rel} exited with {out.returncode}:\n{out.stdout}\n{out.stderr}"
+    return out
 
 
 def executable(pkg: str, name: str) -> pathlib.Path:

@@ -5,12 +5,13 @@ parallel_updates 'per_round' trains once a round with all E newest transitions i
 """
 import json
 import pathlib
-import sys
 
 import numpy as np
 import pytest
 
 from intuphys_agent.core import ActorBuffer, Agent, AgentConfig, PredictionBuffer, run_loop, run_loop_many
+
+from rosutil import run_script
 
 TINY = {"predictor.hidden": 16, "predictor.relation_dim": 8, "predictor.batch_size": 32,
         "dqn.hidden": 16, "dqn.relation_dim": 8, "dqn.batch_size": 32,
@@ -162,15 +163,13 @@ def test_bad_parallel_updates_value_names_the_accepted_ones():
     assert AgentConfig().parallel_updates == "predictor_per_round"
 
 
+@pytest.mark.slow
 def test_bench_envs_tiny_runs_and_writes_its_json(tmp_path):
-    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "benchmarks"))
-    import bench_envs
-
     out = tmp_path / "envs.json"
-    assert bench_envs.main(["--tiny", "--overlap", "workers", "--json", str(out)]) == 0
+    run_script("benchmarks/bench_envs.py", "--tiny", "--overlap", "workers", "--json", out)
     r = json.loads(out.read_text())
     assert r["benchmark"] == "bench_envs" and r["setting"] == "tiny" and r["machine"]
-    variants = {(1, "per_transition"), *((2, m) for m in bench_envs.MODES)}
+    variants = {(1, "per_transition"), *((2, m) for m in ("per_transition", "per_round", "predictor_per_round"))}
     overlaps = {(False, None), (True, "thread"), (True, "process")}  # without, the thread worker, the process one
     assert {(x["envs"], x["mode"], x["overlap"], x["overlap_worker"]) for x in r["rows"]} == {
         (*v, *o) for v in variants for o in overlaps}
@@ -184,22 +183,11 @@ def test_bench_envs_tiny_runs_and_writes_its_json(tmp_path):
     # milestones: the interaction at which each share of the K triples was first tried, in order, and
     # full coverage's milestone is full_at itself
     for run in r["runs"]:
-        m = [run["milestones"][str(f)] for f in bench_envs.MILESTONES if str(f) in run["milestones"]]
+        m = [run["milestones"][f] for f in sorted(run["milestones"], key=float)]  # by share of the triples
         assert m and m == sorted(m) and m[-1] <= run["interactions"]
         assert run["milestones"].get("1.0") == run["full_at"]
         assert run["milestones"]["0.5"] >= run["K"] / 2  # one new triple per interaction at most
     assert all(row["milestones"]["0.5"]["n"] == row["runs"] for row in r["rows"])
-
-
-def test_bench_75k_tiny_runs_to_its_cap(tmp_path):
-    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "benchmarks"))
-    import bench_75k
-
-    out = tmp_path / "75k.json"
-    assert bench_75k.main(["--tiny", "--envs", "2", "--json", str(out)]) == 0
-    r = json.loads(out.read_text())
-    assert r["run"]["interactions"] == 200 and r["run"]["overlap"] is True  # past full coverage, to the cap
-    assert r["segments"] and all(s["to"] > s["from"] and s["interactions_per_s"] > 0 for s in r["segments"])
 
 
 def test_predictor_per_round_trains_the_predictor_once_and_the_dqn_e_times(worlds):
@@ -400,12 +388,10 @@ def test_every_training_step_runs_with_denormals_flushed_as_configured(worlds, t
     agent.close()
 
 
+@pytest.mark.slow
 def test_bench_overlap_tiny_times_the_dqn_alone_and_beside_both_workers(tmp_path):
-    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "benchmarks"))
-    import bench_overlap
-
     out = tmp_path / "overlap.json"
-    assert bench_overlap.main(["--tiny", "--json", str(out)]) == 0
+    run_script("benchmarks/bench_overlap.py", "--tiny", "--json", out)
     d = json.loads(out.read_text())
     (row,), (summary,) = d["rows"], d["summary"]
     assert row["calls"] == 10 and row["dqn_steps"] == 5 and summary["repeats"] == 1

@@ -68,16 +68,14 @@ def test_distinct_rows_give_the_same_loss_and_gradient_as_one_sample_at_a_time(c
 
 
 
+@pytest.mark.slow
 def test_bench_one_push_tiny_times_both_paths_and_reports_the_default_choice(tmp_path):
     import json
-    import pathlib
-    import sys
 
-    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "benchmarks"))
-    import bench_one_push
+    from rosutil import run_script
 
     out = tmp_path / "one_push.json"
-    assert bench_one_push.main(["--tiny", "--json", str(out)]) == 0
+    run_script("benchmarks/bench_one_push.py", "--tiny", "--json", out)
     r = json.loads(out.read_text())
     assert r["benchmark"] == "bench_one_push" and r["setting"] == "tiny" and len(r["rows"]) == 4
     for row in r["rows"]:

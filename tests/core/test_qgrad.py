@@ -158,15 +158,13 @@ def test_the_shared_encoder_trains_through_autograd():
         DQNConfig(gradient="manual").validate()
 
 
+@pytest.mark.slow
 def test_bench_dqn_step_tiny_times_both_and_finds_the_same_losses(tmp_path):
     import json
-    import pathlib
-    import sys
 
-    sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "benchmarks"))
-    import bench_dqn_step
+    from rosutil import run_script
 
     out = tmp_path / "step.json"
-    assert bench_dqn_step.main(["--tiny", "--json", str(out)]) == 0
+    run_script("benchmarks/bench_dqn_step.py", "--tiny", "--json", out)
     (row,) = json.loads(out.read_text())["rows"]
     assert row["same_losses"] and row["steps"] == 20 and row["written_ms"] > 0 and row["autograd_ms"] > 0

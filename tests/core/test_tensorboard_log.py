@@ -1,12 +1,13 @@
-"""The no-ROS loop's TensorBoard scalars read back with TensorBoard's own reader."""
-import pathlib
-import sys
-
+"""The no-ROS loop's TensorBoard scalars (core.tensorboard_log.RunLoopScalars as run_loop's callback)
+read back with TensorBoard's own reader."""
 import pytest
 
+from intuphys_agent.core import Agent, AgentConfig, run_loop
+from intuphys_agent.core.tensorboard_log import RunLoopScalars
+from intuphys_sim.scenes import load_scene
+from intuphys_sim.world import World, WorldConfig
+
 pytest.importorskip("tensorboard")
-ROOT = pathlib.Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "benchmarks"))
 
 PER_INTERACTION = ["coverage/action_coverage", "coverage/triples_tried", "loss/prediction", "reward/intrinsic",
                    "error/position", "error/velocity"]
@@ -20,17 +21,22 @@ def scalars(log_dir):
     return {tag: acc.Scalars(tag) for tag in acc.Tags()["scalars"]}
 
 
-def test_core_loop_writes_every_scalar_at_its_interaction_count(tmp_path):
-    import core_loop
-
-    out = core_loop.main(["--cap", "1", "--eval", "5", "--quiet", "--tensorboard", str(tmp_path / "tb")])
-    n = out["interactions"]
+def test_run_loop_writes_every_scalar_at_its_interaction_count(tmp_path):
+    cfg = AgentConfig.from_dict({"scene": "three_objects", "action_set": "27", "seed": 0,
+                                 "buffers.prediction_capacity": 200_000})
+    world = World(load_scene("three_objects"), WorldConfig(mode="stationary", max_force=cfg.max_force))
+    agent = Agent(cfg, world.initial_position, world.radii, world.masses)
+    log = RunLoopScalars(tmp_path / "tb", agent)
+    res = run_loop(world, agent, agent.coverage.K, True, log)  # to full coverage or 1 K interactions
+    log.close()
+    world.close()
+    n = agent.interactions
     got = scalars(tmp_path / "tb")
     assert set(got) == {*PER_INTERACTION, "dqn/loss", "speed/interactions_per_s"}
     for tag in PER_INTERACTION:
         assert [e.step for e in got[tag]] == list(range(1, n + 1)), tag
-    assert got["coverage/action_coverage"][-1].value == pytest.approx(out["coverage"])
-    assert got["coverage/triples_tried"][-1].value == pytest.approx(out["triples_tried"])
+    assert got["coverage/action_coverage"][-1].value == pytest.approx(res.coverage)
+    assert got["coverage/triples_tried"][-1].value == pytest.approx(res.triple_fraction)
     dqn = [e.step for e in got["dqn/loss"]]
     assert dqn and dqn == sorted(set(dqn)) and dqn[-1] == n  # from the first DQN step on, every interaction
     rate = got["speed/interactions_per_s"]

@@ -1,21 +1,22 @@
 """Issue 10: the transfer benchmark's sets come from the simulator, never from a training buffer; the
 simulator's ground truth turns and moves with the scene; a predictor runs on another object count and
-moves with a translated scene; benchmarks/bench_transfer.py --tiny runs end to end in seconds."""
+moves with a translated scene; the benchmark's runs (evaluation.transfer) and results (transfer_results);
+benchmarks/bench_transfer.py --tiny, its command line, runs end to end in seconds."""
 import json
-import pathlib
-import sys
-import time
 
 import numpy as np
 import pytest
 
-ROOT = pathlib.Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "benchmarks"))
+from intuphys_agent import evaluation as ev
+from intuphys_agent.core import action_set
+from intuphys_agent.evaluation import transfer as tr
+from intuphys_agent.evaluation.transfer_results import aggregate, geometric_mean, report
+from intuphys_sim.scenes import load_scene
+from intuphys_sim.world import World, WorldConfig
 
-from intuphys_agent import evaluation as ev  # noqa: E402
-from intuphys_agent.core import action_set  # noqa: E402
-from intuphys_sim.scenes import load_scene  # noqa: E402
-from intuphys_sim.world import World, WorldConfig  # noqa: E402
+from rosutil import run_script
+
+QUIET = dict(log=lambda line: None)
 
 
 @pytest.fixture(scope="module")
@@ -154,16 +155,12 @@ class Tripwire:
 
 @pytest.fixture(scope="module")
 def tiny_sets():
-    import bench_transfer as bt
-
-    return bt.make_sets(bt.PROFILES["tiny"])
+    return tr.make_sets(tr.PROFILES["tiny"])
 
 
 def test_evaluating_never_touches_the_training_buffer(tiny_sets, monkeypatch):
-    import bench_transfer as bt
-
     seen = {}
-    real = bt.run_loop
+    real = tr.run_loop
 
     def guarded(world, agent, cap, stop, callback):
         def cb(info):
@@ -178,12 +175,12 @@ def test_evaluating_never_touches_the_training_buffer(tiny_sets, monkeypatch):
             assert np.array_equal(buf.force[:len(buf)], snapshot[1])
         return real(world, agent, cap, stop, cb)
 
-    monkeypatch.setattr(bt, "run_loop", guarded)
-    bt._init(tiny_sets)
-    prof = bt.PROFILES["tiny"]
+    monkeypatch.setattr(tr, "run_loop", guarded)
+    tr._init(tiny_sets)
+    prof = tr.PROFILES["tiny"]
     job = {"scene": "three_objects", "actions": "27", "mode": "stationary", "selector": "agent", "seed": 0,
            "budgets": prof["budgets"], "overrides": prof["overrides"]}
-    r = bt.run_job(job)
+    r = tr.run_job(job)
     assert "error" not in r, r.get("traceback")
     assert [e["budget"] for e in r["evals"]] == prof["budgets"]
     buf = seen["buffer"]
@@ -193,27 +190,26 @@ def test_evaluating_never_touches_the_training_buffer(tiny_sets, monkeypatch):
     (box,) = tiny_sets["groups"]["three_objects/box"]
     assert not {tuple(f) for f in box.forces[np.arange(len(box)), box.focus]} & trained
     # what was evaluated is what a fresh generation gives (nothing put in from training)
-    fresh = bt.make_sets(prof)
+    fresh = tr.make_sets(prof)
     for name, group in fresh["groups"].items():
-        for a, b in zip(group, bt._SETS["groups"][name]):
+        for a, b in zip(group, tr._SETS["groups"][name]):
             assert np.array_equal(a.after_pos, b.after_pos) and np.array_equal(a.forces, b.forces), name
-    assert np.array_equal(fresh["cases"].true_pos, bt._SETS["cases"].true_pos)
+    assert np.array_equal(fresh["cases"].true_pos, tr._SETS["cases"].true_pos)
 
 
+@pytest.mark.slow
 def test_bench_tiny_runs_end_to_end(tmp_path):
-    import bench_transfer as bt
-
     out = tmp_path / "transfer.json"
-    t0 = time.perf_counter()
-    assert bt.main(["--tiny", "--out", str(out), "--action-sets", "75"]) == 0
-    assert time.perf_counter() - t0 < 60
+    run_script("benchmarks/bench_transfer.py", "--tiny", "--out", out, "--action-sets", "75")
     r = json.loads(out.read_text())
+    assert r["wall_s"] < 60  # the sets, the references and every run
     assert r["setting"] == "tiny" and r["git"]["commit"] and r["machine"]["cpu"]
     keys = {run["key"] for run in r["runs"]}
     assert {f"three_objects/stationary/27/{s}" for s in ("agent", "random", "sweep")} <= keys
     assert "three_objects/non_stationary/9/agent" in keys and "six_objects/stationary/27/agent" in keys
     assert "three_objects/stationary/75/agent" in keys  # --action-sets 75: the agent on the paper's other set
-    assert {run["config"]["action_set"] for run in r["runs"] if run["key"] == "three_objects/stationary/75/agent"} == {"75"}
+    key75 = "three_objects/stationary/75/agent"
+    assert {run["config"]["action_set"] for run in r["runs"] if run["key"] == key75} == {"75"}
     for run in r["runs"]:
         assert run["config"]["buffers"]["prediction_capacity"] == 200_000 and run["config"]["seed"] == run["seed"]
     a = r["aggregate"]["three_objects/stationary/27/agent"]["16"]
@@ -234,14 +230,12 @@ def test_bench_tiny_runs_end_to_end(tmp_path):
 def test_offline_set_evaluates_a_new_predictor_on_the_runs_own_exploration(tiny_sets):
     """--offline-set: at each budget a new predictor with the options is fitted offline on what the run
     stored; the run's exploration is the same as without it, and what is evaluated is the new predictor."""
-    import bench_transfer as bt
-
-    bt._init(tiny_sets)
-    prof = bt.PROFILES["tiny"]
+    tr._init(tiny_sets)
+    prof = tr.PROFILES["tiny"]
     job = {"scene": "three_objects", "actions": "27", "mode": "stationary", "selector": "agent", "seed": 0,
            "budgets": prof["budgets"], "overrides": prof["overrides"]}
-    online = bt.run_job(job)
-    offline = bt.run_job({**job, "offline": {"predictor.frame": "pair", "predictor.reach": 0.23},
+    online = tr.run_job(job)
+    offline = tr.run_job({**job, "offline": {"predictor.frame": "pair", "predictor.reach": 0.23},
                           "offline_epochs": prof["offline_epochs"]})
     assert "error" not in offline, offline.get("traceback")
     for a, b in zip(online["evals"], offline["evals"]):
@@ -253,24 +247,23 @@ def test_offline_set_evaluates_a_new_predictor_on_the_runs_own_exploration(tiny_
         assert fit["kept_epoch"] <= fit["epochs_run"]
         box = "three_objects/box"
         assert a["scene"][box]["pos_pushed_m"] != b["scene"][box]["pos_pushed_m"]
-    agg = bt.aggregate([offline])["three_objects/stationary/27/agent"]["16"]
+    agg = aggregate([offline])["three_objects/stationary/27/agent"]["16"]
     assert agg["offline"]["transitions"]["median"] == 16
 
 
 def test_reset_jitter_trains_on_a_new_layout_per_episode_and_never_on_a_sets_layout(tiny_sets, monkeypatch):
     """--reset-jitter: the run's world draws each episode's layout from the run's seed, so its buffer
     starts from as many layouts as episodes (one in the scene file's world), none of them a set's."""
-    import bench_transfer as bt
-
     agents = []
-    real = bt.run_loop
-    monkeypatch.setattr(bt, "run_loop", lambda world, agent, *a: (agents.append((world, agent)), real(world, agent, *a))[1])
-    bt._init(tiny_sets)
-    prof = bt.PROFILES["tiny"]
+    real = tr.run_loop
+    monkeypatch.setattr(tr, "run_loop",
+                        lambda world, agent, *a: (agents.append((world, agent)), real(world, agent, *a))[1])
+    tr._init(tiny_sets)
+    prof = tr.PROFILES["tiny"]
     job = {"scene": "three_objects", "actions": "27", "mode": "stationary", "selector": "random", "seed": 3,
            "budgets": prof["budgets"], "overrides": prof["overrides"]}
     for jitter in (0.0, 0.03):
-        r = bt.run_job({**job, "reset_jitter": jitter})
+        r = tr.run_job({**job, "reset_jitter": jitter})
         assert "error" not in r, r.get("traceback")
     starts = []
     for world, agent in agents:
@@ -285,26 +278,21 @@ def test_reset_jitter_trains_on_a_new_layout_per_episode_and_never_on_a_sets_lay
             assert np.abs(trained_xy - s.initial_position[None, :, :2]).max(axis=(1, 2)).min() > 1e-4
 
 
-def test_bench_refuses_a_reset_jitter_out_of_range(capsys):
-    import bench_transfer as bt
+@pytest.mark.parametrize("args, why", [
+    (("--reset-jitter", "0.7"), "reset_jitter must be a number in [0, 0.5] m"),
+    (("--action-set-selectors", "random"), "--action-set-selectors needs --action-sets")])
+def test_bench_refuses_arguments_that_cannot_run(args, why):
+    out = run_script("benchmarks/bench_transfer.py", "--tiny", *args, check=False)
+    assert out.returncode == 2 and why in out.stderr, out.stderr
 
-    with pytest.raises(SystemExit):
-        bt.main(["--tiny", "--reset-jitter", "0.7"])
-    assert "reset_jitter must be a number in [0, 0.5] m" in capsys.readouterr().err
 
-
+@pytest.mark.slow
 def test_stationary_transitions_are_a_function_of_the_push(tmp_path):
     """bench_distinct's premise: from the reset layout a push always gives the same transition, so
     the distinct transitions are the distinct pushes (at most N x |A|); in the non-stationary problem
     the start states differ."""
-    import json
-    import sys
-
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    import bench_distinct
-
     out = tmp_path / "d.json"
-    assert bench_distinct.main(["--tiny", "--out", str(out)]) == 0
+    run_script("benchmarks/bench_distinct.py", "--tiny", "--out", out)
     runs = json.loads(out.read_text())["runs"]
     stationary = [r for run in runs if run["mode"] == "stationary" for r in run["rows"]]
     assert stationary and all(r["distinct_transitions"] == r["distinct_pushes"] <= 81 for r in stationary)
@@ -313,14 +301,12 @@ def test_stationary_transitions_are_a_function_of_the_push(tmp_path):
     assert ns and all(r["distinct_start_states"] > r["interactions"] // 2 for r in ns)
 
 
-def test_ns_selectors_train_the_non_stationary_predictor_on_each_policys_data(tmp_path):
+def test_ns_selectors_train_the_non_stationary_predictor_on_each_policys_data():
     """--ns-selectors: the exploration policy as the variable in the non-stationary problem, and other / agent
     from the medians of the artefact (transfer sets, action set, rollouts at 10 and 45 frames)."""
-    import bench_transfer as bt
-
-    out = tmp_path / "ns.json"
-    assert bt.main(["--tiny", "--skip", "counts", "three", "--ns-selectors", "agent", "random", "--out", str(out)]) == 0
-    r = json.loads(out.read_text())
+    # bench_transfer --tiny --skip counts three --ns-selectors agent random
+    prof = {**tr.PROFILES["tiny"], "count_seeds": [], "seeds": [], "ns_selectors": ["agent", "random"]}
+    r = tr.run(prof, "tiny", "test", **QUIET)
     assert {run["key"] for run in r["runs"]} == {"three_objects/non_stationary/9/agent",
                                                  "three_objects/non_stationary/9/random"}
     assert {run["config"]["selector"] for run in r["runs"]} == {"agent", "random"}
@@ -331,22 +317,22 @@ def test_ns_selectors_train_the_non_stationary_predictor_on_each_policys_data(tm
     assert cell["per_set"][box] == pytest.approx(o["scene"][box]["pos_pushed_m"]["median"]
                                                  / a["scene"][box]["pos_pushed_m"]["median"])
     k = ev.HORIZONS.index(45)
-    assert cell["rollout_h45"] == pytest.approx(o["rollout"]["pos_err_m"][k]["median"] / a["rollout"]["pos_err_m"][k]["median"])
-    sets = [g for g in bt.TRANSFER_SETS if g in a["scene"]]
-    assert len(sets) >= 5 and cell["transfer_sets"] == pytest.approx(bt.geometric_mean(cell["per_set"][g] for g in sets))
+    assert cell["rollout_h45"] == pytest.approx(o["rollout"]["pos_err_m"][k]["median"]
+                                                / a["rollout"]["pos_err_m"][k]["median"])
+    sets = [g for g in tr.TRANSFER_SETS if g in a["scene"]]
+    assert len(sets) >= 5 and cell["transfer_sets"] == pytest.approx(geometric_mean(cell["per_set"][g] for g in sets))
     assert "sweep/agent" not in r["ns_ratios"]
 
 
-def test_action_set_selectors_train_each_policy_on_the_other_action_set(tmp_path):
+def test_action_set_selectors_train_each_policy_on_the_other_action_set():
     """--action-set-selectors: the exploration policy as the variable with the 75 actions too, and
     other / agent from the medians of those runs alone (not the 27-action ones)."""
-    import bench_transfer as bt
-
-    out = tmp_path / "a75.json"
-    assert bt.main(["--tiny", "--skip", "counts", "ns", "--selectors", "agent", "--action-sets", "75",
-                    "--action-set-selectors", "agent", "random", "--out", str(out)]) == 0
-    r = json.loads(out.read_text())
-    assert {run["key"] for run in r["runs"]} == {"three_objects/stationary/27/agent", "three_objects/stationary/75/agent",
+    # bench_transfer --tiny --skip counts ns --selectors agent --action-sets 75 --action-set-selectors agent random
+    prof = {**tr.PROFILES["tiny"], "count_seeds": [], "ns_seeds": [], "selectors": ["agent"], "action_sets": ["75"],
+            "action_set_selectors": ["agent", "random"]}
+    r = tr.run(prof, "tiny", "test", **QUIET)
+    assert {run["key"] for run in r["runs"]} == {"three_objects/stationary/27/agent",
+                                                 "three_objects/stationary/75/agent",
                                                  "three_objects/stationary/75/random"}
     assert {run["config"]["action_set"] for run in r["runs"] if "/75/" in run["key"]} == {"75"}
     per = r["action_set_ratios"]["75"]["random/agent"]["16"]
@@ -355,12 +341,4 @@ def test_action_set_selectors_train_each_policy_on_the_other_action_set(tmp_path
     box = "three_objects/box"
     assert per[box] == o[box]["pos_pushed_m"]["median"] / a[box]["pos_pushed_m"]["median"]
     assert "random/agent" not in r["ratios"]  # no random run on the 27 actions
-    assert "75 actions, random/agent" in bt.report(r)
-
-
-def test_action_set_selectors_need_an_action_set(capsys):
-    import bench_transfer as bt
-
-    with pytest.raises(SystemExit):
-        bt.main(["--tiny", "--action-set-selectors", "random"])
-    assert "--action-set-selectors needs --action-sets" in capsys.readouterr().err
+    assert "75 actions, random/agent" in report(r)

@@ -5,7 +5,6 @@ import pathlib
 import re
 import shutil
 import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -13,7 +12,7 @@ import pytest
 pytest.importorskip("rclpy")
 from intuphys_agent import reproduction as rp  # noqa: E402
 
-from rosutil import executable  # noqa: E402
+from rosutil import executable, run_script  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
@@ -225,10 +224,7 @@ def test_evaluation_sets_come_from_the_simulator():
 @pytest.fixture(scope="module")
 def tiny_report(tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
-    p = subprocess.run([sys.executable, str(ROOT / "scripts" / "reproduce.py"), "--tiny", "--out", str(out)],
-                       capture_output=True, text=True, timeout=180)
-    assert p.returncode == 0, p.stdout + p.stderr
-    return out, p.stdout
+    return out, run_script("scripts/reproduce.py", "--tiny", "--out", out, timeout=180).stdout
 
 
 def test_tiny_reproduction_writes_everything(tiny_report):

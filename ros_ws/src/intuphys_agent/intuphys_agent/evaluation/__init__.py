@@ -24,7 +24,8 @@ as the paper describes them, and the transfer sets (Choi & Yoon, Sec. "Experimen
     in which two spheres interpenetrate (centre distance < r_i + r_j - tolerance;
     the paper's stated limitation), beside the same rate for the ground truth.
 
-(c) Transfer sets (issue 10; benchmarks/bench_transfer.py): `force_sets` (the action set itself, forces
+(c) Transfer sets (issue 10; the benchmark's runs in `transfer`, its tables in `transfer_results`, its
+    command line benchmarks/bench_transfer.py): `force_sets` (the action set itself, forces
     inside the action box but off the set, downward, 20-400 N in any direction, the whole cube) and
     `layout_sets` (xy jitter, rotated and mirrored scenes with the pushes turned alike, the paper's
     masses and radii redrawn), every push from the resting state of a fresh World of its scene, with
