@@ -19,10 +19,9 @@ import subprocess
 import sys
 import tempfile
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))
+from common import machine, write_json
 
-from common import machine, write_json  # noqa: E402
+ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
 def experiment_exe() -> str:
