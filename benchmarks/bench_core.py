@@ -126,7 +126,8 @@ def main(argv=None):
     print(f"machine: {machine()}")
     print(f"batch {args.batch}, hidden {args.hidden}; times in ms, median [min-max] over {reps} repeats "
           f"({naive_reps} for naive); ratio = naive / fast-stationary")
-    head = f"{'thr':>3} {'N':>2} {'|A|':>3} | {'what':<10} | {'fast/stationary':>24} | {'fast/distinct':>24} | {'naive':>24} | ratio"
+    head = (f"{'thr':>3} {'N':>2} {'|A|':>3} | {'what':<10} | {'fast/stationary':>24} | {'fast/distinct':>24} | "
+            f"{'naive':>24} | ratio")
     print(head)
     print("-" * len(head))
     rng = np.random.default_rng(0)

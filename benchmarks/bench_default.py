@@ -7,7 +7,8 @@ committed reproduction's runs of the same seeds.
 
 Issue 10's rule for any new default: interactions to full coverage stay within 10 % of today's,
 per configuration. The runs are the reproduction's agent job (intuphys_agent.reproduction.jobs: no-ROS
-loop, one torch thread, cap 75000), so the committed report's agent runs (`--report`) are the baseline for the same seeds.
+loop, one torch thread, cap 75000), so the committed report's agent runs (`--report`) are the baseline
+for the same seeds.
 Coverage counts depend on the machine (README, "Across machines") but not on the load, so the
 baseline is valid only on the report's CPU model: the script refuses another one, and reruns
 `--check-seeds` of the 3-object baseline here to show the counts are the report's.
@@ -118,7 +119,8 @@ def main(argv=None) -> int:
         for r in pool.imap_unordered(reproduce.run_job, jobs):
             if "error" in r:
                 print(r["traceback"], file=sys.stderr)
-                raise SystemExit(f"bench_default: {r['kind']} {r['scene']}/{r['actions']} seed {r['seed']}: {r['error']}")
+                raise SystemExit(f"bench_default: {r['kind']} {r['scene']}/{r['actions']} seed {r['seed']}: "
+                                 f"{r['error']}")
             r.pop("curve", None)
             runs.append(r)
             print(f"  [{time.perf_counter() - t0:6.0f} s] {r['kind']} {r['scene']}/{r['actions']} seed {r['seed']}: "
@@ -139,10 +141,12 @@ def main(argv=None) -> int:
                   f"baseline {row['baseline']} mean {row['baseline_mean']}, ratio {ratio}"
                   + (f", not reached: seeds {row['not_reached']}" if row["not_reached"] else ""))
     for r in rerun:
-        print(f"baseline rerun {r['scene']}/{r['actions']} seed {r['seed']}: {r['full_at']} here, {r['report']} in the report")
+        print(f"baseline rerun {r['scene']}/{r['actions']} seed {r['seed']}: {r['full_at']} here, "
+              f"{r['report']} in the report")
     if args.json:
         write_json(args.json, "bench_default", args, {"overrides": overrides,
-                                                      "baseline_report": str(report.relative_to(ROOT)) if report else None,
+                                                      "baseline_report": (str(report.relative_to(ROOT)) if report
+                                                                          else None),
                                                       "wall_s": time.perf_counter() - t0, "rows": rows,
                                                       "against": str(args.against) if args.against else None,
                                                       "rows_against": rows_today,

@@ -81,7 +81,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=pathlib.Path, help="JSON artefact [docs/bench/distinct.json; --tiny: /tmp]")
     args = ap.parse_args(argv)
     prof = TINY if args.tiny else FULL
-    out = args.out or (pathlib.Path("/tmp/bench_distinct_tiny.json") if args.tiny else ROOT / "docs/bench/distinct.json")
+    out = args.out or (pathlib.Path("/tmp/bench_distinct_tiny.json") if args.tiny
+                       else ROOT / "docs/bench/distinct.json")
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     runs = []
     for sel in prof["selectors"]:

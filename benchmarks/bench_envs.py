@@ -96,9 +96,9 @@ def one(job: dict, on_point=None) -> dict:
            "predictor_updates": agent.predictor.updates, "dqn_updates": agent.learner.updates,
            "loadavg_1min": [load0, os.getloadavg()[0]]}
     full = "-" if res.full_at is None else f"{res.full_at} ({res.full_at / k:.2f} K)"
+    worker = f" {job['overlap_worker']}" if job.get("overlap_worker") else ""
     print(f"  {job['scene']} |A|={job['actions']} E={job['envs']} {job['mode']:14s}"
-          f"{' overlap' if job.get('overlap') else ''}{' ' + job['overlap_worker'] if job.get('overlap_worker') else ''}"
-          f" seed {job['seed']}: "
+          f"{' overlap' if job.get('overlap') else ''}{worker} seed {job['seed']}: "
           f"{res.interactions} interactions in {seconds:.1f} s ({out['interactions_per_s']:.1f}/s), full at {full}",
           flush=True)
     return out
@@ -139,8 +139,9 @@ def _variants(args) -> list[dict]:
                             "to_full": True})
     if args.skip8:
         return out
-    cov8 = {(int(e), m) for e in args.coverage8.split(",") if e for m in (("per_transition",) if int(e) == 1
-                                                                         else [x for x in modes if x != "per_transition"])}
+    batched = [x for x in modes if x != "per_transition"]
+    cov8 = {(int(e), m) for e in args.coverage8.split(",") if e
+            for m in (("per_transition",) if int(e) == 1 else batched)}
     eight = {"scene": "eight_objects", "actions": "75"}
     for seed in (int(s) for s in args.seeds8.split(",")):
         for e in envs:
@@ -224,7 +225,8 @@ def targets(rows: list[dict]) -> dict:
         for scene in ("three_objects", "eight_objects"):
             r = row(scene, 4, mode, overlap)
             if r and r["speedup_over_E1"] is not None:
-                out[f"E4_3x_{scene}_{mode}{_tag(r)}"] = {"speedup": r["speedup_over_E1"], "met": r["speedup_over_E1"] >= 3}
+                out[f"E4_3x_{scene}_{mode}{_tag(r)}"] = {"speedup": r["speedup_over_E1"],
+                                                         "met": r["speedup_over_E1"] >= 3}
             for e in (2, 4, 8):
                 r = row(scene, e, mode, overlap)
                 if r and r["full_over_K_vs_E1"] is not None:
@@ -246,7 +248,8 @@ def table(rows: list[dict]) -> str:
         sp = "-" if r["speedup_over_E1"] is None else f"{r['speedup_over_E1']:.2f}"
         kv = "-" if r["full_over_K_vs_E1"] is None else f"{r['full_over_K_vs_E1']:.2f}"
         full = s(r["full_over_K"], 2) + (f" {r['full_reached']}/{r['full_runs']}" if r["full_runs"] else "")
-        mode = r["mode"] + ("+overlap" if r.get("overlap") else "") + (f" {r['overlap_worker']}" if r.get("overlap_worker") else "")
+        mode = (r["mode"] + ("+overlap" if r.get("overlap") else "")
+                + (f" {r['overlap_worker']}" if r.get("overlap_worker") else ""))
         lines.append(f"{r['scene']:14s} {r['actions']:>3s} {r['envs']:2d} {mode:24s} {r['runs']:4d} "
                      f"{s(r['interactions_per_s']):>22s} {sp:>6s} {full if r['full_runs'] else '-':>22s} {kv:>6s}")
     return "\n".join(lines)
@@ -263,7 +266,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds8", default="0", help="seeds of the 8-object / 75-action runs")
     ap.add_argument("--cap8", type=int, default=1500, help="8-object runs not in --coverage8 stop here")
     ap.add_argument("--coverage8", default="1,4,8",
-                    help="E values whose 8-object run goes to full coverage (every mode but per_transition; E = 1: the one mode)")
+                    help="E values whose 8-object run goes to full coverage (every mode but per_transition; "
+                         "E = 1: the one mode)")
     ap.add_argument("--cap-full8", type=int, default=16_800, help="cap of an 8-object coverage run (4 K)")
     ap.add_argument("--skip8", action="store_true", help="3-object runs only")
     ap.add_argument("--skip3", action="store_true", help="8-object runs only")
@@ -304,11 +308,11 @@ def main(argv=None) -> int:
     print(table(rows))
     tg = targets(rows)
     for name, t in tg.items():
-        print(f"  target {name}: {'met' if t['met'] else 'NOT met'} "
-              f"({', '.join(f'{k} {v:.2f}' if isinstance(v, float) else f'{k} {v}' for k, v in t.items() if k != 'met')})")
+        figures = ", ".join(f"{k} {v:.2f}" if isinstance(v, float) else f"{k} {v}" for k, v in t.items() if k != "met")
+        print(f"  target {name}: {'met' if t['met'] else 'NOT met'} ({figures})")
     if args.json:
-        write_json(args.json, "bench_envs", args, {"setting": "tiny" if args.tiny else "quick" if args.quick else "full",
-                                                   "rows": rows, "targets": tg, "runs": runs,
+        setting = "tiny" if args.tiny else "quick" if args.quick else "full"
+        write_json(args.json, "bench_envs", args, {"setting": setting, "rows": rows, "targets": tg, "runs": runs,
                                                    "seconds": time.perf_counter() - t0})
     return 0
 

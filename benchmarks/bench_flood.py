@@ -100,9 +100,9 @@ def main():
         for _ in range(args.repeats):
             r = one_run(args.flood, pathlib.Path(tmp))
             rows.append(r)
-            print(f"  {r['flood']} bad commands sent in {r['sent_seconds']:.2f} s: interactions/s {r['rate_before']:.1f}"
-                  f" in the 5 s before, {r['rate_during']:.1f} in the 5 s from the flood; {r['counted']} refusals"
-                  f" counted, {r['warn_lines']} log lines", flush=True)
+            print(f"  {r['flood']} bad commands sent in {r['sent_seconds']:.2f} s: interactions/s "
+                  f"{r['rate_before']:.1f} in the 5 s before, {r['rate_during']:.1f} in the 5 s from the flood; "
+                  f"{r['counted']} refusals counted, {r['warn_lines']} log lines", flush=True)
     rclpy.shutdown()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"machine": machine(), "runs": rows}, indent=1))

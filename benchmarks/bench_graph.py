@@ -193,7 +193,8 @@ def main():
                 ms = [x["cpu"][n]["ms_per_interaction"] for x in g if n in x["cpu"]]
                 print(f"    {n:18s} {median(pct):6.1f} % of a core   {median(ms):6.2f} ms/interaction")
             total = [sum(v["core_percent"] for v in x["cpu"].values()) for x in g]
-            print(f"    {'all nodes':18s} {median(total):6.1f} %   (the loop: {median([x['core_percent'] for x in loop]):.1f} %,"
+            print(f"    {'all nodes':18s} {median(total):6.1f} %   "
+                  f"(the loop: {median([x['core_percent'] for x in loop]):.1f} %,"
                   f" {median([x['ms_per_interaction'] for x in loop]):.2f} ms/interaction)")
             if not args.no_record:
                 for t, v in g[0]["topics"].items():

@@ -46,7 +46,8 @@ def main(argv=None) -> int:
 
     cases = ev.nonstationary_cases("three_objects", args.cases, NS_SEED, "9")
     r = cases.radii
-    variants = {"true spin (replay check)": cases.start_spin, "rolling at its velocity": rolling_spin(cases.start_vel, r),
+    variants = {"true spin (replay check)": cases.start_spin,
+                "rolling at its velocity": rolling_spin(cases.start_vel, r),
                 "no spin": np.zeros_like(cases.start_spin)}
     rows = {}
     for name, spins in variants.items():
@@ -59,7 +60,8 @@ def main(argv=None) -> int:
     s = slip(cases.start_vel, cases.start_spin, r)  # [C, N]
     moving = speed > 0.05
     starts = {"spheres": int(s.size), "moving_fraction": float(moving.mean()),
-              "slip_moving_median_ms": float(np.median(s[moving])), "speed_moving_median_ms": float(np.median(speed[moving])),
+              "slip_moving_median_ms": float(np.median(s[moving])),
+              "speed_moving_median_ms": float(np.median(speed[moving])),
               "slipping_fraction_of_moving": float((s[moving] > 0.1).mean())}
 
     print(f"{machine()}; {len(cases)} rollout cases (seed {NS_SEED}), 3 objects")

@@ -44,7 +44,8 @@ def one(job) -> dict:
     world.close()
     lr = agent.learner
     return {"form": form, "seed": seed, "full_at": r.full_at, "interactions": r.interactions, "K": agent.coverage.K,
-            "coverage": r.coverage, "bootstrapped_targets": lr.bootstrapped_targets, "clipped_targets": lr.clipped_targets,
+            "coverage": r.coverage, "bootstrapped_targets": lr.bootstrapped_targets,
+            "clipped_targets": lr.clipped_targets,
             "clipped_fraction": lr.clipped_targets / max(1, lr.bootstrapped_targets),
             "seconds": time.perf_counter() - t}
 

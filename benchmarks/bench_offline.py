@@ -83,7 +83,8 @@ def main(argv=None) -> int:
     for k in ("online", "offline_default", "offline_30_fixed"):
         e = out[k]
         print(f"  {k:18s} pushed sphere {e['pushed_pos_m'] * 1000:.3f} mm / {e['pushed_vel_ms']:.4f} m/s"
-              + (f"; kept epoch {e['kept_epoch']} of {e['epochs_run']}, {e['wall_s']:.0f} s" if "kept_epoch" in e else ""))
+              + (f"; kept epoch {e['kept_epoch']} of {e['epochs_run']}, {e['wall_s']:.0f} s"
+                 if "kept_epoch" in e else ""))
     if args.json:
         write_json(args.json, "bench_offline", args, out)
     return 0

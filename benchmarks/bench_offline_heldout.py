@@ -194,14 +194,15 @@ def main(argv=None) -> int:
     d = out["defaults"]
     out["recording"].update({k: d[0][k] for k in ("transitions", "distinct")})
     ratios = [x["val_to_box"]["pos"] for x in d if x["val_to_box"]]
-    out["ratio_pos"] = {"per_seed": ratios, "median": float(np.median(ratios)), "within_2x": int(sum(r <= 2 for r in ratios)),
-                        "seeds": len(ratios)}
+    out["ratio_pos"] = {"per_seed": ratios, "median": float(np.median(ratios)),
+                        "within_2x": int(sum(r <= 2 for r in ratios)), "seeds": len(ratios)}
     print(f"machine: {machine()}")
     for x in d:
         r = x["val_to_box"] or {}
-        print(f"  seed {x['seed']}: {x['transitions']} transitions, {x['distinct']} distinct ({x['train_distinct']} train, "
-              f"{x['val_distinct']} held out); kept epoch {x['kept_epoch']} of {x['epochs_run']}; pushed sphere "
-              f"held out {1000 * (x['val_pushed_position_error_m'] or float('nan')):.3f} mm, box "
+        print(f"  seed {x['seed']}: {x['transitions']} transitions, {x['distinct']} distinct "
+              f"({x['train_distinct']} train, {x['val_distinct']} held out); kept epoch {x['kept_epoch']} of "
+              f"{x['epochs_run']}; pushed sphere held out "
+              f"{1000 * (x['val_pushed_position_error_m'] or float('nan')):.3f} mm, box "
               f"{1000 * x['box_pushed_position_error_m']:.3f} mm, ratio {r.get('pos', float('nan')):.2f}x")
     if "curve" in out:
         c = out["curve"]

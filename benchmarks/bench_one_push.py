@@ -92,7 +92,8 @@ def measure(scene: str, actions: str, train_objects: str, repeats: int, batch_si
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--tiny", action="store_true", help="seconds: tiny networks, 3 and 6 objects, 27 actions, 2 repeats")
+    ap.add_argument("--tiny", action="store_true",
+                    help="seconds: tiny networks, 3 and 6 objects, 27 actions, 2 repeats")
     ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--json", default=str(ROOT / "docs" / "bench" / "one_push.json"), help="'' for none")
     args = ap.parse_args(argv)

@@ -48,7 +48,8 @@ def measure(scene: str, actions: str, overrides: dict, n: int, warmup: int) -> d
     world.close()
     (c0, w0), (c1, w1) = marks[warmup], marks[n]
     m = n - warmup
-    return {"scene": scene, "actions": actions, "measured_interactions": m, "cpu_ms_per_interaction": 1e3 * (c1 - c0) / m,
+    return {"scene": scene, "actions": actions, "measured_interactions": m,
+            "cpu_ms_per_interaction": 1e3 * (c1 - c0) / m,
             "wall_ms_per_interaction": 1e3 * (w1 - w0) / m, "coverage": agent.coverage.action_coverage(),
             "triples": agent.coverage.triple_fraction()}
 

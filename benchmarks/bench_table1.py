@@ -104,7 +104,8 @@ def summarize(runs: list[dict], configs, seeds: dict) -> list[dict]:
         row = {"scene": scene, "actions": actions, "K": k, "seeds": [r["seed"] for r in mine],
                "interactions": [r["full_at"] for r in mine], "of": len(seeds[scene]),
                "not_reached": [r["seed"] for r in mine if r["full_at"] is None],
-               "milestones": {m: [r.get("milestones", {}).get(m) for r in mine] for m in map("{:g}".format, MILESTONES)}}
+               "milestones": {m: [r.get("milestones", {}).get(m) for r in mine]
+                              for m in map("{:g}".format, MILESTONES)}}
         # A seed that did not reach full coverage counts as the cap (a lower bound), and is named.
         row.update(stats([r["full_at"] if r["full_at"] is not None else CAP for r in mine], k) if mine else {})
         row["target"] = {"every_seed_at_most_2K": row["worst_K"] <= 2.0 and not row["not_reached"],
@@ -116,8 +117,8 @@ def summarize(runs: list[dict], configs, seeds: dict) -> list[dict]:
 
 
 def print_rows(rows: list[dict]) -> None:
-    print("| configuration | K | seeds | mean | median | p90 | worst (seed) | mean / K | median / K | p90 / K | worst / K |"
-          " every seed <= 2.0 K | mean <= 1.3 K |")
+    print("| configuration | K | seeds | mean | median | p90 | worst (seed) | mean / K | median / K | p90 / K "
+          "| worst / K | every seed <= 2.0 K | mean <= 1.3 K |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         worst_seed = r["seeds"][int(np.argmax([c if c is not None else CAP for c in r["interactions"]]))]
@@ -131,8 +132,8 @@ def print_rows(rows: list[dict]) -> None:
         if t:
             print(f"  {SCENE_LABEL[r['scene']]} / {r['actions']}: mean excess over K {t['mean_excess_over_K']:.0f} "
                   f"interactions, {t['mean_excess_after_0.9']:.0f} of it after 90 % of K tried "
-                  f"({100 * (t['share_of_excess_after_0.9'] or 0):.0f} %), {t['mean_excess_after_0.95']:.0f} after 95 % "
-                  f"({100 * (t['share_of_excess_after_0.95'] or 0):.0f} %)")
+                  f"({100 * (t['share_of_excess_after_0.9'] or 0):.0f} %), {t['mean_excess_after_0.95']:.0f} "
+                  f"after 95 % ({100 * (t['share_of_excess_after_0.95'] or 0):.0f} %)")
     for r in rows:
         print(f"  {SCENE_LABEL[r['scene']]} / {r['actions']} per seed: "
               + ", ".join(f"{s}: {c}" for s, c in zip(r["seeds"], r["interactions"]))
@@ -148,7 +149,8 @@ def main(argv=None) -> int:
     ap.add_argument("--configs", default="all", help="'all' or scene/actions,... (e.g. six_objects/27)")
     ap.add_argument("--workers", type=int, default=2, help="worker processes [2]")
     ap.add_argument("--json", type=pathlib.Path, default=ROOT / "docs" / "bench" / "table1_tail.json")
-    ap.add_argument("--summary-only", action="store_true", help="run nothing: figures and artefact from the partial file")
+    ap.add_argument("--summary-only", action="store_true",
+                    help="run nothing: figures and artefact from the partial file")
     args = ap.parse_args(argv)
     overrides = {}
     for s in args.set:
@@ -203,7 +205,8 @@ def main(argv=None) -> int:
         return rows
 
     print(f"bench_table1: {len(jobs)} runs wanted, {len(jobs) - len(todo)} already in {partial}, {len(todo)} to run on "
-          f"{args.workers} processes; overrides {overrides}" + (" (--summary-only: none is run)" if args.summary_only else ""),
+          f"{args.workers} processes; overrides {overrides}"
+          + (" (--summary-only: none is run)" if args.summary_only else ""),
           flush=True)
     if todo and not args.summary_only:
         info = git_info()  # the code each run starts with: the workers import the checkout now

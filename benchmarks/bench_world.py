@@ -84,12 +84,13 @@ def main():
     ap.add_argument("--frames", type=int, default=2000, help="pushes per world-only measurement")
     ap.add_argument("--interactions", type=int, default=500, help="interactions per node measurement")
     ap.add_argument("--no-node", action="store_true", help="skip the node measurement (no rclpy needed)")
-    ap.add_argument("--json", default=str(pathlib.Path(__file__).resolve().parents[1] / "docs" / "bench" / "world.json"),
+    ap.add_argument("--json", default=str(ROOT / "docs" / "bench" / "world.json"),
                     help="raw measurements to this file [docs/bench/world.json]; '' for none")
     args = ap.parse_args()
     data = {"world_fps": {}, "node_interactions_per_s": {}}
     print(f"machine: {machine()}")
-    print(f"world module alone: frames/s (one push + 8 steps + reading all spheres), median (min..max) of {args.repeats}")
+    print("world module alone: frames/s (one push + 8 steps + reading all spheres), median (min..max) of "
+          f"{args.repeats}")
     for scene in SCENES:
         data["world_fps"][scene] = [world_fps(scene, args.frames) for _ in range(args.repeats)]
         print(f"  {scene:14s} {summary(data['world_fps'][scene])}")

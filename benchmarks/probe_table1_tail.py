@@ -99,12 +99,14 @@ def main(argv=None) -> int:
         print(f"{scene}/{actions} seed {r['seed']}: full at {r['full_at']} ({r['full_at'] / r['K']:.2f} K)")
         for ph in r["phases"]:
             g = ph.get("repeat_gap_quantiles")
-            print(f"   tried {ph['share'][0]:.2f}-{ph['share'][1]:.2f}: {ph['decisions']} decisions, {ph['repeats']} repeats"
+            print(f"   tried {ph['share'][0]:.2f}-{ph['share'][1]:.2f}: {ph['decisions']} decisions, "
+                  f"{ph['repeats']} repeats"
                   + (f"; repeat gap q10/50/90 {g[0]:.3f}/{g[2]:.3f}/{g[4]:.3f}, best untried rank median "
                      f"{ph['repeat_rank_quantiles'][2]:.0f}" if g else "")
                   + (f"; new lead q10/50/90 {ph['new_lead_quantiles'][0]:.3f}/{ph['new_lead_quantiles'][2]:.3f}/"
                      f"{ph['new_lead_quantiles'][4]:.3f}" if "new_lead_quantiles" in ph else "")
-                  + f"; median nq untried {ph['median_untried_nq']:.3f} tried {ph['median_tried_nq'] or float('nan'):.3f}")
+                  + f"; median nq untried {ph['median_untried_nq']:.3f} "
+                    f"tried {ph['median_tried_nq'] or float('nan'):.3f}")
     if args.json:
         write_json(args.json, "probe_table1_tail", args, {"overrides": overrides, "runs": runs})
     return 0
