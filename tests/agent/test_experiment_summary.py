@@ -136,7 +136,8 @@ def test_wait_for_recording_waits_until_the_recorder_has_it_all(capsys):
     (None, "recording: not checked (no recorder"),
     ({"confirmed": True, "waited_seconds": 0.4}, "the recorder confirmed every message (0.4 s"),
     ({"confirmed": False, "waited_seconds": 30.0, "reason": "it did not catch up within 30 s",
-      "missing": {"/force_command": 17}}, "**incomplete**: it did not catch up within 30 s; it lacks 17 /force_command"),
+      "missing": {"/force_command": 17}},
+     "**incomplete**: it did not catch up within 30 s; it lacks 17 /force_command"),
     ({"confirmed": None, "reason": "the recorder was restarted in this session"},
      "not checked (the recorder was restarted"),
 ])
@@ -220,7 +221,8 @@ def test_recordings_come_in_session_order(tmp_path):
     assert [p.name for p in recordings(tmp_path)] == ["recording", "recording_1", "recording_2", "recording_10"]
 
 
-@pytest.mark.parametrize("argv, says", [([], None), (["--reset-jitter", "0.03"], "a new layout at each reset (`reset_jitter` 0.03 m)")])
+@pytest.mark.parametrize("argv, says", [
+    ([], None), (["--reset-jitter", "0.03"], "a new layout at each reset (`reset_jitter` 0.03 m)")])
 def test_the_report_says_when_the_world_was_not_the_papers(tmp_path, argv, says):
     run_dir = tmp_path / "run"
     run_dir.mkdir()

@@ -185,7 +185,8 @@ def test_truncated_file_gives_its_prefix_and_one_warning(ts, tmp_path, cut):
     assert len(flushes) >= 3
     size, counts = flushes[1]
     data = w.path.read_bytes()
-    end = {"mid_chunk": size + (flushes[2][0] - size) // 2, "at_chunk_boundary": size, "mid_header_of_record": size + 5}[cut]
+    end = {"mid_chunk": size + (flushes[2][0] - size) // 2, "at_chunk_boundary": size,
+           "mid_header_of_record": size + 5}[cut]
     prefix = tmp_path / "killed.mcap"
     prefix.write_bytes(data[:end])
     with pytest.warns(TruncatedMcapWarning) as caught:

@@ -210,7 +210,7 @@ def test_set_gives_the_new_predictor_its_options(tmp_path, monkeypatch, capsys):
     """--set predictor.KEY=VALUE: values read as YAML, checked by the config, written to the checkpoint."""
     from intuphys_agent.core.roles import PredictorRole
 
-    data = fake_recording(monkeypatch, 40, 3)
+    fake_recording(monkeypatch, 40, 3)
     out = tmp_path / "pred.pt"
     args = tr.parse_args(["--bag", "x", "--epochs", "3", "--batch-size", "16", "--out", str(out), "--no-progress",
                           "--set", "predictor.frame=pair", "--set", "predictor.reach=0.23",
@@ -250,7 +250,7 @@ def test_preset_gives_the_new_predictor_the_presets_predictor_options(preset, tm
     from intuphys_agent.core.presets import preset_overrides
     from intuphys_agent.core.roles import PredictorRole
 
-    data = fake_recording(monkeypatch, 40, 3)
+    fake_recording(monkeypatch, 40, 3)
     out = tmp_path / "pred.pt"
     args = tr.parse_args(["--bag", "x", "--epochs", "2", "--batch-size", "16", "--out", str(out), "--no-progress",
                           "--preset", preset, "--set", "predictor.hidden=32"])
@@ -315,7 +315,8 @@ def test_repeated_transitions_are_held_out_whole(tmp_path, monkeypatch, capsys):
     fake_recording(monkeypatch, 0, 0, data)
     out = tmp_path / "p.pt"
     r = tr.run(tr.parse_args(["--bag", "x", "--epochs", "3", "--patience", "2", "--batch-size", "64",
-                              "--box-pushes", "10", "--set", "predictor.hidden=32", "--out", str(out), "--no-progress"]))
+                              "--box-pushes", "10", "--set", "predictor.hidden=32", "--out", str(out),
+                              "--no-progress"]))
     stdout = capsys.readouterr().out
     assert (r["distinct"], r["train_distinct"], r["val_distinct"], r["shared_distinct"]) == (40, 32, 8, 0)
     assert (r["train"], r["val"]) == (len(s.train_idx), len(s.val_idx)) and r["held_out"]
@@ -355,7 +356,8 @@ def test_too_few_distinct_transitions_say_so_in_one_line_and_train_the_fixed_bud
     assert "generalization (box pushes of the transfer benchmark: 10 generated pushes" in stdout
     assert tr.FIXED_EPOCHS == 300
     assert (r["epochs_run"], r["kept_epoch"], r["stopped"]) == (300, 300, tr.STOP_FIXED_BUDGET)
-    assert (r["train"], r["val"], r["distinct"], r["held_out"], r["after"], r["val_loss"]) == (72, 0, 12, False, None, [])
+    assert (r["train"], r["val"], r["distinct"], r["held_out"], r["after"], r["val_loss"]) == (
+        72, 0, 12, False, None, [])
     assert r["lr"] == [pytest.approx(1e-3)] * 300 and json.loads(js.read_text())["stopped"] == "fixed budget"
     assert PredictorRole.load(out).interactions == 72
     # --epochs below the budget caps it

@@ -28,7 +28,8 @@ def _batch(s, relation_offset=1):
 def test_defaults():
     c = AgentConfig().predictor
     assert c.prior == "free_flight" and c.augment == "none"  # the prior: chosen by measurement (README)
-    assert c.contact == "sweep" and c.prior_spin == "carried" and c.frame == "world"  # contact, spin: by measurement too
+    # contact, spin: by measurement too
+    assert c.contact == "sweep" and c.prior_spin == "carried" and c.frame == "world"
     for bad in ({"prior": "newton"}, {"augment": "flip"}):
         with pytest.raises(ValueError):
             PredictorConfig(**bad).validate()
@@ -338,7 +339,8 @@ def test_a_state_loads_only_with_the_frame_reach_and_contact_it_was_trained_with
         _predictor(s, frame="pair", contact="none", prior_spin="rolling").load_state_dict(old)
     with pytest.raises(ValueError, match="config asks for frame 'world', reach 0.0, contact 'sweep', "
                                          "prior_spin 'carried' and prior_damping False"):
-        _predictor(s).load_state_dict(old)  # today's default (contact sweep, carried spin) refuses a state from before it
+        # today's default (contact sweep, carried spin) refuses a state from before it
+        _predictor(s).load_state_dict(old)
     with pytest.raises(ValueError, match="prior_spin 'none'"):
         _predictor(s, contact="none", prior_spin="none").load_state_dict(old)
     with pytest.raises(ValueError, match="config asks for .* prior_spin 'carried'"):

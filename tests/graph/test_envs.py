@@ -422,5 +422,6 @@ def test_a_dead_simulator_does_not_stop_the_other(run2):
     sends = [t / 1e9 for t, i in zip(times, ids) if i == ids[-1]]  # [s] the last id's first send, then resends
     gaps = [b - a for a, b in zip(sends, sends[1:])]
     assert all(gap > 2.0 * 2 ** min(k, 4) - 0.5 for k, gap in enumerate(gaps)), gaps
-    resent = (run_dir / "logs" / "actor.log").read_text().count(f"env1: the simulator still waits on interaction {ids[-1]}")
+    waits = f"env1: the simulator still waits on interaction {ids[-1]}"
+    resent = (run_dir / "logs" / "actor.log").read_text().count(waits)
     assert resent == len(gaps), (resent, gaps)

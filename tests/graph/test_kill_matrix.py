@@ -130,7 +130,8 @@ def test_every_node_killed_in_turn_the_run_still_covers_and_the_recording_names_
         counts = topic_counts(bag)
     assert {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]} == counts
     with AnyReader([bag]) as reader:
-        assert {c.topic: c.msgcount for c in reader.connections if c.topic == "/transition"} == {"/transition": len(ids)}
+        counts = {c.topic: c.msgcount for c in reader.connections if c.topic == "/transition"}
+        assert counts == {"/transition": len(ids)}
     assert len(set(ids)) == len(ids), "no interaction id used twice, not even across the simulator restart"
     assert ids[0] == 0 and ids == sorted(ids)
     missing = sorted(set(range(ids[-1] + 1)) - set(ids))

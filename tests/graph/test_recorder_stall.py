@@ -51,7 +51,8 @@ def run_with_a_stall(tmp_path, cap, stall_at, go_on, then_s):
         os.kill(pid, signal.SIGSTOP)
         stopped = time.time_ns()
         at_stop = ids.read().interaction
-        assert stall_at <= at_stop < cap, f"the recorder was stopped at interaction {at_stop}, not in [{stall_at}, {cap})"
+        assert stall_at <= at_stop < cap, (f"the recorder was stopped at interaction {at_stop}, "
+                                           f"not in [{stall_at}, {cap})")
         target, until = min(at_stop + go_on, cap), time.monotonic() + 90
         while ids.read().interaction < target and time.monotonic() < until and run.poll() is None:
             time.sleep(0.05)

@@ -139,7 +139,8 @@ def test_learner_on_one_host_and_two_simulators_on_the_other_reach_full_coverage
     (run_b,) = (tmp_path / "B").iterdir()
     summary = json.loads((run_a / "summary.json").read_text())
     assert summary["role"] == "learner" and summary["full_coverage_at"] and summary["recording"]["confirmed"]
-    assert not (run_b / "recording").exists() and json.loads((run_b / "summary.json").read_text())["role"] == "simulators"
+    assert not (run_b / "recording").exists()
+    assert json.loads((run_b / "summary.json").read_text())["role"] == "simulators"
     # Each host started its part of the graph, and only that.
     assert {f.stem for f in (run_a / "logs").iterdir()} == {"predictor", "motivator", "actor", "recorder"}
     assert {f.stem for f in (run_b / "logs").iterdir()} == {"env0_simulator", "env1_simulator"}

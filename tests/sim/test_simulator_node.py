@@ -74,7 +74,8 @@ def test_lockstep_transitions_match_the_world(sim):
     pushes = [(k % 3, [400.0 * math.cos(k), 400.0 * math.sin(k), 300.0 * (k % 2)]) for k in range(12)]
     for k, (focus, force) in enumerate(pushes):
         c.send(k, focus, force, relation=(focus + 1) % 3, action=k)
-        spin_until(c.node, lambda: len(c.transitions) > k and c.states[-1].interaction_id == k + 1, 10, f"interaction {k}")
+        spin_until(c.node, lambda: len(c.transitions) > k and c.states[-1].interaction_id == k + 1, 10,
+                   f"interaction {k}")
         t = c.transitions[k]
         assert t.interaction_id == k and t.command.focus == focus and t.command.action == k
         assert t.command.relation == (focus + 1) % 3 and t.reset  # stationary: reset every time

@@ -226,7 +226,8 @@ def test_a_world_begun_at_episode_k_counts_on_from_it_with_that_layout():
     for k in range(3):
         ra, rb = a.push(k, [0.0, 300.0, 100.0]), b.push(k, [0.0, 300.0, 100.0])
         assert ra.episode == rb.episode == 4 + k
-        assert np.array_equal(ra.after_position, rb.after_position) and np.array_equal(ra.after_velocity, rb.after_velocity)
+        assert np.array_equal(ra.after_position, rb.after_position)
+        assert np.array_equal(ra.after_velocity, rb.after_velocity)
     b.begin_episode(0)  # episode 0 is the scene's layout, with or without the jitter
     assert b.episode == 0 and np.array_equal(b.state()[0], b.initial_position)
     plain = World(load_scene("three_objects"))  # no jitter: every episode is the scene's layout
