@@ -69,13 +69,14 @@ def test_a_measured_zero_stays_zero(tmp_path):
 def test_unrecorded_compares_with_what_the_monitor_received_and_what_it_implies():
     from intuphys_agent.experiment import unrecorded
 
-    received = {"/transition": 400, "/prediction_loss": 400, "/agent_status": 400}
+    received = {"/prediction_loss": 400, "/agent_status": 400}
     full = {"/transition": 400, "/prediction_loss": 400, "/agent_status": 400, "/force_command": 400,
             "/intrinsic_reward": 400, "/scene_state": 12, "/clock": 0}
     assert unrecorded(received, full) == {}
     assert unrecorded(received, {**full, "/transition": 401}) == {}  # a rogue message recorded too
-    # Each transition answers a command and each loss gets a reward: those count although the
-    # monitor does not read them.
+    # Each loss answers a transition, which answers a command, and each loss gets a reward: those count
+    # although the monitor does not read them.
+    assert unrecorded(received, {**full, "/transition": 398}) == {"/transition": (398, 400)}
     assert unrecorded(received, {**full, "/force_command": 399}) == {"/force_command": (399, 400)}
     assert unrecorded(received, {**full, "/intrinsic_reward": 183}) == {"/intrinsic_reward": (183, 400)}
     assert unrecorded(received, {**full, "/agent_status": 0}) == {"/agent_status": (0, 400)}
@@ -97,9 +98,9 @@ def test_recorded_counts_refuses_what_is_not_a_count():
 def test_unrecorded_per_environment():
     from intuphys_agent.experiment import unrecorded
 
-    received = {"/env0/transition": 10, "/env1/transition": 7, "/agent_status": 17}
+    received = {"/env0/prediction_loss": 10, "/env1/prediction_loss": 7, "/agent_status": 17}
     rec = {"/env0/transition": 10, "/env1/transition": 7, "/agent_status": 17, "/env0/force_command": 10,
-           "/env1/force_command": 6}
+           "/env1/force_command": 6, "/env0/prediction_loss": 10, "/env1/prediction_loss": 7}
     assert unrecorded(received, rec, envs=2) == {"/env1/force_command": (6, 7)}
 
 

@@ -25,15 +25,16 @@ def recorded_counts(values) -> dict | None:
 def unrecorded(received: dict, recorded: dict | None, envs: int = 1) -> dict:
     """{topic: (recorded, at least)} for each topic the recorder has fewer messages of than it must.
 
-    `received`: what this runner's monitor received per topic (transition, prediction_loss,
-    agent_status); the recorder must have at least as many. Each transition answers a command, and
-    each loss gets a reward, so force_command has at least the transitions' count and
-    intrinsic_reward the losses'. A topic the recorder does not report it does not record (its
-    `topics` parameter): not waited for. No report yet (None): everything received is missing."""
+    `received`: what this runner's monitor received per topic (prediction_loss, agent_status); the
+    recorder must have at least as many. Each loss answers a transition, each transition a command,
+    and each loss gets a reward, so transition and force_command have at least the losses' count and
+    intrinsic_reward too. A topic the recorder does not report it does not record (its `topics`
+    parameter): not waited for. No report yet (None): everything received is missing."""
     want = dict(received)
     for k in range(envs):
         t = lambda name: "/" + environments.topic(envs, k, name)  # noqa: E731
-        want[t("force_command")] = max(want.get(t("force_command"), 0), received.get(t("transition"), 0))
+        want[t("transition")] = max(want.get(t("transition"), 0), received.get(t("prediction_loss"), 0))
+        want[t("force_command")] = max(want.get(t("force_command"), 0), want[t("transition")])
         want[t("intrinsic_reward")] = max(want.get(t("intrinsic_reward"), 0), received.get(t("prediction_loss"), 0))
     if recorded is None:
         return {t: (0, n) for t, n in want.items() if n}
@@ -81,7 +82,7 @@ class Monitor:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
 
-        from intuphys_msgs.msg import AgentStatus, PredictionLoss, Transition
+        from intuphys_msgs.msg import AgentStatus, PredictionLoss
         from intuphys_sim.plumbing import validation as v
         from intuphys_sim.plumbing.node_utils import quiet_events
         from intuphys_sim.plumbing.qos import STREAM
@@ -103,12 +104,8 @@ class Monitor:
             topic = lambda name, k=k: environments.topic(envs, k, name)  # noqa: E731
             self.node.create_subscription(PredictionLoss, topic("prediction_loss"),
                                           lambda m, k=k: self.on_loss(m, k), 100)
-            # Transitions are only counted (what the recorder must have at the end), never decoded: the
-            # largest messages of the graph, one per interaction. The restarted simulator's ids come from
-            # its id_file, not from here.
-            self.node.create_subscription(Transition, topic("transition"),
-                                          lambda _, k=k: self.count(environments.topic(self.envs, k, "transition")),
-                                          STREAM, raw=True)
+        # Not transition nor scene_state, the largest messages of the graph, one per interaction: each
+        # loss answers a transition (unrecorded()), and a restarted simulator's ids come from its id_file.
         quiet_events(self.node)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
