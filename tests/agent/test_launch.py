@@ -18,6 +18,7 @@ import yaml
 
 rclpy = pytest.importorskip("rclpy")
 
+import doccommands  # noqa: E402
 import launchshim  # noqa: E402
 from launch.actions import EmitEvent  # noqa: E402
 from launch.conditions import InvalidConditionExpressionError  # noqa: E402
@@ -115,8 +116,8 @@ def declared(name) -> dict:
 
 # -- the documented examples ----------------------------------------------------------------
 def docs() -> dict:
-    """README.md and each launch file's docstring."""
-    out = {"README.md": README.read_text()}
+    """README.md, the documentation pages (doccommands.pages) and each launch file's docstring."""
+    out = {str(p.relative_to(ROOT)): p.read_text() for p in doccommands.pages()}
     for path in LAUNCH_FILES.values():
         out[path.name] = ast.get_docstring(ast.parse(path.read_text()))
     return out
@@ -547,7 +548,8 @@ def test_the_stopping_rule_reaches_the_actor(args, cap, stop):
     process = launchshim.evaluate(AGENT_LAUNCH, args).process("actor")
     n = construct("actor", ros_args(process))
     try:
-        assert (n.get_parameter("max_interactions").value, n.get_parameter("stop_at_full_coverage").value) == (cap, stop)
+        got = n.get_parameter("max_interactions").value, n.get_parameter("stop_at_full_coverage").value
+        assert got == (cap, stop)
     finally:
         destroy(n)
 

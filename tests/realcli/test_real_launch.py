@@ -5,9 +5,12 @@ launch 3.4.3, launch_ros 0.26.6), when a build of them is given (tests/realcli/r
   the same processes with the same command lines and parameter files as the real launch, and refuse
   exactly what it refuses. The shim once accepted a nested list that Jazzy's launch refuses at load
   time, and every launch test passed while `ros2 launch` failed; this test fails on such a gap.
-- The README's ROS entry points run to their end: `ros2 launch` with no arguments, with envs:=2, with
+- The documented ROS entry points run to their end: `ros2 launch` with no arguments, with envs:=2, with
   preset:=paper, with role:=learner / role:=simulators on one host (either started first), with a
-  quoted value; `ros2 run`, `ros2 topic echo`, `ros2 param describe`, `ros2 interface show`.
+  quoted value; every documented `ros2 run` (README.md and docs/, tests/doccommands.py); and the
+  documented queries of a running graph (DOCUMENTED: `ros2 topic echo`, `ros2 param describe`, ...).
+  tests/realcli/test_documented_commands.py checks, without the real tools, that the documentation
+  gives no `ros2` command these tests do not run.
 """
 import json
 import pathlib
@@ -17,6 +20,7 @@ import time
 import pytest
 import yaml
 
+import doccommands
 import launchshim
 from realtools import ROOT, Started, needs_real_ros2, run
 
@@ -33,11 +37,29 @@ ARGUMENT_SETS = [
     (AGENT_LAUNCH, ("respawn:=true", "checkpoint_dir:=ck")), (AGENT_LAUNCH, ("role:=learner",)),
     (AGENT_LAUNCH, ("role:=simulators", "envs:=2")), (AGENT_LAUNCH, ("role:='learner'", "actions:='75'")),
     (AGENT_LAUNCH, ("max_interactions:=500", "stop_at_full_coverage:=false")),
+    (AGENT_LAUNCH, ("foxglove:=true",)), (AGENT_LAUNCH, ("role:=learner", "envs:=2")),
+    (AGENT_LAUNCH, ("max_interactions:=75000", "stop_at_full_coverage:=false")),
     (SIM_LAUNCH, ()), (SIM_LAUNCH, ("scene:=six_objects", "mode:=non_stationary", "gui:=false")),
     # Refused by both (the shim must refuse exactly what the real launch refuses).
     (AGENT_LAUNCH, ("role:=observer",)), (AGENT_LAUNCH, ("envs:=0",)), (AGENT_LAUNCH, ("record:=yes",)),
     (AGENT_LAUNCH, ("foxglove:=maybe",)),
 ]
+
+# The queries of a running graph the documentation gives, as the tests below run them (the documentation
+# may leave options out, never add one): test_documented_commands.py holds every documented `ros2`
+# command other than launch and run to this list.
+DOCUMENTED = {
+    "node list": ["ros2", "node", "list", "--no-daemon", "--spin-time", "3"],
+    "echo status": ["ros2", "topic", "echo", "/agent_status", "--once", "--no-daemon", "--spin-time", "3"],
+    "echo scene": ["ros2", "topic", "echo", "/scene_state", "--once", "--no-daemon", "--spin-time", "3",
+                   "--field", "scene"],
+    "describe": ["ros2", "param", "describe", "/actor", "dqn.lr", "--no-daemon"],
+    "get": ["ros2", "param", "get", "/actor", "action_set", "--no-daemon"],
+    "set": ["ros2", "param", "set", "/simulator", "max_force", "10", "--no-daemon"],
+    "interface show": ["ros2", "interface", "show", "intuphys_msgs/msg/AgentStatus"],
+    "interface package": ["ros2", "interface", "package", "intuphys_msgs"],
+    "pkg prefix": ["ros2", "pkg", "prefix", "intuphys_agent"],
+}
 
 
 def normalized(argv: list[str], params: list[str]) -> tuple:
@@ -120,9 +142,15 @@ def recordings(tmp_path):
 
 @pytest.mark.slow
 def test_ros2_launch_with_no_arguments_stops_by_itself_at_full_coverage(tmp_path):
+    """The default launch, and `ros2 topic echo /agent_status` on it while it runs."""
     from intuphys_agent.recording import topic_counts
 
-    code, out = launch_to_end(tmp_path)
+    launch = Started(["ros2", "launch", "intuphys_agent", "intuphys.launch.py"], tmp_path / "launch.log",
+                     cwd=tmp_path)
+    status = retried(DOCUMENTED["echo status"], lambda r: "action_coverage:" in r.stdout, tries=30)
+    code = launch.wait(240)
+    out = launch.output()
+    assert "action_coverage:" in status.stdout and "interactions:" in status.stdout, status.stdout + status.stderr
     assert code == 0, out[-4000:]
     assert "done: full coverage" in out and "[actor-4]: process has finished cleanly" in out
     (bag,) = recordings(tmp_path)
@@ -187,25 +215,46 @@ def test_ros2_run_a_node_and_inspect_it_with_the_cli(tmp_path):
                     tmp_path / "actor.log", cwd=tmp_path)
     try:
         sim.wait_for("waiting for interaction 0", 60)
-        echo = retried(["ros2", "topic", "echo", "/scene_state", "--once", "--no-daemon", "--spin-time", "3",
-                        "--field", "scene"], lambda r: "six_objects" in r.stdout)
+        echo = retried(DOCUMENTED["echo scene"], lambda r: "six_objects" in r.stdout)
         assert "six_objects" in echo.stdout, echo.stdout + echo.stderr
-        nodes = retried(["ros2", "node", "list", "--no-daemon", "--spin-time", "3"],
-                        lambda r: "/simulator" in r.stdout and "/actor" in r.stdout)
+        nodes = retried(DOCUMENTED["node list"], lambda r: "/simulator" in r.stdout and "/actor" in r.stdout)
         assert "/simulator" in nodes.stdout and "/actor" in nodes.stdout, nodes.stdout + nodes.stderr
-        described = retried(["ros2", "param", "describe", "/actor", "dqn.lr", "--no-daemon"],
-                            lambda r: r.returncode == 0)
-        assert described.returncode == 0 and "Read only: true" in described.stdout and "Additional constraints: a finite number > 0" in described.stdout, described.stdout + described.stderr
-        got = retried(["ros2", "param", "get", "/actor", "action_set", "--no-daemon"], lambda r: r.returncode == 0)
+        described = retried(DOCUMENTED["describe"], lambda r: r.returncode == 0)
+        assert described.returncode == 0 and "Read only: true" in described.stdout, described.stdout + described.stderr
+        assert "Additional constraints: a finite number > 0" in described.stdout, described.stdout
+        got = retried(DOCUMENTED["get"], lambda r: r.returncode == 0)
         assert "String value is: 75" in got.stdout, got.stdout + got.stderr
-        refused = run(["ros2", "param", "set", "/simulator", "max_force", "10", "--no-daemon"])
+        refused = retried(DOCUMENTED["set"], lambda r: "Node not found" not in r.stderr)
         assert "Setting parameter failed" in refused.stdout + refused.stderr
     finally:
         assert actor.stop() == 0 and sim.stop() == 0, actor.output()[-2000:] + sim.output()[-2000:]
 
 
 def test_ros2_interface_show_documents_every_field_with_units():
-    shown = run(["ros2", "interface", "show", "intuphys_msgs/msg/AgentStatus"])
+    shown = run(DOCUMENTED["interface show"])
     assert shown.returncode == 0 and "float64 action_coverage" in shown.stdout, shown.stdout + shown.stderr
-    listed = run(["ros2", "interface", "package", "intuphys_msgs"])
+    listed = run(DOCUMENTED["interface package"])
     assert {"intuphys_msgs/msg/SceneState", "intuphys_msgs/msg/Transition"} <= set(listed.stdout.split())
+    prefix = run(DOCUMENTED["pkg prefix"])
+    assert prefix.returncode == 0 and (pathlib.Path(prefix.stdout.strip()) / "share" / "intuphys_agent" / "config"
+                                       / "intuphys.rviz").is_file(), prefix.stdout + prefix.stderr
+
+
+def node_of(tokens: list[str]) -> str:
+    """The full name of the node a `ros2 run` command starts: its executable, in the namespace it remaps to."""
+    ns = next((t.split(":=", 1)[1] for t in tokens if t.startswith("__ns:=")), "")
+    return f"{ns.rstrip('/')}/{tokens[3]}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("tokens", doccommands.runs(), ids=[" ".join(t[2:]) for t in doccommands.runs()])
+def test_every_documented_ros2_run_starts_its_node_and_stops_on_ctrl_c(tmp_path, tokens):
+    """Each `ros2 run` the README and the docs give, as written: the node comes up (the CLI's node list shows
+    it under its name and namespace) and ends cleanly on Ctrl-C."""
+    started = Started(tokens, tmp_path / "run.log", cwd=tmp_path)
+    try:
+        listed = retried(DOCUMENTED["node list"], lambda r: node_of(tokens) in r.stdout.split(), tries=20)
+        assert node_of(tokens) in listed.stdout.split(), listed.stdout + started.output()[-3000:]
+    finally:
+        code = started.stop()
+    assert code == 0, started.output()[-3000:]
