@@ -2,7 +2,7 @@
 """Table 1 with its tail (issue 42): our agent's stationary runs to full coverage on many seeds, and
 per configuration the mean, median, 90th percentile and worst seed, in interactions and in K = N(N-1)|A|.
 
-    nice -n 19 python benchmarks/bench_table1.py [--set dqn.KEY=VALUE ...] [--seeds3 0-19] [--seeds6 0-19]
+    nice -n 19 python benchmarks/bench_table1.py [--set dqn.KEY=VALUE ...] [--against JSON] [--seeds3 0-19] [--seeds6 0-19]
         [--seeds8 0-9] [--configs all] [--workers 2] [--json docs/bench/table1_tail.json]
     python benchmarks/bench_table1.py --summary-only [--json ...]   (figures from the partial file, no run)
 
@@ -116,6 +116,42 @@ def summarize(runs: list[dict], configs, seeds: dict) -> list[dict]:
     return rows
 
 
+def against(rows: list[dict], base: dict) -> list[dict]:
+    """Per configuration, these runs against another artefact of this script (`base`, e.g. today's default)
+    on the seeds both have: the two means, their ratio, and the seeds each is better on."""
+    out = []
+    by = {(r["scene"], r["actions"]): r for r in base["rows"]}
+    for r in rows:
+        b = by.get((r["scene"], r["actions"]))
+        if b is None:
+            continue
+        mine, theirs = dict(zip(r["seeds"], r["interactions"])), dict(zip(b["seeds"], b["interactions"]))
+        seeds = sorted(set(mine) & set(theirs))
+        c = [mine[s] if mine[s] is not None else CAP for s in seeds]
+        o = [theirs[s] if theirs[s] is not None else CAP for s in seeds]
+        if not seeds:
+            continue
+        out.append({"scene": r["scene"], "actions": r["actions"], "K": r["K"], "seeds": seeds, "mean": float(np.mean(c)),
+                    "base_mean": float(np.mean(o)), "ratio_of_means": float(np.mean(c) / np.mean(o)),
+                    "mean_K": float(np.mean(c)) / r["K"], "base_mean_K": float(np.mean(o)) / r["K"],
+                    "worst_K": max(c) / r["K"], "base_worst_K": max(o) / r["K"],
+                    "better_seeds": [s for s, x, y in zip(seeds, c, o) if x < y],
+                    "worse_seeds": [s for s, x, y in zip(seeds, c, o) if x > y],
+                    "mean_not_worse": bool(np.mean(c) <= np.mean(o))})
+    return out
+
+
+def print_against(rows: list[dict], path) -> None:
+    print(f"against {path} (same seeds):")
+    print("| configuration | seeds | base mean (K) | this mean (K) | ratio of means | base worst / K | this worst / K |"
+          " seeds better / worse |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {SCENE_LABEL[r['scene']]} / {r['actions']} | {len(r['seeds'])} | {r['base_mean']:.0f} "
+              f"({r['base_mean_K']:.2f}) | {r['mean']:.0f} ({r['mean_K']:.2f}) | {r['ratio_of_means']:.3f} | "
+              f"{r['base_worst_K']:.2f} | {r['worst_K']:.2f} | {len(r['better_seeds'])} / {len(r['worse_seeds'])} |")
+
+
 def print_rows(rows: list[dict]) -> None:
     print("| configuration | K | seeds | mean | median | p90 | worst (seed) | mean / K | median / K | p90 / K "
           "| worst / K | every seed <= 2.0 K | mean <= 1.3 K |")
@@ -149,6 +185,8 @@ def main(argv=None) -> int:
     ap.add_argument("--configs", default="all", help="'all' or scene/actions,... (e.g. six_objects/27)")
     ap.add_argument("--workers", type=int, default=2, help="worker processes [2]")
     ap.add_argument("--json", type=pathlib.Path, default=ROOT / "docs" / "bench" / "table1_tail.json")
+    ap.add_argument("--against", type=pathlib.Path, metavar="JSON",
+                    help="also compare with another artefact of this script (e.g. today's default), seed by seed")
     ap.add_argument("--summary-only", action="store_true",
                     help="run nothing: figures and artefact from the partial file")
     args = ap.parse_args(argv)
@@ -196,13 +234,18 @@ def main(argv=None) -> int:
                                            "milestones", "git", "started")} for r in sorted(
             runs, key=lambda r: (CONFIGS.index((r["scene"], r["actions"])), r["seed"]))]
         commits = sorted({r["git"]["commit"] + ("+core-dirty" if r["git"]["core_dirty"] else "") for r in runs})
-        write_json(args.json, "bench_table1", args, {
+        extra = {}
+        if args.against:
+            base = json.loads(args.against.read_text())
+            extra["against"] = {"path": str(args.against), "overrides": base.get("overrides"),
+                                "run_commits": base.get("run_commits"), "rows": against(rows, base)}
+        write_json(args.json, "bench_table1", args, {**extra,
             "overrides": overrides, "cap": CAP, "complete": len(runs) == len(wanted), "runs_done": len(runs),
             "runs_wanted": len(wanted), "run_commits": commits, "cpu": cpu_model(),
             "this_invocation": {"started": started, "wall_s": time.perf_counter() - t0},
             "p90": "numpy.percentile(counts, 90), linear interpolation", "rows": rows, "runs": per_seed},
             quiet=not final)
-        return rows
+        return rows, extra
 
     print(f"bench_table1: {len(jobs)} runs wanted, {len(jobs) - len(todo)} already in {partial}, {len(todo)} to run on "
           f"{args.workers} processes; overrides {overrides}"
@@ -229,8 +272,10 @@ def main(argv=None) -> int:
                       f"{r['full_at']} ({r['full_at'] / k if r['full_at'] else float('nan'):.2f} K; {r['stopped']}, "
                       f"{r['seconds']:.0f} s); 90 % of K tried at {r['milestones']['0.9']}", flush=True)
                 write(final=False)
-    rows = write(final=True)
+    rows, extra = write(final=True)
     print_rows(rows)
+    if extra:
+        print_against(extra["against"]["rows"], args.against)
     return 0
 
 
