@@ -296,7 +296,8 @@ def block_make_run() -> str:
     paper = rp.PAPER_TABLE1[("three_objects", "27")]
     return (
         "```\n$ make run\n" + "\n".join(shown) + "\n```\n\n"
-        f"The last live line is the one the terminal keeps (it is rewritten in place). That run ({machine}; "
+        "The runner's own lines (`make run` prints its setup line before them); of the live line, rewritten "
+        f"in place, the last one. That run ({machine}; "
         f"{fmt(s['wall_seconds_this_session'])} s of graph wall time, start-up included) reached full action "
         f"coverage after {s['full_coverage_at']} interactions, {s['ratio_to_K']:.2f} x the lower bound "
         f"K = N(N-1)|A| = {s['lower_bound_K']} (the paper: {paper['interactions']:.0f} ± {paper['sd']:.0f}, in its "

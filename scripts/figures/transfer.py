@@ -15,8 +15,8 @@ from .common import ROOT, artefact_paths, bench, default_candidate, fmt, load, s
 
 def block_transfer_levers() -> str:
     rels = [
-        ("no prior (former default)", "docs/bench/transfer.json"),
-        ("prior (then the default)", "docs/bench/transfer_prior.json"),
+        ("no prior (`prior: none`, the paper's)", "docs/bench/transfer.json"),
+        ("prior, no contact features", "docs/bench/transfer_prior.json"),
         ("prior + augment", "docs/bench/transfer_prior_augment.json"),
         ("prior + input_noise 0.05", "docs/bench/transfer_noise.json"),
     ]
@@ -33,7 +33,7 @@ def block_transfer_pair() -> str:
     """Today's default, reach + pair frame and reach + pair_mirror + 2 updates, all run on one machine (the
     lever columns above ran on another CPU model)."""
     rels = [
-        ("prior (the default before contact)", "docs/bench/transfer_amd_default.json"),
+        ("prior, no contact features", "docs/bench/transfer_amd_default.json"),
         ("prior + reach 0.23 + frame pair", "docs/bench/transfer_pair.json"),
         ("prior + reach 0.23 + frame pair_mirror + 2 updates per step", "docs/bench/transfer_pair_mirror.json"),
     ]
@@ -90,8 +90,8 @@ def block_transfer_contact() -> str:
     """Contact features (predictor.contact: sweep) beside today's default and reach + pair frame, all on one
     machine; the last column joins two probes (3-object agents only; non-stationary agents at 1500)."""
     rels = [
-        ("prior (the default before contact)", "docs/bench/transfer_amd_default.json"),
-        ("prior + contact sweep (the default, with prior_spin rolling)", "docs/bench/transfer_contact.json"),
+        ("prior, no contact features", "docs/bench/transfer_amd_default.json"),
+        ("prior + contact sweep (prior_spin rolling)", "docs/bench/transfer_contact.json"),
         ("prior + reach 0.23 + frame pair", "docs/bench/transfer_pair.json"),
     ]
     bench_transfer = bench("bench_transfer")
@@ -658,7 +658,7 @@ def block_transfer_counts() -> str:
 
 
 NS_CARRIED = [
-    ("`prior_spin: rolling` (the default before)", "docs/bench/transfer_contact.json"),
+    ("`prior_spin: rolling` (the spin restarted each frame)", "docs/bench/transfer_contact.json"),
     ("`prior_spin: carried`", "docs/bench/transfer_ns_carried.json"),
     ("`prior_spin: carried` + `reach: 0.23` + `frame: pair` (opt-in)", "docs/bench/transfer_ns_carried_pair.json"),
 ]

@@ -33,6 +33,7 @@ def nodes(declared) -> dict:
     return {n["name"]: n for n in declared["nodes"]}
 
 
+@pytest.mark.slow  # the child constructs every node (a script run)
 def test_the_reference_has_every_parameter_each_node_declares(declared):
     from intuphys_agent.nodes import foxglove, recorder
     from intuphys_sim.nodes import simulator
@@ -57,6 +58,7 @@ def test_the_reference_has_every_parameter_each_node_declares(declared):
     assert not actor["max_interactions"]["read_only"]  # live: the actor honours a change at run time
 
 
+@pytest.mark.slow
 def test_the_reference_has_every_topic_with_its_publisher_and_readers(declared):
     got = nodes(declared)
     pubs = {(e["topic"], n) for n, x in got.items() for e in x["publishers"]}

@@ -13,12 +13,12 @@ import statistics
 import subprocess
 import sys
 
-import figures  # scripts/figures/ (pytest.ini's pythonpath has scripts/)
 import pytest
 
 from intuphys_agent import reproduction as rp
 from intuphys_agent.reproduction import aggregation
 
+import figures  # scripts/figures/ (pytest.ini's pythonpath has scripts/)
 from rosutil import source_env
 
 ROOT = figures.ROOT
