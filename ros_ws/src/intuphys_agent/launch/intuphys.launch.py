@@ -23,9 +23,9 @@ those for other object counts (predictor.reach 0.23 and frame pair; they change 
 so they are meant for train_offline --preset transfer on a default run's recording). The launch ends when
 the actor is done (full coverage, the default, or max_interactions; stop_at_full_coverage:=false runs
 the paper's 75,000-interaction protocol): the actor exits and the whole launch shuts down. An actor
-killed by a signal (SIGKILL) does not end it: start it again by hand with `ros2 run`, or Ctrl-C. With respawn true, launch restarts any other node
-that dies (1 s later). With foxglove true, the foxglove node serves every topic
-live at ws://127.0.0.1:8765 (open it in Foxglove, see the README).
+killed by a signal (SIGKILL) does not end it: start it again by hand with `ros2 run`, or Ctrl-C. With
+respawn true, launch restarts any other node that dies (1 s later). With foxglove true, the foxglove
+node serves every topic live at ws://127.0.0.1:8765 (open it in Foxglove, see the README).
 
 envs:=2 (any E > 1) starts E simulators, each its own process, in namespaces /env0 ..
 /env{E-1} (topics /env0/scene_state, ...; frames env0/world, ...); only env0's
@@ -231,8 +231,8 @@ def generate_launch_description():
         DeclareLaunchArgument("foxglove", default_value="false",
                               description="serve the topics live to Foxglove at ws://127.0.0.1:8765"),
         DeclareLaunchArgument("preset", default_value="none",
-                              description="none | paper | rollouts | transfer: a preset of core/presets.py, applied on top of "
-                                          "params_file"),
+                              description="none | paper | rollouts | transfer: a preset of core/presets.py, "
+                                          "applied on top of params_file"),
         DeclareLaunchArgument(
             "params_file",
             default_value=PathJoinSubstitution([FindPackageShare("intuphys_agent"), "config", "intuphys.yaml"]),

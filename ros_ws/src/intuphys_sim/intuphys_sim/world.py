@@ -202,7 +202,8 @@ class World:
     def check_command(self, focus, force) -> np.ndarray:
         """Validate a push; return the force as a float array [3] N or raise CommandError."""
         if isinstance(focus, bool) or not isinstance(focus, (int, np.integer)) or not 0 <= focus < self.num_objects:
-            raise CommandError(f"focus index {focus!r} is not an object of this scene (valid: 0..{self.num_objects - 1})")
+            raise CommandError(f"focus index {focus!r} is not an object of this scene "
+                               f"(valid: 0..{self.num_objects - 1})")
         f = np.asarray(force, dtype=np.float64)
         if f.shape != (3,):
             raise CommandError(f"force must have 3 components [N], got shape {f.shape}")
@@ -226,7 +227,8 @@ class World:
         cid = self._client
         before_pos, before_vel = self.state()
         body = self._bodies[int(focus)]
-        pybullet.applyExternalForce(body, -1, f.tolist(), before_pos[int(focus)].tolist(), pybullet.WORLD_FRAME, physicsClientId=cid)
+        pybullet.applyExternalForce(body, -1, f.tolist(), before_pos[int(focus)].tolist(), pybullet.WORLD_FRAME,
+                                    physicsClientId=cid)
         for _ in range(self.config.steps_per_frame):
             pybullet.stepSimulation(physicsClientId=cid)
         after_pos, after_vel = self.state()
@@ -294,13 +296,14 @@ class World:
         draws = np.random.default_rng(0).uniform(-j, j, size=(RESET_TRIES, self.num_objects, 2))  # [L, N, 2] m
         share = float(self._gaps_kept(self.initial_position[None, :, :2] + draws).mean())
         if share < RESET_MIN_SHARE:
-            raise ValueError(f"reset_jitter {j} m: only {100 * share:.1f} % of the layouts of scene {self.scene.name!r} "
-                             f"keep every gap >= {RESET_MIN_GAP} m (at least {100 * RESET_MIN_SHARE:g} % needed); "
-                             f"use a smaller jitter")
+            raise ValueError(f"reset_jitter {j} m: only {100 * share:.1f} % of the layouts of scene "
+                             f"{self.scene.name!r} keep every gap >= {RESET_MIN_GAP} m "
+                             f"(at least {100 * RESET_MIN_SHARE:g} % needed); use a smaller jitter")
 
     def _place(self, position: np.ndarray) -> None:
         for body, p in zip(self._bodies, position):
-            pybullet.resetBasePositionAndOrientation(body, p.tolist(), [0.0, 0.0, 0.0, 1.0], physicsClientId=self._client)
+            pybullet.resetBasePositionAndOrientation(body, p.tolist(), [0.0, 0.0, 0.0, 1.0],
+                                                     physicsClientId=self._client)
             pybullet.resetBaseVelocity(body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=self._client)
 
     def close(self) -> None:

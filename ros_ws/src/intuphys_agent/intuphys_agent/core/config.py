@@ -176,9 +176,12 @@ class PredictorConfig(_Config):
     README's contact features and Table 1 with them); 'none' (the paper's decoder inputs)."""
 
     CONSTRAINTS = {**{name: COUNT for name in ("relation_dim", "hidden", "layers", "batch_size", "updates_per_step")},
-                   "lr": POSITIVE, "grad_clip": NON_NEGATIVE, "input_noise": NON_NEGATIVE, "reach": NON_NEGATIVE, "train_loss": OneOf(("scaled", "paper", "mse")),
+                   "lr": POSITIVE, "grad_clip": NON_NEGATIVE, "input_noise": NON_NEGATIVE, "reach": NON_NEGATIVE,
+                   "train_loss": OneOf(("scaled", "paper", "mse")),
                    "train_objects": OneOf(("focus_relation", "all")),
-                   "prior": OneOf(("none", "free_flight")), "prior_spin": OneOf(("rolling", "none", "carried")), "augment": OneOf(("none", "rotate", "rotate_mirror")), "frame": OneOf(("world", "pair", "pair_mirror")),
+                   "prior": OneOf(("none", "free_flight")), "prior_spin": OneOf(("rolling", "none", "carried")),
+                   "augment": OneOf(("none", "rotate", "rotate_mirror")),
+                   "frame": OneOf(("world", "pair", "pair_mirror")),
                    "contact": OneOf(("none", "sweep"))}
 
     def validate(self) -> None:
@@ -265,7 +268,8 @@ class DQNConfig(_Config):
                    "gradient": OneOf(("written", "autograd")),
                    "encoder": OneOf(("own", "predictor")), "ns_target": OneOf(("clipped", "saturating")),
                    "activation": OneOf(("relu", "leaky_relu", "silu", "elu")), "gamma": UNIT, "epsilon": UNIT,
-                   **{name: NON_NEGATIVE for name in ("init_logit_std", "logit_penalty", "grad_clip", "untried_margin")}}
+                   **{name: NON_NEGATIVE
+                      for name in ("init_logit_std", "logit_penalty", "grad_clip", "untried_margin")}}
 
 
 @dataclasses.dataclass
@@ -407,3 +411,61 @@ class ExperimentConfig(_Config):
     """The agent."""
 
     CONSTRAINTS = {"max_interactions": COUNT, "eval_samples": COUNT}
+
+
+def _field_default(cls, dotted: str):
+    """The default of a dotted field of a config class (KeyError: no such leaf field)."""
+    head, _, rest = dotted.partition(".")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    f = fields[head]
+    value = f.default_factory() if f.default_factory is not dataclasses.MISSING else f.default
+    if isinstance(value, _Config) != bool(rest):
+        raise KeyError(dotted)
+    return _field_default(type(value), rest) if rest else value
+
+
+def _number(text: str):
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def parse_overrides(items, only: str = "") -> dict[str, Any]:
+    """`KEY=VALUE` strings (`--set` of every command that takes one) -> {KEY: value}: KEY a dotted
+    AgentConfig field (`dqn.lr`, `seed`), VALUE read as YAML and coerced to the field's type, as a ROS
+    parameter of that name would be (`predictor.reach=1` is 1.0, `action_set=75` the string '75'); each
+    and then all together checked by AgentConfig, so a typo or a value it does not accept is an error
+    that names it, never ignored. `only`: a prefix every KEY must have (e.g. 'predictor.')."""
+    import yaml
+
+    from intuphys_sim.spec import coerce
+
+    what = f"{only}KEY=VALUE, KEY a dotted AgentConfig field{' under ' + only if only else ''} and VALUE YAML"
+    example = f"{only}lr=0.001" if only else "predictor.frame=pair"
+    out: dict[str, Any] = {}
+    for item in items:
+        key, eq, text = str(item).partition("=")
+        key = key.strip()
+        if not eq or not key or not key.startswith(only) or key == only:
+            raise ValueError(f"{item!r}: expected {what}, e.g. {example}")
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError as err:
+            raise ValueError(f"{item!r}: the value is not YAML ({err})") from None
+        try:
+            default = _field_default(AgentConfig, key)
+            if isinstance(value, str) and isinstance(default, float):
+                value = _number(value)  # 1e-4: a string to PyYAML, a float to rcl (as `-p dqn.lr:=1e-4` is)
+            value = coerce(key, value, default)
+            AgentConfig.from_dict({key: value})
+        except KeyError:
+            raise ValueError(f"{item!r}: {key!r} is not a field of AgentConfig (expected {what})") from None
+        except (ValueError, TypeError) as err:
+            raise ValueError(f"{item!r}: {err}") from None
+        out[key] = value
+    try:  # fields that are fine alone but not together
+        AgentConfig.from_dict(out)
+    except (ValueError, TypeError) as err:
+        raise ValueError(f"{' '.join(map(str, items))}: {err}") from None
+    return out

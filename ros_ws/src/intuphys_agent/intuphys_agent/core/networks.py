@@ -116,7 +116,8 @@ class RelationEncoder(nn.Module):
             r = r * mask.unsqueeze(-1)  # r: [U, N, N-1, D_r]
         e = r.sum(dim=2)  # e: [U, N, D_r]
         if rot is not None:
-            s = torch.cat([d_i.view(u, n, n - 1, -1), e.unsqueeze(2).expand(-1, -1, n - 1, -1)], -1)  # [U, N, N-1, F+D_r]
+            # s: [U, N, N-1, F+D_r]
+            s = torch.cat([d_i.view(u, n, n - 1, -1), e.unsqueeze(2).expand(-1, -1, n - 1, -1)], -1)
         else:
             s = torch.cat([d, e], dim=-1)  # s: [U, N, F+D_r]
         return s, r
@@ -151,7 +152,8 @@ class PairDecoder(nn.Module):
         pair frame, each term turned back to the world before the sum), mirror (with rot: forces
         mirrored in the pair frame and each term mirrored back), contact [B, K, N-1, C] (with
         contact_dim C; invariant, so the same in every frame) -> [B, K, 3]."""
-        return self.terms(shared, f_self, f_other, mask, rot, mirror, contact).sum(dim=2)  # sum over relations j: [B, K, 3]
+        # the sum over relations j: [B, K, 3]
+        return self.terms(shared, f_self, f_other, mask, rot, mirror, contact).sum(dim=2)
 
     def terms(self, shared: torch.Tensor, f_self: torch.Tensor, f_other: torch.Tensor,
               mask: torch.Tensor | None = None, rot: torch.Tensor | None = None, mirror: bool = False,
@@ -245,7 +247,8 @@ class GraphPhysicsNetwork(nn.Module):
                              f"got {'none' if contact is None else tuple(contact.shape)}")
 
     def _objects(self, d, p, inverse, objects, forces, mask, rot, mirror, contact):
-        s, r = self.encoder(d, p, mask, rot, mirror)  # s: [U, N, S] ([U, N, N-1, S] in the pair frame), r: [U, N, N-1, D_r]
+        # s: [U, N, S] ([U, N, N-1, S] in the pair frame), r: [U, N, N-1, D_r]
+        s, r = self.encoder(d, p, mask, rot, mirror)
         b = torch.arange(objects.shape[0]).unsqueeze(1)  # b: [B, 1]
         u = inverse.unsqueeze(1)  # u: [B, 1]
         f_self = forces[b, objects]  # f_self: [B, K, 3]
@@ -282,11 +285,13 @@ class GraphPhysicsNetwork(nn.Module):
         """
         self._check_contact(contact)
         self._check_contact(contact_rest)
+        # ([R, K, 3], [R, K, 3])
         return self._over_mirrors(p, lambda rot, mirror: self._one_push(d, p, inverse, pushed, objects, force, mask,
-                                                                        rot, mirror, contact, contact_rest))  # [R, K, 3] each
+                                                                        rot, mirror, contact, contact_rest))
 
     def _one_push(self, d, p, inverse, pushed, objects, force, mask, rot, mirror, contact, contact_rest):
-        s, r = self.encoder(d, p, mask, rot, mirror)  # s: [U, N, S] ([U, N, N-1, S] in the pair frame), r: [U, N, N-1, D_r]
+        # s: [U, N, S] ([U, N, N-1, S] in the pair frame), r: [U, N, N-1, D_r]
+        s, r = self.encoder(d, p, mask, rot, mirror)
         u, n = d.shape[0], self.pairs.n
         rows, k = objects.shape
         state = inverse.unsqueeze(1).expand(rows, k)  # state: [R, K]
@@ -303,12 +308,14 @@ class GraphPhysicsNetwork(nn.Module):
             shared = dec.shared(s, r)  # shared: [U, N, N-1, H]
             quiet = dec.terms(shared, quiet_self, quiet_other, mask, rot, mirror, contact_rest)  # quiet: [U, N, N-1, 3]
             mine = dec.rows(shared[a].unsqueeze(1), force[si].unsqueeze(1), torch.zeros(len(si), 1, n - 1, 3),
-                            None if mask is None else mask[a].unsqueeze(1), None if rot is None else rot[a].unsqueeze(1),
+                            None if mask is None else mask[a].unsqueeze(1),
+                            None if rot is None else rot[a].unsqueeze(1),
                             mirror, None if contact is None else contact[si, sk].unsqueeze(1))[:, 0]  # mine: [R1, 3]
             swap = dec.terms(shared[b][:, None, None], torch.zeros(len(oi), 1, 3), force[oi][:, None, None],
                              None if mask is None else mask[b][:, None, None],
                              None if rot is None else rot[b][:, None, None], mirror,
-                             None if contact is None else contact[oi, ok, slot][:, None, None])[:, 0, 0]  # swap: [R2, 3]
+                             None if contact is None else contact[oi, ok, slot][:, None, None]
+                             )[:, 0, 0]  # swap: [R2, 3]
             others = quiet.sum(2)[b[:2]] - quiet[b] + swap  # others: [R2, 3]
             res = torch.zeros(rows, k, 3).index_put((si, sk), mine).index_put((oi, ok), others)  # res: [R, K, 3]
             out.append(res)

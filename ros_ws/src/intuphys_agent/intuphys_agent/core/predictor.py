@@ -80,7 +80,10 @@ def as_batch(before_pos, before_vel, after_pos, after_vel, focus, relation, forc
     """One transition or many as a PredictionBatch (adds the batch axis if missing)."""
     bp = np.asarray(before_pos, np.float64)
     one = bp.ndim == 2
-    f = (lambda a, dt=np.float64: np.asarray(a, dt)[None] if one else np.asarray(a, dt))
+
+    def f(a, dt=np.float64):
+        return np.asarray(a, dt)[None] if one else np.asarray(a, dt)
+
     return PredictionBatch(f(bp), f(before_vel), f(after_pos), f(after_vel),
                            f(focus, np.int64).reshape(-1), f(relation, np.int64).reshape(-1), f(force).reshape(-1, 3),
                            None if before_roll is None else f(before_roll))
@@ -236,8 +239,8 @@ class Predictor:
             forces = forces @ rot.T  # [R, N, 3]
         states = batch.before_pos[first], batch.before_vel[first]  # [U, N, 3] each
         roll_u = None if roll is None else roll[first]  # [U, N, 2] or None
-        priors = (self._row_priors(*states, rows, roll_u) if self.config.prior != "none" or self.config.contact != "none"
-                  else None)  # ([R, 3], [R, 3], [R, 3] or None)
+        wanted = self.config.prior != "none" or self.config.contact != "none"
+        priors = self._row_priors(*states, rows, roll_u) if wanted else None  # ([R, 3], [R, 3], [R, 3] or None)
         contact, contact_rest = (None, None) if priors is None else self._row_contact(*states, rows, priors[2], roll_u)
         state_t, pushed_t = (torch.as_tensor(rows[:, c].astype(np.int64)) for c in (0, 1))  # [R] each
         asked_t = torch.as_tensor(rows[:, 2:3].astype(np.int64))  # [R, 1]

@@ -96,7 +96,8 @@ PAPER: dict[str, Setting] = {
 # one-push table, is about the default's with it.
 ROLLOUTS: dict[str, Setting] = {
     "predictor.prior_damping": Setting(True, "measured: pybullet's velocity damping in the free-flight prior; "
-                                       "a lone sphere's 45 frames exact to 1e-8 m (docs/bench/transfer_ns_damping.json)"),
+                                       "a lone sphere's 45 frames exact to 1e-8 m "
+                                       "(docs/bench/transfer_ns_damping.json)"),
     "predictor.train_objects": Setting("all", "measured: every object's loss trains, not only the focus and "
                                        "relation objects'; with the damping, all three non-stationary rollout "
                                        "targets met at 10000 interactions "

@@ -98,8 +98,8 @@ class _Role:
     def save(self, path) -> pathlib.Path:
         path = pathlib.Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        state = {"kind": type(self).__name__, "config": _without(self.config.to_dict(), self.UNUSED), "scene": self.scene,
-                 "interactions": self.interactions, **_rng_state(self.rng), **self.state_dict()}
+        state = {"kind": type(self).__name__, "config": _without(self.config.to_dict(), self.UNUSED),
+                 "scene": self.scene, "interactions": self.interactions, **_rng_state(self.rng), **self.state_dict()}
         tmp = path.with_suffix(path.suffix + ".tmp")
         torch.save(state, tmp)
         os.replace(tmp, path)  # atomic: a kill mid-save leaves the previous checkpoint intact
@@ -240,7 +240,8 @@ class PredictorRole(_Role):
     def train_batches(self, batches) -> float:
         """One predictor step per batch; returns the last step's loss."""
         set_torch_threads(self.config.train_threads)
-        with denormals_flushed(self.config.flush_denormal):  # in the thread that trains (train_overlap's worker thread or process)
+        # in the thread that trains (train_overlap's worker thread or process)
+        with denormals_flushed(self.config.flush_denormal):
             for batch in batches:
                 self.last_train_loss = self.predictor.train_step(batch)
         return self.last_train_loss

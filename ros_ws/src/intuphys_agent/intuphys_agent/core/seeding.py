@@ -34,8 +34,9 @@ def set_torch_threads(num_threads: int) -> None:
 @contextlib.contextmanager
 def denormals_flushed(on: bool = True):
     """Flush denormals to zero (torch.set_flush_denormal: the CPU's FTZ/DAZ) inside the block, in this
-    thread only (the flag is per thread; a thread started inside the block inherits it), and restore torch's default (off) after it. Scoped, not set
-    once: outside training, numpy's finfo would warn that the smallest subnormal is zero."""
+    thread only (the flag is per thread; a thread started inside the block inherits it), and restore
+    torch's default (off) after it. Scoped, not set once: outside training, numpy's finfo would warn
+    that the smallest subnormal is zero."""
     if not on:
         yield
         return

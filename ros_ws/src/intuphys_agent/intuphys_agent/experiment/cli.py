@@ -243,7 +243,8 @@ def main(argv=None):
     done = "unknown" if summary["interactions"] is None else summary["interactions"]
     coverage = "unknown" if summary["action_coverage"] is None else f"{summary['action_coverage']:.1%}"
     print(f"experiment: {outcome}; {done} interactions, coverage {coverage}"
-          + (f", full at {summary['full_coverage_at']} ({summary['ratio_to_K']:.2f} x K)" if summary["ratio_to_K"] else "")
+          + (f", full at {summary['full_coverage_at']} ({summary['ratio_to_K']:.2f} x K)"
+             if summary["ratio_to_K"] else "")
           + (f"; {len(graph.restarts)} restart(s)" if graph.restarts else "")
           + f"\nreport: {run_dir / 'report.md'}")
     fits = fit_offline(run_dir, args, outcome)

@@ -47,8 +47,9 @@ def write_outputs(run_dir: pathlib.Path, args, monitor: Monitor, wall: float, ou
     full_at = measured("full_coverage_at", "full_coverage_at", int)
     if full_at == 0:  # AgentStatus says 0 for "not reached": the summary says so in words, not as a count
         full_at = None
-        reasons["full_coverage_at_reason"] = (f"full action coverage not reached in the "
-                                              f"{measured('interactions', 'interactions', int)} interactions of this run")
+        reasons["full_coverage_at_reason"] = ("full action coverage not reached in the "
+                                              f"{measured('interactions', 'interactions', int)} "
+                                              "interactions of this run")
     summary = {
         "scene": args.scene, "actions": args.actions, "mode": args.mode, "seed": args.seed,
         "outcome": outcome, "interactions": measured("interactions", "interactions", int),
@@ -167,9 +168,10 @@ def report(run_dir: pathlib.Path, s: dict) -> None:
     jitter = s.get("reset_jitter") or 0.0
     layout = (f"\n- world: a new layout at each reset (`reset_jitter` {jitter} m), not the paper's fixed layout, "
               f"so its coverage is not a Table 1 figure" if jitter else "")
+    composed = ", composed" if s["composed"] else ""
     text = f"""# Run {run_dir.name}
 
-- scene `{s['scene']}`, {s['actions']} actions, {s['mode']}, seed {s['seed']}{', composed' if s['composed'] else ''}{layout}
+- scene `{s['scene']}`, {s['actions']} actions, {s['mode']}, seed {s['seed']}{composed}{layout}
 - outcome: {s['outcome']}
 - reached: {reached}
 - triples (focus, relation, action) tried: {num('triples_tried', '.1%')}

@@ -418,7 +418,8 @@ class ActorNode(Node):
         if self.role is None:
             self.role, new = self.roles.get(objects["initial_position"], objects["radius"], objects["mass"])
             self.get_logger().info(f"{'actor' if new else 'back to the actor'} for {self.role.num_objects} spheres, "
-                                   f"{self.role.num_actions} actions ({self.config.selector}), K = {self.role.coverage.K}")
+                                   f"{self.role.num_actions} actions ({self.config.selector}), "
+                                   f"K = {self.role.coverage.K}")
         if self.finished():
             return
         # Not past the cap. A silent environment's command in flight does not count: it may never be

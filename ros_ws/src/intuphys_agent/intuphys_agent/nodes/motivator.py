@@ -10,8 +10,8 @@ the command; a transition must pass the same gate as in the predictor,
 intuphys_sim.plumbing.validation.TransitionGate), and a loss must name an interaction id
 it has seen there, not yet rewarded, with the same focus, relation and action,
 and be finite and >= 0 (-0.0 included: no loss is negative zero). A loss that
-comes before its transition waits for it (a few at most). Everything else is refused and counted (intuphys_sim.plumbing.health): one bad
-message can neither crash the node nor set U for good.
+comes before its transition waits for it (a few at most). Everything else is refused and counted
+(intuphys_sim.plumbing.health): one bad message can neither crash the node nor set U for good.
 
 With `envs` E > 1 one motivator (one upper bound U) serves every environment
 (intuphys_sim.plumbing.envs): it follows `env<k>/scene_state`, `env<k>/transition` and
@@ -54,7 +54,8 @@ class Env:
 
     def __init__(self, k: int):
         self.k = k
-        self.commands: collections.OrderedDict[int, tuple] = collections.OrderedDict()  # id -> (focus, relation, action)
+        # id -> (focus, relation, action)
+        self.commands: collections.OrderedDict[int, tuple] = collections.OrderedDict()
         self.held: collections.OrderedDict[int, list[PredictionLoss]] = collections.OrderedDict()
         self.answered: collections.deque = collections.deque(maxlen=RECENT)
         self.gate = v.TransitionGate()

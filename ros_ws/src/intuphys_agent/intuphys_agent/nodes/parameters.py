@@ -102,7 +102,8 @@ def read_sections(data: dict | None) -> dict[str, dict]:
 
 
 # The AgentConfig fields each agent node declares (the same skip lists as the nodes).
-# train_overlap and overlap_worker are the in-process loop's (core.Agent): in the graph the two roles are processes already.
+# train_overlap and overlap_worker are the in-process loop's (core.Agent): in the graph the two roles are
+# processes already.
 NODE_SKIPS = {"actor": ("predictor.", "motivator.", "train_overlap", "overlap_worker"),
               "predictor": ("dqn.", "motivator.", "ucb_c", "selector", "train_overlap", "overlap_worker")}
 
@@ -114,7 +115,8 @@ def preset_params(name: str) -> dict[str, dict]:
     from intuphys_agent.core.presets import preset_overrides
 
     overrides = preset_overrides(name, graph=True)
-    declared = {node: {k for k in flatten(AgentConfig()) if not k.startswith(skip)} for node, skip in NODE_SKIPS.items()}
+    declared = {node: {k for k in flatten(AgentConfig()) if not k.startswith(skip)}
+                for node, skip in NODE_SKIPS.items()}
     declared["motivator"] = {f"motivator.{k}" for k in flatten(AgentConfig().motivator)}
     out: dict[str, dict] = {}
     for key, value in overrides.items():

@@ -74,7 +74,8 @@ class PredictorNode(Node):
         self.role: PredictorRole | None = None
         self.initial_role: PredictorRole | None = None  # the initial_checkpoint's (None: resumed, or none given)
         self.other_scene_said = False  # the warning that it does not fit the scene: once
-        for path in ([self.ckpt] if self.ckpt and self.params["resume"] else []) + ([self.initial] if self.initial else []):
+        resumed = [self.ckpt] if self.ckpt and self.params["resume"] else []
+        for path in resumed + ([self.initial] if self.initial else []):
             if path == self.initial and not pathlib.Path(path).is_file():
                 # A typo here would otherwise start an untrained predictor without a word.
                 raise ValueError(f"initial_checkpoint {path!r}: no such file (a predictor checkpoint: "

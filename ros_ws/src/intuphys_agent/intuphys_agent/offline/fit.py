@@ -69,7 +69,8 @@ def train(predictor, train_set: PredictionBatch, epochs: int, batch_size: int, s
     if patience < 0 or lr_patience < 0 or not 0.0 < lr_factor <= 1.0 or not 0.0 <= min_delta < 1.0:
         raise ValueError("need patience >= 0, lr_patience >= 0, 0 < lr_factor <= 1 and 0 <= min_delta < 1")
     if val_loss_fn is None and val_set is not None:
-        val_loss_fn = (lambda: validation_loss(predictor, val_set))
+        def val_loss_fn():
+            return validation_loss(predictor, val_set)
     if (patience or lr_patience) and val_loss_fn is None:
         raise ValueError("early stopping and the learning-rate schedule need a validation set")
     rng = np.random.default_rng(seed)
@@ -206,7 +207,8 @@ def box_pushes(info: dict, scene: dict, count: int = BOX_PUSHES) -> BoxPushes:
     except Exception as err:  # noqa: BLE001 - the set is a report beside the training, never a reason to stop
         return BoxPushes([], {**meta, "note": f"scene {name!r}: {err}"})
     t = sets[0]
-    same = (len(t.radii) == len(scene["radii"]) and np.allclose(t.initial_position, scene["initial_position"], atol=1e-6)
+    same = (len(t.radii) == len(scene["radii"])
+            and np.allclose(t.initial_position, scene["initial_position"], atol=1e-6)
             and np.allclose(t.radii, scene["radii"]) and np.allclose(t.masses, scene["masses"]))
     note = "" if same else f"scene file {name!r} differs from the recording's layout, radii or masses"
     return BoxPushes(sets, {**meta, "pushes": len(t), "note": note})

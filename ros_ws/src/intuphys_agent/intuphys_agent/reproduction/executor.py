@@ -68,8 +68,9 @@ def _ray_task(job: dict) -> dict:
 
 
 def _task_error(job: dict, err: BaseException) -> dict:
+    first = str(err).strip().splitlines()[0] if str(err).strip() else ""
     return {**{k: job[k] for k in ("selector", "scene", "actions", "seed")}, "kind": job.get("kind", job["selector"]),
-            "error": f"Ray task failed: {type(err).__name__}: {str(err).strip().splitlines()[0] if str(err).strip() else ''}"}
+            "error": f"Ray task failed: {type(err).__name__}: {first}"}
 
 
 def runtime_env() -> dict:

@@ -76,7 +76,8 @@ def figures(results: dict, out: pathlib.Path) -> list[str]:
                              color=f"C{j}", label=f"{who}: all objects")
             axes[0].plot(r["horizons"], r["pos_err_focus_m"], marker="s", ls="--", color=f"C{j}",
                          label=f"{who}: focus object")
-            axes[1].plot(r["horizons"], r["interpenetration_pred"], marker="o", color=f"C{j}", label=f"{who}: predicted")
+            axes[1].plot(r["horizons"], r["interpenetration_pred"], marker="o", color=f"C{j}",
+                         label=f"{who}: predicted")
         axes[1].plot(r["horizons"], r["interpenetration_true"], marker="s", color="k", label="ground truth (pybullet)")
         axes[0].set_xlabel("frames predicted")
         axes[0].set_ylabel("mean position error [m]")
@@ -88,7 +89,8 @@ def figures(results: dict, out: pathlib.Path) -> list[str]:
         axes[1].legend(fontsize=7)
         axes[1].grid(alpha=0.3)
         ns = results[runs[0][0]]
-        fig.suptitle(f"Non-stationary test: {r['cases']} colliding cases, 9 xy actions, {SCENE_LABEL[ns['scene']]} scene")
+        fig.suptitle(f"Non-stationary test: {r['cases']} colliding cases, 9 xy actions, "
+                     f"{SCENE_LABEL[ns['scene']]} scene")
         fig.tight_layout()
         fig.savefig(out / "nonstationary.png", dpi=110)
         plt.close(fig)

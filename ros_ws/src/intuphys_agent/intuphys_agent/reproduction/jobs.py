@@ -151,7 +151,8 @@ def run_job(job):
     except Exception as err:  # noqa: BLE001 - reported, never hidden
         import traceback
 
-        return {**{k: job[k] for k in ("selector", "scene", "actions", "seed")}, "kind": job.get("kind", job["selector"]),
+        return {**{k: job[k] for k in ("selector", "scene", "actions", "seed")},
+                "kind": job.get("kind", job["selector"]),
                 "error": f"{type(err).__name__}: {err}", "traceback": traceback.format_exc()}
 
 

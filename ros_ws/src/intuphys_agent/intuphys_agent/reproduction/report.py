@@ -97,7 +97,9 @@ def ratio_cell(num: dict, den: dict) -> str:
     if not num.get("n") or not den.get("n") or den["reached"] < den["n"] or not den["mean"]:
         return "-"
     r = float(np.mean(_counts(num))) / den["mean"]
-    return f"{fmt(r, 2)}x" if num["reached"] == num["n"] else f"≥ {fmt(r, 2)}x ({num['n'] - num['reached']} not reached)"
+    if num["reached"] == num["n"]:
+        return f"{fmt(r, 2)}x"
+    return f"≥ {fmt(r, 2)}x ({num['n'] - num['reached']} not reached)"
 
 
 def coverage_at_stop(s: dict) -> str:
@@ -249,8 +251,12 @@ def _per_seed(s: dict) -> str:
         return "-"
     failed = {f["seed"]: f for f in s["failed"]}
     reached = iter(s["full_at"])
-    return ", ".join(f"{seed}: " + (f"not by {failed[seed]['interactions']} (coverage {fmt(failed[seed]['coverage'], 3)})"
-                                    if seed in failed else str(next(reached))) for seed in s["seeds"])
+
+    def one(seed):
+        if seed not in failed:
+            return str(next(reached))
+        return f"not by {failed[seed]['interactions']} (coverage {fmt(failed[seed]['coverage'], 3)})"
+    return ", ".join(f"{seed}: {one(seed)}" for seed in s["seeds"])
 
 
 U_COLUMNS = ["U", "3-object / 27", "3-object / 75", "3-object / 27, per seed", "3-object / 75, per seed"]
@@ -533,14 +539,14 @@ def write_report(results: dict, out: pathlib.Path, figs: list[str]) -> None:
         L += ["Runs that failed: " + "; ".join(errs) + ".", ""]
     if results.get("retried_errors"):
         L += ["Runs that failed in an earlier part and were run again (`--resume`): " + "; ".join(
-            f"{e['kind']} {e['scene']}/{e['actions']} seed {e['seed']}: {e['error']}" for e in results["retried_errors"])
-            + ".", ""]
+            f"{e['kind']} {e['scene']}/{e['actions']} seed {e['seed']}: {e['error']}"
+            for e in results["retried_errors"]) + ".", ""]
     urows = u_rows(results)
     if urows:
         preset_u = results.get("variants", {}).get("paper_preset", {}).get("motivator.fixed_value", PAPER_U)
         L += ["## The paper's U, measured", "",
-              "The paper sets U = infinity (Experiment Setup) and states R = phi(loss) / U in [0, 1] (Eq. normR). Any U "
-              "at or above the largest loss keeps R in [0, 1]; what bounds U from above is the arithmetic the DQN "
+              "The paper sets U = infinity (Experiment Setup) and states R = phi(loss) / U in [0, 1] (Eq. normR). Any "
+              "U at or above the largest loss keeps R in [0, 1]; what bounds U from above is the arithmetic the DQN "
               "trains in. The rule of the preset: U is the largest value for which no run's rewards are all read as 0 "
               "by the DQN. The actor buffer stores R in float32 and the DQN's steps flush denormals to zero, so any R "
               "below 2^-126 = 1.18e-38 is 0 there; the smallest largest loss of a run, over every configuration and "
@@ -565,9 +571,9 @@ def write_report(results: dict, out: pathlib.Path, figs: list[str]) -> None:
               "preset's.", "", markdown_table(SILENCE_COLUMNS, srows), ""]
     L += ["## What each change from the paper does (3-object scene)", "",
           f"Each row is our agent with one change (one idea; two fields where the idea needs both), seeds "
-          f"{seed_text(prof['ablation_seeds'])}, caps {caps_text(prof['ablation_caps'])}; the last rows are the paper's "
-          "method. '/ ours': the ratio of the mean interactions to full coverage to ours, where every seed of both "
-          "reached it.", "", markdown_table(ABLATION_COLUMNS, ablation_rows(results)), "",
+          f"{seed_text(prof['ablation_seeds'])}, caps {caps_text(prof['ablation_caps'])}; the last rows are the "
+          "paper's method. '/ ours': the ratio of the mean interactions to full coverage to ours, where every seed "
+          "of both reached it.", "", markdown_table(ABLATION_COLUMNS, ablation_rows(results)), "",
           "Every deviation of ours from the paper, with its measured effect where this run measures it:", "",
           markdown_table(DEVIATION_COLUMNS, deviation_rows(results)), "",
           "Every silence and contradiction of the paper, as the paper's method (the preset) fills it, with its "
@@ -642,9 +648,9 @@ def write_report(results: dict, out: pathlib.Path, figs: list[str]) -> None:
                       f"{fmt(o['before']['vel_err_ms'], 4)} m/s, trained {fmt(o['after']['pos_err_m'], 5)} m / "
                       f"{fmt(o['after']['vel_err_ms'], 4)} m/s.", ""]
     L += _missing_text(results)
-    L += ["## Files", "", "results.json (every number, per-run configs `config` = AgentConfig.to_dict(), seeds, curves, "
-          "each run's wall and CPU seconds; `python scripts/reproduce.py --render <this folder>` re-renders this "
-          "report from it), table1.csv, " + ", ".join(figs) + ".", ""]
+    L += ["## Files", "", "results.json (every number, per-run configs `config` = AgentConfig.to_dict(), seeds, "
+          "curves, each run's wall and CPU seconds; `python scripts/reproduce.py --render <this folder>` re-renders "
+          "this report from it), table1.csv, " + ", ".join(figs) + ".", ""]
     (out / "REPORT.md").write_text("\n".join(L))
 
 

@@ -5,9 +5,9 @@ node expects), wait for a `force_command` carrying that id, push, publish
 `transition`, reset if due, publish the next `scene_state`.
 
 QoS: see intuphys_sim.plumbing.qos (scene_state and markers are latched, so a late
-subscriber still gets the state the simulator waits on). Topic names are relative, so `--ros-args -r __ns:=/env0` runs several
-simulators side by side (intuphys_sim.plumbing.envs): each in its own frame (`env0/world`),
-and only one of them (env0's) publishes the absolute /clock.
+subscriber still gets the state the simulator waits on). Topic names are relative, so
+`--ros-args -r __ns:=/env0` runs several simulators side by side (intuphys_sim.plumbing.envs): each in
+its own frame (`env0/world`), and only one of them (env0's) publishes the absolute /clock.
 
 force_command is an open door: a refused command (stale or future id, bad index,
 non-finite or too large force) costs O(1): it is counted per reason, logged at
@@ -134,7 +134,8 @@ class SimulatorNode(Node):
         self.get_logger().info(
             f"scene {w.scene.name!r} ({w.num_objects} spheres), mode {w.config.mode}, "
             f"max_force {w.config.max_force} N"
-            + (f", reset_jitter {w.config.reset_jitter} m (seed {w.config.reset_seed})" if w.config.reset_jitter else "")
+            + (f", reset_jitter {w.config.reset_jitter} m (seed {w.config.reset_seed})"
+               if w.config.reset_jitter else "")
             + (f", from episode {w.episode}" if w.episode else "")
             + (f", sim time from {w.sim_time:.3f} s" if w.frame else "")
             + f"; waiting for interaction {self.expected_id}")

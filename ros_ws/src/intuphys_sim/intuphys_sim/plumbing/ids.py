@@ -15,9 +15,10 @@ class NextIds(NamedTuple):
 
 
 class IdFile:
-    """The next interaction id, episode and sim-time frame on disk, so that a simulator restarted after SIGKILL continues
-    after every id its predecessor may have published, and does not begin an episode number again (with
-    `reset_jitter` an episode number is a layout: a repeated one would replay the run's first layouts).
+    """The next interaction id, episode and sim-time frame on disk, so that a simulator restarted after
+    SIGKILL continues after every id its predecessor may have published, and does not begin an episode
+    number again (with `reset_jitter` an episode number is a layout: a repeated one would replay the run's
+    first layouts).
     The runner's own count (what its monitor received) is not enough: a killed writer's last samples
     reach some readers and not others, so the recorder can hold an id the runner never saw. The frame
     keeps the simulation time going on: a successor whose /clock and stamps began at 0 again would send

@@ -94,7 +94,8 @@ def check_choice(focus: int, relation: int, num_objects: int) -> Problem:
     if not 0 <= focus < num_objects:
         return "bad focus", f"focus {focus} is not an object index 0..{num_objects - 1}"
     if not 0 <= relation < num_objects or relation == focus:
-        return "bad relation", f"relation {relation} must be an object index 0..{num_objects - 1} other than focus {focus}"
+        return "bad relation", (f"relation {relation} must be an object index 0..{num_objects - 1} "
+                                f"other than focus {focus}")
     return None
 
 
