@@ -2,8 +2,8 @@
 """Table 1 with its tail (issue 42): our agent's stationary runs to full coverage on many seeds, and
 per configuration the mean, median, 90th percentile and worst seed, in interactions and in K = N(N-1)|A|.
 
-    nice -n 19 python benchmarks/bench_table1.py [--set dqn.KEY=VALUE ...] [--against JSON] [--seeds3 0-19] [--seeds6 0-19]
-        [--seeds8 0-9] [--configs all] [--workers 2] [--json docs/bench/table1_tail.json]
+    nice -n 19 python benchmarks/bench_table1.py [--set dqn.KEY=VALUE ...] [--against JSON] [--seeds3 0-19]
+        [--seeds6 0-19] [--seeds8 0-9] [--configs all] [--workers 2] [--json docs/bench/table1_tail.json]
     python benchmarks/bench_table1.py --summary-only [--json ...]   (figures from the partial file, no run)
 
 Each run is the reproduction's agent job (intuphys_agent.reproduction.jobs.run_job, on its process-pool
@@ -131,7 +131,8 @@ def against(rows: list[dict], base: dict) -> list[dict]:
         o = [theirs[s] if theirs[s] is not None else CAP for s in seeds]
         if not seeds:
             continue
-        out.append({"scene": r["scene"], "actions": r["actions"], "K": r["K"], "seeds": seeds, "mean": float(np.mean(c)),
+        out.append({"scene": r["scene"], "actions": r["actions"], "K": r["K"], "seeds": seeds,
+                    "mean": float(np.mean(c)),
                     "base_mean": float(np.mean(o)), "ratio_of_means": float(np.mean(c) / np.mean(o)),
                     "mean_K": float(np.mean(c)) / r["K"], "base_mean_K": float(np.mean(o)) / r["K"],
                     "worst_K": max(c) / r["K"], "base_worst_K": max(o) / r["K"],
