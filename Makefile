@@ -7,10 +7,12 @@ ENV := . scripts/env.sh &&
 # Extra options, e.g. make run ARGS="--scene six_objects --actions 75 --seed 3"
 ARGS ?=
 
-.PHONY: help setup run test bench soak bench-transfer clean reproduce train-offline docs figures
+.PHONY: help setup run test test-fast lint bench soak bench-transfer clean reproduce train-offline docs figures
 help:
 	@echo "make run    - the main job (see README)"
-	@echo "make test   - every test (unit, node, end to end)"
+	@echo "make test   - ruff, then every test (unit, node, end to end): what CI runs"
+	@echo "make test-fast - the unit and single-node tests (not the slow ones: graph runs, benchmarks), for the edit loop"
+	@echo "make lint   - ruff check (pyproject.toml)"
 	@echo "make bench  - benchmark scripts (print figures; slow: several minutes each)"
 	@echo "make soak [ARGS=...] - 20,000-interaction graph run, RSS of every node sampled (docs/bench/soak.json)"
 	@echo "make bench-transfer [ARGS=--quick] - generalization benchmark of the predictor (docs/bench/transfer.json)"
@@ -27,8 +29,16 @@ setup:
 run: setup
 	@$(ENV) python -m intuphys_agent.experiment $(ARGS)
 
+# ruff first: a lint finding fails in a second, before the ten minutes of tests.
 test: setup
-	@$(ENV) python -m pytest tests
+	@$(ENV) ruff check && python -m pytest tests
+
+# The edit loop: every test not marked slow (pytest.ini says which are), a few minutes.
+test-fast: setup
+	@$(ENV) python -m pytest tests -m "not slow"
+
+lint: setup
+	@$(ENV) ruff check
 
 bench: setup
 	@$(ENV) python benchmarks/bench_world.py

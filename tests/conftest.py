@@ -15,6 +15,14 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 100)
 
 
+def pytest_collection_modifyitems(items):
+    """A test that needs the shared graph run (graph_run300, also through another fixture) is slow, whatever
+    it asserts itself: `make test-fast` (-m "not slow") must never start that graph through a fixture."""
+    for item in items:
+        if "graph_run300" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.slow)
+
+
 @pytest.fixture(scope="module")
 def ros():
     """rclpy initialised for the tests of one module (a test client node lives in this process)."""

@@ -301,6 +301,7 @@ def run2(tmp_path_factory):
     return run_dir, seen, names, killed_at, (tmp / "server.log").read_text()
 
 
+@pytest.mark.slow
 def test_two_environments_reach_full_coverage_counted_once(run2):
     from rclpy.serialization import deserialize_message
 
@@ -364,6 +365,7 @@ def test_two_environments_reach_full_coverage_counted_once(run2):
         assert len(ids) > 20 and meta["custom_data"][f"intuphys.transition_ids.env{k}"] == str(ids), meta["custom_data"]
 
 
+@pytest.mark.slow
 def test_train_offline_reads_every_environments_transitions(run2, capsys):
     """A recording of E = 2 has /env0/transition and /env1/transition, no /transition: train_offline
     (and experiment --fit-offline) trains on both, and says how many came from each."""
@@ -379,6 +381,7 @@ def test_train_offline_reads_every_environments_transitions(run2, capsys):
     assert len(scene["radii"]) == 3
 
 
+@pytest.mark.slow
 def test_the_graph_found_itself_through_the_server_only(run2):
     """Every process of the run was a client of the Discovery Server: a probe that joins the server
     sees the whole graph; two probes on the same domain and host without the server variable (simple
@@ -398,6 +401,7 @@ def test_the_graph_found_itself_through_the_server_only(run2):
     assert "Server is running" in server_log and "127.0.0.1" in server_log
 
 
+@pytest.mark.slow
 def test_a_dead_simulator_does_not_stop_the_other(run2):
     """env1's simulator was SIGKILLed mid-run: the actor went on with env0 (after reward_timeout),
     the runner recorded the loss and ran on to the cap."""

@@ -31,6 +31,8 @@ from intuphys_sim.plumbing.qos import INBOX, LATCHED_INBOX  # noqa: E402
 
 from rosutil import Proc, spin_until  # noqa: E402
 
+pytestmark = pytest.mark.slow  # the whole graph under 10,000 malformed messages
+
 NAN, INF = float("nan"), float("inf")
 FAR = 10**15  # an interaction id no run reaches
 PER_TOPIC = 2100  # x 5 topics: >= 10,000 messages

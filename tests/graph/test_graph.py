@@ -246,6 +246,7 @@ def processes_of(run_dir):
     return subprocess.run(["pgrep", "-f", str(run_dir)], capture_output=True, text=True).stdout.split()
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_every_node_and_still_writes_the_run_folder(tmp_path):
     proc, run_dir = start_long_experiment(tmp_path)
     time.sleep(3.0)  # a few interactions in
@@ -259,6 +260,7 @@ def test_ctrl_c_stops_every_node_and_still_writes_the_run_folder(tmp_path):
     assert not processes_of(run_dir), "node processes left behind"
 
 
+@pytest.mark.slow
 def test_a_crashed_node_stops_the_run_and_leaves_no_process_behind(tmp_path):
     proc, run_dir = start_long_experiment(tmp_path)
     (pid,) = [int(p) for p in subprocess.run(["pgrep", "-f", f"lib/intuphys_agent/predictor .*{run_dir}"],
@@ -271,6 +273,7 @@ def test_a_crashed_node_stops_the_run_and_leaves_no_process_behind(tmp_path):
     assert not processes_of(run_dir), "node processes left behind"
 
 
+@pytest.mark.slow
 def test_the_runner_killed_takes_every_node_with_it(tmp_path):
     """SIGKILL the runner itself: each node gets SIGTERM (PR_SET_PDEATHSIG) and must stop even when
     idle (the simulator, predictor and motivator have no timer: only a signal can wake them)."""

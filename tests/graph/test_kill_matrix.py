@@ -28,6 +28,8 @@ from intuphys_agent.recording import IdSet, interaction_id, read_messages, topic
 
 from rosutil import executable, spin_until  # noqa: E402
 
+pytestmark = pytest.mark.slow  # the whole graph, each node killed in turn
+
 ORDER = ["actor", "predictor", "motivator", "simulator", "recorder"]
 EVERY = 10  # checkpoint_every of the learning nodes
 PAST = 10  # interactions past a restart before the next kill

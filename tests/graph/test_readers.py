@@ -94,6 +94,7 @@ def test_a_full_gate_drops_its_oldest_and_counts_them(ros):
         node.destroy_node()
 
 
+@pytest.mark.slow
 def test_a_predictor_holds_its_first_loss_until_loss_readers_have_matched(ros, tmp_path):
     """The real node: loss_readers 2 (as YAML may type it, 2.0) and one reader: the first
     transition is learned but its loss is held; a second reader gets it, and so does the first."""

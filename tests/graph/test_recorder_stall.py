@@ -16,6 +16,8 @@ from intuphys_sim.plumbing.ids import IdFile  # noqa: E402
 
 from rosutil import executable, publish_times, recorded  # noqa: E402
 
+pytestmark = pytest.mark.slow  # the whole graph, its recorder stalled
+
 CAP = 600
 STALL_AT = 100  # interactions made (the simulator's id file) when the recorder is stopped
 GO_ON = 60  # interactions the graph makes while the recorder is stopped (over force_command's old depth, 10)

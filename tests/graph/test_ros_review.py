@@ -26,6 +26,7 @@ def stop_all(procs):
         procs[name].stop()
 
 
+@pytest.mark.slow
 def test_use_sim_time_runs_and_the_actor_exits_when_done(ros, tmp_path):
     """use_sim_time:=true used to deadlock: the actor's timer ran on /clock, which moves only when it acts.
     With exit_when_done the actor leaves with status 0 at the cap, so `ros2 launch` can end the run."""

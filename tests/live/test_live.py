@@ -91,10 +91,12 @@ def live(tmp_path_factory):
     return {"run_dir": run_dir, "output": log.read_text(), "port": port, "channels": channels, "received": received}
 
 
+@pytest.mark.slow
 def test_the_run_prints_the_foxglove_address(live):
     assert f"Foxglove: ws://127.0.0.1:{live['port']}" in live["output"]
 
 
+@pytest.mark.slow
 def test_every_graph_topic_is_advertised_with_the_recorders_schema(live):
     channels = live["channels"].values()
     assert {c["topic"] for c in channels} == GRAPH_TOPICS
@@ -103,6 +105,7 @@ def test_every_graph_topic_is_advertised_with_the_recorders_schema(live):
         assert c["schema"] == message_definition(c["schemaName"]), c["topic"]
 
 
+@pytest.mark.slow
 def test_the_client_gets_what_the_recorder_recorded(live):
     from rclpy.serialization import deserialize_message
 
@@ -136,6 +139,7 @@ def scalars(log_dir):
     return {tag: [e.step for e in acc.Scalars(tag)] for tag in acc.Tags()["scalars"]}
 
 
+@pytest.mark.slow
 def test_the_run_folder_has_tensorboard_scalars(live):
     from rclpy.serialization import deserialize_message
 

@@ -72,6 +72,7 @@ def _sweep(tmp_path, monkeypatch, name, *extra):
     return res, {(r["kind"], r["scene"], r.get("actions"), r["seed"]): r for r in runs}
 
 
+@pytest.mark.slow
 @pytest.mark.timeout(240)
 def test_ray_gives_the_pool_results_for_the_same_seeds(ray_address, tmp_path, monkeypatch):
     monkeypatch.delenv("RAY_ADDRESS", raising=False)

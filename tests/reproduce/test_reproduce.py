@@ -227,6 +227,7 @@ def tiny_report(tmp_path_factory):
     return out, run_script("scripts/reproduce.py", "--tiny", "--out", out, timeout=180).stdout
 
 
+@pytest.mark.slow
 def test_tiny_reproduction_writes_everything(tiny_report):
     out, stdout = tiny_report
     assert "expected run time" in stdout.splitlines()[0]
@@ -240,6 +241,7 @@ def test_tiny_reproduction_writes_everything(tiny_report):
     assert len(res["table1"]) == 6
 
 
+@pytest.mark.slow
 def test_every_table_cell_comes_from_the_run(tiny_report):
     import csv
     import statistics
@@ -300,6 +302,7 @@ def test_every_table_cell_comes_from_the_run(tiny_report):
     assert (again / "REPORT.md").read_text() == report
 
 
+@pytest.mark.slow
 def test_a_sweep_cut_short_goes_on_with_resume(tiny_report, tmp_path):
     """Issue 41: --resume keeps the finished runs of runs.partial.jsonl (a line a kill cut short is dropped),
     runs the missing ones and those that ended in an error again, and the report has every job and both parts."""
