@@ -20,7 +20,7 @@ import pathlib
 import sys
 import time
 
-import yaml
+from intuphys_agent.core.config import parse_overrides
 
 import bench_envs
 from common import machine, write_json
@@ -40,16 +40,15 @@ def main(argv=None) -> int:
     ap.add_argument("--cap", type=int, help="interactions [75,000; --tiny: 200]")
     ap.add_argument("--tiny", action="store_true",
                     help="seconds: tiny networks, 3 objects, 9 actions, 200 interactions (unless --cap)")
-    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="an AgentConfig field (dotted, YAML value), e.g. predictor.contact=none; repeatable")
     ap.add_argument("--json", default=str(ROOT / "docs" / "bench" / "envs_75k.json"), help="'' for none")
     args = ap.parse_args(argv)
-    scene, actions, overrides = "eight_objects", "75", {}
-    for item in args.set:
-        field, sep, value = item.partition("=")
-        if not sep:
-            ap.error(f"--set {item!r}: expected FIELD=VALUE")
-        overrides[field] = yaml.safe_load(value)
+    scene, actions = "eight_objects", "75"
+    try:
+        overrides = parse_overrides(args.set)
+    except ValueError as err:
+        ap.error(str(err))
     if args.tiny:
         scene, actions = "three_objects", "9"
         overrides = {**bench_envs.TINY, **overrides}

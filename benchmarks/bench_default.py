@@ -24,17 +24,11 @@ import sys
 import time
 
 from intuphys_agent import reproduction as reproduce
+from intuphys_agent.core.config import parse_overrides
 
 from common import cpu_model, write_json
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-
-
-def _value(text: str):
-    """A --set value as the config reads it: YAML scalars, like a ROS parameter."""
-    import yaml
-
-    return yaml.safe_load(text)
 
 
 def job(kind, key, seed, overrides, budget):
@@ -79,15 +73,10 @@ def main(argv=None) -> int:
     ap.add_argument("--budget-s", type=float, default=7200, help="wall guard of one run [s]")
     ap.add_argument("--json", type=pathlib.Path, help="artefact path")
     args = ap.parse_args(argv)
-    overrides = {}
-    for s in args.set:
-        if "=" not in s:
-            ap.error(f"--set {s!r}: expected KEY=VALUE, e.g. predictor.prior=free_flight")
-        k, v = s.split("=", 1)
-        overrides[k] = _value(v)
-    from intuphys_agent.core import AgentConfig
-
-    AgentConfig.from_dict(overrides)  # a bad key or value fails here, with the config's own message
+    try:
+        overrides = parse_overrides(args.set)
+    except ValueError as err:
+        ap.error(str(err))
     report = args.report if str(args.report) not in ("", ".") else None
     baseline = {}
     if report is not None:

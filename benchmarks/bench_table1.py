@@ -28,6 +28,7 @@ import time
 
 import numpy as np
 
+from intuphys_agent.core.config import parse_overrides
 from intuphys_agent.reproduction.executor import PoolExecutor
 from intuphys_agent.reproduction.jobs import job_seconds
 from intuphys_agent.reproduction.provenance import git_info
@@ -52,12 +53,6 @@ def _seeds(text: str) -> list[int]:
         elif part:
             out.append(int(part))
     return out
-
-
-def _value(text: str):
-    import yaml
-
-    return yaml.safe_load(text)
 
 
 def _key(run: dict) -> tuple:
@@ -191,15 +186,10 @@ def main(argv=None) -> int:
     ap.add_argument("--summary-only", action="store_true",
                     help="run nothing: figures and artefact from the partial file")
     args = ap.parse_args(argv)
-    overrides = {}
-    for s in args.set:
-        if "=" not in s:
-            ap.error(f"--set {s!r}: expected KEY=VALUE")
-        k, v = s.split("=", 1)
-        overrides[k] = _value(v)
-    from intuphys_agent.core import AgentConfig
-
-    AgentConfig.from_dict(overrides)  # a bad key or value fails here, with the config's own message
+    try:
+        overrides = parse_overrides(args.set)
+    except ValueError as err:
+        ap.error(str(err))
     seeds = {"three_objects": _seeds(args.seeds3), "six_objects": _seeds(args.seeds6),
              "eight_objects": _seeds(args.seeds8)}
     configs = CONFIGS if args.configs == "all" else [tuple(c.split("/")) for c in args.configs.split(",")]

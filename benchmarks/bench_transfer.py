@@ -23,6 +23,7 @@ import json
 import pathlib
 import sys
 
+from intuphys_agent.core.config import parse_overrides
 from intuphys_agent.evaluation.transfer import COUNTS, PROFILES, SELECTORS, TRANSFER_SETS, run
 from intuphys_agent.evaluation.transfer_results import (
     _med,
@@ -134,11 +135,10 @@ def main(argv=None) -> int:
             ap.error(str(err))
         prof["reset_jitter"] = args.reset_jitter
     if args.set:
-        import yaml
-
-        for kv in args.set:
-            k, _, v = kv.partition("=")
-            prof["overrides"][k] = yaml.safe_load(v)
+        try:
+            prof["overrides"].update(parse_overrides(args.set))
+        except ValueError as err:
+            ap.error(str(err))
     out = args.out or (ROOT / "docs" / "bench" / "transfer.json" if name == "full"
                        else pathlib.Path(f"/tmp/bench_transfer_{name}.json"))
     results = run(prof, name, " ".join(["benchmarks/bench_transfer.py", *(argv if argv is not None else sys.argv[1:])]),

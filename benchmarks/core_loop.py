@@ -22,6 +22,7 @@ import numpy as np
 import yaml
 
 from intuphys_agent.core import Agent, AgentConfig, as_batch, run_loop
+from intuphys_agent.core.config import parse_overrides
 from intuphys_agent.core.tensorboard_log import RunLoopScalars
 from intuphys_sim.scenes import load_scene
 from intuphys_sim.world import World, WorldConfig
@@ -66,9 +67,10 @@ def main(argv=None) -> dict:
     args = ap.parse_args(argv)
 
     data = yaml.safe_load(args.config.read_text()) if args.config else {}
-    for item in args.set:
-        key, _, value = item.partition("=")
-        data[key] = yaml.safe_load(value)
+    try:
+        data.update(parse_overrides(args.set))
+    except ValueError as err:
+        ap.error(str(err))
     data.update(scene=args.scene, action_set=args.actions, seed=args.seed, selector=args.selector)
     data.setdefault("buffers.prediction_capacity", 200_000)  # lazily mapped anyway; keeps the run small
     cfg = AgentConfig.from_dict(data)

@@ -20,7 +20,9 @@ import sys
 
 import numpy as np
 
-from bench_table1 import CAP, _seeds, _value
+from intuphys_agent.core.config import parse_overrides
+
+from bench_table1 import CAP, _seeds
 from common import write_json
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -88,7 +90,10 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--json", type=pathlib.Path)
     args = ap.parse_args(argv)
-    overrides = dict((s.split("=", 1)[0], _value(s.split("=", 1)[1])) for s in args.set)
+    try:
+        overrides = parse_overrides(args.set)
+    except ValueError as err:
+        ap.error(str(err))
     scene, actions = args.config.split("/")
     import multiprocessing as mp
 

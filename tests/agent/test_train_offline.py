@@ -226,7 +226,7 @@ def test_set_gives_the_new_predictor_its_options(tmp_path, monkeypatch, capsys):
     ("frame=pair", "expected predictor.KEY=VALUE"),
     ("predictor.frame", "expected predictor.KEY=VALUE"),
     ("dqn.lr=0.1", "expected predictor.KEY=VALUE"),
-    ("predictor.fram=pair", "unknown field 'fram'"),
+    ("predictor.fram=pair", "no AgentConfig field 'predictor.fram'"),
     ("predictor.frame=sideways", "frame"),
     ("predictor.hidden=-3", "hidden"),
 ])

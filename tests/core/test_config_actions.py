@@ -28,6 +28,50 @@ def test_validate_names_the_field(bad, word):
         AgentConfig.from_dict(bad)
 
 
+def test_parse_overrides_reads_values_as_a_ros_parameter_and_checks_them():
+    """The one KEY=VALUE parser (every --set): YAML values coerced to the field's type, checked by AgentConfig."""
+    from intuphys_agent.core.config import parse_overrides
+
+    got = parse_overrides(["predictor.reach=1", "action_set=75", "dqn.lr=1e-4", "seed=3", "predictor.frame='pair'"])
+    assert got == {"predictor.reach": 1.0, "action_set": "75", "dqn.lr": 1e-4, "seed": 3, "predictor.frame": "pair"}
+    assert isinstance(got["predictor.reach"], float) and isinstance(got["dqn.lr"], float)
+    assert parse_overrides(["predictor.hidden=32"], only="predictor.") == {"predictor.hidden": 32}
+    assert parse_overrides([]) == {}
+
+
+@pytest.mark.parametrize("items, only, says", [
+    (["dqn.lr"], "", "--set 'dqn.lr': expected KEY=VALUE"),
+    (["=3"], "", "expected KEY=VALUE"),
+    (["dqn.lrr=0.1"], "", "no AgentConfig field 'dqn.lrr'"),
+    (["dqn=0.1"], "", "no AgentConfig field 'dqn'"),
+    (["dqn.lr=-1"], "", "DQNConfig.lr must be"),
+    (["dqn.lr=[1"], "", "not YAML"),
+    (["seed=true"], "", "seed"),
+    (["dqn.lr=0.1"], "predictor.", "expected predictor.KEY=VALUE"),
+    (["predictor.reach=0.2", "predictor.prior=none"], "", "needs prior 'free_flight'"),
+])
+def test_parse_overrides_refuses_in_one_line_naming_the_item(items, only, says):
+    from intuphys_agent.core.config import parse_overrides
+
+    with pytest.raises(ValueError) as e:
+        parse_overrides(items, only=only)
+    assert says in str(e.value) and "\n" not in str(e.value) and items[-1] in str(e.value)
+
+
+def test_every_set_option_uses_the_one_parser():
+    """No second KEY=VALUE parser: each script that takes --set hands it to core.config.parse_overrides."""
+    import pathlib
+
+    root = pathlib.Path(__file__).resolve().parents[2]
+    takers = [p for d in ("benchmarks", "scripts", "ros_ws/src") for p in (root / d).rglob("*.py")
+              if ('"--set"' in p.read_text() or '"--offline-set"' in p.read_text()) and p.name != "config.py"]
+    assert len(takers) >= 7, takers
+    for p in takers:
+        text = p.read_text()
+        assert "parse_overrides" in text or "predictor_overrides" in text, p
+        assert 'partition("=")' not in text and 'split("=", 1)' not in text, p
+
+
 def _field_docstrings(tree):
     """{class name: {field: docstring or None}} of every class in an ast Module: a field is an
     annotated assignment of the class body, its docstring the string expression right after it."""

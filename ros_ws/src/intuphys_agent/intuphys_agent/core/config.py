@@ -431,41 +431,43 @@ def _number(text: str):
         return text
 
 
-def parse_overrides(items, only: str = "") -> dict[str, Any]:
-    """`KEY=VALUE` strings (`--set` of every command that takes one) -> {KEY: value}: KEY a dotted
+def parse_overrides(items, only: str = "", flag: str = "--set") -> dict[str, Any]:
+    """`KEY=VALUE` strings (the `--set` of every command that takes one) -> {KEY: value}: KEY a dotted
     AgentConfig field (`dqn.lr`, `seed`), VALUE read as YAML and coerced to the field's type, as a ROS
-    parameter of that name would be (`predictor.reach=1` is 1.0, `action_set=75` the string '75'); each
-    and then all together checked by AgentConfig, so a typo or a value it does not accept is an error
-    that names it, never ignored. `only`: a prefix every KEY must have (e.g. 'predictor.')."""
+    parameter of that name would be (`predictor.reach=1` is 1.0, `action_set=75` the string '75',
+    `dqn.lr=1e-4` a float). Each item and then all of them together are checked by AgentConfig, so a
+    typo or a value it does not accept is a ValueError that names it, never ignored. `only`: a prefix
+    every KEY must have (train_offline's 'predictor.'); `flag` names the option in the message."""
     import yaml
 
     from intuphys_sim.spec import coerce
 
-    what = f"{only}KEY=VALUE, KEY a dotted AgentConfig field{' under ' + only if only else ''} and VALUE YAML"
-    example = f"{only}lr=0.001" if only else "predictor.frame=pair"
+    expected = (f"expected {only}KEY=VALUE (KEY a dotted AgentConfig field{' under ' + only if only else ''}, "
+                f"VALUE YAML), e.g. {flag} {only + 'lr=0.001' if only else 'predictor.frame=pair'}")
     out: dict[str, Any] = {}
     for item in items:
         key, eq, text = str(item).partition("=")
         key = key.strip()
         if not eq or not key or not key.startswith(only) or key == only:
-            raise ValueError(f"{item!r}: expected {what}, e.g. {example}")
+            raise ValueError(f"{flag} {item!r}: {expected}")
+        try:
+            default = _field_default(AgentConfig, key)
+        except KeyError:
+            raise ValueError(f"{flag} {item!r}: no AgentConfig field {key!r}; {expected}") from None
         try:
             value = yaml.safe_load(text)
         except yaml.YAMLError as err:
-            raise ValueError(f"{item!r}: the value is not YAML ({err})") from None
+            raise ValueError(f"{flag} {item!r}: the value is not YAML ({' '.join(str(err).split())})") from None
         try:
-            default = _field_default(AgentConfig, key)
             if isinstance(value, str) and isinstance(default, float):
                 value = _number(value)  # 1e-4: a string to PyYAML, a float to rcl (as `-p dqn.lr:=1e-4` is)
             value = coerce(key, value, default)
             AgentConfig.from_dict({key: value})
-        except KeyError:
-            raise ValueError(f"{item!r}: {key!r} is not a field of AgentConfig (expected {what})") from None
         except (ValueError, TypeError) as err:
-            raise ValueError(f"{item!r}: {err}") from None
+            raise ValueError(f"{flag} {item!r}: {err}") from None
         out[key] = value
     try:  # fields that are fine alone but not together
         AgentConfig.from_dict(out)
     except (ValueError, TypeError) as err:
-        raise ValueError(f"{' '.join(map(str, items))}: {err}") from None
+        raise ValueError(f"{flag} {' '.join(map(str, items))}: {err}") from None
     return out

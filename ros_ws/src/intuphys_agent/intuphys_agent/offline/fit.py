@@ -8,7 +8,7 @@ from typing import Callable, NamedTuple
 
 import numpy as np
 
-from intuphys_agent.core.config import AgentConfig
+from intuphys_agent.core.config import parse_overrides
 from intuphys_agent.core.predictor import PredictionBatch
 from intuphys_agent.core.presets import preset_overrides
 from intuphys_agent.core.seeding import denormals_flushed, set_torch_threads
@@ -125,29 +125,9 @@ def train(predictor, train_set: PredictionBatch, epochs: int, batch_size: int, s
 
 
 def predictor_overrides(items) -> dict:
-    """`predictor.KEY=VALUE` strings -> {"predictor.KEY": value}, each value read as YAML (`pair` a
-    string, `0.23` a float, `true` a bool) and the whole checked by AgentConfig: a typo in a key or a
-    value out of range is an error that names it, never ignored."""
-    import yaml
-
-    out = {}
-    for item in items:
-        key, eq, value = str(item).partition("=")
-        if not eq or not key.startswith("predictor.") or key == "predictor.":
-            raise ValueError(f"--set {item!r}: expected predictor.KEY=VALUE (a PredictorConfig field, "
-                             "e.g. predictor.frame=pair)")
-        try:
-            out[key] = yaml.safe_load(value)
-            AgentConfig.from_dict({key: out[key]})
-        except yaml.YAMLError as err:
-            raise ValueError(f"--set {item!r}: the value is not YAML ({err})") from None
-        except (ValueError, TypeError) as err:
-            raise ValueError(f"--set {item!r}: {err}") from None
-    try:  # options that are fine alone but not together
-        AgentConfig.from_dict(out)
-    except (ValueError, TypeError) as err:
-        raise ValueError(f"--set {' '.join(items)}: {err}") from None
-    return out
+    """`predictor.KEY=VALUE` strings -> {"predictor.KEY": value}: core.config.parse_overrides, the one
+    parser of every `--set`, with keys under predictor. only (a new predictor's options)."""
+    return parse_overrides(items, only="predictor.")
 
 
 def preset_predictor_options(name: str) -> dict:
