@@ -14,7 +14,7 @@ import pathlib
 import re
 
 from . import envs, reproduction, robustness, speed, transfer
-from .common import REPORT, ROOT, bench, load, source  # noqa: F401 (the package's face)
+from .common import REPORT, ROOT, load, source  # noqa: F401 (the package's face)
 
 # name -> renderer: each block a page keeps. A renderer whose block no page keeps is removed with it.
 BLOCKS = {

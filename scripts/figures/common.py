@@ -4,8 +4,6 @@ mean interactions to full coverage at most 1.10 on every configuration)."""
 
 from __future__ import annotations
 
-import functools
-import importlib.util
 import json
 import pathlib
 import statistics
@@ -158,21 +156,3 @@ def default_candidate(
 
 
 NUMBER = {"three": 3, "six": 6, "eight": 8}
-
-
-@functools.lru_cache(maxsize=None)
-def bench(name: str):
-    """The transfer benchmark's tables (its `levers`, set names and aggregates), so that the figures show an
-    artefact the way its benchmark prints it: intuphys_agent.evaluation.transfer_results where the package
-    has them, else the benchmark script itself (`name`) as a module."""
-    if name == "bench_transfer":
-        try:
-            from intuphys_agent.evaluation import transfer_results
-
-            return transfer_results
-        except ImportError:
-            pass
-    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module

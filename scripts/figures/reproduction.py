@@ -341,3 +341,23 @@ def block_readme_table1() -> str:
         "since then kept these counts within a tenth, seed for seed ([Table 1](docs/results/table1.md)).\n\n"
         + source(rel)
     )
+
+
+MAKE_TEST = "docs/make_test"  # a real `make test` in a clean checkout (benchmarks/record_make_test.py)
+
+
+def block_make_test() -> str:
+    """`make test`'s own output, shortened to what a user reads: make's setup line, the linter's verdict, the
+    summary pytest gives (-ra: every test not passed, with its reason) and its final count; then where it ran."""
+    m = load(f"{MAKE_TEST}/machine.json")
+    lines = (ROOT / MAKE_TEST / "output.txt").read_text().splitlines()
+    head = [x for x in lines[:3] if x.startswith("[setup]") or x.startswith("All checks passed")]
+    lint = [x for x in lines if x.startswith("All checks passed") or x.startswith("Found ")][:1]
+    start = next((i for i, x in enumerate(lines) if "short test summary info" in x), len(lines) - 1)
+    summary = [x for x in lines[start:] if x.strip()]
+    shown = list(dict.fromkeys(head + lint)) + ["..."] + summary
+    return ("```\n$ make test\n" + "\n".join(shown) + "\n```\n\n"
+            f"At commit {m['commit']} ({'a clean checkout' if m['clean_checkout'] else 'a checkout with local edits'}"
+            f", {m['machine']}, {m['started_utc'][:10]}): {fmt(m['wall_s'] / 60, 1)} min, exit code "
+            f"{m['returncode']}. The dots and the slowest tests' durations are left out (`docs/make_test/output.txt` "
+            "has all of it).\n\n" + source(f"{MAKE_TEST}/output.txt", f"{MAKE_TEST}/machine.json"))

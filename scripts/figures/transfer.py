@@ -9,8 +9,9 @@ import statistics
 import subprocess
 
 from intuphys_agent import reproduction as rp
+from intuphys_agent.evaluation import transfer_results as tables  # the tables bench_transfer prints
 
-from .common import ROOT, artefact_paths, bench, default_candidate, fmt, load, source, worst_pooled
+from .common import ROOT, artefact_paths, default_candidate, fmt, load, source, worst_pooled
 
 
 def block_transfer_levers() -> str:
@@ -20,10 +21,9 @@ def block_transfer_levers() -> str:
         ("prior + augment", "docs/bench/transfer_prior_augment.json"),
         ("prior + input_noise 0.05", "docs/bench/transfer_noise.json"),
     ]
-    bench_transfer = bench("bench_transfer")
 
     return (
-        bench_transfer.levers([(label, load(rel)) for label, rel in rels]).rstrip()
+        tables.levers([(label, load(rel)) for label, rel in rels]).rstrip()
         + "\n\n"
         + source(*(rel for _, rel in rels))
     )
@@ -37,7 +37,6 @@ def block_transfer_pair() -> str:
         ("prior + reach 0.23 + frame pair", "docs/bench/transfer_pair.json"),
         ("prior + reach 0.23 + frame pair_mirror + 2 updates per step", "docs/bench/transfer_pair_mirror.json"),
     ]
-    bench_transfer = bench("bench_transfer")
 
     runs = [load(rel) for _, rel in rels]
     # pair_mirror's non-stationary agents, rerun alone to 3000 (bench_transfer --skip three counts): the same
@@ -57,7 +56,7 @@ def block_transfer_pair() -> str:
     )
     return (
         head
-        + bench_transfer.levers([(label, r) for (label, _), r in zip(rels, runs)]).rstrip()
+        + tables.levers([(label, r) for (label, _), r in zip(rels, runs)]).rstrip()
         + "\n\n"
         + f"The third column's non-stationary agents at 3000: `{NS_MORE}`, rerun alone (its 1500 is the "
         "full run's, to the bit).\n\n" + source(*(rel for _, rel in rels), NS_MORE)
@@ -94,7 +93,6 @@ def block_transfer_contact() -> str:
         ("prior + contact sweep (prior_spin rolling)", "docs/bench/transfer_contact.json"),
         ("prior + reach 0.23 + frame pair", "docs/bench/transfer_pair.json"),
     ]
-    bench_transfer = bench("bench_transfer")
 
     runs = [load(rel) for _, rel in rels] + [merged_probe(*CONTACT_PROBE)]
     labels = [label for label, _ in rels] + ["prior + reach 0.23 + frame pair + contact sweep (probes)"]
@@ -121,7 +119,7 @@ def block_transfer_contact() -> str:
     )
     return (
         head
-        + bench_transfer.levers(list(zip(labels, runs))).rstrip()
+        + tables.levers(list(zip(labels, runs))).rstrip()
         + "\n\n"
         + "Inside the box, velocity [m/s] per seed of the 27-action agent: "
         + "; ".join(f"{label}: {p}" for label, p in zip(labels, per))
@@ -132,19 +130,18 @@ def block_transfer_contact() -> str:
 
 def block_transfer_small_budgets(rel: str = "docs/bench/transfer_small_budgets.json") -> str:
     """Curiosity against random choices and the count sweep before the agent has tried every triple."""
-    bench_transfer = bench("bench_transfer")
 
     d = load(rel)
     rows = []
     for pol, per in d["ratios"].items():
         for b, sets in sorted(per.items(), key=lambda kv: int(kv[0])):
-            off = [sets[g] for g in bench_transfer.TRANSFER_SETS]
+            off = [sets[g] for g in tables.TRANSFER_SETS]
             rows.append(
                 [
                     pol.split("/")[0],
                     b,
                     fmt(sets["three_objects/action_set"], 2),
-                    fmt(bench_transfer.geometric_mean(off), 2),
+                    fmt(tables.geometric_mean(off), 2),
                     f"{fmt(min(off), 2)}..{fmt(max(off), 2)}",
                 ]
             )
@@ -170,9 +167,8 @@ COUNT_PROBES = (
 def count_matrix(agg: dict, budget: str = "3000") -> tuple[list, list]:
     """Pushed-sphere position error [mm] of the agents' predictors of each object count on every
     scene's action set and box pushes (off the diagonal: zero-shot): (header, rows)."""
-    bench_transfer = bench("bench_transfer")
 
-    counts = bench_transfer.COUNTS
+    counts = tables.COUNTS
     head = ["trained on (seeds)"] + [f"{n} objects, {g}" for n in counts.values() for g in ("action set", "box")]
     rows = []
     for ta, na in counts.items():
@@ -180,7 +176,7 @@ def count_matrix(agg: dict, budget: str = "3000") -> tuple[list, list]:
         rows.append(
             [f"{na} objects ({', '.join(map(str, cell['seeds']))})"]
             + [
-                bench_transfer.fmt(bench_transfer._med(cell, "scene", f"{tb}/{g}", "pos_pushed_m"), 1000)
+                tables.fmt(tables._med(cell, "scene", f"{tb}/{g}", "pos_pushed_m"), 1000)
                 for tb in counts
                 for g in ("action_set", "box")
             ]
@@ -199,7 +195,6 @@ def block_transfer_offline() -> str:
     """Zero-shot and the one-frame sets of predictors fitted offline (train_offline.fit) with reach + pair
     frame on the default agent's own transitions (bench_transfer --offline-set): the exploration is the
     default's, so Table 1 is untouched by the options."""
-    bench_transfer = bench("bench_transfer")
 
     d = load(OFFLINE_PAIR)
     assert d["profile"]["offline"] and not d["profile"]["overrides"], "not the default agent with an offline fit"
@@ -210,7 +205,7 @@ def block_transfer_offline() -> str:
     pairs = ", ".join(f"{k.split(' @ ')[0]} {v:.2f}" for k, v in zs["per_pair"].items())
     opts = " ".join(f"--offline-set {k}={v}" for k, v in d["profile"]["offline"].items())
     fits = []
-    for sc, n in bench_transfer.COUNTS.items():
+    for sc, n in tables.COUNTS.items():
         f = agg[f"{sc}/stationary/27/agent"]["3000"]["offline"]
         fits.append(
             f"{n} objects: kept epoch {f['kept_epoch']['median']:.0f} "
@@ -254,11 +249,10 @@ DISTINCT = "docs/bench/distinct.json"
 
 def _random_over_agent(d: dict, budget: str) -> tuple[float, float]:
     """(geometric mean of random / agent over the transfer sets, the same on the action set) at `budget`."""
-    bench_transfer = bench("bench_transfer")
 
     per = d["ratios"]["random/agent"][budget]
     return (
-        bench_transfer.geometric_mean(per[k] for k in bench_transfer.TRANSFER_SETS),
+        tables.geometric_mean(per[k] for k in tables.TRANSFER_SETS),
         per["three_objects/action_set"],
     )
 
@@ -336,8 +330,7 @@ def _pushed_mm(scene_cells: dict, group: str) -> str:
 def block_transfer_reset_jitter() -> str:
     """A world that draws a new layout at each reset against the scene's fixed layout, the same command and
     commit: the pushed sphere's errors on the 3-object sets per policy, random / agent, and what it costs."""
-    bench_transfer = bench("bench_transfer")
-    sets = bench_transfer.TRANSFER_SETS
+    sets = tables.TRANSFER_SETS
 
     jit, ctl = load(JITTER), load(JITTER_CONTROL)
     assert jit["profile"].get("reset_jitter", 0.0) > 0.0 and ctl["profile"].get("reset_jitter", 0.0) == 0.0
@@ -356,7 +349,7 @@ def block_transfer_reset_jitter() -> str:
             ratio = (
                 "-"
                 if sel == "agent"
-                else f"{bench_transfer.geometric_mean(d['ratios'][f'{sel}/agent'][budget][k] for k in sets):.2f}"
+                else f"{tables.geometric_mean(d['ratios'][f'{sel}/agent'][budget][k] for k in sets):.2f}"
             )
             rows.append([sel, label] + [_pushed_mm(cell, f"three_objects/{g}") for g in JITTER_GROUPS] + [ratio])
 
@@ -459,7 +452,7 @@ NS_SELECTORS = "docs/bench/transfer_ns_selectors.json"  # the non-stationary pre
 
 def block_transfer_ns_selectors() -> str:
     """Curiosity against random choices where every state is new: the non-stationary predictors of each
-    policy's play, on the transfer sets and on the rollouts, and the ratios bench_transfer.ns_ratios gives."""
+    policy's play, on the transfer sets and on the rollouts, and the ratios tables.ns_ratios gives."""
     d = load(NS_SELECTORS)
     hs = d["sets"]["rollout_cases"]["horizons"]
     sels = d["profile"]["ns_selectors"]
@@ -529,8 +522,7 @@ def _full_at_per_seed(d: dict, key: str) -> list:
 def block_transfer_75_selectors() -> str:
     """Curiosity against random choices and the count sweep with the 75 actions (several magnitudes): each
     policy's full coverage (the paper's metric), its predictor's pushed-sphere errors, and other / agent."""
-    bench_transfer = bench("bench_transfer")
-    sets = bench_transfer.TRANSFER_SETS
+    sets = tables.TRANSFER_SETS
 
     d = load(SELECTORS_75)
     per = d["action_set_ratios"]["75"]
@@ -543,7 +535,7 @@ def block_transfer_75_selectors() -> str:
         ratio = (
             "-"
             if sel == "agent"
-            else f"{bench_transfer.geometric_mean(per[f'{sel}/agent'][budget][k] for k in sets):.2f}"
+            else f"{tables.geometric_mean(per[f'{sel}/agent'][budget][k] for k in sets):.2f}"
         )
         rows.append(
             [f"{sel}, 75 actions", ", ".join(str(x) if x else "not reached" for x in full)]
@@ -629,7 +621,6 @@ def block_transfer_counts() -> str:
     """Zero-shot to other object counts with reach + pair frame + contact sweep: one probe with the 3-object
     agents and the 6- and 8-object agents of seed 0, one with the 6- and 8-object agents of seeds 1 and 2
     (the same sets, predictor and machine), their runs aggregated together as bench_transfer does."""
-    bench_transfer = bench("bench_transfer")
 
     a, b = (load(rel) for rel in COUNT_PROBES)
     assert a["profile"]["overrides"] == b["profile"]["overrides"], "the two probes test different predictors"
@@ -638,8 +629,8 @@ def block_transfer_counts() -> str:
     runs = a["runs"] + b["runs"]
     keys = [(r["key"], r["seed"]) for r in runs]
     assert len(keys) == len(set(keys)), "a run is in both probes"
-    agg = bench_transfer.aggregate(runs)
-    zs = bench_transfer.targets(agg)["zero_shot_over_in_distribution"]
+    agg = tables.aggregate(runs)
+    zs = tables.targets(agg)["zero_shot_over_in_distribution"]
     head, rows = count_matrix(agg)
     pairs = ", ".join(f"{k.split(' @ ')[0]} {v:.2f}" for k, v in zs["per_pair"].items())
     overrides = " ".join(f"--set {k}={v}" for k, v in a["profile"]["overrides"].items())
@@ -1089,7 +1080,6 @@ def block_transfer_targets() -> str:
     """One line per transfer target: today's default, and the opt-in options that meet it where one does, with
     their Table 1 (the worst configuration they were run on, over its seeds). Every figure is read from
     the artefacts of the blocks further down; nothing here is measured anew."""
-    bench_transfer = bench("bench_transfer")
 
     ok = lambda met: "**met**" if met else "not met"  # noqa: E731
     one = load(GLANCE_ONE_FRAME)
@@ -1123,14 +1113,14 @@ def block_transfer_targets() -> str:
     zs_default = load(GLANCE_ZERO_SHOT)["targets"]["zero_shot_over_in_distribution"]["value"]
     zs_offline = load(OFFLINE_PAIR)["targets"]["zero_shot_over_in_distribution"]["value"]
     a, b = (load(rel) for rel in COUNT_PROBES)
-    zs_opt = bench_transfer.targets(bench_transfer.aggregate(a["runs"] + b["runs"]))["zero_shot_over_in_distribution"][
+    zs_opt = tables.targets(tables.aggregate(a["runs"] + b["runs"]))["zero_shot_over_in_distribution"][
         "value"
     ]
     curious = [(rel, load(rel)["targets"]["random_over_agent"]["value"]) for rel in GLANCE_CURIOSITY]
     best_rel, best = max(curious, key=lambda c: c[1])
     ns_curious = load(NS_SELECTORS)["ns_ratios"]["random/agent"][str(budget)]["transfer_sets"]
     per75 = load(SELECTORS_75)["action_set_ratios"]["75"]["random/agent"][str(budget)]
-    curious75 = bench_transfer.geometric_mean(per75[k] for k in bench_transfer.TRANSFER_SETS)
+    curious75 = tables.geometric_mean(per75[k] for k in tables.TRANSFER_SETS)
     rows = [
         [
             f"inside the action box, off the set: pushed sphere at most 1 mm and 0.05 m/s (3 objects, {budget})",
