@@ -70,7 +70,7 @@ def measure(scene: str, actions: str, train_objects: str, repeats: int, batch_si
     cfg = AgentConfig.from_dict({"action_set": actions, **over})
     batch = stationary_batch(init, action_set(cfg.action_set, cfg.max_force), batch_size, np.random.default_rng(0))
     torch.manual_seed(0)
-    pred = Predictor(Featurizer(init, radii, masses, cfg.features), cfg.predictor)
+    pred = Predictor(Featurizer(init, radii, masses), cfg.predictor)
     times = {name: [] for name in PATHS}
     saved = predictor_module.ONE_PUSH_AT
     try:

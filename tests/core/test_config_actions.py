@@ -28,6 +28,21 @@ def test_validate_names_the_field(bad, word):
         AgentConfig.from_dict(bad)
 
 
+def test_a_config_written_before_a_field_left_loads_if_it_held_what_the_code_now_does():
+    """Checkpoints store their config: one saved before a field left AgentConfig (issue 39) loads when the
+    field holds the one value the code now always has, and is refused, naming the field, otherwise."""
+    old = AgentConfig().to_dict()
+    old["features"] = {"position_scale": 0.05, "velocity_scale": 3.0, "displacement_scale": 0.2,
+                       "radius_scale": 0.1, "mass_scale": 1.0, "force_scale": 400.0}
+    assert AgentConfig.from_dict(old) == AgentConfig()
+    for bad in ({"features": {**old["features"], "position_scale": 0.1}}, {"features.mass_scale": 2.0},
+                {"features": {"typo": 1.0}}):
+        with pytest.raises(ValueError, match="features.*no longer a config field"):
+            AgentConfig.from_dict(bad)
+    with pytest.raises(ValueError, match="unknown field"):
+        AgentConfig.from_dict({"featurez": {}})
+
+
 def test_parse_overrides_reads_values_as_a_ros_parameter_and_checks_them():
     """The one KEY=VALUE parser (every --set): YAML values coerced to the field's type, checked by AgentConfig."""
     from intuphys_agent.core.config import parse_overrides
@@ -95,7 +110,7 @@ def test_every_field_has_a_docstring():
     docs = _field_docstrings(ast.parse(inspect.getsource(c)))
     classes = [cls for _, cls in inspect.getmembers(c, inspect.isclass)
                if dataclasses.is_dataclass(cls) and cls.__module__ == c.__name__]
-    assert len(classes) >= 7, [cls.__name__ for cls in classes]  # Feature, Predictor, DQN, ... Experiment
+    assert len(classes) >= 6, [cls.__name__ for cls in classes]  # Predictor, DQN, ... Experiment
     for cls in classes:
         assert cls.__name__ in docs, f"{cls.__name__} is not defined at the top level of config.py"
         fields = [f.name for f in dataclasses.fields(cls)]

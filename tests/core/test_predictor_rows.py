@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 import torch
 
-from intuphys_agent.core.config import FeatureConfig, PredictorConfig
+from intuphys_agent.core.config import PredictorConfig
 from intuphys_agent.core.features import Featurizer
 from intuphys_agent.core.predictor import Predictor, as_batch, unique_rows
 
@@ -44,7 +44,7 @@ def test_distinct_rows_give_the_same_loss_and_gradient_as_one_sample_at_a_time(c
     every relation decoded by forward_objects), for the paper's two objects and for every object."""
     torch.manual_seed(0)
     init, batch = batch_with_duplicates(n, 64 if pushers is None else 256, pushers=pushers)
-    fz = Featurizer(init, np.full(n, 0.05), np.ones(n), FeatureConfig())
+    fz = Featurizer(init, np.full(n, 0.05), np.ones(n))
     pred = Predictor(fz, PredictorConfig(hidden=16, relation_dim=8, contact=contact))
     paths = []
     for name in ("forward_one_push", "forward_objects"):

@@ -3,7 +3,7 @@
 # namespace: with envs:=2 the simulators run as /env0/simulator and /env1/simulator,
 # and a bare `simulator:` key would be ignored for them (rcl matches a bare key only
 # in the root namespace). `ros2 param describe /<node> <name>` shows each description;
-# every name under predictor.* / dqn.* / motivator.* / buffers.* / features.*
+# every name under predictor.* / dqn.* / motivator.* / buffers.*
 # is a field of the core's config dataclasses (intuphys_agent/core/config.py).
 /**/simulator:
   ros__parameters:

@@ -49,7 +49,7 @@ class Agent:
         self.rng = seed_everything(config.seed)
         # One featurizer and one generator for both roles: what the nodes do in two processes,
         # in one, with the same random stream as a single learner would use.
-        self.featurizer = Featurizer(initial_position, radii, masses, config.features)
+        self.featurizer = Featurizer(initial_position, radii, masses)
         shared = dict(rng=self.rng, featurizer=self.featurizer)
         self.predictor_role = PredictorRole(config, initial_position, radii, masses, **shared)
         self.motivator = Motivator(config.motivator)

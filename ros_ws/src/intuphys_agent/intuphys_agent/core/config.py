@@ -42,6 +42,9 @@ class _Config:
         fields = {f.name: f for f in dataclasses.fields(cls)}
         kwargs = {}
         for key, value in merged.items():
+            if key not in fields and key in cls.RETIRED:
+                cls._retired(key, value)
+                continue
             if key not in fields:
                 raise ValueError(f"{cls.__name__}: unknown field {key!r}; known: {', '.join(fields)}")
             default = fields[key].default_factory() if fields[key].default_factory is not dataclasses.MISSING else None
@@ -57,6 +60,24 @@ class _Config:
     """{field: Range or OneOf}: what each field accepts; validate() checks them, and the ROS
     parameter of the field carries the same range or choices (nodes.parameters)."""
 
+    RETIRED: dict = {}
+    """{name: (values, what the code does instead)}: fields that left the config (issue 39: no default
+    path, preset or documented workflow set them). A checkpoint or file written before names them:
+    one of these values (what the code now always does) loads as if absent; any other is refused
+    with what became of the field. A section (features) gives the values of its fields, {name: value}."""
+
+    @classmethod
+    def _retired(cls, key: str, value) -> None:
+        values, instead = cls.RETIRED[key]
+        values = values() if callable(values) else values
+        if isinstance(values, dict):  # a retired section: each field given must have its one value
+            ok = isinstance(value, dict) and all(k in values and _same(v, values[k]) for k, v in value.items())
+        else:
+            ok = any(_same(value, v) for v in values)
+        if not ok:
+            raise ValueError(f"{cls.__name__}: {key!r} = {value!r} is no longer a config field (issue 39): "
+                             f"{instead}")
+
     def validate(self) -> None:
         for name, constraint in self.CONSTRAINTS.items():
             constraint.check(f"{type(self).__name__}.{name}", getattr(self, name))
@@ -66,33 +87,23 @@ class _Config:
                 value.validate()
 
 
+def _same(a, b) -> bool:
+    """a == b, a bool never equal to a number (True is not 1 thread)."""
+    return a == b and isinstance(a, bool) == isinstance(b, bool)
+
+
+def _feature_scales() -> dict:
+    from .features import FeatureScales  # torch: only when an old checkpoint is read
+
+    return dataclasses.asdict(FeatureScales())
+
+
 def _positive(integer=False, allow_zero=False) -> Range:
     return Range(1 if integer and not allow_zero else 0, low_open=not allow_zero and not integer, integer=integer)
 
 
 POSITIVE, NON_NEGATIVE, COUNT = _positive(), _positive(allow_zero=True), _positive(integer=True)
 UNIT = Range(0.0, 1.0)
-
-
-@dataclasses.dataclass
-class FeatureConfig(_Config):
-    """Scaling of the object features d_i = [x, y, z, vx, vy, vz, r, m] (paper Eq. 1)."""
-
-    position_scale: float = 0.05
-    """Object-centric positions and position changes are divided by this [m]."""
-    velocity_scale: float = 3.0
-    """Velocities and velocity changes are divided by this [m/s] (a 400 N push gives ~6.7 m/s)."""
-    displacement_scale: float = 0.2
-    """World-frame displacement between two objects (relation encoder input) is divided by this [m]."""
-    radius_scale: float = 0.1
-    """Radii are divided by this [m]."""
-    mass_scale: float = 1.0
-    """Masses are divided by this [kg]."""
-    force_scale: float = 400.0
-    """Forces (decoder input) are divided by this [N]; the paper's max_force."""
-
-    CONSTRAINTS = {name: POSITIVE for name in ("position_scale", "velocity_scale", "displacement_scale",
-                                               "radius_scale", "mass_scale", "force_scale")}
 
 
 @dataclasses.dataclass
@@ -355,8 +366,6 @@ class AgentConfig(_Config):
     """train_overlap's worker: 'process' (a forked child on the predictor's weights in shared memory; where
     the platform cannot fork, a thread) or 'thread' (shares the GIL with the DQN's steps: on 3 objects they
     took 1.8x their time alone beside it, 1.2x beside the process; core/overlap.py, bench_overlap.py)."""
-    features: FeatureConfig = dataclasses.field(default_factory=FeatureConfig)
-    """Feature scaling."""
     predictor: PredictorConfig = dataclasses.field(default_factory=PredictorConfig)
     """Predictor network and training."""
     dqn: DQNConfig = dataclasses.field(default_factory=DQNConfig)
@@ -365,6 +374,8 @@ class AgentConfig(_Config):
     """Intrinsic reward."""
     buffers: BufferConfig = dataclasses.field(default_factory=BufferConfig)
     """Replay buffers."""
+
+    RETIRED = {"features": (_feature_scales, "the feature scales are constants of core.features.FeatureScales")}
 
     CONSTRAINTS = {"action_set": OneOf(tuple(ACTION_SET_NAMES)), "max_force": POSITIVE, "ucb_c": POSITIVE,
                    "mode": OneOf(MODES), "selector": OneOf(SELECTORS), "seed": Range(0, integer=True),

@@ -1,19 +1,39 @@
 """Object features in the paper's object-centric frame (Eq. 1) and the pair indexing of the graph.
 
 d_i = [x, y, z, vx, vy, vz, r, m]: xy measured from object i's own initial centre,
-z from its initial height (paper Sec. "Representation"), all scaled (FeatureConfig).
+z from its initial height (paper Sec. "Representation"), all scaled (FeatureScales).
 Two object-centric vectors cannot tell the relation encoder how far apart two
 spheres are, so `Featurizer` also gives the world-frame positions, from which the
 encoder takes the displacement p_j - p_i of every pair.
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import torch
 
-from .config import FeatureConfig
-
 FEATURE_DIM = 8
+
+
+@dataclasses.dataclass(frozen=True)
+class FeatureScales:
+    """What the network inputs d_i = [x, y, z, vx, vy, vz, r, m] (paper Eq. 1) and its outputs are divided by,
+    so that each is of order 1. Constants, not config fields: nothing but a test ever set them (issue 39), and
+    a predictor's weights mean something only with the scales it was trained with."""
+
+    position_scale: float = 0.05
+    """Object-centric positions and position changes [m]."""
+    velocity_scale: float = 3.0
+    """Velocities and velocity changes [m/s] (a 400 N push gives ~6.7 m/s)."""
+    displacement_scale: float = 0.2
+    """World-frame displacement between two objects (relation encoder input) [m]."""
+    radius_scale: float = 0.1
+    """Radii [m]."""
+    mass_scale: float = 1.0
+    """Masses [kg]."""
+    force_scale: float = 400.0
+    """Forces (decoder input) [N]: the paper's max force, so an action's components lie in [-1, 1]."""
 
 
 class PairIndex:
@@ -53,10 +73,8 @@ class PairIndex:
 class Featurizer:
     """Turns world-frame states into scaled network inputs for one scene."""
 
-    def __init__(self, initial_position, radii, masses, config: FeatureConfig | None = None):
-        self.config = config or FeatureConfig()
-        self.config.validate()
-        c = self.config
+    def __init__(self, initial_position, radii, masses, scales: FeatureScales | None = None):
+        self.scales = c = scales or FeatureScales()
         self.initial_position = np.asarray(initial_position, dtype=np.float64)  # [N, 3]
         self.radii = np.asarray(radii, dtype=np.float64)  # [N]
         self.masses = np.asarray(masses, dtype=np.float64)  # [N]
@@ -70,7 +88,7 @@ class Featurizer:
 
     def __call__(self, pos, vel) -> tuple[torch.Tensor, torch.Tensor]:
         """(d [B, N, 8] scaled object-centric features, p [B, N, 3] world positions / displacement_scale)."""
-        c = self.config
+        c = self.scales
         pos = torch.as_tensor(np.asarray(pos), dtype=torch.float32)  # [B, N, 3]
         vel = torch.as_tensor(np.asarray(vel), dtype=torch.float32)  # [B, N, 3]
         rel = (pos - self._origin) / c.position_scale  # [B, N, 3] object-centric (paper Sec. Representation)
@@ -80,12 +98,12 @@ class Featurizer:
 
     def scale_delta(self, dpos, dvel) -> tuple[torch.Tensor, torch.Tensor]:
         """Physical changes [.., 3] -> the network's output scale."""
-        c = self.config
+        c = self.scales
         return (torch.as_tensor(np.asarray(dpos), dtype=torch.float32) / c.position_scale,
                 torch.as_tensor(np.asarray(dvel), dtype=torch.float32) / c.velocity_scale)
 
     def scale_force(self, force) -> torch.Tensor:
-        return torch.as_tensor(np.array(force, dtype=np.float32)) / self.config.force_scale
+        return torch.as_tensor(np.array(force, dtype=np.float32)) / self.scales.force_scale
 
 
 def pair_mask(pos, vel, radii, pairs: PairIndex, reach: float, frame_time: float) -> torch.Tensor:

@@ -169,7 +169,7 @@ class Predictor:
         motion [R, N, 3] m (every sphere's free-flight change over the frame), objects [R, K]."""
         if self.config.contact == "none":
             return None
-        c = self.featurizer.config
+        c = self.featurizer.scales
         return contact_features(pos, motion, self.featurizer.radii, self.net.pairs, objects,
                                 TIME_STEP * STEPS_PER_FRAME, c.position_scale, c.velocity_scale)
 
@@ -271,7 +271,7 @@ class Predictor:
             ep, ev = self._errors(batch)
         ep = ep.double().numpy()
         ev = ev.double().numpy()
-        c = self.featurizer.config
+        c = self.featurizer.scales
         pos_m = ep * c.position_scale
         vel_ms = ev * c.velocity_scale
         return LossInfo(loss=(pos_m + vel_ms).sum(1), pos_err=pos_m.mean(1), vel_err=vel_ms.mean(1),
@@ -282,7 +282,7 @@ class Predictor:
         draw per distinct state (a stationary batch keeps its one state, so its cost), from torch's
         generator; the after-states stay, so the targets are the change from the noisy input."""
         first, inverse = unique_states(batch.before_pos, batch.before_vel)
-        c, s = self.featurizer.config, self.config.input_noise
+        c, s = self.featurizer.scales, self.config.input_noise
         g = torch.randn((2, len(first)) + batch.before_pos.shape[1:], dtype=torch.float64).numpy()  # [2, U, N, 3]
         g[..., 2] = 0.0  # horizontal only: the floor contact (z) stays what it was
         return batch._replace(before_pos=batch.before_pos + s * c.position_scale * g[0][inverse],
@@ -298,7 +298,7 @@ class Predictor:
         if self.config.train_loss == "scaled":
             loss = (ep + ev).sum(1).mean()
         else:
-            c = self.featurizer.config
+            c = self.featurizer.scales
             ep, ev = ep * c.position_scale, ev * c.velocity_scale  # [m], [m/s]
             loss = (ep + ev).sum(1).mean() if self.config.train_loss == "paper" else (ep ** 2 + ev ** 2).sum(1).mean()
         zero_grad(self._params)
@@ -354,8 +354,8 @@ class Predictor:
                                                       self._contact(pos, ppos, objects.numpy()))  # [B, N, 3] each
                 if self.config.prior != "none":
                     pos, vel = pos + ppos, vel + pvel
-                pos = pos + dpos.double().numpy() * fz.config.position_scale
-                vel = vel + dvel.double().numpy() * fz.config.velocity_scale
+                pos = pos + dpos.double().numpy() * fz.scales.position_scale
+                vel = vel + dvel.double().numpy() * fz.scales.velocity_scale
                 if not self.carries_spin:
                     roll = None  # each frame starts again from prior_spin's assumption
                 out_p.append(pos)

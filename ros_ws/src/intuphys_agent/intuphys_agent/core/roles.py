@@ -86,7 +86,7 @@ class _Role:
                       "radii": np.asarray(radii, np.float64), "masses": np.asarray(masses, np.float64)}
         self.num_objects = len(radii)
         self.rng = rng if rng is not None else seed_everything(config.seed)
-        self.featurizer = featurizer or Featurizer(initial_position, radii, masses, config.features)
+        self.featurizer = featurizer or Featurizer(initial_position, radii, masses)
         self.interactions = 0
 
     def matches(self, initial_position, radii, masses) -> bool:

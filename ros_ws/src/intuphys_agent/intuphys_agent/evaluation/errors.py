@@ -135,7 +135,7 @@ def predictor_for_scene(predictor, initial_position, radii, masses):
     from intuphys_agent.core.features import Featurizer
     from intuphys_agent.core.predictor import Predictor
 
-    fz = Featurizer(initial_position, radii, masses, predictor.featurizer.config)
+    fz = Featurizer(initial_position, radii, masses, predictor.featurizer.scales)
     out = Predictor(fz, predictor.config)
     out.net.load_state_dict(predictor.net.state_dict())
     out.net.eval()
