@@ -34,10 +34,13 @@ def test_a_config_written_before_a_field_left_loads_if_it_held_what_the_code_now
     old = AgentConfig().to_dict()
     old["features"] = {"position_scale": 0.05, "velocity_scale": 3.0, "displacement_scale": 0.2,
                        "radius_scale": 0.1, "mass_scale": 1.0, "force_scale": 400.0}
+    old["motivator"].update(clip=True, eps=1e-8)
     assert AgentConfig.from_dict(old) == AgentConfig()
-    for bad in ({"features": {**old["features"], "position_scale": 0.1}}, {"features.mass_scale": 2.0},
-                {"features": {"typo": 1.0}}):
-        with pytest.raises(ValueError, match="features.*no longer a config field"):
+    for bad, field in (({"features": {**old["features"], "position_scale": 0.1}}, "features"),
+                       ({"features.mass_scale": 2.0}, "features"), ({"features": {"typo": 1.0}}, "features"),
+                       ({"motivator.clip": False}, "clip"), ({"motivator.clip": 1}, "clip"),
+                       ({"motivator.eps": 1e-3}, "eps")):
+        with pytest.raises(ValueError, match=f"'{field}' = .* no longer a config field"):
             AgentConfig.from_dict(bad)
     with pytest.raises(ValueError, match="unknown field"):
         AgentConfig.from_dict({"featurez": {}})

@@ -166,8 +166,8 @@ def test_motivator_range_and_upper_bounds():
     assert m.running_max == losses.max()
     fixed = Motivator(MotivatorConfig(upper_bound="fixed", fixed_value=4.0))
     assert fixed.reward(2.0) == 0.5 and fixed.reward(40.0) == 1.0  # clipped
-    none = Motivator(MotivatorConfig(upper_bound="none", clip=False, phi="sqrt"))
-    assert none.reward(9.0) == 3.0
+    none = Motivator(MotivatorConfig(upper_bound="none", phi="sqrt"))
+    assert none.reward(0.25) == 0.5 and none.reward(9.0) == 1.0  # U = 1: R = phi(loss), clipped
     with pytest.raises(ValueError):
         m.reward(-1.0)
 

@@ -291,19 +291,19 @@ class MotivatorConfig(_Config):
     """phi: 'identity' (paper), 'sqrt' or 'log1p'; continuous and increasing, phi(0) = 0."""
     upper_bound: str = "running_max"
     """U: 'running_max' (max phi(loss) seen so far, so R in [0, 1]), 'fixed' (= fixed_value) or
-    'none' (U = 1, R = phi(loss); with clip it is clipped to [0, 1])."""
+    'none' (U = 1, R = phi(loss)). R is always clipped to [0, 1], the range the DQN's targets assume
+    (paper Eq. normR)."""
     fixed_value: float = 1.0
     """U when upper_bound == 'fixed' [loss units]."""
-    clip: bool = True
-    """Clip R to [0, 1] (the DQN's targets assume it)."""
-    eps: float = 1e-8
-    """Floor of U, so R is defined when every loss so far is 0."""
     outlier_ratio: float = 10.0
     """With running_max, U is at most this times the second largest phi(loss) seen, so one outlier
     (a rogue 1e300 loss, a predictor spike) cannot set U for good; 0: the plain running max."""
 
+    RETIRED = {"clip": ((True,), "R is always clipped to [0, 1] (the DQN's targets assume it)"),
+               "eps": ((1e-8,), "U's floor is core.motivator.U_FLOOR, 1e-8")}
+
     CONSTRAINTS = {"phi": OneOf(("identity", "sqrt", "log1p")), "upper_bound": OneOf(("running_max", "fixed", "none")),
-                   "fixed_value": POSITIVE, "eps": POSITIVE, "outlier_ratio": NON_NEGATIVE}
+                   "fixed_value": POSITIVE, "outlier_ratio": NON_NEGATIVE}
 
 
 @dataclasses.dataclass

@@ -23,6 +23,8 @@ import numpy as np
 from .config import MotivatorConfig
 
 _PHI = {"identity": lambda x: x, "sqrt": np.sqrt, "log1p": np.log1p}
+U_FLOOR = 1e-8
+"""The running max's U is at least this, so R is defined while every loss so far is 0."""
 
 
 class Motivator:
@@ -58,7 +60,7 @@ class Motivator:
         u = self.running_max
         if c.outlier_ratio and self.second_max > 0:
             u = min(u, c.outlier_ratio * self.second_max)
-        return max(u, c.eps)
+        return max(u, U_FLOOR)
 
     def reward(self, loss, update: bool = True) -> np.ndarray | float:
         """R for one loss or an array of losses; `update` folds them into the running max first."""
@@ -69,9 +71,7 @@ class Motivator:
         value = self.phi(arr)
         if update and self.config.upper_bound == "running_max" and value.size:
             self._fold(value)
-        r = value / self.upper_bound
-        if self.config.clip:
-            r = np.clip(r, 0.0, 1.0)
+        r = np.clip(value / self.upper_bound, 0.0, 1.0)  # the DQN's targets assume R in [0, 1] (Eq. normR)
         return float(r) if np.ndim(loss) == 0 else r
 
     def state_dict(self) -> dict:
