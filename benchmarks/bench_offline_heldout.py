@@ -120,7 +120,7 @@ def curve(run: pathlib.Path, seed: int, epochs: int) -> dict:
                          "box_pushed_ms": b["vel_pushed_ms"]})
         return v
 
-    tr.set_torch_threads(role.config.train_threads)
+    tr.set_torch_threads()
     r = tr.train(role.predictor, s.train, epochs, 256, seed, False, patience=0, lr_patience=50, lr_factor=0.5,
                  min_delta=1e-3, val_loss_fn=seam)
     best_box = min(rows, key=lambda x: x["box_pushed_mm"])
@@ -153,7 +153,7 @@ def budget(run: pathlib.Path, epochs: int, seed: int = 0) -> dict:
                 marks[e] = {"box_pushed_mm": 1000 * b["pos_pushed_m"], "box_pushed_ms": b["vel_pushed_ms"]}
             return 0.0
 
-        tr.set_torch_threads(role.config.train_threads)
+        tr.set_torch_threads()
         t = time.perf_counter()
         tr.train(role.predictor, s.train, epochs, 256, seed, False, val_loss_fn=seam)
         out[name] = {"transitions": int(len(idx)), "distinct": s.distinct, "wall_s": time.perf_counter() - t,

@@ -7,7 +7,7 @@
 The paper sets U = infinity (Experiment Setup) and states R = phi(loss) / U in [0, 1] (Eq. normR). Any
 U at or above the largest loss keeps R in [0, 1]; what bounds U from above is the arithmetic the DQN
 trains in. The actor buffer stores R in float32 and the DQN's steps run with denormals flushed to zero
-(AgentConfig.flush_denormal, the CPU's FTZ/DAZ), so a reward below FLT_MIN = 2^-126 is read as 0. The
+(core.seeding.denormals_flushed, the CPU's FTZ/DAZ), so a reward below FLT_MIN = 2^-126 is read as 0. The
 rule: U is the largest value for which no run's rewards are all read as 0, i.e. the smallest over runs
 of (the largest loss of the run) / FLT_MIN, rounded down to three significant digits.
 

@@ -361,12 +361,12 @@ def test_denormals_are_flushed_only_inside_the_block_and_thread():
 
 
 @pytest.mark.parametrize("overlap", [False, "thread", "process"])
-@pytest.mark.parametrize("flush", [True, False])
-def test_every_training_step_runs_with_denormals_flushed_as_configured(worlds, tmp_path, flush, overlap):
-    """AgentConfig.flush_denormal in both roles' steps, also in train_overlap's worker thread or process;
-    the acting and the loss that makes rewards are left as torch has them. Each step writes what it saw to
+def test_every_training_step_runs_with_denormals_flushed(worlds, tmp_path, overlap):
+    """Denormals flushed in both roles' steps, also in train_overlap's worker thread or process; the
+    acting and the loss that makes rewards are left as torch has them. Each step writes what it saw to
     a file, which a forked worker's steps reach too."""
-    agent = make(worlds[0], flush_denormal=flush, train_overlap=bool(overlap), overlap_worker=overlap or "process",
+    flush = True
+    agent = make(worlds[0], train_overlap=bool(overlap), overlap_worker=overlap or "process",
                  parallel_updates="predictor_per_round")
     log = tmp_path / "flushed.txt"
     for role, obj, name in (("predictor", agent.predictor, "train_step"), ("dqn", agent.learner, "train_step"),

@@ -342,14 +342,6 @@ class AgentConfig(_Config):
     """'agent' (normalized-Q DQN), or a baseline: 'random', 'epsilon_greedy', 'ucb1', 'sweep'."""
     seed: int = 0
     """Seed of random, numpy and torch."""
-    train_threads: int = 1
-    """torch threads for training steps."""
-    act_threads: int = 1
-    """torch threads for acting (batch 1: 1 is fastest)."""
-    flush_denormal: bool = True
-    """Flush denormal floats (below 1.2e-38) to zero in the training steps (the CPU's FTZ/DAZ, as
-    TensorFlow does on the CPU by default): late in a long 8-object run the DQN's steps had grown 1.8x
-    slower on them (README "Denormals"). False: IEEE gradual underflow, torch's default."""
     ucb_c: float = 1.0
     """Exploration constant c of the UCB1 baseline."""
     parallel_updates: str = "predictor_per_round"
@@ -375,12 +367,14 @@ class AgentConfig(_Config):
     buffers: BufferConfig = dataclasses.field(default_factory=BufferConfig)
     """Replay buffers."""
 
-    RETIRED = {"features": (_feature_scales, "the feature scales are constants of core.features.FeatureScales")}
+    RETIRED = {"features": (_feature_scales, "the feature scales are constants of core.features.FeatureScales"),
+               "train_threads": ((1,), "torch runs one thread (core.seeding.TORCH_THREADS)"),
+               "act_threads": ((1,), "torch runs one thread (core.seeding.TORCH_THREADS)"),
+               "flush_denormal": ((True,), "every training step flushes denormals (core.seeding.denormals_flushed)")}
 
     CONSTRAINTS = {"action_set": OneOf(tuple(ACTION_SET_NAMES)), "max_force": POSITIVE, "ucb_c": POSITIVE,
                    "mode": OneOf(MODES), "selector": OneOf(SELECTORS), "seed": Range(0, integer=True),
-                   "parallel_updates": OneOf(PARALLEL_UPDATES), "overlap_worker": OneOf(("process", "thread")),
-                   "train_threads": COUNT, "act_threads": COUNT}
+                   "parallel_updates": OneOf(PARALLEL_UPDATES), "overlap_worker": OneOf(("process", "thread"))}
 
     @property
     def predictor_per_round(self) -> bool:

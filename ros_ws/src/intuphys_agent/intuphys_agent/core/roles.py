@@ -183,7 +183,7 @@ class PredictorRole(_Role):
 
     def evaluate(self, before_pos, before_vel, after_pos, after_vel, focus, relation, force) -> LossInfo:
         """The paper's loss of one or many transitions under the current network (no training)."""
-        set_torch_threads(self.config.act_threads)
+        set_torch_threads()
         return self.predictor.loss(as_batch(before_pos, before_vel, after_pos, after_vel, focus, relation, force,
                                             self.start_spin(before_pos, before_vel)))
 
@@ -239,9 +239,9 @@ class PredictorRole(_Role):
 
     def train_batches(self, batches) -> float:
         """One predictor step per batch; returns the last step's loss."""
-        set_torch_threads(self.config.train_threads)
+        set_torch_threads()
         # in the thread that trains (train_overlap's worker thread or process)
-        with denormals_flushed(self.config.flush_denormal):
+        with denormals_flushed():
             for batch in batches:
                 self.last_train_loss = self.predictor.train_step(batch)
         return self.last_train_loss
@@ -289,12 +289,12 @@ class ActorRole(_Role):
         return self.coverage.counts > 0
 
     def act(self, pos, vel) -> Choice:
-        set_torch_threads(self.config.act_threads)
+        set_torch_threads()
         return self.selector.select(pos, vel)
 
     def act_many(self, pos, vel) -> list[Choice]:
         """Choices for E waiting environments' states [E, N, 3], distinct within the call (Selector.select_many)."""
-        set_torch_threads(self.config.act_threads)
+        set_torch_threads()
         return self.selector.select_many(pos, vel)
 
     def force(self, choice: Choice) -> np.ndarray:
@@ -326,8 +326,8 @@ class ActorRole(_Role):
         if self.learner is None:
             return self.last_train_loss
         dc = self.learner.config
-        set_torch_threads(self.config.train_threads)
-        with denormals_flushed(self.config.flush_denormal):
+        set_torch_threads()
+        with denormals_flushed():
             for _ in range(dc.updates_per_step):
                 obj, slot = self.buffer.sample_slots(dc.batch_size, self.rng, dc.include_latest, latest)
                 reward = reward_fn(self.buffer.transition[obj, slot]) if reward_fn and dc.refresh_reward else None

@@ -112,7 +112,7 @@ def run(args) -> dict:
         role = PredictorRole(AgentConfig.from_dict(data), scene["initial_position"], scene["radii"], scene["masses"])
     held = held_out_recording(role, batch, args.val_fraction, args.seed)
     train_set, val_set = held.train, held.val
-    set_torch_threads(role.config.train_threads)
+    set_torch_threads()
     before = batch_errors(role.predictor, val_set) if val_set is not None else None
     box = box_pushes(infos[0], scene, args.box_pushes)
     box_before = box_errors(role.predictor, box)

@@ -144,9 +144,9 @@ def fit(role, train_set: PredictionBatch, val_set: PredictionBatch | None, seed:
     distinct transitions) the fixed budget: min(epochs, FIXED_EPOCHS) epochs, the last kept, constant rate."""
     if val_set is None:
         epochs, patience, lr_patience = min(epochs, FIXED_EPOCHS), 0, 0
-    set_torch_threads(role.config.train_threads)
+    set_torch_threads()
     lr0 = [g["lr"] for g in role.predictor.optimizer.param_groups]
-    with denormals_flushed(role.config.flush_denormal):
+    with denormals_flushed():
         result = train(role.predictor, train_set, epochs, batch_size, seed, progress, val_set=val_set,
                        patience=patience, lr_patience=lr_patience, lr_factor=lr_factor, min_delta=min_delta)
     if val_set is None:
