@@ -74,7 +74,7 @@ def normalized(argv: list[str], params: list[str]) -> tuple:
 def shim_processes(path, args):
     try:
         launch = launchshim.evaluate(path, list(args))
-    except Exception as err:  # noqa: BLE001: which error is the real launch's to word
+    except Exception as err:  # noqa: BLE001 - which error is the real launch's to word
         return None, err
     return sorted(normalized(p.cmd, [pathlib.Path(f).read_text() for f in p.params_files])
                   for p in launch.processes), None
