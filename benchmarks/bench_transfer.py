@@ -24,24 +24,9 @@ import pathlib
 import sys
 
 from intuphys_agent.core.config import parse_overrides
-from intuphys_agent.evaluation.transfer import COUNTS, PROFILES, SELECTORS, TRANSFER_SETS, run
-from intuphys_agent.evaluation.transfer_results import (
-    _med,
-    aggregate,
-    compact,
-    fmt,
-    geometric_mean,
-    levers,
-    ns_ratios,
-    report,
-    targets,
-)
+from intuphys_agent.evaluation.transfer import PROFILES, SELECTORS, run
+from intuphys_agent.evaluation.transfer_results import compact, report
 from intuphys_agent.reproduction.provenance import jsonable
-
-# Read from here by the scripts that show an artefact the way this benchmark prints it (new code: import
-# them from intuphys_agent.evaluation.transfer / transfer_results).
-__all__ = ["COUNTS", "TRANSFER_SETS", "_med", "aggregate", "compact", "fmt", "geometric_mean", "levers", "main",
-           "ns_ratios", "report", "targets"]
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 
