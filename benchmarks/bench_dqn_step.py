@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import dataclasses
 import pathlib
 import sys
 import time
@@ -43,8 +42,8 @@ def one(scene: str, actions: str, warm: int, batches: int, reps: int, overrides:
     world.close()
     role = agent.actor_role
     written = role.learner
-    auto = DQNLearner(written.featurizer, written.num_actions,
-                      dataclasses.replace(written.config, gradient="autograd"), stationary=written.stationary)
+    auto = DQNLearner(written.featurizer, written.num_actions, written.config, stationary=written.stationary,
+                      gradient="autograd")
     auto.net.load_state_dict(written.net.state_dict())
     # a copy: Optimizer.load_state_dict keeps the very tensors it is given, so both would step one state
     auto.optimizer.load_state_dict(copy.deepcopy(written.optimizer.state_dict()))

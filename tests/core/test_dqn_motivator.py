@@ -197,8 +197,8 @@ def test_dqn_grad_clip_bounds_the_step_gradient(clip, optimizer):
     fz = Featurizer(np.c_[np.eye(3)[:, :2], np.full(3, 0.05)], np.full(3, 0.05), np.ones(3))
     # autograd, for the hooks; the written gradient is autograd's to the bit, clipped by the same code
     # (tests/core/test_qgrad.py steps both with a clip)
-    learner = DQNLearner(fz, 5, DQNConfig(hidden=16, relation_dim=8, init_logit_std=1.0, grad_clip=clip,
-                                          gradient="autograd"))
+    learner = DQNLearner(fz, 5, DQNConfig(hidden=16, relation_dim=8, init_logit_std=1.0, grad_clip=clip),
+                         gradient="autograd")
     params = list(learner.net.parameters())
     if optimizer == "sgd":
         learner.optimizer = torch.optim.SGD(params, lr=0.1)

@@ -20,7 +20,7 @@ def _learners(n, actions, stationary=True, seed=0, **config):
     torch.manual_seed(seed)
     base = dict(hidden=16, relation_dim=8, init_logit_std=0.5, lr=1e-2)
     written = DQNLearner(fz, actions, DQNConfig(**{**base, **config}), stationary=stationary)
-    auto = DQNLearner(fz, actions, DQNConfig(**{**base, **config, "gradient": "autograd"}), stationary=stationary)
+    auto = DQNLearner(fz, actions, DQNConfig(**{**base, **config}), stationary=stationary, gradient="autograd")
     auto.net.load_state_dict(copy.deepcopy(written.net.state_dict()))
     assert written._written and not auto._written
     return written, auto, start
@@ -134,10 +134,12 @@ def test_an_agents_run_is_the_same_run():
 
     runs = []
     for gradient in ("written", "autograd"):
-        cfg = AgentConfig.from_dict({"scene": "three_objects", "action_set": "9", "seed": 3, "dqn.gradient": gradient,
+        cfg = AgentConfig.from_dict({"scene": "three_objects", "action_set": "9", "seed": 3,
                                      "dqn.hidden": 32, "predictor.hidden": 32})
         world = World(load_scene("three_objects"), WorldConfig(mode="stationary", max_force=cfg.max_force))
         agent = Agent(cfg, world.initial_position, world.radii, world.masses)
+        assert agent.learner._written
+        agent.learner._written = gradient == "written"  # DQNLearner(gradient='autograd'), before any step
         choices = []
         run_loop_many([world], agent, 60, False, lambda info: choices.append(tuple(map(int, info.choice))))
         world.close()
@@ -154,8 +156,9 @@ def test_the_shared_encoder_trains_through_autograd():
     shared = ObjectQNetwork(3, 4, 8, 16, 2, 0.0, "silu", RelationEncoder(PairIndex(3), 8, 16, 2))
     assert not qgrad.supported(shared)
     assert qgrad.supported(ObjectQNetwork(3, 4, 8, 16, 2, 0.0, "silu"))
+    fz = Featurizer(np.c_[np.eye(3)[:, :2], np.full(3, 0.05)], np.full(3, 0.05), np.ones(3))
     with pytest.raises(ValueError, match="gradient must be one of"):
-        DQNConfig(gradient="manual").validate()
+        DQNLearner(fz, 4, gradient="manual")
 
 
 @pytest.mark.slow

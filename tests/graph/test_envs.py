@@ -241,7 +241,7 @@ GRAPH_NODES = {"/actor", "/predictor", "/motivator", "/recorder", "/env0/simulat
 # Past full coverage with room: in the live graph the count depends on when rewards arrive (190 to 290
 # on the Intel machine; 336 and once over 500 on the AMD one, 2026-12-22), and this file tests counting.
 # `experiment --envs 2` without the kill, seeds 0-9 on the AMD machine: 174..397 (median 284), and with
-# dqn.gradient autograd 180..419 (median 280): the written gradient did not make it slower.
+# the DQN on autograd's gradient 180..419 (median 280): the written gradient did not make it slower.
 CAP = 800
 KILL_AFTER = 120  # interactions of both environments before env1's simulator is killed
 

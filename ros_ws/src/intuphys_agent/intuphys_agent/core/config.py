@@ -269,14 +269,12 @@ class DQNConfig(_Config):
     plain argmax spends most decisions on repeats (docs/research/table1-tail.md). "Tried" is the actor's
     coverage matrix, which the paper's method does without. 0: the plain argmax."""
 
-    gradient: str = "written"
-    """How a training step's gradient is computed: 'written' (core/qgrad.py: autograd's own kernels called
-    in autograd's order, without its graph; the same bits, and faster where the step is all overhead, as in
-    the stationary problem) or 'autograd'. The shared encoder (encoder 'predictor') always uses autograd."""
+    RETIRED = {"gradient": (("written", "autograd"), "the DQN's steps take the written gradient (core/qgrad.py, "
+                                                     "autograd's bits); DQNLearner(gradient='autograd') is the "
+                                                     "reference its tests and bench_dqn_step compare it with")}
 
     CONSTRAINTS = {**{name: COUNT for name in ("relation_dim", "hidden", "layers", "batch_size", "updates_per_step")},
                    "lr": POSITIVE, "normalize": OneOf(("all", "action", "none")),
-                   "gradient": OneOf(("written", "autograd")),
                    "encoder": OneOf(("own", "predictor")), "ns_target": OneOf(("clipped", "saturating")),
                    "activation": OneOf(("relu", "leaky_relu", "silu", "elu")), "gamma": UNIT, "epsilon": UNIT,
                    **{name: NON_NEGATIVE

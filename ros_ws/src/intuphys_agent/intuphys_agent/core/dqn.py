@@ -110,6 +110,9 @@ def td_target(reward, reset, next_max, gamma: float, form: str = "clipped") -> n
     return np.where(np.asarray(reset, bool), reward, boot)
 
 
+GRADIENTS = ("written", "autograd")
+
+
 class DQNLearner:
     """Holds the object-oriented Q network and its optimiser; selects greedily; trains toward R.
 
@@ -118,7 +121,15 @@ class DQNLearner:
     """
 
     def __init__(self, featurizer: Featurizer, num_actions: int, config: DQNConfig | None = None,
-                 stationary: bool = True, rng: np.random.Generator | None = None, encoder=None):
+                 stationary: bool = True, rng: np.random.Generator | None = None, encoder=None,
+                 gradient: str = "written"):
+        """`gradient`: how a training step's gradient is computed, 'written' (core/qgrad.py: autograd's own
+        kernels called in autograd's order, without its graph; the same bits, and faster where the step is
+        all overhead, as in the stationary problem) or 'autograd', the reference the tests and
+        benchmarks/bench_dqn_step.py compare it with. The shared encoder (encoder 'predictor') always
+        takes autograd. Not a config field: the two give the same run (tests/core/test_qgrad.py)."""
+        if gradient not in GRADIENTS:
+            raise ValueError(f"gradient must be one of {GRADIENTS}, got {gradient!r}")
         self.config = config or DQNConfig()
         self.config.validate()
         c = self.config
@@ -136,7 +147,7 @@ class DQNLearner:
         self.clipped_targets = 0  # non-stationary targets that reached exactly 1 while R < 1
         self.bootstrapped_targets = 0  # non-stationary targets with no reset (the ones that bootstrap)
         self._params = list(self.net.parameters())  # once: each step zeroes and clips these
-        self._written = c.gradient == "written" and qgrad.supported(self.net)  # else autograd (core/qgrad.py)
+        self._written = gradient == "written" and qgrad.supported(self.net)  # else autograd (core/qgrad.py)
         self._one_input = None  # (state key, (d, p, x)) of the last broadcast one-state batch (_written_input)
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=c.lr, fused=True)  # one kernel: 2.7x faster here
         self._adam = FusedAdam()  # optimizer.step() by its kernel, without torch._dynamo (core/adam.py)
