@@ -216,11 +216,11 @@ def _seeds(spec, key) -> list:
 
 
 # The order the sweep runs in (issue 41's priorities), so that a sweep cut short has the most wanted runs:
-# 1 the U sensitivity of the paper's method (and the preset's own U) on 3 objects; 2 the paper's method to
+# 0 the reward-free baselines (uniform random, UCB1, the sweep: no physics, milliseconds each); 1 the U sensitivity of the paper's method (and the preset's own U) on 3 objects; 2 the paper's method to
 # the paper's stopping rule on 6 and 8 objects; 3 the paper's silences both ways; 4 the one-change
 # ablations of ours (and ours on 3 objects, their reference); 5 the rest of Table 1 (ours, the baselines,
 # the paper's method with its own encoder); 6 the non-stationary runs (rollouts and coverage).
-PRIORITY = {"u": 1, "paper": 2, "silence": 3, "ablation": 4, "table": 5, "nonstationary": 6}
+PRIORITY = {"free": 0, "u": 1, "paper": 2, "silence": 3, "ablation": 4, "table": 5, "nonstationary": 6}
 # Within priority 1: the preset's own U first, then the other U from the largest down (the small ones, and the
 # running max, are the ones that may run to the cap).
 U_ORDER = ["paper_u_inf", "paper_u1e5", "paper_u1e4", "paper_u1e3", "paper_u100", "paper_u10", "paper_u_running_max"]
@@ -277,7 +277,7 @@ def jobs_of(prof: dict) -> list[dict]:
         for sel in ("random", "ucb1", "sweep"):
             for seed in prof["baseline_seeds"]:
                 jobs.append({"selector": sel, "scene": key[0], "actions": key[1], "seed": seed,
-                             "cap": prof["baseline_cap"], "budget_s": budget, "priority": PRIORITY["table"]})
+                             "cap": prof["baseline_cap"], "budget_s": budget, "priority": PRIORITY["free"]})
     ns = {"selector": "agent", "scene": prof["ns_scene"], "actions": "9", "mode": "non_stationary",
           "priority": PRIORITY["nonstationary"]}
     # The rollout test, our agent and the paper's method (its figure for its own predictor, issue 41).
