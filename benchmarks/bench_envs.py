@@ -48,13 +48,13 @@ def one(job: dict, on_point=None) -> dict:
 
     torch.set_num_threads(1)
     data = {"scene": job["scene"], "action_set": job["actions"], "seed": job["seed"],
-            "parallel_updates": job["mode"], "train_overlap": job.get("overlap", False),
-            **({"overlap_worker": job["overlap_worker"]} if job.get("overlap_worker") else {}),
-            "buffers.prediction_capacity": 200_000, **job.get("overrides", {})}
+            "parallel_updates": job["mode"], "buffers.prediction_capacity": 200_000, **job.get("overrides", {})}
     cfg = AgentConfig.from_dict(data)
+    # train_overlap (the Agent's, opt-in): the worker named, else a process, as before it was recorded
+    overlap = (job.get("overlap_worker") or "process") if job.get("overlap") else None
     worlds = [World(load_scene(job["scene"]), WorldConfig(mode="stationary", max_force=cfg.max_force))
               for _ in range(job["envs"])]
-    agent = Agent(cfg, worlds[0].initial_position, worlds[0].radii, worlds[0].masses)
+    agent = Agent(cfg, worlds[0].initial_position, worlds[0].radii, worlds[0].masses, train_overlap=overlap)
     mark, at_mark = job["mark"], [None]
     milestones = {}  # fraction of the K triples tried -> interaction count when it was first reached
     load0 = os.getloadavg()[0]
@@ -85,7 +85,7 @@ def one(job: dict, on_point=None) -> dict:
         w.close()
     k = agent.coverage.K
     out = {**{key: job[key] for key in ("scene", "actions", "envs", "mode", "seed", "cap", "to_full")},
-           "overlap": job.get("overlap", False), "overlap_worker": cfg.overlap_worker if cfg.train_overlap else None,
+           "overlap": job.get("overlap", False), "overlap_worker": overlap,
            "K": k, "full_at": res.full_at, "ratio_to_K": None if res.full_at is None else res.full_at / k,
            "interactions": res.interactions, "coverage": res.coverage, "seconds": seconds,
            "interactions_per_s": res.interactions / seconds, "mark": mark,
@@ -272,10 +272,10 @@ def main(argv=None) -> int:
     ap.add_argument("--skip8", action="store_true", help="3-object runs only")
     ap.add_argument("--skip3", action="store_true", help="8-object runs only")
     ap.add_argument("--overlap", choices=("off", "on", "both", "workers"), default="off",
-                    help="AgentConfig.train_overlap of the runs; both: each variant without and with it, in turn; "
+                    help="the Agent's train_overlap in the runs; both: each variant without and with it, in turn; "
                          "workers: without it, with its thread worker and with its process worker, in turn")
     ap.add_argument("--overlap-worker", choices=("process", "thread"), default="process",
-                    help="AgentConfig.overlap_worker of the runs with train_overlap (--overlap on or both)")
+                    help="train_overlap's worker in the runs with it (--overlap on or both)")
     ap.add_argument("--quick", action="store_true", help="a few minutes: 2 seeds, 8 objects capped at 300")
     ap.add_argument("--tiny", action="store_true", help="seconds: tiny networks, 9 actions, E = 1, 2")
     ap.add_argument("--json", default=str(ROOT / "docs" / "bench" / "envs.json"), help="'' for none")

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """What a predictor step beside it costs the DQN: one interaction's DQN steps (ActorRole.train) timed alone,
-with the predictor's steps running in a thread of the same process (overlap_worker 'thread'), and with them
-running in a forked process (overlap_worker 'process'), the three interleaved call by call.
+with the predictor's steps running in a thread of the same process (Agent train_overlap 'thread'), and with
+them running in a forked process (train_overlap 'process'), the three interleaved call by call.
 
     python benchmarks/bench_overlap.py                      # 3 and 8 objects, 3 repeats (about 3 minutes)
     python benchmarks/bench_overlap.py --tiny --json ''     # seconds: the script runs

@@ -32,8 +32,9 @@ def worlds():
         w.close()
 
 
-def make(world, **kw):
-    return Agent(AgentConfig.from_dict({**TINY, **kw}), world.initial_position, world.radii, world.masses)
+def make(world, train_overlap=None, **kw):
+    return Agent(AgentConfig.from_dict({**TINY, **kw}), world.initial_position, world.radii, world.masses,
+                 train_overlap=train_overlap)
 
 
 def trace(loop, worlds, agent, cap=CAP):
@@ -244,7 +245,7 @@ def test_train_overlap_gives_what_one_after_the_other_gives(worlds, tmp_path, wo
     runs = []
     for overlap in (False, True):
         torch.manual_seed(11)  # the global generator both runs start from (input_noise and augment draw on it)
-        agent = make(worlds[0], seed=4, parallel_updates=mode, train_overlap=overlap, overlap_worker=worker, **extra)
+        agent = make(worlds[0], seed=4, parallel_updates=mode, train_overlap=worker if overlap else None, **extra)
         log = tmp_path / f"where_{overlap}.txt"
         _record_where(agent.predictor_role, log)
         infos = []
@@ -280,7 +281,8 @@ def test_a_process_worker_resumes_from_a_checkpoint_as_one_after_the_other_does(
     starts one on the loaded state, so a resumed run is the run without the worker."""
     runs = []
     for overlap in (False, True):
-        agent = make(worlds[0], seed=5, parallel_updates="predictor_per_round", train_overlap=overlap)
+        agent = make(worlds[0], seed=5, parallel_updates="predictor_per_round",
+                     train_overlap="process" if overlap else None)
         run_loop_many(worlds[:2], agent, 40, False)
         state = agent.state_dict()
         first = agent._worker
@@ -300,7 +302,7 @@ def test_a_dead_process_worker_is_one_clear_error_not_a_hang(worlds):
     import os
     import signal
 
-    agent = make(worlds[0], seed=6, parallel_updates="predictor_per_round", train_overlap=True)
+    agent = make(worlds[0], seed=6, parallel_updates="predictor_per_round", train_overlap="process")
     run_loop_many(worlds[:2], agent, 10, False)
     before = [p.detach().clone() for p in agent.predictor.net.parameters()]
     os.kill(agent._worker.pid, signal.SIGKILL)
@@ -309,14 +311,14 @@ def test_a_dead_process_worker_is_one_clear_error_not_a_hang(worlds):
         run_loop_many(worlds[:2], agent, 20, False)
     assert all(bool((p == q).all()) for p, q in zip(before, agent.predictor.net.parameters()))
     agent.close()
-    agent.config.overlap_worker = "thread"  # what the message offers: the agent trains on
+    agent.train_overlap = "thread"  # what the message offers: the agent trains on
     run_loop_many(worlds[:2], agent, 20, False)
     assert agent.interactions >= 20 and agent._worker.kind == "thread"
     agent.close()
 
 
 def test_a_failing_step_in_the_process_worker_is_raised_with_its_traceback(worlds):
-    agent = make(worlds[0], seed=6, parallel_updates="predictor_per_round", train_overlap=True)
+    agent = make(worlds[0], seed=6, parallel_updates="predictor_per_round", train_overlap="process")
 
     def broken(batches):
         raise FloatingPointError("a step that fails")
@@ -327,12 +329,14 @@ def test_a_failing_step_in_the_process_worker_is_raised_with_its_traceback(world
 
 
 @pytest.mark.parametrize("clash", [{"dqn.refresh_reward": True}, {"dqn.encoder": "predictor"}])
-def test_train_overlap_refuses_a_dqn_that_reads_the_predictor(clash):
+def test_train_overlap_refuses_a_dqn_that_reads_the_predictor(worlds, clash):
     with pytest.raises(ValueError) as err:
-        AgentConfig.from_dict({"train_overlap": True, **clash})
+        make(worlds[0], train_overlap="thread", **clash)
     msg = str(err.value)
     assert "train_overlap" in msg and ("refresh_reward" in msg or "encoder" in msg)
-    AgentConfig.from_dict({"train_overlap": False, **clash})  # either alone is fine
+    make(worlds[0], **clash).close()  # either alone is fine
+    with pytest.raises(ValueError, match="train_overlap must be one of"):
+        make(worlds[0], train_overlap=True)
 
 
 def _flushed() -> bool:
@@ -366,8 +370,7 @@ def test_every_training_step_runs_with_denormals_flushed(worlds, tmp_path, overl
     acting and the loss that makes rewards are left as torch has them. Each step writes what it saw to
     a file, which a forked worker's steps reach too."""
     flush = True
-    agent = make(worlds[0], train_overlap=bool(overlap), overlap_worker=overlap or "process",
-                 parallel_updates="predictor_per_round")
+    agent = make(worlds[0], train_overlap=overlap or None, parallel_updates="predictor_per_round")
     log = tmp_path / "flushed.txt"
     for role, obj, name in (("predictor", agent.predictor, "train_step"), ("dqn", agent.learner, "train_step"),
                             ("loss", agent.predictor, "loss")):

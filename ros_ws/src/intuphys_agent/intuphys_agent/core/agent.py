@@ -18,6 +18,8 @@ from .overlap import make_worker
 from .roles import ActorRole, PredictorRole, make_selector  # noqa: F401 - make_selector re-exported
 from .seeding import seed_everything
 
+OVERLAP_WORKERS = (None, "process", "thread")
+
 
 class StepInfo(NamedTuple):
     """What `Agent.observe` did with one interaction."""
@@ -43,8 +45,24 @@ class Agent:
     info = agent.observe(choice, before_pos, before_vel, after_pos, after_vel, reset)
     """
 
-    def __init__(self, config: AgentConfig, initial_position, radii, masses):
+    def __init__(self, config: AgentConfig, initial_position, radii, masses, train_overlap: str | None = None):
+        """`train_overlap`: None trains the two networks one after the other; 'process' or 'thread' runs each
+        predictor step in a worker of that kind while the DQN steps of the same interaction or round run, on
+        a second core (core/overlap.py: 'process' is a forked child on the predictor's weights in shared
+        memory, a thread where the platform cannot fork; a 'thread' shares the GIL with the DQN's steps, which
+        on 3 objects took 1.8x their time alone beside it, 1.2x beside the process, bench_overlap.py). The
+        same choices and weights as one after the other (the batches are drawn first, in the same order).
+        Opt-in, this loop only (the ROS graph's predictor and actor are processes of their own), so not a
+        config field: the parallel-environments study's speed runs (bench_envs, bench_75k) set it."""
         config.validate()
+        if train_overlap not in OVERLAP_WORKERS:
+            raise ValueError(f"train_overlap must be one of {OVERLAP_WORKERS}, got {train_overlap!r}")
+        if train_overlap and (config.dqn.refresh_reward or config.dqn.encoder == "predictor"):
+            raise ValueError("train_overlap runs the predictor's step beside the DQN's, but "
+                             + ("dqn.refresh_reward" if config.dqn.refresh_reward else "dqn.encoder 'predictor'")
+                             + " makes the DQN read the predictor during its step: train_overlap None, "
+                             "or turn that off (refresh_reward false, encoder 'own')")
+        self.train_overlap = train_overlap
         self.config = config
         self.rng = seed_everything(config.seed)
         # One featurizer and one generator for both roles: what the nodes do in two processes,
@@ -135,16 +153,16 @@ class Agent:
     def train(self, latest: int = 1, dqn_calls: int = 1) -> tuple[float, float]:
         """The training steps of one interaction (or of one round of E, latest = E, whose batches hold
         the E newest): predictor first (so fresh rewards see it), then `dqn_calls` times the DQN's.
-        With config.train_overlap the predictor's batches are drawn first, as here, and its steps run in
-        a worker (config.overlap_worker) during the DQN's: the same random stream and arithmetic, on two cores."""
-        if not self.config.train_overlap:
+        With train_overlap the predictor's batches are drawn first, as here, and its steps run in a worker
+        of that kind during the DQN's: the same random stream and arithmetic, on two cores."""
+        if not self.train_overlap:
             pl = self.predictor_role.train(latest)
             for _ in range(dqn_calls):
                 dl = self.actor_role.train(self._refreshed_rewards, latest)
             return pl, dl
         if self._worker is None:
-            self._worker = make_worker(self.predictor_role, self.config.overlap_worker)
-        # Neither network reads the other during its step (validated in config), so the predictor's step
+            self._worker = make_worker(self.predictor_role, self.train_overlap)
+        # Neither network reads the other during its step (checked in __init__), so the predictor's step
         # runs beside the DQN's: in a forked process by default, whose shared weights the parent reads only
         # after result() (a thread of this process shares the GIL with the DQN's small steps: core/overlap.py).
         self._worker.submit(self.predictor_role.sample_batches(latest))

@@ -347,15 +347,6 @@ class AgentConfig(_Config):
     'predictor_per_round' trains the predictor once and the DQN E times (bench_envs: what coverage needs).
     With one environment the three are the same run; with E > 1 the default, by measurement (README,
     *Parallel environments in the no-ROS loop*), is as good as per_transition to full coverage and faster."""
-    train_overlap: bool = False
-    """In-process loop only (core.Agent; the ROS graph's predictor and actor are processes of their own):
-    run each predictor step in a worker (overlap_worker) while the DQN steps of the same interaction or round
-    run, on a second core. Same choices and weights as one after the other (the batches are drawn first, in
-    the same order); needs dqn.refresh_reward and dqn.encoder 'predictor' off, which read the predictor."""
-    overlap_worker: str = "process"
-    """train_overlap's worker: 'process' (a forked child on the predictor's weights in shared memory; where
-    the platform cannot fork, a thread) or 'thread' (shares the GIL with the DQN's steps: on 3 objects they
-    took 1.8x their time alone beside it, 1.2x beside the process; core/overlap.py, bench_overlap.py)."""
     predictor: PredictorConfig = dataclasses.field(default_factory=PredictorConfig)
     """Predictor network and training."""
     dqn: DQNConfig = dataclasses.field(default_factory=DQNConfig)
@@ -368,11 +359,14 @@ class AgentConfig(_Config):
     RETIRED = {"features": (_feature_scales, "the feature scales are constants of core.features.FeatureScales"),
                "train_threads": ((1,), "torch runs one thread (core.seeding.TORCH_THREADS)"),
                "act_threads": ((1,), "torch runs one thread (core.seeding.TORCH_THREADS)"),
-               "flush_denormal": ((True,), "every training step flushes denormals (core.seeding.denormals_flushed)")}
+               "flush_denormal": ((True,), "every training step flushes denormals (core.seeding.denormals_flushed)"),
+               "train_overlap": ((False,), "the no-ROS loop's two-core training is core.agent.Agent(..., "
+                                           "train_overlap='process' or 'thread')"),
+               "overlap_worker": (("process", "thread"), "it is the value of Agent(..., train_overlap=...)")}
 
     CONSTRAINTS = {"action_set": OneOf(tuple(ACTION_SET_NAMES)), "max_force": POSITIVE, "ucb_c": POSITIVE,
                    "mode": OneOf(MODES), "selector": OneOf(SELECTORS), "seed": Range(0, integer=True),
-                   "parallel_updates": OneOf(PARALLEL_UPDATES), "overlap_worker": OneOf(("process", "thread"))}
+                   "parallel_updates": OneOf(PARALLEL_UPDATES)}
 
     @property
     def predictor_per_round(self) -> bool:
@@ -393,11 +387,6 @@ class AgentConfig(_Config):
             raise ValueError("dqn.encoder 'predictor' reads the predictor's relation encoder in the world frame over "
                              "every pair, but predictor.frame is {!r} and predictor.reach {}: set frame 'world' and "
                              "reach 0, or dqn.encoder 'own'".format(self.predictor.frame, self.predictor.reach))
-        if self.train_overlap and (self.dqn.refresh_reward or self.dqn.encoder == "predictor"):
-            raise ValueError("train_overlap runs the predictor's step beside the DQN's, but "
-                             + ("dqn.refresh_reward" if self.dqn.refresh_reward else "dqn.encoder 'predictor'")
-                             + " makes the DQN read the predictor during its step: set train_overlap false, "
-                             "or turn that off (refresh_reward false, encoder 'own')")
 
 
 @dataclasses.dataclass

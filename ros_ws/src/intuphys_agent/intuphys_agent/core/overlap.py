@@ -1,5 +1,5 @@
-"""train_overlap's worker (AgentConfig.train_overlap, overlap_worker): the predictor's training steps of an
-interaction or round, run beside the DQN's steps on the second core.
+"""train_overlap's worker (core.agent.Agent(..., train_overlap='process' or 'thread')): the predictor's
+training steps of an interaction or round, run beside the DQN's steps on the second core.
 
 Why a process and not a thread: both networks' steps are chains of small torch calls, and every call
 releases and takes back the GIL. Beside the predictor's steps in a thread of the same process, a 3-object
@@ -8,12 +8,12 @@ both about 1.6x: there the two share the cache and memory; benchmarks/bench_over
 is a process*). So the process worker forks a child that holds the
 same PredictorRole. The predictor's parameters and Adam moments are in shared memory, so the child's steps
 update the very tensors the parent evaluates, saves and checkpoints. Each job carries its batches (drawn
-by the parent, in the order of one-after-the-other training) and torch's generator state (augment and
-input_noise draw from it), and the reply carries the generator back. So the parent sees exactly what a
+by the parent, in the order of one-after-the-other training) and torch's generator state (a step that
+draws from it would draw there), and the reply carries the generator back. So the parent sees exactly what a
 step in its own thread would have left: the same bits (tests/core/test_parallel_envs.py).
 
 The parent must not read the predictor between submit and result; Agent.train does not (neither network
-reads the other during its step, validated in AgentConfig). A loaded optimizer state is new tensors:
+reads the other during its step, checked when the Agent is made). A loaded optimizer state is new tensors:
 Agent.load_state_dict closes the worker, and the next round starts one on the loaded state.
 """
 from __future__ import annotations
@@ -109,8 +109,8 @@ class ProcessWorker:
         self._proc.join(1)
         return RuntimeError(f"train_overlap: the predictor's training process (pid {self._proc.pid}) ended without "
                             f"a reply (exit code {self._proc.exitcode}); the predictor's weights are those of its last "
-                            "finished step (or part of the next, if it died inside one). Set overlap_worker 'thread' "
-                            "or train_overlap false to train in this process")
+                            "finished step (or part of the next, if it died inside one). Make the Agent with "
+                            "train_overlap 'thread', or None to train in this process")
 
     def result(self) -> float:
         """The job's last loss; the parent's role then holds what the step left (loss, update count, generator)."""
@@ -131,7 +131,7 @@ class ProcessWorker:
 
 
 class ThreadWorker:
-    """PredictorRole.train_batches in a worker thread (overlap_worker 'thread', and where fork is missing)."""
+    """PredictorRole.train_batches in a worker thread (train_overlap 'thread', and where fork is missing)."""
 
     kind = "thread"
 
@@ -152,7 +152,7 @@ class ThreadWorker:
 
 
 def make_worker(role, kind: str):
-    """The worker of AgentConfig.overlap_worker: 'process' where the platform forks (Linux) and this process
+    """The worker of Agent's train_overlap: 'process' where the platform forks (Linux) and this process
     may have children (a daemonic one, as in a multiprocessing.Pool, may not), else a thread."""
     forks = "fork" in multiprocessing.get_all_start_methods() and os.name == "posix"
     if kind == "process" and forks and not multiprocessing.current_process().daemon:

@@ -121,7 +121,7 @@ class _Role:
 class PredictorRole(_Role):
     """The predictor node's core: loss of each new transition before training on it, store, train."""
 
-    UNUSED = ("dqn.", "motivator.", "ucb_c", "selector", "train_overlap", "overlap_worker")
+    UNUSED = ("dqn.", "motivator.", "ucb_c", "selector")
 
     def __init__(self, config: AgentConfig, initial_position, radii, masses, rng=None, featurizer=None):
         super().__init__(config, initial_position, radii, masses, rng, featurizer)
@@ -231,8 +231,8 @@ class PredictorRole(_Role):
         return self.train_batches(self.sample_batches(latest))
 
     def sample_batches(self, latest: int = 1) -> list:
-        """The batches of one `train(latest)`, drawn now (AgentConfig.train_overlap draws them before the
-        DQN's, in train's order, and trains on them in a worker thread)."""
+        """The batches of one `train(latest)`, drawn now (Agent's train_overlap draws them before the
+        DQN's, in train's order, and trains on them in a worker)."""
         pc = self.config.predictor
         return [self.buffer.sample(pc.batch_size, self.rng, pc.include_latest, latest)
                 for _ in range(pc.updates_per_step)]
@@ -260,7 +260,7 @@ class PredictorRole(_Role):
 class ActorRole(_Role):
     """The actor node's core: greedy choice, experience store, DQN training, coverage."""
 
-    UNUSED = ("predictor.", "motivator.", "train_overlap", "overlap_worker")
+    UNUSED = ("predictor.", "motivator.")
 
     def __init__(self, config: AgentConfig, initial_position, radii, masses, rng=None, featurizer=None,
                  encoder=None):

@@ -101,11 +101,12 @@ def read_sections(data: dict | None) -> dict[str, dict]:
     return out
 
 
-# The AgentConfig fields each agent node declares (the same skip lists as the nodes).
-# train_overlap and overlap_worker are the in-process loop's (core.Agent): in the graph the two roles are
-# processes already.
-NODE_SKIPS = {"actor": ("predictor.", "motivator.", "train_overlap", "overlap_worker"),
-              "predictor": ("dqn.", "motivator.", "ucb_c", "selector", "train_overlap", "overlap_worker")}
+def node_skips() -> dict[str, tuple[str, ...]]:
+    """The AgentConfig prefixes the actor and predictor nodes do not declare: their roles' UNUSED, the lists
+    the nodes themselves skip (one definition, core.roles)."""
+    from intuphys_agent.core.roles import ActorRole, PredictorRole
+
+    return {"actor": ActorRole.UNUSED, "predictor": PredictorRole.UNUSED}
 
 
 def preset_params(name: str) -> dict[str, dict]:
@@ -116,7 +117,7 @@ def preset_params(name: str) -> dict[str, dict]:
 
     overrides = preset_overrides(name, graph=True)
     declared = {node: {k for k in flatten(AgentConfig()) if not k.startswith(skip)}
-                for node, skip in NODE_SKIPS.items()}
+                for node, skip in node_skips().items()}
     declared["motivator"] = {f"motivator.{k}" for k in flatten(AgentConfig().motivator)}
     out: dict[str, dict] = {}
     for key, value in overrides.items():
