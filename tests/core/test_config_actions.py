@@ -38,13 +38,15 @@ def test_a_config_written_before_a_field_left_loads_if_it_held_what_the_code_now
     old.update(train_threads=1, act_threads=1, flush_denormal=True)
     old["dqn"]["gradient"] = "autograd"  # the same bits as the written one
     old.update(train_overlap=False, overlap_worker="thread")  # no worker: its kind meant nothing
+    old["predictor"].update(augment="none", input_noise=0.0)
     assert AgentConfig.from_dict(old) == AgentConfig()
     for bad, field in (({"features": {**old["features"], "position_scale": 0.1}}, "features"),
                        ({"features.mass_scale": 2.0}, "features"), ({"features": {"typo": 1.0}}, "features"),
                        ({"motivator.clip": False}, "clip"), ({"motivator.clip": 1}, "clip"),
                        ({"motivator.eps": 1e-3}, "eps"), ({"train_threads": 2}, "train_threads"),
                        ({"act_threads": True}, "act_threads"), ({"flush_denormal": False}, "flush_denormal"),
-                       ({"dqn.gradient": "numeric"}, "gradient"), ({"train_overlap": True}, "train_overlap")):
+                       ({"dqn.gradient": "numeric"}, "gradient"), ({"train_overlap": True}, "train_overlap"),
+                       ({"predictor.augment": "rotate"}, "augment"), ({"predictor.input_noise": 0.05}, "input_noise")):
         with pytest.raises(ValueError, match=f"'{field}' = .* no longer a config field"):
             AgentConfig.from_dict(bad)
     with pytest.raises(ValueError, match="unknown field"):

@@ -233,8 +233,8 @@ def _where(log) -> set:
 @pytest.mark.parametrize("e, mode, extra", [
     (1, "per_transition", {}),
     (3, "predictor_per_round", {"predictor.updates_per_step": 2}),
-    (2, "per_transition", {"predictor.input_noise": 0.05}),  # torch's generator drawn in the worker
-    (2, "predictor_per_round", {"predictor.augment": "rotate_mirror"}),  # and again, per step
+    (2, "per_transition", {"predictor.train_objects": "all"}),  # the rollouts preset's predictor options
+    (2, "predictor_per_round", {"predictor.prior_damping": True}),
 ])
 def test_train_overlap_gives_what_one_after_the_other_gives(worlds, tmp_path, worker, e, mode, extra):
     import os
@@ -244,7 +244,7 @@ def test_train_overlap_gives_what_one_after_the_other_gives(worlds, tmp_path, wo
 
     runs = []
     for overlap in (False, True):
-        torch.manual_seed(11)  # the global generator both runs start from (input_noise and augment draw on it)
+        torch.manual_seed(11)  # the global generator both runs start from (the worker carries it back)
         agent = make(worlds[0], seed=4, parallel_updates=mode, train_overlap=worker if overlap else None, **extra)
         log = tmp_path / f"where_{overlap}.txt"
         _record_where(agent.predictor_role, log)

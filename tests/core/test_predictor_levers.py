@@ -1,5 +1,5 @@
-"""Issue 10, part 2: the predictor options (PredictorConfig.prior, .augment) do what their docstrings
-say; prior 'none' and augment 'none' leave the predictor as it was before either existed."""
+"""Issue 10, part 2: the predictor options (PredictorConfig.prior, reach, frame, contact, ...) do what their
+docstrings say; prior 'none' leaves the predictor as it was before it existed."""
 import numpy as np
 import pytest
 import torch
@@ -27,10 +27,10 @@ def _batch(s, relation_offset=1):
 
 def test_defaults():
     c = AgentConfig().predictor
-    assert c.prior == "free_flight" and c.augment == "none"  # the prior: chosen by measurement (README)
+    assert c.prior == "free_flight"  # the prior: chosen by measurement (docs/research/transfer-prior.md)
     # contact, spin: by measurement too
     assert c.contact == "sweep" and c.prior_spin == "carried" and c.frame == "world"
-    for bad in ({"prior": "newton"}, {"augment": "flip"}):
+    for bad in ({"prior": "newton"}, {"frame": "flip"}):
         with pytest.raises(ValueError):
             PredictorConfig(**bad).validate()
 
@@ -88,66 +88,6 @@ def test_free_flight_follows_pybullet_for_a_rolling_and_a_sliding_sphere(spin):
     for a, b in zip(free_flight(pos, rest, 0.0, w.radii, w.masses, spin=spin),
                     free_flight(pos, rest, 0.0, w.radii, w.masses, spin=other)):
         np.testing.assert_array_equal(a, b)
-
-
-@pytest.mark.parametrize("mirror", [False, True])
-def test_augmentation_is_the_turned_scene(mirror, monkeypatch):
-    """A batch turned by augmentation gives exactly the errors of the same weights on the turned scene
-    (with its own Featurizer): the augmentation is a rotated (and mirrored) copy of the experience."""
-    angle = 70.0
-    scene = load_scene("three_objects")
-    s = _set("three_objects", "action_set")
-    rot = ev.rotation_z(angle, mirror)
-    focus = s.focus
-    force = s.forces[np.arange(len(s)), focus]
-    t = ev.push_set(ev.rotated_scene(scene, angle, mirror), focus, force @ rot.T, max_force=600.0)
-    # the turned scene's ground truth, computed by turning the original (pybullet agrees to 1e-6 m)
-    c = np.r_[s.initial_position[:, :2].mean(0), 0.0]
-    turn = lambda x, about=c: (x - about) @ rot.T + about  # noqa: E731
-    p = _predictor(s, augment="rotate_mirror", prior="free_flight")
-    q = ev.predictor_for_scene(p, turn(s.initial_position), s.radii, s.masses)
-    tb = as_batch(turn(s.before_pos), s.before_vel @ rot.T, turn(s.after_pos), s.after_vel @ rot.T, focus,
-                  (focus + 1) % 3, force @ rot.T)
-    monkeypatch.setattr(p, "_augmentation", lambda: torch.as_tensor(rot, dtype=torch.float32))
-    ep, ev_ = p._errors(_batch(s), augment=True)
-    eq, evq = q._errors(tb)
-    assert torch.allclose(ep, eq, atol=2e-4) and torch.allclose(ev_, evq, atol=2e-4)
-    assert np.abs(t.after_pos - turn(s.after_pos)).max() < 1e-5
-
-
-def test_augmentation_draws_turns_and_mirrors():
-    s = _set("three_objects")
-    p = _predictor(s, augment="rotate_mirror")
-    rots = [p._augmentation().numpy() for _ in range(64)]
-    dets = {round(float(np.linalg.det(r))) for r in rots}
-    assert dets == {-1, 1}
-    for r in rots:
-        assert np.allclose(r @ r.T, np.eye(3), atol=1e-6) and r[2, 2] == 1.0
-    p.train_step(_batch(s))  # trains
-
-
-def test_input_noise_perturbs_the_horizontal_inputs_once_per_state_and_keeps_the_targets():
-    s = _set("three_objects", "box", 8)
-    p = _predictor(s, input_noise=0.1)
-    b = _batch(s)
-    b = b._replace(before_pos=np.repeat(b.before_pos[:1], len(s), 0), before_vel=np.repeat(b.before_vel[:1], len(s), 0))
-    seen = []
-    real = p._errors
-    p._errors = lambda batch, augment=False, **kw: (seen.append(batch), real(batch, augment, **kw))[1]
-    p.train_step(b)
-    (nb,) = seen
-    dpos, dvel = nb.before_pos - b.before_pos, nb.before_vel - b.before_vel
-    assert np.all(dpos[..., 2] == 0) and np.all(dvel[..., 2] == 0)  # z untouched: the floor contact stays
-    assert np.abs(dpos[..., :2]).max() > 0 and np.abs(dvel[..., :2]).max() > 0
-    assert np.allclose(dpos, dpos[:1]) and np.allclose(dvel, dvel[:1])  # one draw for the one distinct state
-    assert np.array_equal(nb.after_pos, b.after_pos) and np.array_equal(nb.after_vel, b.after_vel)
-    assert 0.001 < np.std(dpos[0, :, :2]) < 0.05  # 0.1 x position_scale (0.05 m), in metres
-    q = _predictor(s)
-    seen.clear()
-    real_q = q._errors
-    q._errors = lambda batch, augment=False, **kw: (seen.append(batch), real_q(batch, augment, **kw))[1]
-    q.train_step(b)
-    assert seen[0] is b  # off by default: the batch itself
 
 
 # --------------------------------------------------------------------------- PredictorConfig.reach

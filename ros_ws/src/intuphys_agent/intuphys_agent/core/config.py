@@ -157,14 +157,6 @@ class PredictorConfig(_Config):
     simulator keeps): a lone sphere's motion is then exact to about 1e-8 m over 45 frames, so the network
     learns only the contacts. False (the default, Table 1's): the network learns the damping too. It changes
     the stationary problem's predictions as well: a pushed sphere is damped from the push's step on."""
-    augment: str = "none"
-    """Training batches turned about the gravity axis (not in the paper): 'none'; 'rotate' = each batch by
-    one random angle, states, forces, targets and the object-centric origin alike; 'rotate_mirror' = and
-    mirrored (y -> -y) with probability 1/2. One angle per batch keeps a stationary batch's one state."""
-    input_noise: float = 0.0
-    """Std of Gaussian noise on the training inputs' horizontal positions and velocities, in feature
-    scales (position_scale [m], velocity_scale [m/s]); the targets stay the true next state, so the
-    network learns to correct its inputs (GNS, Sanchez-Gonzalez et al. 2020: stabler rollouts). 0: off."""
     frame: str = "world"
     """The frame each pair's vectors are read in (not in the paper): 'world' (as the Featurizer gives them);
     'pair' = turned about the gravity axis so that x points from i to j, each pair's decoder term turned
@@ -186,12 +178,16 @@ class PredictorConfig(_Config):
     is the same for a turned or mirrored scene and any object count (the default by measurement: the
     README's contact features and Table 1 with them); 'none' (the paper's decoder inputs)."""
 
+    RETIRED = {"augment": (("none",), "training batches are not augmented (the transfer-prior study's lever, "
+                                      "off by its decision; the code is in git, commit 3c05727)"),
+               "input_noise": ((0.0,), "training inputs get no noise (the transfer-prior study's lever, off by "
+                                       "its decision; the code is in git, commit 3c05727)")}
+
     CONSTRAINTS = {**{name: COUNT for name in ("relation_dim", "hidden", "layers", "batch_size", "updates_per_step")},
-                   "lr": POSITIVE, "grad_clip": NON_NEGATIVE, "input_noise": NON_NEGATIVE, "reach": NON_NEGATIVE,
+                   "lr": POSITIVE, "grad_clip": NON_NEGATIVE, "reach": NON_NEGATIVE,
                    "train_loss": OneOf(("scaled", "paper", "mse")),
                    "train_objects": OneOf(("focus_relation", "all")),
                    "prior": OneOf(("none", "free_flight")), "prior_spin": OneOf(("rolling", "none", "carried")),
-                   "augment": OneOf(("none", "rotate", "rotate_mirror")),
                    "frame": OneOf(("world", "pair", "pair_mirror")),
                    "contact": OneOf(("none", "sweep"))}
 

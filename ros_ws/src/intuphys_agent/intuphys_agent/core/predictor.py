@@ -113,15 +113,6 @@ class Predictor:
         self.updates = 0
 
     # -- core computation -------------------------------------------------------------
-    def _augmentation(self) -> torch.Tensor:
-        """[3, 3] a random turn about the gravity axis (PredictorConfig.augment), from torch's generator."""
-        a = float(torch.rand(())) * 2.0 * np.pi
-        rot = torch.tensor([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]],
-                           dtype=torch.float32)
-        if self.config.augment == "rotate_mirror" and float(torch.rand(())) < 0.5:
-            rot = rot * torch.tensor([1.0, -1.0, 1.0])  # rot @ diag(1, -1, 1): mirror y, then turn
-        return rot
-
     def _mask(self, pos, vel):
         """[U, N, N-1] which pairs of each distinct state interact (PredictorConfig.reach), None: every pair."""
         if self.config.reach <= 0:
@@ -205,7 +196,7 @@ class Predictor:
         return (self._contact(pos[u], motion, rows[:, 2:3].astype(np.int64)),  # [R, 1, N-1, C]
                 self._contact(pos, rest, every))  # [U, N, N-1, C]
 
-    def _errors(self, batch: PredictionBatch, augment: bool = False, every_object: bool = False):
+    def _errors(self, batch: PredictionBatch, every_object: bool = False):
         """Scaled errors of focus and relation: (pos [B, 2], vel [B, 2]); with every_object, of focus,
         relation and then every other object in index order: (pos [B, N], vel [B, N]).
 
@@ -220,10 +211,6 @@ class Predictor:
         first, inverse = unique_states(batch.before_pos, batch.before_vel if roll is None else
                                        np.concatenate([batch.before_vel, roll], -1))  # a state is its spin too
         d, p = fz(batch.before_pos[first], batch.before_vel[first])  # d: [U, N, 8], p: [U, N, 3]
-        rot = self._augmentation() if augment else None
-        if rot is not None:  # the scene turned with its origin: object-centric positions and velocities too
-            d = torch.cat([d[..., 0:3] @ rot.T, d[..., 3:6] @ rot.T, d[..., 6:]], dim=-1)  # d: [U, N, 8]
-            p = p @ rot.T  # p: [U, N, 3]
         b = len(batch.focus)
         objects = np.stack([batch.focus, batch.relation], axis=1)  # [B, 2]
         if every_object:  # the others after focus and relation, so columns 0-1 stay the paper's two
@@ -235,8 +222,6 @@ class Predictor:
         r = len(rows)
         forces = torch.zeros(r, self.num_objects, 3)  # [R, N, 3]
         forces[torch.arange(r), torch.as_tensor(rows[:, 1].astype(np.int64))] = fz.scale_force(rows[:, 3:])
-        if rot is not None:
-            forces = forces @ rot.T  # [R, N, 3]
         states = batch.before_pos[first], batch.before_vel[first]  # [U, N, 3] each
         roll_u = None if roll is None else roll[first]  # [U, N, 2] or None
         wanted = self.config.prior != "none" or self.config.contact != "none"
@@ -261,8 +246,6 @@ class Predictor:
             ppos, pvel = priors[0][row_of].reshape(b, k, 3), priors[1][row_of].reshape(b, k, 3)  # [B, K, 3] each
             true_dpos, true_dvel = true_dpos - ppos, true_dvel - pvel
         tpos, tvel = fz.scale_delta(true_dpos, true_dvel)  # [B, K, 3] each
-        if rot is not None:
-            tpos, tvel = tpos @ rot.T, tvel @ rot.T
         return _norm(dpos - tpos), _norm(dvel - tvel)  # [B, K] each
 
     def loss(self, batch: PredictionBatch) -> LossInfo:
@@ -277,24 +260,10 @@ class Predictor:
         return LossInfo(loss=(pos_m + vel_ms).sum(1), pos_err=pos_m.mean(1), vel_err=vel_ms.mean(1),
                         scaled=(ep + ev).sum(1))
 
-    def _noisy(self, batch: PredictionBatch) -> PredictionBatch:
-        """The batch with its before-states' x, y positions and velocities perturbed (input_noise), one
-        draw per distinct state (a stationary batch keeps its one state, so its cost), from torch's
-        generator; the after-states stay, so the targets are the change from the noisy input."""
-        first, inverse = unique_states(batch.before_pos, batch.before_vel)
-        c, s = self.featurizer.scales, self.config.input_noise
-        g = torch.randn((2, len(first)) + batch.before_pos.shape[1:], dtype=torch.float64).numpy()  # [2, U, N, 3]
-        g[..., 2] = 0.0  # horizontal only: the floor contact (z) stays what it was
-        return batch._replace(before_pos=batch.before_pos + s * c.position_scale * g[0][inverse],
-                              before_vel=batch.before_vel + s * c.velocity_scale * g[1][inverse])
-
     def train_step(self, batch: PredictionBatch) -> float:
         """One Adam step on the batch mean of the training loss (PredictorConfig.train_loss); returns it."""
         self.net.train()
-        if self.config.input_noise > 0:
-            batch = self._noisy(batch)
-        ep, ev = self._errors(batch, augment=self.config.augment != "none",
-                              every_object=self.config.train_objects == "all")  # ep, ev: [B, 2 or N], scaled
+        ep, ev = self._errors(batch, every_object=self.config.train_objects == "all")  # ep, ev: [B, 2 or N], scaled
         if self.config.train_loss == "scaled":
             loss = (ep + ev).sum(1).mean()
         else:
