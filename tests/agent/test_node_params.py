@@ -12,6 +12,8 @@ rclpy = pytest.importorskip("rclpy")
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 SHARE_CONFIG = ROOT / "ros_ws" / "src" / "intuphys_agent" / "config" / "intuphys.yaml"
 LAUNCH = ROOT / "ros_ws" / "src" / "intuphys_agent" / "launch" / "intuphys.launch.py"
+SIM_CONFIG = ROOT / "ros_ws" / "src" / "intuphys_sim" / "config" / "simulator.yaml"
+SIM_LAUNCH = ROOT / "ros_ws" / "src" / "intuphys_sim" / "launch" / "simulator.launch.py"
 
 
 def node_classes():
@@ -65,6 +67,66 @@ def every_key_declared(params_file, tmp_path):
 
 def test_the_shipped_params_file_holds_only_declared_parameters(tmp_path):
     every_key_declared(SHARE_CONFIG, tmp_path)
+
+
+def test_the_simulators_params_file_holds_only_declared_parameters(tmp_path):
+    every_key_declared(SIM_CONFIG, tmp_path)
+
+
+@pytest.mark.parametrize("params_file", [SHARE_CONFIG, SIM_CONFIG], ids=["intuphys.yaml", "simulator.yaml"])
+def test_the_shipped_params_files_show_the_declared_defaults(params_file, tmp_path):
+    """The shipped files are the defaults written out for a user to copy and change: each value is the one the
+    node declares, so a default is changed in the code alone (simulator.yaml's frame_id 'world' was not the
+    default '', and under -r __ns:=/env0 it put every environment's markers in one frame)."""
+    from intuphys_agent.nodes.parameters import read_sections
+
+    for name, section in read_sections(yaml.safe_load(params_file.read_text())).items():
+        node = start(node_classes()[name], overrides=[f"output:={tmp_path / 'bag'}"] if name == "recorder" else ())
+        try:
+            for key, value in section.items():
+                assert node.get_parameter(key).value == value, (params_file.name, name, key)
+        finally:
+            stop(node)
+
+
+def launch_defaults(path) -> dict:
+    """{argument: default text} of a launch file's DeclareLaunchArgument calls with a literal default."""
+    out = {}
+    for call in ast.walk(ast.parse(path.read_text())):
+        if isinstance(call, ast.Call) and getattr(call.func, "id", None) == "DeclareLaunchArgument":
+            default = {k.arg: k.value for k in call.keywords}.get("default_value")
+            if isinstance(default, ast.Constant):
+                out[call.args[0].value] = default.value
+    return out
+
+
+def test_each_setting_has_one_default():
+    """A setting met in several places (a node parameter, an experiment option, a launch argument, the core
+    config) has one default: AgentConfig's, WorldConfig's, intuphys_sim.scenes.DEFAULT_SCENE. The simulator
+    node and experiment read them; the launch files (plain launch, no package imports) are compared here."""
+    from intuphys_agent.core.config import MODES, AgentConfig
+    from intuphys_agent.experiment import parse_args
+    from intuphys_sim.nodes.simulator import PARAMETERS as SIM
+    from intuphys_sim.scenes import DEFAULT_SCENE
+    from intuphys_sim.world import MODES as WORLD_MODES
+    from intuphys_sim.world import WorldConfig
+
+    agent, world = AgentConfig(), WorldConfig()
+    # The actor's forces are the simulator's accepted ones: one max force, one set of modes, one scene.
+    assert (agent.scene, agent.mode, agent.max_force, MODES) == (DEFAULT_SCENE, world.mode, world.max_force,
+                                                                  WORLD_MODES)
+    for name in ("mode", "max_force", "bounds", "gui", "reset_jitter", "reset_seed"):
+        assert SIM[name].default == getattr(world, name), name
+    assert SIM["scene"].default == DEFAULT_SCENE
+    args = parse_args([])
+    assert (args.scene, args.actions, args.mode, args.seed, args.reset_jitter) == (
+        agent.scene, agent.action_set, agent.mode, agent.seed, world.reset_jitter)
+    launch = launch_defaults(LAUNCH)
+    assert {k: launch[k] for k in ("scene", "actions", "mode", "seed")} == {
+        "scene": agent.scene, "actions": agent.action_set, "mode": agent.mode, "seed": str(agent.seed)}
+    sim_launch = launch_defaults(SIM_LAUNCH)
+    assert {k: sim_launch[k] for k in ("scene", "mode", "gui")} == {
+        "scene": DEFAULT_SCENE, "mode": world.mode, "gui": str(world.gui).lower()}
 
 
 def test_the_experiments_params_file_holds_only_declared_parameters(tmp_path):

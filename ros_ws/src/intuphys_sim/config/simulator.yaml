@@ -7,6 +7,5 @@
     mode: stationary         # stationary | non_stationary
     max_force: 400.0         # [N], per component
     bounds: 3.0              # [m], side of the square (non_stationary resets)
-    frame_id: world
     publish_markers: true
     gui: false

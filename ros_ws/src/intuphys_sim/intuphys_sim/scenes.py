@@ -27,6 +27,10 @@ from typing import Sequence
 
 import yaml
 
+DEFAULT_SCENE = "three_objects"
+"""The scene of every entry point's default run (the simulator's `scene`, AgentConfig.scene, experiment
+--scene, the launch files' `scene`): one definition, the others read it or a test compares them."""
+
 #: The paper's colour code for masses (Choi & Yoon, Sec. "Experiment Setup").
 COLORS = {
     "red": (1.0, 0.0, 0.0, 1.0),

@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from intuphys_sim.scenes import DEFAULT_SCENE
 from intuphys_sim.spec import OneOf, Range
 
 from .actions import NAMES as ACTION_SET_NAMES
@@ -323,7 +324,7 @@ PARALLEL_UPDATES = ("per_transition", "per_round", "predictor_per_round")
 class AgentConfig(_Config):
     """A whole agent: scene, action set, selector and the configs of its parts."""
 
-    scene: str = "three_objects"
+    scene: str = DEFAULT_SCENE
     """Scene name (intuphys_sim scenes)."""
     action_set: str = "27"
     """Action set: '27', '75' or '9' (paper Sec. "Experiment Setup")."""

@@ -13,7 +13,8 @@ import time
 
 import yaml
 
-from intuphys_agent.core.config import ExperimentConfig
+from intuphys_agent.core.actions import NAMES as ACTION_SETS
+from intuphys_agent.core.config import MODES, ExperimentConfig
 from intuphys_agent.core.presets import PRESETS
 from intuphys_agent.nodes.parameters import read_sections
 from intuphys_sim.plumbing import envs as environments
@@ -25,16 +26,17 @@ from .supervisor import ROLES, Graph, node_params
 
 def parse_args(argv=None):
     ap = argparse.ArgumentParser(prog="experiment", description=__doc__.splitlines()[0])
-    ap.add_argument("--scene", default="three_objects", help="scene name (intuphys_sim scenes) [three_objects]")
-    ap.add_argument("--actions", default="27", choices=["27", "75", "9"], help="action set [27]")
-    ap.add_argument("--mode", default="stationary", choices=["stationary", "non_stationary"])
-    ap.add_argument("--seed", type=int, default=0)
+    run = ExperimentConfig()  # the one default of each setting below (the stopping rule too)
+    agent = run.agent
+    ap.add_argument("--scene", default=agent.scene, help=f"scene name (intuphys_sim scenes) [{agent.scene}]")
+    ap.add_argument("--actions", default=agent.action_set, choices=ACTION_SETS, help=f"action set [{agent.action_set}]")
+    ap.add_argument("--mode", default=agent.mode, choices=MODES, help=f"[{agent.mode}]")
+    ap.add_argument("--seed", type=int, default=agent.seed, help=f"[{agent.seed}]")
     ap.add_argument("--reset-jitter", type=float, default=0.0, metavar="M",
                     help="the simulator's reset_jitter: a new layout at each reset, each sphere moved by up to M "
                          "in x and y [m] (0: the paper's fixed layout) [0]")
-    stop = ExperimentConfig()  # the one stopping default of every entry point
-    ap.add_argument("--max-interactions", type=int, default=stop.max_interactions,
-                    help=f"interaction cap [{stop.max_interactions}, the paper's]")
+    ap.add_argument("--max-interactions", type=int, default=run.max_interactions,
+                    help=f"interaction cap [{run.max_interactions}, the paper's]")
     ap.add_argument("--no-stop-at-full-coverage", action="store_true",
                     help="run to the cap (the paper's protocol) instead of stopping at full coverage")
     ap.add_argument("--preset", default="none", choices=["none", *PRESETS],

@@ -54,16 +54,19 @@ from intuphys_sim.plumbing.node_utils import run_nodes
 from intuphys_sim.plumbing.params import declare
 from intuphys_sim.plumbing.qos import CLOCK, INBOX, LATCHED, STREAM
 from intuphys_sim.plumbing.readers import ReaderGate, readers_spec
-from intuphys_sim.scenes import load_scene
+from intuphys_sim.scenes import DEFAULT_SCENE, load_scene
 from intuphys_sim.spec import OneOf, Range, Spec
 from intuphys_sim.world import MAX_RESET_JITTER, MODES, CommandError, World, WorldConfig
 
+_WORLD = WorldConfig()  # the defaults of the world's settings: the parameters below start from them
 PARAMETERS = {
-    "scene": Spec("three_objects", "scene name (file share/intuphys_sim/scenes/<name>.yaml) or path to a scene .yaml"),
-    "mode": Spec("stationary", "'stationary' (reset after every push) or 'non_stationary' (reset when out of bounds)",
+    "scene": Spec(DEFAULT_SCENE, "scene name (file share/intuphys_sim/scenes/<name>.yaml) or path to a scene .yaml"),
+    "mode": Spec(_WORLD.mode, "'stationary' (reset after every push) or 'non_stationary' (reset when out of bounds)",
                  OneOf(MODES)),
-    "max_force": Spec(400.0, "largest accepted magnitude of each force component [N]", Range(0.0, low_open=True)),
-    "bounds": Spec(3.0, "side of the square objects must stay in, non_stationary mode [m]", Range(0.0, low_open=True)),
+    "max_force": Spec(_WORLD.max_force, "largest accepted magnitude of each force component [N]",
+                      Range(0.0, low_open=True)),
+    "bounds": Spec(_WORLD.bounds, "side of the square objects must stay in, non_stationary mode [m]",
+                   Range(0.0, low_open=True)),
     "frame_id": Spec("", "frame of every position, velocity and marker; '' = 'world' prefixed by the node's "
                          "namespace: world without one (one environment), env0/world under /env0"),
     "publish_markers": Spec(True, "publish visualization_msgs/MarkerArray on 'markers' (the spheres, for RViz and "
@@ -74,12 +77,13 @@ PARAMETERS = {
     "publish_clock": Spec(True, "publish /clock (sim time) with every scene_state; only one simulator of a graph "
                                 "may (with several environments, env0's: the launch file and experiment set "
                                 "false for the others)"),
-    "reset_jitter": Spec(0.0, "at every reset move each sphere by up to this much in x and y from the scene's "
-                              "layout [m] (0: the paper's fixed layout; the first episode is always the scene's)",
+    "reset_jitter": Spec(_WORLD.reset_jitter, "at every reset move each sphere by up to this much in x and y from "
+                                              "the scene's layout [m] (0: the paper's fixed layout; the first episode "
+                                              "is always the scene's)",
                          Range(0.0, MAX_RESET_JITTER)),
-    "reset_seed": Spec(0, "seed of the reset layouts: episode k's is drawn from (reset_seed, k) alone; give each "
-                          "environment its own", Range(0, integer=True)),
-    "gui": Spec(False, "open pybullet's GUI window (needs a display) instead of DIRECT mode"),
+    "reset_seed": Spec(_WORLD.reset_seed, "seed of the reset layouts: episode k's is drawn from (reset_seed, k) alone; "
+                                          "give each environment its own", Range(0, integer=True)),
+    "gui": Spec(_WORLD.gui, "open pybullet's GUI window (needs a display) instead of DIRECT mode"),
     "first_interaction": Spec(0, "interaction id to wait for first (a restarted simulator continues a run's count)",
                               Range(0, integer=True)),
     "first_episode": Spec(0, "episode to begin with (a restarted simulator continues a run's count; with "
