@@ -127,10 +127,9 @@ def test_the_role_carries_the_spin_through_an_episode_and_not_across_a_reset():
     np.testing.assert_array_equal(other.buffer.get(np.arange(3)).before_roll, b.before_roll)
 
 
-@pytest.mark.parametrize("spin", ["rolling", "none"])
-def test_without_carried_nothing_is_kept(spin):
+def test_without_carried_nothing_is_kept():
     scene = _Scene()
-    cfg = AgentConfig.from_dict({"predictor.prior_spin": spin, "buffers.prediction_capacity": 4})
+    cfg = AgentConfig.from_dict({"predictor.prior_spin": "rolling", "buffers.prediction_capacity": 4})
     role = PredictorRole(cfg, scene.initial_position, scene.radii, scene.masses)
     assert role.buffer.before_roll is None and role.start_spin(scene.initial_position, np.zeros((3, 3))) is None
     assert role.buffer.get(np.arange(1)).before_roll is None

@@ -281,8 +281,6 @@ def test_a_state_loads_only_with_the_frame_reach_and_contact_it_was_trained_with
                                          "prior_spin 'carried' and prior_damping False"):
         # today's default (contact sweep, carried spin) refuses a state from before it
         _predictor(s).load_state_dict(old)
-    with pytest.raises(ValueError, match="prior_spin 'none'"):
-        _predictor(s, contact="none", prior_spin="none").load_state_dict(old)
     with pytest.raises(ValueError, match="config asks for .* prior_spin 'carried'"):
         _predictor(s, contact="none").load_state_dict(old)
     with pytest.raises(ValueError, match="prior_damping True"):  # the prior's motion differs, so the residual does

@@ -64,8 +64,6 @@ def _written(learner, batch):
 CASES = [
     dict(),  # the default: SiLU, 'all', n-scaled, logit penalty
     dict(activation="relu"),
-    dict(activation="leaky_relu"),
-    dict(activation="elu"),
     dict(normalize="action"),
     dict(normalize="none"),
     dict(scale_by_count=False),

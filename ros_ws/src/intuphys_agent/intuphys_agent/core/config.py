@@ -145,13 +145,12 @@ class PredictorConfig(_Config):
     Table 1 with the prior); or 'none' (the whole change, the paper's)."""
     prior_spin: str = "carried"
     """The spin the free-flight prior gives every sphere at a frame's start, which the paper's state (Eq. 1)
-    does not carry: 'rolling' (no slip; the contact point at rest) or 'none' (not spinning: a moving sphere
-    slides until friction makes it roll, as a sphere just pushed does; benchmarks/bench_hidden_spin.py);
-    'carried' (a spin state the prior carries from frame to frame: none after a reset or in a state
-    whose history is unknown, then the spin its own floor friction leaves, through a rollout's frames and
-    through the transitions of one episode in training; the default by measurement: the README's carried
-    spin). All three are the same for spheres at rest, so the stationary problem's predictions do not
-    change."""
+    does not carry: 'rolling' (no slip, the contact point at rest, at every frame's start: the reproduction's
+    ablation abl_spin) or 'carried' (a spin state the prior carries from frame to frame: none after a reset
+    or in a state whose history is unknown, then the spin its own floor friction leaves, through a rollout's
+    frames and through the transitions of one episode in training; the default by measurement,
+    docs/research/rollouts.md). Both are the same for spheres at rest, so the stationary problem's
+    predictions do not change."""
     prior_damping: bool = False
     """Put pybullet's velocity damping into the free-flight prior (core.physics.DAMPING: each step the force
     -m v (k1 + k2 |v|) and the like torque on the spin, k1 = k2 = 0.04, pybullet's default, which the
@@ -188,7 +187,7 @@ class PredictorConfig(_Config):
                    "lr": POSITIVE, "grad_clip": NON_NEGATIVE, "reach": NON_NEGATIVE,
                    "train_loss": OneOf(("scaled", "paper", "mse")),
                    "train_objects": OneOf(("focus_relation", "all")),
-                   "prior": OneOf(("none", "free_flight")), "prior_spin": OneOf(("rolling", "none", "carried")),
+                   "prior": OneOf(("none", "free_flight")), "prior_spin": OneOf(("rolling", "carried")),
                    "frame": OneOf(("world", "pair", "pair_mirror")),
                    "contact": OneOf(("none", "sweep"))}
 
@@ -246,9 +245,9 @@ class DQNConfig(_Config):
     init_logit_std: float = 0.0
     """Scale of the Q head's final layer at init (0: zero init, every choice starts equal)."""
     activation: str = "silu"
-    """Hidden-layer activation of the DQN: 'silu' (default), 'relu', 'leaky_relu' (slope 0.1) or 'elu'.
-    With ReLU the Q head's units died near the end of 8-object/75-action exploration, Q went flat and
-    the agent repeated itself; SiLU has no dead units."""
+    """Hidden-layer activation of the DQN: 'silu' (default) or 'relu' (the paper preset's: the DQN papers it
+    cites). With ReLU the Q head's units died near the end of 8-object/75-action exploration, Q went flat
+    and the agent repeated itself; SiLU has no dead units."""
     grad_clip: float = 0.0
     """Max global gradient norm of a DQN step (0: no clipping). Off by default: no full reproduction
     has run with it."""
@@ -273,7 +272,7 @@ class DQNConfig(_Config):
     CONSTRAINTS = {**{name: COUNT for name in ("relation_dim", "hidden", "layers", "batch_size", "updates_per_step")},
                    "lr": POSITIVE, "normalize": OneOf(("all", "action", "none")),
                    "encoder": OneOf(("own", "predictor")), "ns_target": OneOf(("clipped", "saturating")),
-                   "activation": OneOf(("relu", "leaky_relu", "silu", "elu")), "gamma": UNIT, "epsilon": UNIT,
+                   "activation": OneOf(("relu", "silu")), "gamma": UNIT, "epsilon": UNIT,
                    **{name: NON_NEGATIVE
                       for name in ("init_logit_std", "logit_penalty", "grad_clip", "untried_margin")}}
 

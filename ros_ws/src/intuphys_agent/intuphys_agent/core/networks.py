@@ -21,7 +21,7 @@ from torch import nn
 
 from .features import FEATURE_DIM, PairIndex
 
-ACTIVATIONS = {"relu": nn.ReLU, "leaky_relu": lambda: nn.LeakyReLU(0.1), "silu": nn.SiLU, "elu": nn.ELU}
+ACTIVATIONS = {"relu": nn.ReLU, "silu": nn.SiLU}
 
 
 class MLP(nn.Module):

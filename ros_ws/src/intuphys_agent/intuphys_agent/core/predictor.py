@@ -131,7 +131,7 @@ class Predictor:
         """The prior's change (dpos, dvel) [m, m/s] of the objects given ([..., K, 3] states and forces;
         `objects` [..., K] their indices, for radii and masses; None: all N, in order); `roll` [..., K, 2]
         m/s their spin with prior_spin 'carried' (None: no spin). With return_roll also the spin they
-        end the frame with ([..., K, 2]; for 'rolling' and 'none' what the next frame assumes again)."""
+        end the frame with ([..., K, 2]; for 'rolling' what the next frame assumes again)."""
         fz = self.featurizer
         radii = fz.radii if objects is None else fz.radii[objects]
         masses = fz.masses if objects is None else fz.masses[objects]
@@ -140,8 +140,8 @@ class Predictor:
             roll = np.zeros(np.shape(vel)[:-1] + (2,)) if roll is None else roll
             p1, v1, roll1 = free_flight(pos, vel, forces, radii, masses, roll=roll, return_roll=True, damping=damping)
         else:
-            p1, v1 = free_flight(pos, vel, forces, radii, masses, spin=self.config.prior_spin, damping=damping)
-            roll1 = v1[..., :2] if self.config.prior_spin == "rolling" else np.zeros_like(v1[..., :2])
+            p1, v1 = free_flight(pos, vel, forces, radii, masses, spin="rolling", damping=damping)  # 'rolling'
+            roll1 = v1[..., :2]
         return (p1 - pos, v1 - vel, roll1) if return_roll else (p1 - pos, v1 - vel)
 
     def next_roll(self, batch: PredictionBatch) -> np.ndarray:

@@ -32,14 +32,10 @@ def _act_backward(act: nn.Module, grad: torch.Tensor, pre: torch.Tensor, post: t
         return _aten.silu_backward(grad, pre)
     if isinstance(act, nn.ReLU):
         return _aten.threshold_backward(grad, post, 0)
-    if isinstance(act, nn.LeakyReLU):
-        return _aten.leaky_relu_backward(grad, pre, act.negative_slope, False)
-    if isinstance(act, nn.ELU):
-        return _aten.elu_backward(grad, act.alpha, 1, 1, False, pre)
     raise TypeError(f"no written-out backward for {type(act).__name__}")
 
 
-_ACTIVATIONS = (nn.SiLU, nn.ReLU, nn.LeakyReLU, nn.ELU)
+_ACTIVATIONS = (nn.SiLU, nn.ReLU)
 
 
 def _layers(mlp: MLP) -> list[tuple[nn.Linear, nn.Module | None]]:
@@ -61,7 +57,7 @@ def supported(net: nn.Module) -> bool:
         mods = [mlp.first, *mlp.rest]
         if not all(isinstance(m, (nn.Linear, *_ACTIVATIONS)) for m in mods):
             return False
-        if type(mods[-1]) is not nn.Linear or any(isinstance(m, nn.LeakyReLU) and m.inplace for m in mods):
+        if type(mods[-1]) is not nn.Linear:
             return False
     return True
 
