@@ -114,6 +114,16 @@ def _field_docstrings(tree):
     return out
 
 
+def test_the_product_config_holds_at_most_50_fields():
+    """Each leaf of AgentConfig is a ROS parameter of the learner nodes (issue 39: 66 of them, 22 set by nothing
+    but a benchmark or a test). A field stays if a default path, a preset or a documented command uses it, or
+    its docstring says why it earns its place; a study's own knob stays with the study."""
+    from intuphys_agent.nodes.parameters import flatten
+
+    fields = flatten(AgentConfig())
+    assert len(fields) <= 50, f"{len(fields)} AgentConfig fields: {sorted(fields)}"
+
+
 def test_every_field_has_a_docstring():
     """Each config dataclass's own fields, read per class from the source, each with its docstring."""
     import intuphys_agent.core.config as c

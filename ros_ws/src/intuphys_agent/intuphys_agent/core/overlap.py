@@ -38,7 +38,7 @@ def share_predictor(predictor) -> None:
     opt = predictor.optimizer
     group = _plain_fused_group(opt)
     if group is None:
-        raise ValueError("overlap_worker 'process' shares the predictor's fused Adam; this optimizer is not one")
+        raise ValueError("train_overlap 'process' shares the predictor's fused Adam; this optimizer is not one")
     _init_state(opt, group)
     for p in group["params"]:
         for value in opt.state[p].values():
