@@ -129,6 +129,17 @@ def test_each_setting_has_one_default():
         "scene": DEFAULT_SCENE, "mode": world.mode, "gui": str(world.gui).lower()}
 
 
+def test_the_launch_files_copies_of_package_constants_are_the_packages():
+    """The agent's launch file keeps its own MAX_ENVS and ROLES (it imports nothing of the packages at load):
+    the same as intuphys_sim.plumbing.envs.MAX_ENVS and experiment's roles."""
+    from intuphys_agent.experiment.supervisor import ROLES
+    from intuphys_sim.plumbing.envs import MAX_ENVS
+
+    consts = {t.id: ast.literal_eval(a.value) for a in ast.parse(LAUNCH.read_text()).body if isinstance(a, ast.Assign)
+              for t in a.targets if isinstance(t, ast.Name) and t.id in ("MAX_ENVS", "ROLES")}
+    assert consts["MAX_ENVS"] == MAX_ENVS and set(consts["ROLES"]) == set(ROLES)
+
+
 def test_the_experiments_params_file_holds_only_declared_parameters(tmp_path):
     from intuphys_agent.experiment import node_params, parse_args
 
