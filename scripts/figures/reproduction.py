@@ -338,7 +338,8 @@ def block_readme_table1() -> str:
         f"run; the ROS graph gives the same kind of run (the example above).\n"
         f"- **Its artefact:** [`{REPORT}/REPORT.md`]({REPORT}/REPORT.md) ({r['started'][:10]}, {m['cpu']}, "
         f"{m['nproc']} vCPUs, commit {r['git']['commit']}, seeds {r['settings']['seeds']}). Each default adopted "
-        "since then kept these counts within a tenth, seed for seed ([Table 1](docs/results/table1.md)).\n\n"
+        "since then kept their mean within a tenth on every configuration, the same seeds run with and without it "
+        "([Table 1](docs/results/table1.md)).\n\n"
         + source(rel)
     )
 
