@@ -424,14 +424,15 @@ def test_every_learner_holds_its_first_messages_for_the_readers_the_launch_start
 @pytest.mark.parametrize("argv, record", [([], 1), (["--no-record"], 0), (["--envs", "2"], 1), (["--foxglove"], 2),
                                           (["--no-record", "--foxglove"], 1)])
 def test_the_experiment_counts_its_monitor_among_the_readers(tmp_path, argv, record):
-    """The runner's monitor reads transition, prediction_loss and agent_status (its losses.csv and
-    progress): one more reader of each than the launch file's graph has. The foxglove node reads every
-    topic: left out of the count, it and the recorder opened agent_status before the monitor matched."""
+    """The runner's monitor reads prediction_loss and agent_status (its losses.csv and progress): one
+    more reader of each than the launch file's graph has; it reads no transition, so the simulator waits
+    for the launch's count. The foxglove node reads every topic: left out of the count, it and the
+    recorder opened agent_status before the monitor matched."""
     from intuphys_agent.experiment import node_params, parse_args
 
     params = {k.rsplit("/", 1)[-1]: v["ros__parameters"]
               for k, v in node_params(parse_args(argv), tmp_path, tmp_path / "rec").items() if k.startswith("/**/")}
-    assert params["simulator"]["transition_readers"] == 3 + record
+    assert params["simulator"]["transition_readers"] == 2 + record
     assert params["predictor"]["loss_readers"] == 2 + record
     assert params["motivator"]["reward_readers"] == 1 + record
     assert (params["actor"]["command_readers"], params["actor"]["status_readers"]) == (1 + record, 1 + record)
@@ -607,6 +608,5 @@ def test_the_experiment_starts_the_nodes_of_its_role(tmp_path, monkeypatch, argv
     assert len([n for n in spawned if n.endswith("simulator")]) == (args.envs if "simulator" in started else 0)
     params = {k.rsplit("/", 1)[-1]: v["ros__parameters"]
               for k, v in experiment.node_params(args, tmp_path, tmp_path / "rec").items() if k.startswith("/**/")}
-    # Each runner's monitor reads transition: the simulators' side counts the learner's runner and its own.
-    monitors = 2 if args.role == "simulators" else 1
-    assert params["simulator"]["transition_readers"] == 2 + monitors + (not args.no_record)
+    # The predictor, the motivator and the recorder, on either host (no runner's monitor reads transition).
+    assert params["simulator"]["transition_readers"] == 2 + (not args.no_record)

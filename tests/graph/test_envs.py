@@ -343,11 +343,18 @@ def test_two_environments_reach_full_coverage_counted_once(run2):
     for k in (0, 1):
         for t, c in zip(sent[k], commands[k]):
             first[k].setdefault(c.interaction_id, (t, c))
-    pairs = []
-    for t0, c0 in first[0].values():
-        t1, c1 = min(first[1].values(), key=lambda tc: abs(tc[0] - t0))
-        if abs(t1 - t0) < 5e6:
+    # A round is an env0 and an env1 command next to each other in publish order (the actor publishes
+    # them back to back in one call), well under a round's period apart: on a loaded machine that gap
+    # grew from under 1 ms to several, so a fixed 5 ms window lost rounds that were there.
+    sends = sorted((t, k, c) for k in (0, 1) for t, c in first[k].values())
+    pairs, i = [], 0
+    while i + 1 < len(sends):
+        (t0, k0, c0), (t1, k1, c1) = sends[i], sends[i + 1]
+        if k0 != k1 and t1 - t0 < 25e6:
             pairs.append(((c0.focus, c0.relation, c0.action), (c1.focus, c1.relation, c1.action)))
+            i += 2
+        else:
+            i += 1
     assert len(pairs) >= 40, f"only {len(pairs)} rounds of two found"
     same = [a for a, b in pairs if a == b]
     assert not same, f"both environments got the same push in one round: {same[:5]}"

@@ -79,11 +79,11 @@ class Monitor:
     def __init__(self, envs: int = 1):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
 
         from intuphys_msgs.msg import AgentStatus, PredictionLoss
         from intuphys_sim.plumbing import validation as v
+        from intuphys_sim.plumbing.executor import LeanExecutor
         from intuphys_sim.plumbing.node_utils import quiet_events
         from intuphys_sim.plumbing.qos import STREAM
 
@@ -107,7 +107,7 @@ class Monitor:
         # Not transition nor scene_state, the largest messages of the graph, one per interaction: each
         # loss answers a transition (unrecorded()), and a restarted simulator's ids come from its id_file.
         quiet_events(self.node)
-        self.executor = SingleThreadedExecutor()
+        self.executor = LeanExecutor()
         self.executor.add_node(self.node)
 
     def count(self, topic: str) -> None:

@@ -34,17 +34,14 @@ def node_params(args, run_dir: pathlib.Path, recording: pathlib.Path) -> dict:
     # readers, whichever they are, so every reader the run starts must be in it: with the foxglove node
     # left out, it and the recorder opened agent_status before this runner's monitor had matched it.
     everywhere = int(not getattr(args, "no_record", False)) + int(bool(getattr(args, "foxglove", False)))
-    # With the graph split over two hosts, each runner's monitor reads transition: the simulators' side
-    # counts the learner's runner and its own (intuphys_sim.plumbing.readers waits for every reader it counts).
-    monitors = 2 if getattr(args, "role", "all") == "simulators" else 1
     params = {
         # The id file: a simulator restarted (--respawn) or resumed (--resume) continues after every id
         # its predecessor may have sent, even one that reached the recorder but not this runner.
-        # transition_readers: the predictor, the motivator, this runner's monitor and the recorder. A
-        # (re)started simulator takes commands only once all have matched its new publisher, so none
-        # misses its first transitions.
+        # transition_readers: the predictor, the motivator and the recorder (the runner's monitor reads no
+        # transition). A (re)started simulator takes commands only once all have matched its new
+        # publisher, so none misses its first transitions. The same count on both hosts of a split graph.
         "simulator": {"scene": args.scene, "mode": args.mode, "id_file": str(run_dir / "state" / "simulator.id"),
-                      "transition_readers": 2 + monitors + everywhere},
+                      "transition_readers": 2 + everywhere},
         # The same for every stream topic (intuphys_sim.plumbing.readers): prediction_loss is read by the
         # motivator, the monitor and the recorder; intrinsic_reward by the actor and the recorder;
         # force_command by the simulator and the recorder; agent_status by the monitor and the recorder.

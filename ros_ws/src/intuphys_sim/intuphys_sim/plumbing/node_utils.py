@@ -29,17 +29,18 @@ def quiet_events(node) -> int:
     entity later (the recorder does)."""
     from rclpy.event_handler import EventHandler
 
-    handlers = [w for w in node.waitables if isinstance(w, EventHandler) and w.callback_group is not _never()]
+    never = quiet_events_group()
+    handlers = [w for w in node.waitables if isinstance(w, EventHandler) and w.callback_group is not never]
     for h in handlers:
-        h.callback_group = _never()
+        h.callback_group = never
     return len(handlers)
 
 
 _NEVER = []
 
 
-def _never():
-    """One callback group for the process whose entities the executor never waits on."""
+def quiet_events_group():
+    """The one callback group of the process whose entities no executor waits on (quiet_events)."""
     if not _NEVER:
         from rclpy.callback_groups import CallbackGroup
 
@@ -75,7 +76,9 @@ def run_nodes(factories, name: str, args=None, errors: tuple = ()) -> None:
 
     import rclpy
     from rclpy.exceptions import ParameterException
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
+
+    from intuphys_sim.plumbing.executor import LeanExecutor
 
     # rclpy's handlers (installed by init) shut the context down, which wakes the executor, and then
     # call the handler that was there before. A no-op here: Python's default SIGINT handler would
@@ -84,7 +87,7 @@ def run_nodes(factories, name: str, args=None, errors: tuple = ()) -> None:
     signal.signal(signal.SIGINT, lambda *_: None)
     signal.signal(signal.SIGTERM, lambda *_: None)
     rclpy.init(args=args)
-    executor = SingleThreadedExecutor()
+    executor = LeanExecutor()
     nodes = []
     try:
         for factory in factories:
