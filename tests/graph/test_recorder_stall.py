@@ -18,7 +18,7 @@ from rosutil import executable, publish_times, recorded  # noqa: E402
 
 pytestmark = pytest.mark.slow  # the whole graph, its recorder stalled
 
-CAP = 600
+CAP = 300  # 140 interactions after the stall's 160: the recorder catches up and records on; more adds no check
 STALL_AT = 100  # interactions made (the simulator's id file) when the recorder is stopped
 GO_ON = 60  # interactions the graph makes while the recorder is stopped (over force_command's old depth, 10)
 
