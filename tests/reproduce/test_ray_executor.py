@@ -25,7 +25,8 @@ from intuphys_agent.reproduction import cli  # noqa: E402
 # non-stationary runs (the agent's 3-object 27-action run also evaluates its predictor).
 JOBS = [j for j in rp.jobs_of(rp.PROFILES["tiny"])
         if (j["scene"], j["actions"]) == ("three_objects", "27") or j["actions"] == "9"]
-TIMING = ("seconds", "interactions_per_s")  # wall time: the only thing that may differ
+TIMING = ("seconds", "interactions_per_s", "cpu_s", "started", "ended")  # when and how long: all that may differ
+NONSTATIONARY = ("nonstationary", "nonstationary_paper")
 
 HEAD = """
 import sys, ray
@@ -68,7 +69,8 @@ def _sweep(tmp_path, monkeypatch, name, *extra):
     out = tmp_path / name
     assert cli.main(["--tiny", "--no-graph", "--out", str(out), *extra]) == 0
     res = json.loads((out / "results.json").read_text())
-    runs = res["runs"] + ([{**res["nonstationary"], "kind": "nonstationary"}] if "nonstationary" in res else [])
+    # The two non-stationary runs (ours, the paper's method) are kept apart from "runs", under their kind.
+    runs = res["runs"] + [{**res[kind], "kind": kind} for kind in NONSTATIONARY if kind in res]
     return res, {(r["kind"], r["scene"], r.get("actions"), r["seed"]): r for r in runs}
 
 
@@ -86,7 +88,7 @@ def test_ray_gives_the_pool_results_for_the_same_seeds(ray_address, tmp_path, mo
     host = socket.gethostname()
     for key, a in pool.items():
         b = dict(on_ray[key])
-        if key[0] != "nonstationary":
+        if key[0] not in NONSTATIONARY:
             assert b.pop("worker")["host"] == host, key  # a Ray task ran it
         strip = lambda r: {k: v for k, v in r.items() if k not in TIMING}  # noqa: E731
         assert strip(a) == strip(b), key  # interactions, full_at, coverage, curves, errors: identical

@@ -216,7 +216,8 @@ def _seeds(spec, key) -> list:
 
 
 # The order the sweep runs in (issue 41's priorities), so that a sweep cut short has the most wanted runs:
-# 0 the reward-free baselines (uniform random, UCB1, the sweep: no physics, milliseconds each); 1 the U sensitivity of the paper's method (and the preset's own U) on 3 objects; 2 the paper's method to
+# 0 the reward-free baselines (uniform random, UCB1, the sweep: no physics, milliseconds each); 1 the U
+# sensitivity of the paper's method (and the preset's own U) on 3 objects; 2 the paper's method to
 # the paper's stopping rule on 6 and 8 objects; 3 the paper's silences both ways; 4 the one-change
 # ablations of ours (and ours on 3 objects, their reference); 5 the rest of Table 1 (ours, the baselines,
 # the paper's method with its own encoder); 6 the non-stationary runs (rollouts and coverage).
