@@ -26,6 +26,7 @@ PAPER_AS_WRITTEN = {
     "predictor.include_latest": False,
     "dqn.init_logit_std": 1.0,  # silence: framework default
     "dqn.grad_clip": 0.0,
+    "dqn.untried_margin": 0.0,  # the argmax of Eq. argmaxa, no tie-break
     "predictor.grad_clip": 0.0,
     "dqn.encoder": "predictor",  # the DQN takes R_obj and s_obj (Deep Q Network)
     "predictor.train_loss": "paper",  # the norm formula

@@ -24,6 +24,7 @@
     dqn.ns_target: clipped
     dqn.refresh_reward: false
     dqn.scale_by_count: false
+    dqn.untried_margin: 0.0
     dqn.updates_per_step: 1
     max_force: 400.0
 /**/motivator:

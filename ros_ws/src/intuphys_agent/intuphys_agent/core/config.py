@@ -256,14 +256,16 @@ class DQNConfig(_Config):
     (not in the paper). It keeps the softmax from saturating: without it one entry of the
     8-object/27-action Q took all the mass, its gradient underflowed and the agent repeated it forever."""
 
-    untried_margin: float = 0.0
-    """Tie-break of the greedy choice toward untried triples (not in the paper; issue 42): an (i, r, a) the
+    untried_margin: float = 0.2
+    """Tie-break of the greedy choice toward untried triples (not in the paper): an (i, r, a) the
     agent has never tried is taken before a tried one whose normalized Q is higher by less than this, in
     normalized-Q units (the n-scaled softmax has mean 1, R lies in [0, 1]); among the untried, and where a
     tried one leads by more, the order is the normalized Q's, as in the paper's argmax (Eq. argmaxa). In
     the tail of a stationary run the normalized Q is nearly flat over the last untried triples, and the
     plain argmax spends most decisions on repeats (docs/research/table1-tail.md). "Tried" is the actor's
-    coverage matrix, which the paper's method does without. 0: the plain argmax."""
+    coverage matrix, which the paper's method does without. 0: the plain argmax (the `paper` preset). 0.2 was
+    chosen on seeds Table 1 does not use; on Table 1's own seeds it lowers the mean and the worst seed of every
+    configuration measured (docs/bench/table1_margin.json against docs/bench/table1_tail.json)."""
 
     RETIRED = {"gradient": (("written", "autograd"), "the DQN's steps take the written gradient (core/qgrad.py, "
                                                      "autograd's bits); DQNLearner(gradient='autograd') is the "

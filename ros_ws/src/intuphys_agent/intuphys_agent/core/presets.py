@@ -43,6 +43,8 @@ PAPER: dict[str, Setting] = {
     "dqn.init_logit_std": Setting(1.0, "silence: no initialisation is given; the framework default (PyTorch's "
                                   "Linear init, std 1 x default)"),
     "dqn.grad_clip": Setting(0.0, "silence: no gradient clipping is mentioned; none"),
+    "dqn.untried_margin": Setting(0.0, "paper: the greedy choice is the argmax of the normalized Q (Eq. argmaxa), "
+                                  "no tie-break toward untried triples"),
     "predictor.grad_clip": Setting(0.0, "silence: as above, none"),
     "dqn.encoder": Setting("predictor", 'paper: the DQN "takes R_obj_i and s_obj_i as input" from the relation '
                            'encoder (Deep Q Network); read without gradient (silence: whether the DQN loss trains '

@@ -161,7 +161,7 @@ if __name__ == "__main__":
 
     if sys.argv[1:] != ["--write-presets"]:
         sys.exit("usage: python -m intuphys_agent.nodes.parameters --write-presets")
-    folder = pathlib.Path(__file__).resolve().parents[1] / "config" / "presets"
+    folder = pathlib.Path(__file__).resolve().parents[2] / "config" / "presets"  # the package root, in the source tree
     folder.mkdir(exist_ok=True)
     for preset in ("none", *PRESETS):
         (folder / f"{preset}.yaml").write_text(preset_file_text(preset))

@@ -320,6 +320,13 @@ def _has_contact(results):
     return _cfg(results).get("contact", "none") != "none"
 
 
+def _has_margin(results):
+    for r in results.get("runs", []):
+        if r.get("kind") == "agent" and "config" in r:
+            return bool(r["config"].get("dqn", {}).get("untried_margin", 0.0))
+    return False
+
+
 def _has_carried_spin(results):
     p = _cfg(results)
     return p.get("prior_spin") == "carried" and (p.get("prior", "none") != "none" or p.get("contact", "none") != "none")
@@ -369,6 +376,10 @@ DEVIATIONS = [
     ("the object state has no spin (Eq. 1)", "the free-flight prior carries a spin state from frame to frame "
      "(`predictor.prior_spin: carried`); stationary transitions start at rest, where it is the same as rolling",
      "abl_spin", "docs/bench/transfer_ns_carried.json (rollouts); not an ablation of this report", _has_carried_spin),
+    ("the greedy choice is the argmax of the normalized Q (Eq. argmaxa)", "an untried triple is taken before a "
+     "tried one whose normalized Q leads by less than `dqn.untried_margin` (0.2)", None,
+     "docs/bench/table1_margin.json against docs/bench/table1_tail.json (Table 1's seeds with and without it); "
+     "not an ablation of this report", _has_margin),
 ]
 
 
