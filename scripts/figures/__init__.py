@@ -28,6 +28,10 @@ BLOCKS = {
     "prediction": reproduction.block_prediction,
     "ns_target": reproduction.block_ns_target,
     "default_prior": reproduction.block_default_prior,
+    "table1_tail": reproduction.block_table1_tail,
+    "table1_tune": reproduction.block_table1_tune,
+    "paper_u": reproduction.block_paper_u,
+    "one_simulator": reproduction.block_one_simulator,
     # docs/results/robustness.md, docs/guide/recording.md
     "graph_repro": robustness.block_graph_repro,
     "flood": robustness.block_flood,

@@ -307,40 +307,41 @@ def block_make_run() -> str:
 
 
 def block_readme_table1() -> str:
-    """Table 1 on the paper's metric, short: the paper's published figure, ours and uniform random's, each with
-    K; the caveats beside it (which loop ran it, the simulators differ, the report's date and defaults)."""
+    """Table 1 on the paper's metric, short: the paper's published figure, ours under today's default (many
+    seeds, with the worst) and uniform random's, each with K; the caveats beside it (which loop ran it, the
+    simulators differ, the artefacts)."""
     rel = f"{REPORT}/results.json"
     r = load(rel)
     rp.aggregate(r)
-    m = r["machine"]
+    ours_art = load(MARGIN)
+    ours = {(x["scene"], x["actions"]): x for x in ours_art["rows"]}
     rows = []
     for key in rp.CONFIGS:
         t = r["table1"][f"{key[0]}/{key[1]}"]
-        rows.append(
-            [
-                rp.SCENE_LABEL[key[0]],
-                key[1],
-                str(t["K"]),
-                rp.paper_cell(key),
-                _readme_cell(t["agent"]),
-                _readme_cell(t["random"]),
-            ]
-        )
+        o = ours.get(key)
+        cell, _ = _ours_cell(o)
+        worst = f"{o['worst']} ({o['worst_K']:.2f} K)" if o and o["worst"] is not None else "-"
+        rows.append([rp.SCENE_LABEL[key[0]], key[1], str(t["K"]), rp.paper_cell(key), cell, worst,
+                     _readme_cell(t["random"])])
+    partial = "" if ours_art["complete"] else (
+        f" The ours column holds {ours_art['runs_done']} of its {ours_art['runs_wanted']} runs so far; a cell shows "
+        "how many seeds it has.")
     return (
-        rp.markdown_table(["Scene", "|A|", "K = N(N-1)|A|", "Paper (its Table 1)", "Ours", "Uniform random"], rows)
+        rp.markdown_table(["Scene", "|A|", "K = N(N-1)|A|", "Paper (its Table 1)", "Ours", "Ours: worst seed",
+                           "Uniform random"], rows)
         + "\n\n"
         "Interactions to full action coverage (the paper's metric), mean ± sd over the seeds that reached it, "
         "/ K, and how many did. Read it with its caveats:\n\n"
         "- **The comparison crosses simulators.** The paper's column is its published figure, from its own "
         "simulator and scenes; ours and uniform random ran here in pybullet on our scenes (the paper gives no "
-        "layout).\n"
-        f"- **No-ROS loop.** These runs are `core.agent.run_loop` with the pybullet World, the library the nodes "
-        f"run; the ROS graph gives the same kind of run (the example above).\n"
-        f"- **Its artefact:** [`{REPORT}/REPORT.md`]({REPORT}/REPORT.md) ({r['started'][:10]}, {m['cpu']}, "
-        f"{m['nproc']} vCPUs, commit {r['git']['commit']}, seeds {r['settings']['seeds']}). Each default adopted "
-        "since then kept their mean within a tenth on every configuration, the same seeds run with and without it "
-        "([Table 1](docs/results/table1.md)).\n\n"
-        + source(rel)
+        "layout). [The paper's method](docs/research/paper-method.md), run here, is the fair comparison.\n"
+        "- **No-ROS loop.** These runs are `core.agent.run_loop` with the pybullet World, the library the nodes "
+        "run; the ROS graph gives the same kind of run (the example above).\n"
+        f"- **Its artefacts:** ours, today's default, seeds 0-19 on 3 and 6 objects and 0-9 on 8: `{MARGIN}` "
+        f"({ours_art['machine']}, commit {', '.join(ours_art['run_commits'])}).{partial} Uniform random: "
+        f"[`{REPORT}/REPORT.md`]({REPORT}/REPORT.md) (seeds {r['settings']['seeds']}; its choices do not depend "
+        "on the agent's defaults).\n\n"
+        + source(rel, MARGIN)
     )
 
 
@@ -362,3 +363,141 @@ def block_make_test() -> str:
             f", {m['machine']}, {m['started_utc'][:10]}): {fmt(m['wall_s'] / 60, 1)} min, exit code "
             f"{m['returncode']}. The dots and the slowest tests' durations are left out (`docs/make_test/output.txt` "
             "has all of it).\n\n" + source(f"{MAKE_TEST}/output.txt", f"{MAKE_TEST}/machine.json"))
+
+
+TAIL = "docs/bench/table1_tail.json"  # benchmarks/bench_table1.py without the tie-break (dqn.untried_margin 0)
+MARGIN = "docs/bench/table1_margin.json"  # the same seeds with dqn.untried_margin 0.2 (today's default)
+
+
+def _tail_rows(d: dict) -> list[str]:
+    out = []
+    for r in d["rows"]:
+        counts = [c for c in r["interactions"] if c is not None]
+        if not counts:
+            continue
+        worst_seed = r["seeds"][r["interactions"].index(r["worst"])]
+        t = r["target"]
+        out.append(f"| {rp.SCENE_LABEL[r['scene']]} | {r['actions']} | {r['K']} | {r['reached']} of {r['of']} | "
+                   f"{fmt(r['mean'])} ({r['mean_K']:.2f} K) | {fmt(r['median'])} ({r['median_K']:.2f} K) | "
+                   f"{fmt(r['p90'])} ({r['p90_K']:.2f} K) | {r['worst']} ({r['worst_K']:.2f} K; seed {worst_seed}) | "
+                   f"{'yes' if t['every_seed_at_most_2K'] else 'no'} | {'yes' if t['mean_at_most_1.3K'] else 'no'} |")
+    return out
+
+
+def block_table1_tail() -> str:
+    """Table 1 of our agent on many seeds, with its tail (mean, median, 90th percentile, worst seed), with and
+    without the tie-break toward untried triples, and the two on the same seeds."""
+    base, lever = load(TAIL), load(MARGIN)
+    head = ("| Scene | \\|A\\| | K | seeds reached | mean | median | 90th percentile | worst | every seed <= 2.0 K | "
+            "mean <= 1.3 K |\n|---|---|---|---|---|---|---|---|---|---|")
+    parts = []
+    for d, what in ((lever, "Today's default (`dqn.untried_margin: 0.2`, the tie-break toward untried triples)"),
+                    (base, "Without the tie-break (`dqn.untried_margin: 0`, the plain argmax of Eq. argmaxa)")):
+        state = ("every requested run" if d["complete"] else
+                 f"{d['runs_done']} of the {d['runs_wanted']} requested runs so far; a configuration with no row has "
+                 "none yet")
+        parts.append(f"**{what}**, {state}, commit {', '.join(d['run_commits'])}:\n\n{head}\n"
+                     + "\n".join(_tail_rows(d)))
+    pair = ["| Scene | \\|A\\| | same seeds | without: mean (K) | with: mean (K) | ratio of means | without: worst / K "
+            "| with: worst / K | seeds better / worse |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in lever.get("against", {}).get("rows", []):
+        pair.append(f"| {rp.SCENE_LABEL[r['scene']]} | {r['actions']} | {len(r['seeds'])} | {fmt(r['base_mean'])} "
+                    f"({r['base_mean_K']:.2f}) | {fmt(r['mean'])} ({r['mean_K']:.2f}) | {r['ratio_of_means']:.3f} | "
+                    f"{r['base_worst_K']:.2f} | {r['worst_K']:.2f} | {len(r['better_seeds'])} / "
+                    f"{len(r['worse_seeds'])} |")
+    m = lever["machine"] if isinstance(lever.get("machine"), str) else lever.get("machine", {}).get("cpu", "")
+    return ("\n\n".join(parts) + "\n\nThe two on the same seeds (a configuration is compared once both have runs):"
+            "\n\n" + "\n".join(pair) + "\n\n"
+            f"No-ROS loop (`core.agent.run_loop`, the pybullet World), cap 75,000 interactions, every other field "
+            f"the default; {m}. Interactions to full action coverage, / K = N(N-1)|A|; the 90th percentile by "
+            "linear interpolation. Coverage counts depend on the CPU model, not on the load.\n\n"
+            + source(MARGIN, TAIL))
+
+
+TUNE = "docs/bench/table1_tune"  # bench_table1 on seeds apart from Table 1's: how the margin was chosen
+TUNE_RUNS = {"3-object / 27, seeds 100-119": ("tune3", ["0", "0.05", "0.1", "0.2", "0.3"]),
+             "6-object / 27, seeds 100-109": ("tune6", ["0", "0.1", "0.2"])}
+
+
+def block_table1_tune() -> str:
+    """The tie-break's margin, chosen on seeds Table 1 does not use."""
+    lines = ["| runs | dqn.untried_margin | mean | worst | seeds |", "|---|---|---|---|---|"]
+    rels = []
+    for label, (stem, margins) in TUNE_RUNS.items():
+        for m in margins:
+            rel = f"{TUNE}/{stem}_{m}.json"
+            rels.append(rel)
+            r = load(rel)["rows"][0]
+            lines.append(f"| {label} | {m} | {fmt(r['mean'])} ({r['mean_K']:.2f} K) | {r['worst']} "
+                         f"({r['worst_K']:.2f} K) | {r['reached']} of {r['of']} |")
+    return ("\n".join(lines) + "\n\nNo-ROS loop, interactions to full action coverage (/ K), every other field the "
+            "default of the runs' commit.\n\n" + source(*rels))
+
+
+PAPER_REPORT = "reports/2026-12-25"  # the paper's method to its stopping rule, U measured (a sweep in parts)
+
+
+def _paper_results() -> tuple[dict, str]:
+    rel = f"{PAPER_REPORT}/results.partial.json"
+    if (ROOT / f"{PAPER_REPORT}/results.json").is_file():
+        rel = f"{PAPER_REPORT}/results.json"
+    r = load(rel)
+    rp.aggregate(r)
+    return r, rel
+
+
+def _partial_note(r: dict) -> str:
+    if not r.get("partial"):
+        return "Every run of the sweep is in."
+    done = len(r["runs"])
+    return (f"The sweep is not finished: {done} runs are in, and a cell with no seeds has none yet "
+            f"(`scripts/reproduce.py --resume {PAPER_REPORT}` goes on; its REPORT.md lists what is still to run).")
+
+
+def block_paper_u() -> str:
+    """The paper's method with U fixed at each value, and the preset's U by the float32 rule."""
+    r, rel = _paper_results()
+    return (rp.markdown_table(rp.U_COLUMNS, rp.u_rows(r)).replace(" +- ", " ± ") + "\n\n"
+            "No-ROS loop, the paper's method (`preset: paper`) with only U changed, to the paper's stopping rule "
+            "(full coverage or 75,000 interactions): interactions to full action coverage, mean ± sd (/ K; seeds "
+            f"reached / run), and per seed. {_partial_note(r)}\n\n" + source(rel))
+
+
+def _ours_cell(row: dict | None) -> tuple[str, float | None]:
+    if not row:
+        return "-", None
+    c = [x for x in row["interactions"] if x is not None]
+    if not c:
+        return "-", None
+    sd = statistics.stdev(c) if len(c) > 1 else 0.0
+    return (f"{fmt(row['mean'])} ± {fmt(sd)} ({row['mean_K']:.2f} K; {row['reached']}/{len(row['interactions'])})",
+            row["mean"])
+
+
+def block_one_simulator() -> str:
+    """Table 1 inside one simulator: the paper's method, uniform random and ours, all run here; the paper's
+    published figure beside them as a reference from another environment."""
+    r, rel = _paper_results()
+    ours = {(x["scene"], x["actions"]): x for x in load(MARGIN)["rows"]}
+    rows = []
+    for key in rp.CONFIGS:
+        t = r["table1"][f"{key[0]}/{key[1]}"]
+        p, rnd = t[rp.PAPER_KIND], t["random"]
+        o, o_mean = _ours_cell(ours.get(key))
+
+        def ratio(s):
+            full = [x for x in s.get("full_at", []) if x is not None]
+            if o_mean is None or not full or s.get("reached") != s.get("n"):
+                return "-"
+            return f"{statistics.mean(full) / o_mean:.1f}x"
+        rows.append([rp.SCENE_LABEL[key[0]], key[1], str(t["K"]), _readme_cell(p), _readme_cell(rnd), o,
+                     ratio(p), ratio(rnd), rp.paper_cell(key)])
+    return (rp.markdown_table(["Scene", "|A|", "K", "The paper's method, here", "Uniform random, here",
+                               "Ours (today's default), here", "paper's method / ours", "random / ours",
+                               "Reference: published (another environment)"], rows) + "\n\n"
+            "Interactions to full action coverage (the paper's metric), mean ± sd (/ K; seeds reached / run). All "
+            "three methods ran here, in the no-ROS loop with the pybullet World on this project's scenes; the "
+            "paper's method and uniform random from the sweep (seeds 0-4; the paper's method 0-2 on 6 and 8 "
+            "objects), ours from `benchmarks/bench_table1.py` (seeds 0-19 on 3 and 6 objects, 0-9 on 8). The "
+            f"published column is Choi & Yoon (2019), Table 1, from its own simulator. {_partial_note(r)}\n\n"
+            + source(rel, MARGIN))

@@ -198,3 +198,71 @@ def block_one_push(rel: str = "docs/bench/one_push.json") -> str:
         f"of the relations the table decodes; the predictor takes it at {fmt(d['one_push_at'], 2)} or less "
         f"(`core/predictor.py`, `ONE_PUSH_AT`):\n\n" + "\n".join(rows) + "\n\n" + source(rel)
     )
+
+
+GRAPH_ENVS = "docs/bench/graph_envs.json"  # bench_graph.py: 8 objects / 75 actions, E = 1, 2, 4, 8, recorder on
+GRAPH_SMALL = "docs/bench/graph_envs_3_27.json"  # the same on 3 objects / 27 actions, E = 1
+NODES = ("simulator", "predictor", "motivator", "actor", "recorder", "runner")
+
+
+def _speeds(d: dict) -> list[tuple[str, list, list, list]]:
+    out = []
+    for e, v in sorted(d["envs"].items(), key=lambda kv: int(kv[0])):
+        g = [r["interactions_per_s"] for r in v["graph"]]
+        lp = [r["interactions_per_s"] for r in v["loop"]]
+        out.append((e, g, lp, [a / b for a, b in zip(g, lp)]))
+    return out
+
+
+def block_graph_envs() -> str:
+    """The ROS graph first (recorded, today's defaults), the no-ROS loop beside it, the targets of 8 objects /
+    75 actions at E = 4 and of 3 objects / 27 actions at E = 1; then where each node's CPU goes and what
+    crosses each topic."""
+    big, small = load(GRAPH_ENVS), load(GRAPH_SMALL)
+    rows = []
+    for d in (big, small):
+        scene = f"{d['args']['scene'].replace('_objects', ' objects')} / {d['args']['actions']}"
+        for e, g, lp, ratio in _speeds(d):
+            minutes = 75000 / statistics.median(g) / 60
+            rows.append([scene, e, med(g), med(lp), med(ratio), f"{minutes:.0f} min"])
+    table = rp.markdown_table(["scene / actions", "E", "graph, recorded [interactions/s]",
+                               "no-ROS loop [interactions/s]", "graph / loop", "75,000 at the graph's median"],
+                              rows)
+    speeds4 = {e: (g, ratio) for e, g, _, ratio in _speeds(big)}
+    targets = []
+    if "4" in speeds4:
+        g, ratio = speeds4["4"]
+        targets.append(f"8 objects / 75 actions, E = 4: {fmt(statistics.median(g))} interactions/s against the "
+                       f"target of 83 ({'met' if statistics.median(g) >= 83 else 'not met'}), "
+                       f"{statistics.median(ratio):.2f}x the loop against 0.9x "
+                       f"({'met' if statistics.median(ratio) >= 0.9 else 'not met'})")
+    s1 = {e: ratio for e, _, _, ratio in _speeds(small)}
+    if "1" in s1:
+        r = statistics.median(s1["1"])
+        targets.append(f"3 objects / 27 actions, E = 1: {r:.2f}x the loop against 1.0x "
+                       f"({'met' if r >= 1.0 else 'not met'})")
+    cpu_rows = []
+    for e, v in sorted(big["envs"].items(), key=lambda kv: int(kv[0])):
+        per = {n: statistics.median([r["cpu"][n]["ms_per_interaction"] for r in v["graph"] if n in r["cpu"]])
+               for n in NODES if any(n in r["cpu"] for r in v["graph"])}
+        loop_ms = statistics.median([r["ms_per_interaction"] for r in v["loop"]])
+        cpu_rows.append([e] + [fmt(per[n], 2) if n in per else "-" for n in NODES]
+                        + [fmt(sum(per.values()), 2), fmt(loop_ms, 2)])
+    cpu = rp.markdown_table(["E", *NODES, "all nodes", "no-ROS loop"], cpu_rows)
+    last = max(big["envs"], key=int)
+    topics = big["envs"][last]["graph"][0]["topics"]
+    top = rp.markdown_table(["topic", "messages per interaction", "mean size [bytes]"],
+                            [[t, fmt(v["per_interaction"], 2), fmt(v["mean_bytes"], 0)]
+                             for t, v in sorted(topics.items())])
+    n = big["args"]["repeats"]
+    return (f"`benchmarks/bench_graph.py`, {big['machine']}, {big['date'][:16].replace('T', ' ')} (commit "
+            f"{big['commit']}) and {small['date'][:16].replace('T', ' ')} (commit {small['commit']}): "
+            f"{big['args']['interactions']} interactions (3 objects: {small['args']['interactions']}) of "
+            "today's defaults, exploring (`--no-stop-at-full-coverage`), the graph recorded; interactions per "
+            "second over the steady part of each run (20 % to 90 % of its interactions), median (min..max) of "
+            f"{n} repeats, graph and loop interleaved:\n\n{table}\n\n"
+            "**Targets:** " + "; ".join(targets) + ".\n\n"
+            "CPU per interaction of each process of the graph, 8 objects / 75 actions, milliseconds (utime + "
+            "stime over the same window, median of the repeats; the loop is one process):\n\n"
+            f"{cpu}\n\nWhat crosses each topic at E = {last} (counted in the recording; markers are published "
+            f"at a rate, not per interaction):\n\n{top}\n\n" + source(GRAPH_ENVS, GRAPH_SMALL))

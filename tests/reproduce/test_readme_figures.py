@@ -83,7 +83,7 @@ def _rows(body: str) -> dict:
 
 # (block, its columns: (column index, run kind)); the README's short table and the full one.
 TABLE1_BLOCKS = [("table1", ((5, "agent"), (4, "paper_method"), (7, "random"))),
-                 ("readme_table1", ((4, "agent"), (5, "random")))]
+                 ("readme_table1", ((6, "random"),))]
 
 
 @pytest.mark.parametrize("block, columns", TABLE1_BLOCKS, ids=[b for b, _ in TABLE1_BLOCKS])
@@ -115,6 +115,28 @@ def test_table1_cells_recomputed_independently_from_the_raw_runs(block, columns)
                 if r["full_at"] is None:
                     assert (f"seed {r['seed']}: {r['coverage']:.3f} / {r['triple_fraction']:.3f} at "
                             f"{r['interactions']}") in cell, (kind, r["seed"], cell)
+
+
+def test_the_readme_ours_column_recomputed_from_the_per_seed_runs():
+    """The README's ours column (today's default on many seeds, benchmarks/bench_table1.py) from the artefact's
+    per-seed runs, not from its summary rows: mean, sd, / K, seeds reached and the worst seed."""
+    art = json.loads((ROOT / "docs" / "bench" / "table1_margin.json").read_text())
+    (_, body), *_ = all_blocks()["readme_table1"]
+    rows = _rows(body)
+    labels = {"three_objects": "3-object", "six_objects": "6-object", "eight_objects": "8-object"}
+    n_obj = {"three_objects": 3, "six_objects": 6, "eight_objects": 8}
+    for (scene, actions) in PAPER:
+        row = rows[(labels[scene], actions)]
+        runs = [r for r in art["runs"] if (r["scene"], r["actions"]) == (scene, actions)]
+        if not runs:
+            assert row[4].strip() == "-", row
+            continue
+        K = n_obj[scene] * (n_obj[scene] - 1) * int(actions)
+        full = [r["full_at"] for r in runs if r["full_at"] is not None]
+        mean = statistics.mean(full)
+        assert row[4].startswith(f"{rp.fmt(mean)} ± {rp.fmt(statistics.stdev(full) if len(full) > 1 else 0.0)} "
+                                 f"({mean / K:.2f} K; {len(full)}/{len(runs)})"), row[4]
+        assert row[5].startswith(f"{max(full)} ({max(full) / K:.2f} K)"), row[5]
 
 
 def test_failure_aggregates_are_over_failed_seeds_only():
