@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import pathlib
 
+import numpy as np
 from rclpy.node import Node
 
 from intuphys_agent.core.roles import PredictorRole, RoleCache
@@ -94,6 +95,12 @@ class PredictorNode(Node):
         own = declare(self, {"envs": environments.ENVS, "loss_readers": LOSS_READERS})
         self.num_envs = own["envs"]
         self.untrained = 0  # transitions stored since the last training step (per_round)
+        # With E > 1 a round's transitions arrive together: those already waiting are evaluated in one
+        # forward pass, as the no-ROS loop's observe_many evaluates a round, instead of one pass each. A
+        # guard condition runs the batch in the executor's next wake-up, after every transition that has
+        # arrived by then (any executor serves it; E = 1 learns at once, with no extra wake-up).
+        self.pending: list = []
+        self.flush_guard = self.create_guard_condition(self.flush) if self.num_envs > 1 else None
         self.envs = [Env(k) for k in range(self.num_envs)]
         self.health = NodeHealth(self, self.status)
         for env in self.envs:
@@ -153,38 +160,69 @@ class PredictorNode(Node):
             # hand) learns that it is up and has the scene (nodes.actor: newcomers).
             self.health.publish_now()
         for verdict in env.gate.release(arrays):
-            self.learn(env, *verdict)
+            self.take(env, verdict)
 
     def on_transition(self, env: Env, msg: Transition) -> None:
         for verdict in env.gate.offer(msg, arrays):
-            self.learn(env, *verdict)
+            self.take(env, verdict)
 
-    def learn(self, env: Env, msg: Transition, problem, b, a) -> None:
-        if problem:
-            return self.health.reject(environments.topic(self.num_envs, env.k, "transition"), *problem)
-        c = msg.command
-        sample = (b["position"], b["velocity"], a["position"], a["velocity"], c.focus, c.relation,
-                  vector_array(c.force))
-        role = env.role
-        info = role.evaluate(*sample)
-        out = PredictionLoss(header=msg.header, interaction_id=msg.interaction_id, focus=c.focus,
-                             relation=c.relation, action=c.action, reset=msg.reset, loss=float(info.loss[0]),
-                             position_error=float(info.pos_err[0]), velocity_error=float(info.vel_err[0]))
-        # Publish before training: the motivator and actor work while this process trains.
-        env.pub.publish(out)
-        self.health.rates.add("transitions")
-        role.store(*sample)
-        if self.config.predictor_per_round:
-            # One training step per round of E transitions (one from each environment, when all are
-            # alive), its batch holding the E newest: the same data as E steps, at 1/E the cost.
-            self.untrained += 1
-            if self.untrained >= self.num_envs:
-                role.train(latest=self.untrained)
-                self.untrained = 0
-        else:
-            role.train()
-        if self.ckpt and role.interactions % self.params["checkpoint_every"] == 0:
-            role.save(self.ckpt)
+    def take(self, env: Env, verdict) -> None:
+        if self.flush_guard is None:
+            return self.learn([(env, verdict)])
+        if not self.pending:
+            self.flush_guard.trigger()
+        self.pending.append((env, verdict))
+
+    def flush(self) -> None:
+        batch, self.pending = self.pending, []
+        self.learn(batch)
+
+    def learn(self, items: list) -> None:
+        """Evaluate, publish, store and train on transitions in their order of arrival. Consecutive ones share
+        a forward pass while no training step falls between them (so each loss is what it would be one by
+        one: before training on any of them), each from another environment, all of one scene."""
+        chunk = []
+        for env, (msg, problem, b, a) in items:
+            if problem:
+                self.health.reject(environments.topic(self.num_envs, env.k, "transition"), *problem)
+                continue
+            room = self.num_envs - self.untrained if self.config.predictor_per_round else 1
+            if chunk and (len(chunk) >= room or env.role is not chunk[0][0].role
+                          or any(e is env for e, *_ in chunk)):
+                self.learn_chunk(chunk)
+                chunk = []
+            c = msg.command
+            chunk.append((env, msg, (b["position"], b["velocity"], a["position"], a["velocity"], c.focus,
+                                     c.relation, vector_array(c.force))))
+        if chunk:
+            self.learn_chunk(chunk)
+
+    def learn_chunk(self, chunk: list) -> None:
+        role = chunk[0][0].role
+        samples = [sample for _, _, sample in chunk]
+        # one pass for the chunk: states [B, N, 3], focus/relation [B], force [B, 3]; info.loss: [B]
+        info = role.evaluate(*samples[0]) if len(samples) == 1 else role.evaluate(
+            *(np.stack([s[f] for s in samples]) for f in range(7)))
+        for k, (env, msg, sample) in enumerate(chunk):
+            c = msg.command
+            out = PredictionLoss(header=msg.header, interaction_id=msg.interaction_id, focus=c.focus,
+                                 relation=c.relation, action=c.action, reset=msg.reset, loss=float(info.loss[k]),
+                                 position_error=float(info.pos_err[k]), velocity_error=float(info.vel_err[k]))
+            # Publish before training: the motivator and actor work while this process trains.
+            env.pub.publish(out)
+            self.health.rates.add("transitions")
+            role.store(*sample)
+            if self.config.predictor_per_round:
+                # One training step per round of E transitions (one from each environment, when all are
+                # alive), its batch holding the E newest: the same data as E steps, at 1/E the cost.
+                self.untrained += 1
+                if self.untrained >= self.num_envs:
+                    role.train(latest=self.untrained)
+                    self.untrained = 0
+            else:
+                role.train()
+            if self.ckpt and role.interactions % self.params["checkpoint_every"] == 0:
+                role.save(self.ckpt)
 
     def destroy_node(self):
         if self.ckpt and self.role is not None:
