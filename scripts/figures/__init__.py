@@ -41,7 +41,7 @@ BLOCKS = {
     # docs/results/throughput.md, docs/research/core-speed.md
     "world": speed.block_world,
     "core": speed.block_core,
-    "graph": speed.block_graph,
+    "graph_envs": speed.block_graph_envs,
     "one_push": speed.block_one_push,
     "default_one_push": speed.block_default_one_push,
     "dqn_step": speed.block_dqn_step,

@@ -70,31 +70,6 @@ def block_core() -> str:
     )
 
 
-def block_graph() -> str:
-    rel = "docs/bench/graph.json"
-    d = load(rel)
-    rows = []
-    for s, v in d["interactions_per_s"].items():
-        ratio = [a / b for a, b in zip(v["process_graph"], v["no_ros"])]
-        rows.append(
-            [
-                s.replace("_objects", " objects"),
-                med(v["process_graph"]),
-                med(v["composed"]),
-                med(v["no_ros"]),
-                med(ratio).replace("1.00", "1.00"),
-            ]
-        )
-    return (
-        f"`benchmarks/bench_graph.py`, {d['machine']}, {d['date'][:16].replace('T', ' ')}: "
-        f"{d['args']['interactions']} interactions, interactions per second, start-up excluded, median "
-        f"(min..max) of {d['args']['repeats']} interleaved repeats:\n\n"
-        + rp.markdown_table(["scene", "process graph", "composed", "no ROS", "process graph / no ROS"], rows)
-        + "\n\n"
-        + source(rel)
-    )
-
-
 def block_default_one_push() -> str:
     """Table 1 with the one-push table (a change of code: 6 and 8 objects add in another order) against the
     contact artefacts' runs of today's default before it, the same seeds; 3 / 27 as the check that 3-object
@@ -243,20 +218,24 @@ def block_graph_envs() -> str:
                        f"({'met' if r >= 1.0 else 'not met'})")
     cpu_rows = []
     for e, v in sorted(big["envs"].items(), key=lambda kv: int(kv[0])):
-        per = {n: statistics.median([r["cpu"][n]["ms_per_interaction"] for r in v["graph"] if n in r["cpu"]])
-               for n in NODES if any(n in r["cpu"] for r in v["graph"])}
+        def ms(r, n):  # the E simulators (env<k>/simulator) together
+            return sum(c["ms_per_interaction"] for k, c in r["cpu"].items() if k.rsplit("/", 1)[-1] == n)
+        per = {n: statistics.median([ms(r, n) for r in v["graph"]]) for n in NODES}
         loop_ms = statistics.median([r["ms_per_interaction"] for r in v["loop"]])
-        cpu_rows.append([e] + [fmt(per[n], 2) if n in per else "-" for n in NODES]
+        cpu_rows.append([e] + [fmt(per[n], 2) for n in NODES]
                         + [fmt(sum(per.values()), 2), fmt(loop_ms, 2)])
-    cpu = rp.markdown_table(["E", *NODES, "all nodes", "no-ROS loop"], cpu_rows)
+    cpu = rp.markdown_table(["E", "simulators", *NODES[1:], "all nodes", "no-ROS loop"], cpu_rows)
     last = max(big["envs"], key=int)
     topics = big["envs"][last]["graph"][0]["topics"]
     top = rp.markdown_table(["topic", "messages per interaction", "mean size [bytes]"],
                             [[t, fmt(v["per_interaction"], 2), fmt(v["mean_bytes"], 0)]
                              for t, v in sorted(topics.items())])
     n = big["args"]["repeats"]
-    return (f"`benchmarks/bench_graph.py`, {big['machine']}, {big['date'][:16].replace('T', ' ')} (commit "
-            f"{big['commit']}) and {small['date'][:16].replace('T', ' ')} (commit {small['commit']}): "
+    def commits(d):
+        return (f"commit {d['commit']}" if d.get("commit_at_write", d["commit"]) == d["commit"] else
+                f"commit {d['commit']} at its start, {d['commit_at_write']} at its end")
+    return (f"`benchmarks/bench_graph.py`, {big['machine']}, {big['date'][:16].replace('T', ' ')} ({commits(big)}) "
+            f"and {small['date'][:16].replace('T', ' ')} ({commits(small)}): "
             f"{big['args']['interactions']} interactions (3 objects: {small['args']['interactions']}) of "
             "today's defaults, exploring (`--no-stop-at-full-coverage`), the graph recorded; interactions per "
             "second over the steady part of each run (20 % to 90 % of its interactions), median (min..max) of "
