@@ -18,7 +18,7 @@ extensions = ["myst_parser", "rosref"]
 source_suffix = {".md": "markdown"}
 root_doc = "index"
 # Not pages: the build's output, the artefacts behind the figures, the example run's own report.
-exclude_patterns = ["_build", "bench", "make_run", "_ext"]
+exclude_patterns = ["_build", "bench", "make_run", "make_test", "_ext"]
 myst_heading_anchors = 3  # [text](page.md#a-heading) links resolve to headings
 myst_enable_extensions = ["colon_fence"]
 suppress_warnings = []

@@ -20,6 +20,7 @@ from .common import REPORT, ROOT, load, source  # noqa: F401 (the package's face
 BLOCKS = {
     # README.md
     "make_run": reproduction.block_make_run,
+    "make_test": reproduction.block_make_test,
     "readme_table1": reproduction.block_readme_table1,
     # docs/results/table1.md, docs/design/deviations.md
     "table1": reproduction.block_table1,
@@ -105,7 +106,7 @@ BLOCKS = {
 PATTERN = re.compile(r"(<!-- generated:(\w+) -->\n)(.*?)(<!-- /generated:\2 -->)", re.S)
 DOCS = ROOT / "docs"
 # Under docs/ but no page: the build's output, the artefacts, the example run's own report, the extensions.
-NOT_PAGES = ("_build", "bench", "make_run", "_ext", "_static")
+NOT_PAGES = ("_build", "bench", "make_run", "make_test", "_ext", "_static")
 
 
 def pages() -> list[pathlib.Path]:
