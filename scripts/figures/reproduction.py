@@ -367,6 +367,23 @@ def block_make_test() -> str:
 
 TAIL = "docs/bench/table1_tail.json"  # benchmarks/bench_table1.py without the tie-break (dqn.untried_margin 0)
 MARGIN = "docs/bench/table1_margin.json"  # the same seeds with dqn.untried_margin 0.2 (today's default)
+TAIL_8_75 = "docs/bench/table1_tail_8_75.json"  # 8 objects / 75 actions without it, run after the default changed
+
+
+def _same_seeds(lever_row: dict, base_row: dict) -> dict | None:
+    """Per configuration, the lever's runs against the base's on the seeds both have (a seed that did not reach
+    full coverage counts at the cap)."""
+    mine = dict(zip(lever_row["seeds"], lever_row["interactions"]))
+    theirs = dict(zip(base_row["seeds"], base_row["interactions"]))
+    seeds = sorted(set(mine) & set(theirs))
+    if not seeds:
+        return None
+    c = [mine[x] if mine[x] is not None else 75000 for x in seeds]
+    o = [theirs[x] if theirs[x] is not None else 75000 for x in seeds]
+    K = lever_row["K"]
+    return {"seeds": seeds, "mean": statistics.mean(c), "base_mean": statistics.mean(o), "worst_K": max(c) / K,
+            "base_worst_K": max(o) / K, "better": sum(x < y for x, y in zip(c, o)),
+            "worse": sum(x > y for x, y in zip(c, o)), "K": K}
 
 
 def _tail_rows(d: dict) -> list[str]:
@@ -388,30 +405,43 @@ def block_table1_tail() -> str:
     """Table 1 of our agent on many seeds, with its tail (mean, median, 90th percentile, worst seed), with and
     without the tie-break toward untried triples, and the two on the same seeds."""
     base, lever = load(TAIL), load(MARGIN)
+    extra = load(TAIL_8_75) if (ROOT / TAIL_8_75).is_file() else None
+    base_rows = base["rows"] + (extra["rows"] if extra else [])
     head = ("| Scene | \\|A\\| | K | seeds reached | mean | median | 90th percentile | worst | every seed <= 2.0 K | "
             "mean <= 1.3 K |\n|---|---|---|---|---|---|---|---|---|---|")
     parts = []
-    for d, what in ((lever, "Today's default (`dqn.untried_margin: 0.2`, the tie-break toward untried triples)"),
-                    (base, "Without the tie-break (`dqn.untried_margin: 0`, the plain argmax of Eq. argmaxa)")):
-        state = ("every requested run" if d["complete"] else
-                 f"{d['runs_done']} of the {d['runs_wanted']} requested runs so far; a configuration with no row has "
-                 "none yet")
-        parts.append(f"**{what}**, {state}, commit {', '.join(d['run_commits'])}:\n\n{head}\n"
-                     + "\n".join(_tail_rows(d)))
+    def state(d):
+        return ("every requested run" if d["complete"] else
+                f"{d['runs_done']} of the {d['runs_wanted']} requested runs so far; a configuration with no row has "
+                "none yet")
+    parts.append("**Today's default** (`dqn.untried_margin: 0.2`, the tie-break toward untried triples), "
+                 f"{state(lever)}, commit {', '.join(lever['run_commits'])}:\n\n{head}\n"
+                 + "\n".join(_tail_rows(lever)))
+    more = (f"; 8 objects / 75 actions from `{TAIL_8_75}`, {state(extra)}, commit "
+            f"{', '.join(extra['run_commits'])}, with `--set dqn.untried_margin=0`") if extra else ""
+    parts.append("**Without the tie-break** (`dqn.untried_margin: 0`, the plain argmax of Eq. argmaxa), "
+                 f"{state(base)}, commit {', '.join(base['run_commits'])}{more}:\n\n{head}\n"
+                 + "\n".join(_tail_rows({"rows": base_rows})))
     pair = ["| Scene | \\|A\\| | same seeds | without: mean (K) | with: mean (K) | ratio of means | without: worst / K "
             "| with: worst / K | seeds better / worse |", "|---|---|---|---|---|---|---|---|---|"]
-    for r in lever.get("against", {}).get("rows", []):
-        pair.append(f"| {rp.SCENE_LABEL[r['scene']]} | {r['actions']} | {len(r['seeds'])} | {fmt(r['base_mean'])} "
-                    f"({r['base_mean_K']:.2f}) | {fmt(r['mean'])} ({r['mean_K']:.2f}) | {r['ratio_of_means']:.3f} | "
-                    f"{r['base_worst_K']:.2f} | {r['worst_K']:.2f} | {len(r['better_seeds'])} / "
-                    f"{len(r['worse_seeds'])} |")
+    by_base = {(r["scene"], r["actions"]): r for r in base_rows}
+    for lr in lever["rows"]:
+        br = by_base.get((lr["scene"], lr["actions"]))
+        r = _same_seeds(lr, br) if br else None
+        if r is None:
+            continue
+        K = r["K"]
+        pair.append(f"| {rp.SCENE_LABEL[lr['scene']]} | {lr['actions']} | {len(r['seeds'])} | {fmt(r['base_mean'])} "
+                    f"({r['base_mean'] / K:.2f}) | {fmt(r['mean'])} ({r['mean'] / K:.2f}) | "
+                    f"{r['mean'] / r['base_mean']:.3f} | {r['base_worst_K']:.2f} | {r['worst_K']:.2f} | "
+                    f"{r['better']} / {r['worse']} |")
     m = lever["machine"] if isinstance(lever.get("machine"), str) else lever.get("machine", {}).get("cpu", "")
     return ("\n\n".join(parts) + "\n\nThe two on the same seeds (a configuration is compared once both have runs):"
             "\n\n" + "\n".join(pair) + "\n\n"
             f"No-ROS loop (`core.agent.run_loop`, the pybullet World), cap 75,000 interactions, every other field "
             f"the default; {m}. Interactions to full action coverage, / K = N(N-1)|A|; the 90th percentile by "
             "linear interpolation. Coverage counts depend on the CPU model, not on the load.\n\n"
-            + source(MARGIN, TAIL))
+            + source(MARGIN, TAIL, *([TAIL_8_75] if extra else [])))
 
 
 TUNE = "docs/bench/table1_tune"  # bench_table1 on seeds apart from Table 1's: how the margin was chosen
