@@ -222,9 +222,11 @@ def _seeds(spec, key) -> list:
 # ablations of ours (and ours on 3 objects, their reference); 5 the rest of Table 1 (ours, the baselines,
 # the paper's method with its own encoder); 6 the non-stationary runs (rollouts and coverage).
 PRIORITY = {"free": 0, "u": 1, "paper": 2, "silence": 3, "ablation": 4, "table": 5, "nonstationary": 6}
-# Within priority 1: the preset's own U first, then the other U from the largest down (the small ones, and the
-# running max, are the ones that may run to the cap).
+# Within priority 1: the preset's own U first, then the other U from the largest down. The small ones and the
+# running max (U_LATE) may run to the 75,000 cap on 3 objects (U = 100 did, issue 41); they run after the paper's
+# method on 6 and 8 objects, so a sweep cut short has the stopping-rule cells first.
 U_ORDER = ["paper_u_inf", "paper_u1e5", "paper_u1e4", "paper_u1e3", "paper_u100", "paper_u10", "paper_u_running_max"]
+U_LATE = {"paper_u100", "paper_u10", "paper_u_running_max"}
 
 
 def job_key(j: dict) -> tuple:
@@ -258,8 +260,8 @@ def jobs_of(prof: dict) -> list[dict]:
         if key in prof.get("u_caps", {}):
             for kind in U_KINDS:
                 for seed in _seeds(prof["u_seeds"], key):
-                    loop(kind, key, seed, prof["u_caps"][key], {**paper_overrides(), **u_overrides(kind)}, priority="u",
-                         sub=U_ORDER.index(kind))
+                    loop(kind, key, seed, prof["u_caps"][key], {**paper_overrides(), **u_overrides(kind)},
+                         priority="paper" if kind in U_LATE else "u", sub=U_ORDER.index(kind))
         if key in prof.get("silence_caps", {}):
             for kind in SILENCES:
                 for seed in _seeds(prof["silence_seeds"], key):
