@@ -3,10 +3,10 @@ of a running graph. Every node stays alive, the run completes, every refusal is 
 /diagnostics counters add up to what was sent) and nothing learned is lost or reset.
 
 Each malformed message is wrong in a way that does not depend on timing (a bad index, a NaN, an
-object count no scene has, an id no interaction will reach...), so every receiving node must
-refuse every one of them. Some are aimed at the interaction the actor waits on (same id, same
-command), as an attacker who reads force_command would: a NaN reward for it used to stall the
-loop for good, a -0.0 loss for it used to become a reward.
+object count no scene has, an id no interaction will reach, bytes that are no whole message...),
+so every receiving node must refuse every one of them. Some are aimed at the interaction the actor
+waits on (same id, same command), as an attacker who reads force_command would: a NaN reward for it
+used to stall the loop for good, a -0.0 loss for it used to become a reward.
 """
 import math
 import time
@@ -17,6 +17,7 @@ import yaml
 rclpy = pytest.importorskip("rclpy")
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import Point, Vector3  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
 
 from intuphys_msgs.msg import (  # noqa: E402
     AgentStatus,
@@ -80,6 +81,8 @@ def bad_transitions(k, pending):
         t.after = objects(3, pos=NAN)
     elif i == 3:
         t.command.interaction_id = 0  # disagrees with its own interaction_id
+    elif k % 2:  # no whole Transition at all: the readers take these raw (plumbing.cdr)
+        return serialize_message(t)[:-9]
     return t
 
 
@@ -125,8 +128,10 @@ def bad_states(k, pending):
         s.mode = "bandit"
     elif i == 3:
         s.max_force = -1.0
-    else:
+    elif k % 2:
         s.objects = objects(65)  # more spheres than any scene may have
+    else:  # bytes that end inside the objects: taken raw, no whole SceneState
+        return serialize_message(s)[:-40]
     return s
 
 

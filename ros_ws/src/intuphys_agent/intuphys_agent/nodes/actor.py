@@ -61,6 +61,7 @@ from intuphys_sim.plumbing import envs as environments
 from intuphys_sim.plumbing import validation as v
 from intuphys_sim.plumbing.conversions import arrays, vector3
 from intuphys_sim.plumbing.health import INSTANCE, NodeHealth
+from intuphys_sim.plumbing.node_utils import subscribe_decoded
 from intuphys_sim.plumbing.params import declare
 from intuphys_sim.plumbing.qos import COMMANDS, INBOX, LATCHED_INBOX, STREAM
 from intuphys_sim.plumbing.readers import ReaderGate, readers_spec
@@ -140,8 +141,8 @@ class ActorNode(Node):
         for env in self.envs:
             env.cmd_pub = ReaderGate(self, self.create_publisher(ForceCommand, self.topic(env, "force_command"),
                                                                  COMMANDS), self.params["command_readers"])
-            self.create_subscription(SceneState, self.topic(env, "scene_state"), lambda m, e=env: self.on_state(e, m),
-                                     LATCHED_INBOX)
+            subscribe_decoded(self, SceneState, self.topic(env, "scene_state"), lambda m, e=env: self.on_state(e, m),
+                              LATCHED_INBOX)
             self.create_subscription(IntrinsicReward, self.topic(env, "intrinsic_reward"),
                                      lambda m, e=env: self.on_reward(e, m), INBOX)
         self.create_timer(0.25, self.watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))

@@ -41,6 +41,7 @@ from intuphys_sim.plumbing import envs as environments
 from intuphys_sim.plumbing import validation as v
 from intuphys_sim.plumbing.conversions import arrays
 from intuphys_sim.plumbing.health import NodeHealth
+from intuphys_sim.plumbing.node_utils import subscribe_decoded
 from intuphys_sim.plumbing.params import declare
 from intuphys_sim.plumbing.qos import INBOX, LATCHED_INBOX, STREAM
 from intuphys_sim.plumbing.readers import ReaderGate, readers_spec
@@ -88,10 +89,9 @@ class MotivatorNode(Node):
         for env in self.envs:
             topic = lambda name, k=env.k: environments.topic(self.num_envs, k, name)  # noqa: E731
             # Subscriptions first: once this node's publisher is visible, it already listens.
-            self.create_subscription(SceneState, topic("scene_state"), lambda m, e=env: self.on_state(e, m),
-                                     LATCHED_INBOX)
-            self.create_subscription(Transition, topic("transition"), lambda m, e=env: self.on_transition(e, m),
-                                     INBOX)
+            subscribe_decoded(self, SceneState, topic("scene_state"), lambda m, e=env: self.on_state(e, m),
+                              LATCHED_INBOX)
+            subscribe_decoded(self, Transition, topic("transition"), lambda m, e=env: self.on_transition(e, m), INBOX)
             self.create_subscription(PredictionLoss, topic("prediction_loss"), lambda m, e=env: self.on_loss(e, m),
                                      INBOX)
             env.pub = ReaderGate(self, self.create_publisher(IntrinsicReward, topic("intrinsic_reward"), STREAM),

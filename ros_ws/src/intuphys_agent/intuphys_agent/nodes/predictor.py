@@ -41,6 +41,7 @@ from intuphys_sim.plumbing import envs as environments
 from intuphys_sim.plumbing import validation as v
 from intuphys_sim.plumbing.conversions import arrays, vector_array
 from intuphys_sim.plumbing.health import NodeHealth
+from intuphys_sim.plumbing.node_utils import subscribe_decoded
 from intuphys_sim.plumbing.params import declare
 from intuphys_sim.plumbing.qos import INBOX, LATCHED_INBOX, STREAM
 from intuphys_sim.plumbing.readers import ReaderGate, readers_spec
@@ -106,10 +107,9 @@ class PredictorNode(Node):
         for env in self.envs:
             topic = lambda name, k=env.k: environments.topic(self.num_envs, k, name)  # noqa: E731
             # Subscriptions first: once this node's publisher is visible, it already listens.
-            self.create_subscription(SceneState, topic("scene_state"), lambda m, e=env: self.on_state(e, m),
-                                     LATCHED_INBOX)
-            self.create_subscription(Transition, topic("transition"), lambda m, e=env: self.on_transition(e, m),
-                                     INBOX)
+            subscribe_decoded(self, SceneState, topic("scene_state"), lambda m, e=env: self.on_state(e, m),
+                              LATCHED_INBOX)
+            subscribe_decoded(self, Transition, topic("transition"), lambda m, e=env: self.on_transition(e, m), INBOX)
             env.pub = ReaderGate(self, self.create_publisher(PredictionLoss, topic("prediction_loss"), STREAM),
                                  own["loss_readers"])
 

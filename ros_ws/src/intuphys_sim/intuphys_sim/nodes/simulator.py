@@ -46,8 +46,9 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
 from intuphys_msgs.msg import ForceCommand, SceneState, Transition
+from intuphys_sim.plumbing import cdr
 from intuphys_sim.plumbing import validation as v
-from intuphys_sim.plumbing.conversions import object_states, vector_array
+from intuphys_sim.plumbing.conversions import vector_array
 from intuphys_sim.plumbing.health import NodeHealth
 from intuphys_sim.plumbing.ids import IdFile, NextIds
 from intuphys_sim.plumbing.node_utils import run_nodes
@@ -158,22 +159,26 @@ class SimulatorNode(Node):
         return Time(sec=int(t), nanosec=int(round((t - int(t)) * 1e9)) % 1_000_000_000)
 
     def objects(self, position, velocity):
+        """ObjectState[] as the [N, 11] block cdr writes (positions and velocities of this world's spheres)."""
         w = self.world
-        return object_states(position, velocity, w.initial_position, w.radii, w.masses)
+        return cdr.object_values(position, velocity, w.initial_position, w.radii, w.masses)
+
+    def state_bytes(self) -> bytes:
+        """The latest SceneState, serialized here (plumbing.cdr: a fifth of rclpy's cost), with the
+        rejected_commands count of now."""
+        w, (stamp, interaction_id, episode, objects) = self.world, self.last_state
+        return cdr.encode_scene_state(stamp, self.frame_id, interaction_id, episode, w.scene.name, w.config.mode,
+                                      w.config.max_force,
+                                      self.health.rejections.by_topic().get("force_command", 0), objects)
 
     def publish_state(self) -> None:
         w = self.world
         stamp = self.stamp()
         pos, vel = w.state()
-        msg = SceneState(interaction_id=self.expected_id, episode=w.episode, scene=w.scene.name,
-                         mode=w.config.mode, max_force=w.config.max_force,
-                         rejected_commands=self.health.rejections.by_topic().get("force_command", 0),
-                         objects=self.objects(pos, vel))
-        msg.header.stamp, msg.header.frame_id = stamp, self.frame_id
-        self.last_state = msg
+        self.last_state = ((stamp.sec, stamp.nanosec), self.expected_id, w.episode, self.objects(pos, vel))
         if self.clock_pub:
             self.clock_pub.publish(Clock(clock=stamp))
-        self.state_pub.publish(msg)
+        self.state_pub.publish(self.state_bytes())
         self.republish_due, self.last_published = False, time.monotonic()
         if self.params["publish_markers"]:
             self.markers_due = (pos, stamp)
@@ -215,8 +220,7 @@ class SimulatorNode(Node):
     def republish(self) -> None:
         """The latched state again, with the new rejected_commands count (at most every REPUBLISH_PERIOD)."""
         if self.republish_due and time.monotonic() - self.last_published >= REPUBLISH_PERIOD:
-            self.last_state.rejected_commands = self.health.rejections.by_topic().get("force_command", 0)
-            self.state_pub.publish(self.last_state)
+            self.state_pub.publish(self.state_bytes())
             self.republish_due, self.last_published = False, time.monotonic()
 
     def status(self):
@@ -233,8 +237,8 @@ class SimulatorNode(Node):
         ahead = cmd.interaction_id > self.expected_id
         # Made for this simulator's own state (the actor stamps a command with the state it answers): a
         # command resent to the dead predecessor, which that one may have taken already, is not adopted.
-        mine = (cmd.header.stamp.sec, cmd.header.stamp.nanosec, cmd.header.frame_id) == (
-            self.last_state.header.stamp.sec, self.last_state.header.stamp.nanosec, self.last_state.header.frame_id)
+        mine = ((cmd.header.stamp.sec, cmd.header.stamp.nanosec), cmd.header.frame_id) == (
+            self.last_state[0], self.frame_id)
         if ahead and mine and not self.commanded and not fields:
             # The run's next id, from the actor (module docstring): this simulator joins the run there.
             self.get_logger().info(f"joining the run at interaction {cmd.interaction_id} (the actor's command; "
@@ -252,10 +256,10 @@ class SimulatorNode(Node):
         except CommandError as err:  # what the checks above let through but the world refuses
             return self.reject(("refused by the world", str(err)))
         self.health.rates.add("interactions")
-        msg = Transition(interaction_id=cmd.interaction_id, episode=result.episode, command=cmd, reset=result.reset,
-                         before=self.objects(result.before_position, result.before_velocity),
-                         after=self.objects(result.after_position, result.after_velocity))
-        msg.header.stamp, msg.header.frame_id = self.stamp(), self.frame_id
+        stamp = self.stamp()
+        msg = cdr.encode_transition((stamp.sec, stamp.nanosec), self.frame_id, cmd.interaction_id, result.episode,
+                                    cmd, self.objects(result.before_position, result.before_velocity),
+                                    self.objects(result.after_position, result.after_velocity), bool(result.reset))
         if self.ids:  # before publishing: a kill between the two skips an id (a named gap), never reuses it
             # The episode a successor begins: this one if the push ended it (the reset has begun the next,
             # with nothing pushed in it yet), else the next (this one's state dies with the process).

@@ -37,6 +37,9 @@ def arrays(objects: Sequence) -> dict[str, np.ndarray]:
 
     Returns position, velocity, initial_position [N, 3] and radius, mass [N].
     """
+    fast = getattr(objects, "as_arrays", None)  # cdr.ObjectStates, taken raw: already one block
+    if fast is not None:
+        return fast()
     n = len(objects)
     pos = np.empty((n, 3))
     vel = np.empty((n, 3))

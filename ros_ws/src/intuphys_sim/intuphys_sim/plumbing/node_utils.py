@@ -113,3 +113,22 @@ def run_nodes(factories, name: str, args=None, errors: tuple = ()) -> None:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+
+
+def subscribe_decoded(node, msg_type, topic: str, callback, qos):
+    """Subscribe to Transition or SceneState raw and decode with plumbing.cdr (a fifth of rclpy's cost to
+    take a message of 8 spheres): `callback` gets a message-like object whose ObjectState[] is a
+    cdr.ObjectStates. Bytes that are no whole message of the type are refused through the node's
+    `health` (counted, rate-limited), never raised into the executor."""
+    from intuphys_sim.plumbing import cdr
+
+    decode = {"Transition": cdr.decode_transition, "SceneState": cdr.decode_scene_state}[msg_type.__name__]
+
+    def take(data: bytes) -> None:
+        try:
+            msg = decode(data)
+        except cdr.CdrError as err:
+            return node.health.reject(topic, "malformed", str(err))
+        callback(msg)
+
+    return node.create_subscription(msg_type, topic, take, qos, raw=True)

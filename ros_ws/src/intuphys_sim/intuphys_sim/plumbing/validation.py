@@ -83,10 +83,16 @@ def check_scene_state(scene: str, mode: str, max_force: float, objects: dict, id
     return check_objects(objects, ids, what="scene_state")
 
 
+def ids(objects) -> list[int]:
+    """The ids of an ObjectState[] (or of a cdr.ObjectStates, without building its messages)."""
+    fast = getattr(objects, "ids", None)
+    return list(fast) if fast is not None else [o.id for o in objects]
+
+
 def read_scene_state(msg, arrays) -> tuple[Problem, SceneRef | None, dict]:
     """(problem, scene, arrays of its objects) of a scene_state message (any object with its fields)."""
     objects = arrays(msg.objects)
-    problem = check_scene_state(msg.scene, msg.mode, msg.max_force, objects, [o.id for o in msg.objects])
+    problem = check_scene_state(msg.scene, msg.mode, msg.max_force, objects, ids(msg.objects))
     return problem, (None if problem else SceneRef.of(msg.scene, objects)), objects
 
 
@@ -144,8 +150,8 @@ class TransitionGate:
                                  f"{msg.interaction_id}"), None, None
         b, a = arrays(msg.before), arrays(msg.after)
         force = np.array((c.force.x, c.force.y, c.force.z), dtype=np.float64)
-        return (check_objects(b, [o.id for o in msg.before], self.scene, "before")
-                or check_objects(a, [o.id for o in msg.after], self.scene, "after")
+        return (check_objects(b, ids(msg.before), self.scene, "before")
+                or check_objects(a, ids(msg.after), self.scene, "after")
                 or check_choice(c.focus, c.relation, self.scene.num_objects)
                 or check_force(force, self.max_force)), b, a
 
