@@ -39,6 +39,7 @@ BLOCKS = {
     "soak": robustness.block_soak,
     "live": robustness.block_live,
     "offline": robustness.block_offline,
+    "offline_heldout": robustness.block_offline_heldout,
     # docs/results/throughput.md, docs/research/core-speed.md
     "world": speed.block_world,
     "core": speed.block_core,

@@ -108,3 +108,44 @@ def block_offline() -> str:
         f"{o['kept_epoch']} of {o['epochs_run']}, stopped by {o['stopped']}, {fmt(o['wall_s'])} s); 30 fixed epochs "
         f"{one('offline_30_fixed')}.\n\n" + source(rel)
     )
+
+
+def block_offline_heldout() -> str:
+    """train_offline's held-out validation against the box pushes, seed by seed, and where the difference is:
+    the held-out pushes split into those where no other sphere moved and those with a contact (issue 42)."""
+    rel = "docs/bench/offline_heldout.json"
+    d = load(rel)
+    rows, within, free_within = [], 0, 0
+
+    def mean(pushes):  # the pushed sphere's error, each distinct push weighted by its copies [mm]
+        n = sum(p["copies"] for p in pushes)
+        return sum(p["pos_err_mm"] * p["copies"] for p in pushes) / n if n else float("nan")
+
+    for r in d["defaults"]:
+        box = r["box_pushed_position_error_m"] * 1000
+        free = [p for p in r["val_pushes"] if p["others_moved_mm"] == 0]
+        contact = [p for p in r["val_pushes"] if p["others_moved_mm"] > 0]
+        ratio, free_ratio = r["val_to_box"]["pos"], mean(free) / box
+        within += ratio <= 2
+        free_within += free_ratio <= 2
+        rows.append([str(r["seed"]), f"{r['train_distinct']} / {r['val_distinct']}", str(r["kept_epoch"]),
+                     fmt(r["val_pushed_position_error_m"] * 1000, 3), fmt(box, 3), fmt(ratio, 3),
+                     f"{len(free)}: {fmt(mean(free), 3)} ({fmt(free_ratio, 3)}x)",
+                     f"{len(contact)}: {fmt(mean(contact), 3)}"])
+    n = len(rows)
+    head = ["seed", "distinct pushes, training / held out", "kept epoch", "held-out error [mm]",
+            "box error [mm]", "held out / box", "held-out pushes with no contact: count, error [mm] (/ box)",
+            "with a contact: count, error [mm]"]
+    rec = d["recording"]
+    return (
+        f"`benchmarks/bench_offline_heldout.py` ({d['machine']}, {d['date'][:10]}, commit {d['commit']}): "
+        f"train_offline's defaults on one recording of the graph ({rec.get('transitions', '')} transitions, "
+        f"3 objects / 27 actions), one training per seed; the pushed sphere's 1-frame position error on the "
+        f"held-out distinct pushes and on {d['constants']['BOX_PUSHES']} box pushes (the transfer benchmark's, "
+        f"forces drawn inside the action set's box) with the same checkpoint:\n\n"
+        + rp.markdown_table(head, rows)
+        + f"\n\n**Target** (held-out error within 2x of the box error): {within} of {n} seeds, **not met**. "
+        f"On the held-out pushes where no other sphere moved, {free_within} of {n} seeds are within 2x: "
+        f"the excess is the few held-out pushes with a contact (another sphere moved); each distinct push's "
+        f"error is weighted by its copies.\n\n" + source(rel)
+    )
