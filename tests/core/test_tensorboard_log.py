@@ -41,3 +41,17 @@ def test_run_loop_writes_every_scalar_at_its_interaction_count(tmp_path):
     assert dqn and dqn == sorted(set(dqn)) and dqn[-1] == n  # from the first DQN step on, every interaction
     rate = got["speed/interactions_per_s"]
     assert rate and all(e.value > 0 for e in rate) and all(1 <= e.step <= n for e in rate)
+
+
+def test_add_many_is_one_point_of_each_finite_tag(tmp_path):
+    from intuphys_agent.core import tensorboard_log
+
+    w = tensorboard_log.writer(tmp_path / "tb")
+    tensorboard_log.add_many(w, {"a": 1.5, "b": float("nan"), "c": -2.0}, 7)
+    tensorboard_log.add_many(w, {"a": 3.0, "c": float("inf")}, 8)
+    tensorboard_log.add_many(w, {"b": float("nan")}, 9)  # nothing finite: no event
+    w.close()
+    got = scalars(tmp_path / "tb")
+    assert set(got) == {"a", "c"}
+    assert [(e.step, e.value) for e in got["a"]] == [(7, 1.5), (8, 3.0)]
+    assert [(e.step, e.value) for e in got["c"]] == [(7, -2.0)]

@@ -38,6 +38,19 @@ def add(w, tag: str, value, step: int) -> None:
         w.add_scalar(tag, value, int(step))
 
 
+def add_many(w, values: dict, step: int) -> None:
+    """Several scalars of one step in one event (NaN left out, as in add): the runner writes 8 tags per
+    interaction, and each add_scalar is an event of its own (about 30 us of CPU each here, and a hand-off
+    to the writer's thread); TensorBoard reads an event with several values as one point of each tag."""
+    from tensorboard.compat.proto.summary_pb2 import Summary
+
+    kept = [Summary.Value(tag=tag, simple_value=float(v)) for tag, v in values.items() if math.isfinite(float(v))]
+    if kept:
+        # torch's SummaryWriter has no public call for a summary of several values; add_scalar makes one
+        # Summary and hands it to this same file writer (torch.utils.tensorboard.writer, torch 2.13).
+        w._get_file_writer().add_summary(Summary(value=kept), int(step))
+
+
 class Rate:
     """Interactions per second, one point per RATE_PERIOD of wall time."""
 
@@ -63,12 +76,11 @@ class RunLoopScalars:
 
     def __call__(self, info) -> None:
         n = self.agent.interactions
-        for tag, value in (("coverage/action_coverage", info.coverage),
-                           ("coverage/triples_tried", self.agent.coverage.triple_fraction()),
-                           ("loss/prediction", info.loss), ("reward/intrinsic", info.reward),
-                           ("error/position", info.pos_err), ("error/velocity", info.vel_err),
-                           ("dqn/loss", info.dqn_loss)):
-            add(self.w, tag, value, n)
+        add_many(self.w, {"coverage/action_coverage": info.coverage,
+                          "coverage/triples_tried": self.agent.coverage.triple_fraction(),
+                          "loss/prediction": info.loss, "reward/intrinsic": info.reward,
+                          "error/position": info.pos_err, "error/velocity": info.vel_err,
+                          "dqn/loss": info.dqn_loss}, n)
         self.rate(self.w, n)
 
     def close(self) -> None:

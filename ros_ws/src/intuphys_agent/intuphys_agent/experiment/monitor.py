@@ -164,23 +164,19 @@ class TensorBoardLog:
         self.seen_status = self.seen_losses = 0
 
     def update(self, monitor: Monitor) -> None:
-        add = self.tb.add
+        add = self.tb.add_many  # one event per message, not per tag
         for t, s in monitor.status[self.seen_status:]:
             n = s.interactions
-            add(self.w, "coverage/action_coverage", s.action_coverage, n)
-            add(self.w, "coverage/triples_tried", s.triples_tried, n)
-            add(self.w, "loss/mean_prediction", s.mean_loss, n)
-            add(self.w, "reward/mean", s.mean_reward, n)
-            add(self.w, "reward/intrinsic", s.last_reward, n)
+            add(self.w, {"coverage/action_coverage": s.action_coverage, "coverage/triples_tried": s.triples_tried,
+                         "loss/mean_prediction": s.mean_loss, "reward/mean": s.mean_reward,
+                         "reward/intrinsic": s.last_reward}, n)
             self.rate(self.w, n, t)
         self.seen_status = len(monitor.status)
         # Interaction ids count from 0: id + 1 is the interaction count agent_status gives. With
         # several environments (ids per simulator) the step is the loss's place in the run instead.
         for n, (i, loss, pos, vel, *env) in enumerate(monitor.losses[self.seen_losses:], self.seen_losses + 1):
             step = n if env else i + 1
-            add(self.w, "loss/prediction", loss, step)
-            add(self.w, "error/position", pos, step)
-            add(self.w, "error/velocity", vel, step)
+            add(self.w, {"loss/prediction": loss, "error/position": pos, "error/velocity": vel}, step)
         self.seen_losses = len(monitor.losses)
 
     def close(self) -> None:
