@@ -177,6 +177,8 @@ def block_one_push(rel: str = "docs/bench/one_push.json") -> str:
 
 GRAPH_ENVS = "docs/bench/graph_envs.json"  # bench_graph.py: 8 objects / 75 actions, E = 1, 2, 4, 8, recorder on
 GRAPH_SMALL = "docs/bench/graph_envs_3_27.json"  # the same on 3 objects / 27 actions, E = 1
+# The same benchmark before transition and scene_state went through plumbing.cdr (52c411e).
+BEFORE_CDR = ("docs/bench/graph_envs_before_cdr.json", "docs/bench/graph_envs_3_27_before_cdr.json")
 NODES = ("simulator", "predictor", "motivator", "actor", "recorder", "runner")
 
 
@@ -225,6 +227,17 @@ def block_graph_envs() -> str:
         cpu_rows.append([e] + [fmt(per[n], 2) for n in NODES]
                         + [fmt(sum(per.values()), 2), fmt(loop_ms, 2)])
     cpu = rp.markdown_table(["E", "simulators", *NODES[1:], "all nodes", "no-ROS loop"], cpu_rows)
+    # What plumbing.cdr changed: graph / loop of each run (both measured in the same run, so the host's drift
+    # between the two benchmarks cancels), before and after.
+    lever_rows, befores = [], [load(r) for r in BEFORE_CDR]
+    for before, after in zip(befores, (big, small)):
+        scene = f"{after['args']['scene'].replace('_objects', ' objects')} / {after['args']['actions']}"
+        old = {e: ratio for e, _, _, ratio in _speeds(before)}
+        for e, _, _, ratio in _speeds(after):
+            if e in old:
+                lever_rows.append([scene, e, med(old[e]), med(ratio)])
+    then = befores[0].get("commit_at_write", befores[0]["commit"])
+    lever = rp.markdown_table(["scene / actions", "E", f"graph / loop at {then}", "graph / loop now"], lever_rows)
     last = max(big["envs"], key=int)
     topics = big["envs"][last]["graph"][0]["topics"]
     top = rp.markdown_table(["topic", "messages per interaction", "mean size [bytes]"],
@@ -241,7 +254,10 @@ def block_graph_envs() -> str:
             "second over the steady part of each run (20 % to 90 % of its interactions), median (min..max) of "
             f"{n} repeats, graph and loop interleaved:\n\n{table}\n\n"
             "**Targets:** " + "; ".join(targets) + ".\n\n"
+            "Before the simulator wrote the bytes of transition and scene_state itself and the learners decoded "
+            f"them (`plumbing.cdr`), the same benchmark at {then} (each ratio of one run's interleaved "
+            f"repeats):\n\n{lever}\n\n"
             "CPU per interaction of each process of the graph, 8 objects / 75 actions, milliseconds (utime + "
             "stime over the same window, median of the repeats; the loop is one process):\n\n"
             f"{cpu}\n\nWhat crosses each topic at E = {last} (counted in the recording; markers are published "
-            f"at a rate, not per interaction):\n\n{top}\n\n" + source(GRAPH_ENVS, GRAPH_SMALL))
+            f"at a rate, not per interaction):\n\n{top}\n\n" + source(GRAPH_ENVS, GRAPH_SMALL, *BEFORE_CDR))
