@@ -73,6 +73,9 @@ def wait_for_recording(monitor, recorder_alive, timeout: float) -> dict:
     return out
 
 
+POLL = 0.1  # [s]
+
+
 class Monitor:
     """An rclpy node in the runner that follows agent_status and prediction_loss."""
 
@@ -146,9 +149,16 @@ class Monitor:
                            + ((k,) if self.envs > 1 else ()))
 
     def spin(self, seconds: float) -> None:
+        """Follow the run for `seconds`: what has arrived is taken every POLL seconds, not at each message (a
+        process woken for each one costs several times the CPU: node_utils.run_nodes); the readers' depth
+        (100) holds far more than arrives in POLL."""
         end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=max(0.0, end - time.monotonic()))
+        while True:
+            self.executor.drain()
+            left = end - time.monotonic()
+            if left <= 0:
+                return
+            time.sleep(min(POLL, left))
 
 
 class TensorBoardLog:

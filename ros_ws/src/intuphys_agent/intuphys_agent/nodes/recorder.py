@@ -184,8 +184,14 @@ class RecorderNode(Node):
         self.get_logger().info(line)
 
 
+# The recorder is off the lockstep's path and its readers keep every sample: it takes what has arrived
+# every POLL seconds instead of waking for each message (node_utils.run_nodes), the messages of several
+# interactions at once.
+POLL = 0.05
+
+
 def main(args=None):
-    run_nodes([RecorderNode], "recorder", args, errors=(FileExistsError,))
+    run_nodes([RecorderNode], "recorder", args, errors=(FileExistsError,), poll=POLL)
 
 
 if __name__ == "__main__":

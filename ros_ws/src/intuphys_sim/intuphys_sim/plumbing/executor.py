@@ -35,6 +35,18 @@ def _run(execute) -> None:
 
 
 class LeanExecutor(SingleThreadedExecutor):
+    ran = -1  # callbacks the last wake-up ran (-1: it went to rclpy's own, which does not say)
+
+    def drain(self, most: int = 100_000) -> int:
+        """Run what is ready now, again and again (each wake-up takes one message per subscription) until a
+        wake-up finds nothing: for a node that polls (node_utils.run_nodes(poll=...)) instead of waking for
+        each message. Returns the wake-ups that ran something."""
+        for k in range(most):
+            self.spin_once(timeout_sec=0.0)
+            if self.ran <= 0:  # nothing was ready (or rclpy's own wake-up ran, which does not say what)
+                return k
+        return most
+
     def _lean(self, nodes) -> bool:
         from intuphys_sim.plumbing.node_utils import quiet_events_group
 
@@ -47,7 +59,9 @@ class LeanExecutor(SingleThreadedExecutor):
     def _spin_once_impl(self, timeout_sec=None, wait_condition=lambda: False) -> None:
         nodes = self.get_nodes()
         if not (timeout_sec is None or isinstance(timeout_sec, (int, float))) or not self._lean(nodes):
+            self.ran = -1
             return super()._spin_once_impl(timeout_sec, wait_condition)
+        self.ran = 0
         timers = [t for n in nodes for t in n.timers]
         subs = [s for n in nodes for s in n.subscriptions]
         services = [s for n in nodes for s in n.services]
@@ -86,4 +100,5 @@ class LeanExecutor(SingleThreadedExecutor):
             if take == self._take_guard_condition and e.callback is None:
                 e._executor_triggered = False  # the executor's own guards: they only wake it
                 continue
+            self.ran += 1
             _run(take(e))

@@ -58,7 +58,7 @@ def quiet_events_group():
     return _NEVER[0]
 
 
-def run_nodes(factories, name: str, args=None, errors: tuple = ()) -> None:
+def run_nodes(factories, name: str, args=None, errors: tuple = (), poll: float | None = None) -> None:
     """Create the nodes (in order) and spin them on one executor until Ctrl-C, SIGTERM or shutdown.
 
     One main for every intuphys executable. SIGINT and SIGTERM (what `kill`, systemd,
@@ -70,9 +70,16 @@ def run_nodes(factories, name: str, args=None, errors: tuple = ()) -> None:
     destroy, when the context is gone and the line goes to the console, not rosout.
     Bad parameters (ValueError, rclpy's ParameterException, or `errors`) exit with
     status 2 and one line that says what was wrong.
+
+    With `poll` (seconds) the executor does not wait for each message: it takes everything that has
+    arrived every `poll` seconds (LeanExecutor.drain). On these VMs a process woken for each message
+    spent about 0.8 ms of CPU a message (threads woken, the vCPU back from idle), against about 0.2
+    ms when it took them every 0.25 s (an AgentStatus at 70 Hz). For a node off the lockstep's path
+    only (the recorder), whose readers keep every sample (KEEP_ALL) so that none is lost meanwhile.
     """
     import signal
     import sys
+    import time
 
     import rclpy
     from rclpy.exceptions import ParameterException
@@ -95,7 +102,11 @@ def run_nodes(factories, name: str, args=None, errors: tuple = ()) -> None:
             warn_unknown_parameters(nodes[-1])
             quiet_events(nodes[-1])
             executor.add_node(nodes[-1])
-        executor.spin()
+        if poll is None:
+            executor.spin()
+        while poll is not None:  # until shutdown: spin_once raises ExternalShutdownException then
+            executor.drain()
+            time.sleep(poll)
     except (ValueError, ParameterException, *errors) as err:
         print(f"[{name}] error: {err}", file=sys.stderr)
         sys.exit(2)
