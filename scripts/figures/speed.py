@@ -177,7 +177,9 @@ def block_one_push(rel: str = "docs/bench/one_push.json") -> str:
 
 GRAPH_ENVS = "docs/bench/graph_envs.json"  # bench_graph.py: 8 objects / 75 actions, E = 1, 2, 4, 8, recorder on
 GRAPH_SMALL = "docs/bench/graph_envs_3_27.json"  # the same on 3 objects / 27 actions, E = 1
-# The same benchmark before transition and scene_state went through plumbing.cdr (52c411e).
+GRAPH_REPEAT = "docs/bench/graph_envs_repeat.json"  # the same code and benchmark again, E = 4 and 8 (the host varies)
+# The same benchmark before transition and scene_state went through plumbing.cdr (52c411e) and before the
+# recorder and the runner polled (dc28adb).
 BEFORE_CDR = ("docs/bench/graph_envs_before_cdr.json", "docs/bench/graph_envs_3_27_before_cdr.json")
 NODES = ("simulator", "predictor", "motivator", "actor", "recorder", "runner")
 
@@ -205,14 +207,17 @@ def block_graph_envs() -> str:
     table = rp.markdown_table(["scene / actions", "E", "graph, recorded [interactions/s]",
                                "no-ROS loop [interactions/s]", "graph / loop", "75,000 at the graph's median"],
                               rows)
-    speeds4 = {e: (g, ratio) for e, g, _, ratio in _speeds(big)}
     targets = []
-    if "4" in speeds4:
-        g, ratio = speeds4["4"]
-        targets.append(f"8 objects / 75 actions, E = 4: {fmt(statistics.median(g))} interactions/s against the "
-                       f"target of 83 ({'met' if statistics.median(g) >= 83 else 'not met'}), "
-                       f"{statistics.median(ratio):.2f}x the loop against 0.9x "
-                       f"({'met' if statistics.median(ratio) >= 0.9 else 'not met'})")
+    # E = 4 from every run of it (the benchmark and its repeat): the machine's speed moves between runs.
+    runs4 = [{e: (g, ratio) for e, g, _, ratio in _speeds(d)}.get("4") for d in (big, load(GRAPH_REPEAT))]
+    runs4 = [r for r in runs4 if r]
+    if runs4:
+        rates = [statistics.median(g) for g, _ in runs4]
+        ratios = [statistics.median(ratio) for _, ratio in runs4]
+        targets.append(f"8 objects / 75 actions, E = 4: {' and '.join(fmt(r) for r in rates)} interactions/s "
+                       f"against the target of 83 (met in {sum(r >= 83 for r in rates)} of {len(rates)} runs), "
+                       f"{' and '.join(f'{r:.3f}x' for r in ratios)} the loop against 0.9x "
+                       f"(met in {sum(r >= 0.9 for r in ratios)} of {len(ratios)})")
     s1 = {e: ratio for e, _, _, ratio in _speeds(small)}
     if "1" in s1:
         r = statistics.median(s1["1"])
@@ -237,6 +242,9 @@ def block_graph_envs() -> str:
             if e in old:
                 lever_rows.append([scene, e, med(old[e]), med(ratio)])
     then = befores[0].get("commit_at_write", befores[0]["commit"])
+    rep = load(GRAPH_REPEAT)
+    repeat = rp.markdown_table(["E", "graph, recorded [interactions/s]", "no-ROS loop [interactions/s]", "graph / loop"],
+                               [[e, med(g), med(lp), med(ratio)] for e, g, lp, ratio in _speeds(rep)])
     lever = rp.markdown_table(["scene / actions", "E", f"graph / loop at {then}", "graph / loop now"], lever_rows)
     last = max(big["envs"], key=int)
     topics = big["envs"][last]["graph"][0]["topics"]
@@ -254,10 +262,15 @@ def block_graph_envs() -> str:
             "second over the steady part of each run (20 % to 90 % of its interactions), median (min..max) of "
             f"{n} repeats, graph and loop interleaved:\n\n{table}\n\n"
             "**Targets:** " + "; ".join(targets) + ".\n\n"
+            f"The same benchmark again on the same code ({rep['date'][:16].replace('T', ' ')}, commit "
+            f"{rep['commit']}), 8 objects / 75 actions, E = 4 and 8, median (min..max) of {rep['args']['repeats']}: "
+            "the machine's speed moves between runs (the loop alone varies by half), so both runs count:\n\n"
+            f"{repeat}\n\n"
             "Before the simulator wrote the bytes of transition and scene_state itself and the learners decoded "
-            f"them (`plumbing.cdr`), the same benchmark at {then} (each ratio of one run's interleaved "
+            "them (`plumbing.cdr`), and before the recorder and the runner took their messages every 50 / 100 ms "
+            f"instead of waking for each, the same benchmark at {then} (each ratio of one run's interleaved "
             f"repeats):\n\n{lever}\n\n"
             "CPU per interaction of each process of the graph, 8 objects / 75 actions, milliseconds (utime + "
             "stime over the same window, median of the repeats; the loop is one process):\n\n"
             f"{cpu}\n\nWhat crosses each topic at E = {last} (counted in the recording; markers are published "
-            f"at a rate, not per interaction):\n\n{top}\n\n" + source(GRAPH_ENVS, GRAPH_SMALL, *BEFORE_CDR))
+            f"at a rate, not per interaction):\n\n{top}\n\n" + source(GRAPH_ENVS, GRAPH_SMALL, GRAPH_REPEAT, *BEFORE_CDR))
