@@ -243,8 +243,8 @@ def block_graph_envs() -> str:
                 lever_rows.append([scene, e, med(old[e]), med(ratio)])
     then = befores[0].get("commit_at_write", befores[0]["commit"])
     rep = load(GRAPH_REPEAT)
-    repeat = rp.markdown_table(["E", "graph, recorded [interactions/s]", "no-ROS loop [interactions/s]", "graph / loop"],
-                               [[e, med(g), med(lp), med(ratio)] for e, g, lp, ratio in _speeds(rep)])
+    repeat = rp.markdown_table(["E", "graph, recorded [interactions/s]", "no-ROS loop [interactions/s]",
+                                "graph / loop"], [[e, med(g), med(lp), med(ratio)] for e, g, lp, ratio in _speeds(rep)])
     lever = rp.markdown_table(["scene / actions", "E", f"graph / loop at {then}", "graph / loop now"], lever_rows)
     last = max(big["envs"], key=int)
     topics = big["envs"][last]["graph"][0]["topics"]
@@ -273,4 +273,5 @@ def block_graph_envs() -> str:
             "CPU per interaction of each process of the graph, 8 objects / 75 actions, milliseconds (utime + "
             "stime over the same window, median of the repeats; the loop is one process):\n\n"
             f"{cpu}\n\nWhat crosses each topic at E = {last} (counted in the recording; markers are published "
-            f"at a rate, not per interaction):\n\n{top}\n\n" + source(GRAPH_ENVS, GRAPH_SMALL, GRAPH_REPEAT, *BEFORE_CDR))
+            f"at a rate, not per interaction):\n\n{top}\n\n"
+            + source(GRAPH_ENVS, GRAPH_SMALL, GRAPH_REPEAT, *BEFORE_CDR))
