@@ -35,6 +35,7 @@ _STAMP = struct.Struct("<iI")
 _COMMAND = struct.Struct("<QIII")  # interaction_id, focus, relation, action (8-aligned start)
 _OBJECT = struct.Struct("<11d")  # position, velocity, initial_position [3] each, radius, mass
 _V3 = struct.Struct("<3d")
+_BOOL = struct.Struct("<B")
 OBJECT_FIELDS = 11
 _RECORD = np.dtype([("id", "<u4"), ("pad", "<u4"), ("values", "<f8", (OBJECT_FIELDS,))])  # 8-aligned ObjectState
 MIN_OBJECT_BYTES = 4 + 8 * OBJECT_FIELDS  # an ObjectState with no padding
@@ -229,42 +230,48 @@ def _foreign(data: bytes) -> bool:
     return bytes(data[:2]) != ENCAPSULATION[:2]
 
 
-def decode_transition(data: bytes):
-    """A Transition from its bytes: a DecodedTransition (or, for another encapsulation, rclpy's Transition)."""
+def _decode(data: bytes, msg_type, what: str, out, rest):
+    """The fields both messages start with (header, interaction_id, episode), then `rest(reader, out)`, then the
+    end; another encapsulation (big endian) goes to rclpy's own deserialization."""
     if _foreign(data) and len(data) >= 4:
-        return _rclpy_decode(data, Transition)
-    r, m = _Reader(data, "transition"), DecodedTransition()
-    m.header = r.header("header")
-    (m.interaction_id,) = r.get(_U64, 8)
-    (m.episode,) = r.get(_U64, 8)
+        return _rclpy_decode(data, msg_type)
+    r = _Reader(data, what)
+    out.header = r.header("header")
+    (out.interaction_id,) = r.get(_U64, 8)
+    (out.episode,) = r.get(_U64, 8)
+    rest(r, out)
+    r.end()
+    return out
+
+
+def _transition_rest(r: _Reader, m: DecodedTransition) -> None:
     ch = r.header("command.header")
     cid, focus, relation, action = r.get(_COMMAND, 8)
     fx, fy, fz = r.get(_V3, 8)
     m.command = ForceCommand(header=ch, interaction_id=cid, focus=focus, relation=relation, action=action,
                              force=Vector3(x=fx, y=fy, z=fz))
     m.before, m.after = r.objects("before"), r.objects("after")
-    (flag,) = r.get(struct.Struct("<B"), 1)
+    (flag,) = r.get(_BOOL, 1)
     if flag > 1:
         raise CdrError(f"transition: reset is byte {flag}, not a bool (0 or 1)")
     m.reset = bool(flag)
-    r.end()
-    return m
 
 
-def decode_scene_state(data: bytes):
-    """A SceneState from its bytes: a DecodedSceneState (or, for another encapsulation, rclpy's SceneState)."""
-    if _foreign(data) and len(data) >= 4:
-        return _rclpy_decode(data, SceneState)
-    r, m = _Reader(data, "scene_state"), DecodedSceneState()
-    m.header = r.header("header")
-    (m.interaction_id,) = r.get(_U64, 8)
-    (m.episode,) = r.get(_U64, 8)
+def _scene_state_rest(r: _Reader, m: DecodedSceneState) -> None:
     m.scene, m.mode = r.string("scene"), r.string("mode")
     (m.max_force,) = r.get(_F64, 8)
     (m.rejected_commands,) = r.get(_U64, 8)
     m.objects = r.objects("objects")
-    r.end()
-    return m
+
+
+def decode_transition(data: bytes):
+    """A Transition from its bytes: a DecodedTransition (or, for another encapsulation, rclpy's Transition)."""
+    return _decode(data, Transition, "transition", DecodedTransition(), _transition_rest)
+
+
+def decode_scene_state(data: bytes):
+    """A SceneState from its bytes: a DecodedSceneState (or, for another encapsulation, rclpy's SceneState)."""
+    return _decode(data, SceneState, "scene_state", DecodedSceneState(), _scene_state_rest)
 
 
 def _rclpy_decode(data: bytes, msg_type):
