@@ -42,7 +42,7 @@ def add_many(w, values: dict, step: int) -> None:
     """Several scalars of one step in one event (NaN left out, as in add): the runner writes 8 tags per
     interaction, and each add_scalar is an event of its own (about 30 us of CPU each here, and a hand-off
     to the writer's thread); TensorBoard reads an event with several values as one point of each tag."""
-    from tensorboard.compat.proto.summary_pb2 import Summary
+    from torch.utils.tensorboard.summary import Summary  # tensorboard's protobuf, as torch's writer takes it
 
     kept = [Summary.Value(tag=tag, simple_value=float(v)) for tag, v in values.items() if math.isfinite(float(v))]
     if kept:
