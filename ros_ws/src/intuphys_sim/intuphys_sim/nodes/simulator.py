@@ -164,7 +164,7 @@ class SimulatorNode(Node):
         return cdr.object_values(position, velocity, w.initial_position, w.radii, w.masses)
 
     def state_bytes(self) -> bytes:
-        """The latest SceneState, serialized here (plumbing.cdr: a fifth of rclpy's cost), with the
+        """The latest SceneState, serialized here (plumbing.cdr, without rclpy's object per field), with the
         rejected_commands count of now."""
         w, (stamp, interaction_id, episode, objects) = self.world, self.last_state
         return cdr.encode_scene_state(stamp, self.frame_id, interaction_id, episode, w.scene.name, w.config.mode,
